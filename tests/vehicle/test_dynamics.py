@@ -1,0 +1,212 @@
+"""Equations of motion (eq. 1, 2): invariants, symmetry, closed-form limits, interface."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.integrate import solve_ivp
+from scipy.optimize import fsolve
+
+from tests.conftest import lane_change_steer
+from vehicle import (
+    VehicleParams,
+    derivatives,
+    free_rolling_state,
+    lft_terms,
+    saturation_inputs,
+    saturations,
+    simulate,
+)
+
+
+def test_single_and_batch_shapes_agree(params, cruise):
+    inputs = np.array([0.03, 100.0, -50.0])
+    single = derivatives(cruise, inputs, params)
+    assert single.shape == (8,)
+    batch = derivatives(np.tile(cruise, (5, 1)), inputs, params)
+    assert batch.shape == (5, 8)
+    np.testing.assert_array_equal(batch, np.tile(single, (5, 1)))
+    both = derivatives(np.tile(cruise, (3, 1)), np.tile(inputs, (3, 1)), params)
+    np.testing.assert_array_equal(both[1], single)
+
+
+@pytest.mark.parametrize(
+    "state, inputs, message",
+    [
+        (np.zeros(7), np.zeros(3), "state must have shape"),
+        (np.zeros(8), np.zeros(4), "inputs must have shape"),
+        (np.zeros((2, 8)), np.zeros((3, 3)), "does not match"),
+        (np.full(8, np.nan), np.zeros(3), "state contains NaN"),
+        (np.zeros(8), [np.inf, 0, 0], "inputs contains NaN"),
+    ],
+)
+def test_bad_arguments_raise_value_errors(params, state, inputs, message):
+    with pytest.raises(ValueError, match=message):
+        derivatives(state, inputs, params)
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [("mass", 0.0), ("mass", -1.0), ("mu", 0.0), ("mu", 2.5), ("wheel_radius", float("nan")), ("c_alpha", "60k")],
+)
+def test_invalid_parameters_name_the_field(field, value):
+    with pytest.raises(ValueError, match=f"VehicleParams.{field}"):
+        VehicleParams(**{field: value})
+
+
+def test_lft_form_reproduces_the_model(params, cruise):
+    states = np.array([cruise, cruise + [1.0, 0.5, 0.1, 2.0, -3.0, 0, 0, 0.2]])
+    inputs = np.array([[0.05, 0.0, 0.0], [-0.02, 800.0, -600.0]])
+    terms = lft_terms(states, inputs, params)
+    np.testing.assert_allclose(
+        terms["g"] + np.einsum("nij,nj->ni", terms["b_sigma"], terms["sigma"]), terms["xdot"], rtol=1e-12, atol=1e-9
+    )
+    np.testing.assert_allclose(terms["xdot"], derivatives(states, inputs, params), rtol=1e-12, atol=1e-12)
+    # The loop is closed: h(x', x, u, sigma) and sigma(h) are consistent.
+    h = saturation_inputs(terms["xdot"], states, inputs, terms["sigma"], params)
+    np.testing.assert_allclose(h, terms["h"], rtol=1e-9, atol=1e-6)
+    np.testing.assert_allclose(saturations(h, params), terms["sigma"], rtol=1e-9, atol=1e-6)
+
+
+def test_straight_free_rolling_without_resistances_is_an_equilibrium():
+    p = VehicleParams(drag_area=0.0, rolling_coeff=0.0)
+    state = free_rolling_state(20.0, p)
+    expected = np.zeros(8)
+    expected[5] = 20.0
+    np.testing.assert_allclose(derivatives(state, np.zeros(3), p), expected, atol=1e-12)
+
+
+def test_steering_mirror_gives_the_mirrored_trajectory(params, cruise):
+    t = np.arange(4000) * 1e-3
+    steer = np.stack([lane_change_steer(t, 0.05), np.zeros_like(t), np.zeros_like(t)], axis=1)
+    left = simulate(cruise, steer, 1e-3, params).states
+    mirrored_input = steer * [-1.0, 1.0, 1.0]
+    right = simulate(cruise, mirrored_input, 1e-3, params).states
+    flip = np.array([1, -1, -1, 1, 1, 1, -1, -1])
+    assert np.max(np.abs(left[:, 6])) > 3.0
+    np.testing.assert_allclose(right, left * flip, rtol=1e-10, atol=1e-10)
+
+
+def test_coast_down_matches_the_one_dimensional_ode(params):
+    # Straight, no torque: the wheels decelerate with the car, so their spin inertia
+    # adds 2 I_wy / r_e^2 (two axles) to the mass. The resistances are the drag and
+    # f_r times the weight (the loads sum to m g).
+    v0, duration, dt = 30.0, 20.0, 1e-3
+    state = free_rolling_state(v0, params)
+    run = simulate(state, np.zeros((int(duration / dt), 3)), dt, params)
+    effective_mass = params.mass + 2 * params.wheel_inertia / params.wheel_radius**2
+
+    def one_dimensional(_, v):
+        drag = 0.5 * params.air_density * params.drag_area * v * abs(v)
+        rolling = params.rolling_coeff * params.mass * params.g * np.tanh(v / params.rolling_speed_scale)
+        return -(drag + rolling) / effective_mass
+
+    reference = solve_ivp(one_dimensional, (0, duration), [v0], t_eval=run.t, rtol=1e-11, atol=1e-11).y[0]
+    assert v0 - reference[-1] > 4.0, "the test needs a real deceleration"
+    np.testing.assert_allclose(run.states[:, 0], reference, rtol=2e-4)
+    distance = np.trapezoid(reference, run.t)
+    assert run.states[-1, 5] == pytest.approx(distance, rel=1e-4)
+
+
+def _steady_turn(params, speed, steer):
+    """Steady cornering at constant speed, rear torque holding the speed."""
+
+    def residual(z):
+        lateral, yaw_rate, om_f, om_r, tau_r = z
+        state = np.array([speed, lateral, yaw_rate, om_f, om_r, 0.0, 0.0, 0.0])
+        return derivatives(state, np.array([steer, 0.0, tau_r]), params)[:5]
+
+    omega = speed / params.wheel_radius
+    solution, info, ok, message = fsolve(residual, [0.0, 0.0, omega, omega, 100.0], full_output=True, xtol=1e-13)
+    assert ok == 1, message
+    return solution
+
+
+@pytest.mark.parametrize("speed_kmh", [50.0, 70.0, 90.0])
+def test_small_steer_yaw_gain_matches_the_linear_bicycle(params, speed_kmh):
+    speed, steer = speed_kmh / 3.6, 0.004
+    yaw_rate = _steady_turn(params, speed, steer)[1]
+    axle_stiffness = 2 * params.c_alpha
+    understeer = params.mass / params.wheelbase * (params.lr - params.lf) / axle_stiffness
+    expected_gain = speed / (params.wheelbase + understeer * speed**2)
+    assert yaw_rate / steer == pytest.approx(expected_gain, rel=0.02)
+
+
+def test_rk4_converges_at_fourth_order(params, cruise):
+    # Inputs held over 4 ms blocks, so every step size sees the very same input signal:
+    # a lane change with the front torque switching between drive and brake.
+    block, duration = 4e-3, 3.0
+    t_blocks = np.arange(int(duration / block)) * block
+    steer = lane_change_steer(t_blocks, 0.15, start_s=0.2, period_s=2.0)
+    torque = 400.0 * np.sign(np.sin(2 * np.pi * t_blocks / 0.8))
+    blocks = np.stack([steer, torque, -np.abs(torque)], axis=1)
+
+    def final_state(dt):
+        per_block = int(round(block / dt))
+        return simulate(cruise, np.repeat(blocks, per_block, axis=0), dt, params).states[-1]
+
+    reference = final_state(block / 64)
+    errors = [np.max(np.abs(final_state(block / n) - reference)[:5]) for n in (2, 4, 8)]
+    orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    assert np.all(orders > 3.7) and np.all(orders < 4.3), (errors, orders)
+
+
+def test_a_brake_locks_the_wheel_instead_of_spinning_it_backwards(params, cruise):
+    hard_brake = np.tile([0.0, -4000.0, -2000.0], (3000, 1))
+    run = simulate(cruise, hard_brake, 1e-3, params)
+    assert not run.diverged
+    assert run.states[:, 3:5].min() > -0.5  # rad/s: held near lock, never reversed
+    # Locked wheels slide: the tires give at most mu m g, plus drag and rolling resistance.
+    deceleration = -np.diff(run.states[:, 0]) / 1e-3
+    drag = 0.5 * params.air_density * params.drag_area * cruise[0] ** 2
+    bound = params.mu * params.g + drag / params.mass + params.rolling_coeff * params.g
+    assert deceleration.max() <= bound * (1 + 1e-9)
+    assert run.states[-1, 0] < 1.0
+
+
+def test_no_nan_anywhere_in_a_sweep_including_standstill(params):
+    speeds = [0.0, 1e-3, 0.3, 1.0, 5.0, 40.0]
+    grid = []
+    for v in speeds:
+        for lateral in (0.0, -0.5, 2.0):
+            for yaw_rate in (0.0, 0.6):
+                for om_factor in (0.0, 1.0, 1.5):
+                    omega = om_factor * max(v, 1.0) / params.wheel_radius
+                    grid.append([v, lateral, yaw_rate, omega, 0.5 * omega, 0.0, 0.0, 0.3])
+    states = np.array(grid)
+    for delta in (0.0, 0.5, -0.5):
+        for tau in (0.0, 2000.0, -4000.0):
+            inputs = np.array([delta, tau, min(tau, 0.0)])
+            xdot = derivatives(states, inputs, params)
+            assert np.all(np.isfinite(xdot))
+            run = simulate(states, np.tile(inputs, (200, 1)), 1e-3, params)
+            assert not np.any(run.diverged)
+            assert np.all(np.isfinite(run.states))
+
+
+def _kinetic_energy_rate(state, xdot, p):
+    v, lateral, yaw_rate, om_f, om_r = state[:5]
+    ax = xdot[0] - yaw_rate * lateral
+    ay = xdot[1] + yaw_rate * v
+    return (
+        p.mass * (v * ax + lateral * ay)
+        + p.yaw_inertia * yaw_rate * xdot[2]
+        + p.wheel_inertia * (om_f * xdot[3] + om_r * xdot[4])
+    )
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    speed=st.floats(3.0, 45.0),
+    lateral=st.floats(-2.0, 2.0),
+    yaw_rate=st.floats(-0.8, 0.8),
+    wheel_slip_f=st.floats(-0.3, 0.3),
+    wheel_slip_r=st.floats(-0.3, 0.3),
+    steer=st.floats(-0.5, 0.5),
+)
+def test_tires_only_dissipate_energy(speed, lateral, yaw_rate, wheel_slip_f, wheel_slip_r, steer):
+    p = VehicleParams()
+    omega = speed / p.wheel_radius
+    state = np.array([speed, lateral, yaw_rate, omega * (1 + wheel_slip_f), omega * (1 + wheel_slip_r), 0, 0, 0])
+    xdot = derivatives(state, np.array([steer, 0.0, 0.0]), p)
+    assert _kinetic_energy_rate(state, xdot, p) <= 1e-6

@@ -1,0 +1,46 @@
+"""The nonlinear bicycle model of the paper, section II: parameters, tires, loads, dynamics, integration."""
+
+from .dynamics import (
+    INPUT_NAMES,
+    N_INPUTS,
+    N_SATURATIONS,
+    N_STATES,
+    SATURATION_NAMES,
+    STATE_NAMES,
+    derivatives,
+    lft_terms,
+    saturation_inputs,
+    saturations,
+)
+from .integrate import SimulationResult, rk4_step, simulate, simulate_closed_loop
+from .params import VehicleParams
+from .tire import tire_forces
+
+__all__ = [
+    "INPUT_NAMES",
+    "N_INPUTS",
+    "N_SATURATIONS",
+    "N_STATES",
+    "SATURATION_NAMES",
+    "STATE_NAMES",
+    "SimulationResult",
+    "VehicleParams",
+    "derivatives",
+    "free_rolling_state",
+    "lft_terms",
+    "rk4_step",
+    "saturation_inputs",
+    "saturations",
+    "simulate",
+    "simulate_closed_loop",
+    "tire_forces",
+]
+
+
+def free_rolling_state(speed_mps: float, params: VehicleParams | None = None, y_m: float = 0.0):
+    """Straight driving at `speed_mps` with the wheels rolling freely (zero slip)."""
+    import numpy as np
+
+    params = params or VehicleParams()
+    omega = speed_mps / params.wheel_radius
+    return np.array([speed_mps, 0.0, 0.0, omega, omega, 0.0, y_m, 0.0])

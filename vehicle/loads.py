@@ -1,0 +1,46 @@
+"""Normal loads from vertical and pitch balance with load transfer (eq. 9).
+
+Per tire (paper-notes #3): vertical balance 2 N_f + 2 N_r = m g. Pitch balance
+about the centre of gravity, with the tire forces at the ground (depth h) and
+rolling resistance at the hub (depth h - r_e, paper-notes #7):
+
+    2 (N_r l_r - N_f l_f) = 2 h (F_xxf - F_xyf + F_xr) - 2 (h - r_e)(R_xxf + R_xr).
+
+The "roll" equation of the paper is dropped (a bicycle has no track; note #5).
+The tire forces are eliminated with the longitudinal equation of motion (eq. 1a),
+2 (F_xxf - F_xyf + F_xr) = m a_x + 2 (R_xxf + R_xr) + F_aero, where
+a_x = v' - r u is the body acceleration (note #6). Rolling resistance is
+f_r N per tire, so the balance is linear in the loads and
+
+    N_f = [m g (l_r - r_e f_r s) - h (m a_x + F_aero)] / (2 L - 2 r_e f_r s (1 - cos delta))
+    N_r = m g / 2 - N_f
+
+with s = tanh(v / v_s) the rolling-resistance switch. These are the saturation
+inputs h_1, h_2 of eq. 13; the loads the tires feel are their logistic
+saturations in [0, m g / 2] (paper-notes #4).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+
+from .tire import logistic
+
+
+@numba.njit(cache=True)
+def unsaturated_loads(ax, f_aero, delta, rolling_switch, mass, g, lf, lr, cg_height, wheel_radius, rolling_coeff):
+    """(N^_f, N^_r) per tire [N] for body acceleration `ax` [m/s^2]; see the module docstring."""
+    roll = wheel_radius * rolling_coeff * rolling_switch
+    wheelbase = lf + lr
+    n_front = (mass * g * (lr - roll) - cg_height * (mass * ax + f_aero)) / (
+        2.0 * wheelbase - 2.0 * roll * (1.0 - math.cos(delta))
+    )
+    return n_front, 0.5 * mass * g - n_front
+
+
+@numba.njit(cache=True)
+def saturated_load(n_hat, load_bound):
+    """The tire's load: N^ through the logistic between 0 and m g / 2 (eq. 8)."""
+    return logistic(n_hat, load_bound, 0.0)
