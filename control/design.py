@@ -1,0 +1,222 @@
+"""From a maneuver to a verified gain: reference, linearization, polytope, LMIs, checks (cached).
+
+Design choice (README, "Controller design"). The paper's set-up as printed (full
+model with wheel spin, strip [-40, -2]) gives a gain that is feasible at every
+vertex and unstable on the real time-varying system: the wheel modes (about
+-2 c_kappa r_e^2 / (I_wy v), -400 1/s at 70 km/h) must be pulled inside the
+strip, which the LMI does with large wheel-speed gains. `PAPER_AS_PRINTED` keeps
+that design as a negative control. The default, `DEFAULT_DESIGN`, designs on the
+reduced model (wheel spin eliminated by singular perturbation: it is 40 times
+faster than anything the controller moves) and minimises the gain norm in the
+strip [-40, -1]. The right edge -1 instead of the paper's -2 was chosen on
+measurement: at -2 the gain is five times larger, saturates the tires and the
+actuators, and the region of attraction shrinks from about +-3 m/s to +-0.5 m/s
+(`swerve roa`, README table); at -1 the paper's case is still within 5 mm of the
+reference after 2 s.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+
+import numpy as np
+
+from vehicle import INPUT_NAMES, STATE_NAMES, VehicleParams
+
+from . import cache
+from .feedback import ActuatorLimits, simulate_tracking
+from .linearize import SLOW, Linearization, linearize, reduce_wheels
+from .polytope import TYPICAL_INPUT, TYPICAL_STATE, build_polytope
+from .reference import ManeuverSpec, Reference, reference_maneuver
+from .synthesis import OBJECTIVES, synthesize
+
+ERROR_STATE_NAMES = ("dv", "du", "dr", "domega_f", "domega_r", "x_L", "y_L", "dpsi")
+MODELS = ("reduced", "full")
+SECTORS = ("paper", "exact")
+PAPER_CASE_ERROR = np.array([0.3, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])  # dv0 = du0 = 0.3 m/s
+
+
+@dataclasses.dataclass(frozen=True)
+class DesignOptions:
+    """How the gain is designed.
+
+    Attributes
+    ----------
+    model : "reduced" (wheel spin eliminated, 6 states) or "full" (8 states)
+    strip : (a, b) the LMI region a < Re z < b [1/s]
+    objective : "min-gain" (minimise the gain bound) or "feasibility"
+    sector : "paper" (constant diagonal K_sigma, midpoints of the slopes) or
+        "exact" (the time-varying tangent of the saturations) for A~, B~ of the polytope
+    stride : linearize every `stride`-th reference sample (10 = every 10 ms)
+    """
+
+    model: str = "reduced"
+    strip: tuple = (-40.0, -1.0)
+    objective: str = "min-gain"
+    sector: str = "paper"
+    stride: int = 10
+
+    def __post_init__(self) -> None:
+        if self.model not in MODELS:
+            raise ValueError(f"model must be one of {', '.join(MODELS)}, got {self.model!r}")
+        if self.objective not in OBJECTIVES:
+            raise ValueError(f"objective must be one of {', '.join(OBJECTIVES)}, got {self.objective!r}")
+        if self.sector not in SECTORS:
+            raise ValueError(f"sector must be one of {', '.join(SECTORS)}, got {self.sector!r}")
+        left, right = self.strip
+        if not left < right < 0:
+            raise ValueError(f"strip must satisfy a < b < 0, got {self.strip!r}")
+
+
+DEFAULT_DESIGN = DesignOptions()
+PAPER_STRIP_REDUCED = DesignOptions(strip=(-40.0, -2.0))
+PAPER_AS_PRINTED = DesignOptions(model="full", strip=(-40.0, -2.0), objective="feasibility")
+
+
+@dataclasses.dataclass(frozen=True)
+class Design:
+    """A synthesized and verified gain.
+
+    Attributes
+    ----------
+    reference : Reference
+    options : DesignOptions
+    K : (3, 8) gain on the error state ERROR_STATE_NAMES (zero wheel-speed columns
+        for the reduced model)
+    report : dict, JSON-ready: parameters, solver, eigenvalue checks, the paper's case
+    arrays : dict of ndarray, the export (vertices, A~(t), B~(t), ...)
+    """
+
+    reference: Reference
+    options: DesignOptions
+    K: np.ndarray
+    report: dict
+    arrays: dict
+
+
+def _design_model(lin: Linearization, options: DesignOptions):
+    k_sigma = lin.paper_slopes() if options.sector == "paper" else lin.sigma_jacobian
+    a, b = lin.closed_sector(k_sigma)
+    if options.model == "reduced":
+        a, b = reduce_wheels(a, b)
+        index = SLOW
+    else:
+        index = np.arange(len(ERROR_STATE_NAMES))
+    return a, b, index
+
+
+def _eigen_checks(polytope, design_gain, lin, gain, options, index):
+    vertex_poles = np.linalg.eigvals(polytope.A + polytope.B @ design_gain)
+    a_exact, b_exact = lin.exact()
+    traj_real = np.linalg.eigvals(a_exact + b_exact @ gain).real.max(axis=1)
+    left, right = options.strip
+    checks = {
+        "vertex_real_min": float(vertex_poles.real.min()),
+        "vertex_real_max": float(vertex_poles.real.max()),
+        "vertices_in_strip": bool(np.all((vertex_poles.real > left) & (vertex_poles.real < right))),
+        "trajectory_worst_real": float(traj_real.max()),
+        "trajectory_worst_time_s": float(lin.t[np.argmax(traj_real)]),
+    }
+    if options.model == "reduced":
+        slow_a, slow_b = reduce_wheels(a_exact, b_exact)
+        checks["trajectory_worst_real_slow"] = float(
+            np.linalg.eigvals(slow_a + slow_b @ gain[:, index]).real.max()
+        )
+    return checks, traj_real
+
+
+def _paper_case(reference, gain, params, limits):
+    run = simulate_tracking(reference, gain, PAPER_CASE_ERROR, params, limits)
+    after_2s = reference.t >= 2.0
+    lateral = np.abs(run.errors[after_2s, 6])
+    return {
+        "initial_error": {"dv0_mps": 0.3, "du0_mps": 0.3},
+        "status": ("ran", "diverged", "lost")[run.status],
+        "max_lateral_error_after_2s_m": float(np.nanmax(lateral)) if run.status == 0 else None,
+        "peak_abs_steer_rad": float(np.nanmax(np.abs(run.commands[:, 0]))),
+        "peak_abs_torque_nm": float(np.nanmax(np.abs(run.commands[:, 1:]))),
+    }
+
+
+def _synthesize_fresh(reference, params, options):
+    started = time.perf_counter()
+    lin = linearize(reference, params, stride=options.stride)
+    a, b, index = _design_model(lin, options)
+    names = [ERROR_STATE_NAMES[i] for i in index]
+    y_row, dv_col, dpsi_col = names.index("y_L"), names.index("dv"), names.index("dpsi")
+    typical = np.concatenate([TYPICAL_STATE[index], TYPICAL_INPUT])
+    polytope = build_polytope(a, b, names, INPUT_NAMES, typical, [(y_row, dv_col), (y_row, dpsi_col)])
+    synthesis = synthesize(polytope.A, polytope.B, options.strip, TYPICAL_STATE[index], TYPICAL_INPUT, options.objective)
+    gain = np.zeros((3, len(ERROR_STATE_NAMES)))
+    gain[:, index] = synthesis.K
+    checks, traj_real = _eigen_checks(polytope, synthesis.K, lin, gain, options, index)
+    a_exact, b_exact = lin.exact()
+    report = {
+        "maneuver": dataclasses.asdict(reference.spec),
+        "design": dataclasses.asdict(options),
+        "design_states": names,
+        "vertices": polytope.vertex_count,
+        "parameters": [
+            {"entry": label, "lower": float(lo), "upper": float(hi), "score": None if np.isnan(s) else float(s)}
+            for label, lo, hi, s in zip(polytope.labels, polytope.lower, polytope.upper, polytope.scores)
+        ],
+        "solver": synthesis.solver,
+        "status": synthesis.status,
+        "solve_time_s": synthesis.solve_time_s,
+        "design_time_s": time.perf_counter() - started,
+        "gain_bound_scaled": synthesis.gain_bound,
+        "gain_norm": float(np.linalg.norm(gain, 2)),
+        "eigenvalues": checks,
+    }
+    arrays = {
+        "K": gain,
+        "K_design": synthesis.K,
+        "A_vertices": polytope.A,
+        "B_vertices": polytope.B,
+        "t": lin.t,
+        "A_traj": a_exact,
+        "B_traj": b_exact,
+        "trajectory_worst_real": traj_real,
+        "slopes": lin.slopes,
+        "paper_slopes": lin.paper_slopes(),
+    }
+    return gain, report, arrays
+
+
+def design_controller(
+    spec: ManeuverSpec | None = None,
+    params: VehicleParams | None = None,
+    options: DesignOptions = DEFAULT_DESIGN,
+    limits: ActuatorLimits | None = None,
+    use_cache: bool = True,
+) -> Design:
+    """Reference, synthesis and verification for `spec`; from the disk cache when possible.
+
+    Raises
+    ------
+    control.synthesis.SynthesisInfeasible
+        The LMIs have no solution for the requested region.
+    RuntimeError
+        No reference maneuver reaches the requested offset.
+    """
+    spec = spec or ManeuverSpec()
+    params = params or VehicleParams()
+    limits = limits or ActuatorLimits()
+    started = time.perf_counter()
+    reference = reference_maneuver(spec, params, use_cache=use_cache)
+    key = cache.cache_key("design", spec=spec, params=params, options=options)
+    stored = cache.load(key) if use_cache else None
+    if stored is not None:
+        report = json.loads(str(stored.pop("report_json")))
+        arrays = stored
+        gain = arrays["K"]
+        report["from_cache"] = True
+    else:
+        gain, report, arrays = _synthesize_fresh(reference, params, options)
+        cache.store(key, {**arrays, "report_json": np.array(json.dumps(report))})
+        report["from_cache"] = False
+    report["paper_case"] = _paper_case(reference, gain, params, limits)
+    report["total_time_s"] = time.perf_counter() - started
+    return Design(reference, options, gain, report, arrays)

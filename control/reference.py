@@ -1,0 +1,170 @@
+"""The open-loop avoidance reference (paper section II-C, "reference trajectory").
+
+A double lane change with zero wheel torque: the steering is one sine period,
+a half-sine lobe towards the avoidance side then one back, with the two lobe
+amplitudes found by shooting on the nonlinear model so that the car ends
+`offset_m` to the side with its heading back to zero. The paper's case is
+70 km/h, 6 m, to the left (+y in our frame).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from scipy.optimize import root
+
+from vehicle import VehicleParams, free_rolling_state, lft_terms, simulate
+
+from . import cache
+
+SIDES = ("left", "right")
+
+
+@dataclasses.dataclass(frozen=True)
+class ManeuverSpec:
+    """What determines a reference maneuver.
+
+    Attributes
+    ----------
+    speed_kmh : float
+        Entry speed [km/h]; the car starts free rolling, straight, at y = 0.
+    offset_m : float
+        Lateral displacement at the end [m], > 0.
+    side : str
+        "left" (+y) or "right" (-y).
+    start_s, period_s, duration_s : float
+        Steering start, sine period (both lobes), total length of the reference [s].
+    dt_s : float
+        Integration step of the reference [s]; closed loops run at this step.
+    """
+
+    speed_kmh: float = 70.0
+    offset_m: float = 6.0
+    side: str = "left"
+    start_s: float = 0.5
+    period_s: float = 3.0
+    duration_s: float = 6.0
+    dt_s: float = 1e-3
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.speed_kmh) and 10.0 <= self.speed_kmh <= 200.0):
+            raise ValueError(f"speed_kmh must lie in [10, 200], got {self.speed_kmh!r}")
+        if not (math.isfinite(self.offset_m) and 0.0 < self.offset_m <= 12.0):
+            raise ValueError(f"offset_m must lie in (0, 12], got {self.offset_m!r}")
+        if self.side not in SIDES:
+            raise ValueError(f"side must be one of {', '.join(SIDES)}, got {self.side!r}")
+        if not (0.0 <= self.start_s and self.period_s > 0.0 and self.start_s + self.period_s <= self.duration_s):
+            raise ValueError("the steering (start_s + period_s) must end within duration_s")
+        if not 0.0 < self.dt_s <= 0.01:
+            raise ValueError(f"dt_s must lie in (0, 0.01], got {self.dt_s!r}")
+
+    @property
+    def sign(self) -> float:
+        return 1.0 if self.side == "left" else -1.0
+
+    @property
+    def steps(self) -> int:
+        return int(round(self.duration_s / self.dt_s))
+
+
+@dataclasses.dataclass(frozen=True)
+class Reference:
+    """A reference trajectory T(t): states, inputs and saturations along it.
+
+    Attributes
+    ----------
+    spec : ManeuverSpec
+    amplitudes_rad : ndarray (2,)
+        Steering amplitudes of the first and second lobe (signed).
+    t : ndarray (T + 1,)
+        Time [s].
+    states : ndarray (T + 1, 8)
+        x0(t), including the pose (x0, y0, psi0).
+    inputs : ndarray (T + 1, 3)
+        u0(t); the last row repeats the one before (held).
+    sigma, h, xdot : ndarray (T + 1, 6), (T + 1, 6), (T + 1, 8)
+        sigma0(t), h0(t) and x0'(t) (eq. 11-13) at each state.
+    """
+
+    spec: ManeuverSpec
+    amplitudes_rad: np.ndarray
+    t: np.ndarray
+    states: np.ndarray
+    inputs: np.ndarray
+    sigma: np.ndarray
+    h: np.ndarray
+    xdot: np.ndarray
+
+    @property
+    def peak_lateral_accel_mps2(self) -> float:
+        ay = self.xdot[:, 1] + self.states[:, 2] * self.states[:, 0]
+        return float(np.max(np.abs(ay)))
+
+
+def steering_profile(t, amplitudes, start_s, period_s):
+    """One sine period from `start_s`: the first half-lobe scaled by amplitudes[0], the second by amplitudes[1].
+
+    With both amplitudes positive the car steers left, then right.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    phase = (t - start_s) / period_s
+    wave = np.sin(2.0 * np.pi * phase)
+    first = (phase >= 0.0) & (phase < 0.5)
+    second = (phase >= 0.5) & (phase < 1.0)
+    return np.where(first, amplitudes[0] * wave, 0.0) + np.where(second, amplitudes[1] * wave, 0.0)
+
+
+def _inputs(spec: ManeuverSpec, amplitudes) -> np.ndarray:
+    t = spec.dt_s * np.arange(spec.steps)
+    steer = steering_profile(t, amplitudes, spec.start_s, spec.period_s)
+    return np.stack([steer, np.zeros_like(steer), np.zeros_like(steer)], axis=1)
+
+
+def _shoot(spec: ManeuverSpec, params: VehicleParams) -> np.ndarray:
+    x0 = free_rolling_state(spec.speed_kmh / 3.6, params)
+    target = spec.sign * spec.offset_m
+
+    def miss(amplitudes):
+        end = simulate(x0, _inputs(spec, amplitudes), spec.dt_s, params).states[-1]
+        return np.array([end[6] - target, 10.0 * end[7]])  # 0.1 rad of heading weighs like 1 m
+
+    # A first guess from the linear response: y at the end scales with the amplitude.
+    probe = 0.01
+    y_probe = simulate(x0, _inputs(spec, [probe, probe]), spec.dt_s, params).states[-1, 6]
+    guess = probe * target / y_probe
+    solution = root(miss, [guess, guess], method="hybr", options={"xtol": 1e-12})
+    residual = miss(solution.x)
+    if not (solution.success or np.max(np.abs(residual)) < 1e-6):
+        raise RuntimeError(f"reference shooting did not converge: {solution.message} (miss {residual})")
+    if np.max(np.abs(residual)) > 1e-5:
+        raise RuntimeError(f"reference shooting ended {residual[0]:.3g} m / {residual[1] / 10:.3g} rad off target")
+    return solution.x
+
+
+def reference_maneuver(spec: ManeuverSpec | None = None, params: VehicleParams | None = None, use_cache=True):
+    """The reference for `spec` on the car `params`, from the disk cache when possible.
+
+    Raises RuntimeError when no steering profile reaches the target (e.g. an offset
+    beyond what the tires can give in the time allowed).
+    """
+    spec = spec or ManeuverSpec()
+    params = params or VehicleParams()
+    key = cache.cache_key("reference", spec=spec, params=params)
+    stored = cache.load(key) if use_cache else None
+    if stored is not None:
+        amplitudes = stored["amplitudes_rad"]
+    else:
+        amplitudes = _shoot(spec, params)
+        cache.store(key, {"amplitudes_rad": amplitudes})
+    return _build(spec, params, amplitudes)
+
+
+def _build(spec: ManeuverSpec, params: VehicleParams, amplitudes) -> Reference:
+    inputs = _inputs(spec, amplitudes)
+    x0 = free_rolling_state(spec.speed_kmh / 3.6, params)
+    run = simulate(x0, inputs, spec.dt_s, params)
+    held = np.vstack([inputs, inputs[-1:]])
+    terms = lft_terms(run.states, held, params)
+    return Reference(spec, np.asarray(amplitudes), run.t, run.states, held, terms["sigma"], terms["h"], terms["xdot"])

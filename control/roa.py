@@ -1,0 +1,158 @@
+"""Empirical region of attraction (paper section IV): a grid of initial errors (dv0, du0).
+
+Each grid point starts the nonlinear car at x0(0) + [dv0, du0, 0, ...] and runs
+the closed loop, with the actuator limits, over the whole reference. Criterion:
+a run has *converged* when it never diverged and, at the end of the reference,
+every error is inside `CONVERGENCE_BOX` (a few centimetres and hundredths of a
+radian: back on the reference, not merely bounded). A run that spins or leaves
+the corridor is stopped early as *lost* (control.feedback.track).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+
+from vehicle import VehicleParams
+
+from .feedback import DIVERGED, LOST, RAN, ActuatorLimits, _ticks, track_batch
+
+#: |error| bounds at the end of the horizon: dv, du (m/s), dr (rad/s), x_L, y_L (m), d psi (rad).
+CONVERGENCE_BOX = {"v": 0.05, "u": 0.05, "r": 0.01, "x_L": 0.2, "y_L": 0.05, "psi": 0.01}
+_BOX_INDEX = {"v": 0, "u": 1, "r": 2, "x_L": 5, "y_L": 6, "psi": 7}
+
+
+@dataclasses.dataclass(frozen=True)
+class RegionOfAttraction:
+    """Outcome of a grid study.
+
+    Attributes
+    ----------
+    dv0, du0 : (N*N,) initial errors [m/s]
+    converged, diverged, lost, limit_hit : (N*N,) bool
+    final_error : (N*N, 8) error at the end of the horizon (NaN when diverged)
+    wall_time_s : float
+    """
+
+    dv0: np.ndarray
+    du0: np.ndarray
+    converged: np.ndarray
+    diverged: np.ndarray
+    lost: np.ndarray
+    limit_hit: np.ndarray
+    final_error: np.ndarray
+    horizon_s: float
+    wall_time_s: float
+
+    @property
+    def converged_fraction(self) -> float:
+        return float(self.converged.mean())
+
+    @property
+    def largest_converged_square_mps(self) -> float:
+        """Largest M on the grid with every point |dv0| <= M, |du0| <= M converged (0 if the centre fails)."""
+        radius = np.maximum(np.abs(self.dv0), np.abs(self.du0))
+        failed = radius[~self.converged]
+        levels = np.unique(radius)
+        inside = levels[levels < failed.min()] if failed.size else levels
+        return float(inside.max()) if inside.size else 0.0
+
+    def summary(self) -> dict:
+        return {
+            "grid_points": int(self.dv0.size),
+            "horizon_s": self.horizon_s,
+            "converged_fraction": self.converged_fraction,
+            "largest_converged_square_mps": self.largest_converged_square_mps,
+            "diverged_points": int(self.diverged.sum()),
+            "lost_points": int(self.lost.sum()),
+            "limit_hit_points": int(self.limit_hit.sum()),
+            "wall_time_s": self.wall_time_s,
+        }
+
+
+def converged_mask(final_error, status):
+    """Apply the convergence criterion of the module docstring to batched outcomes."""
+    ok = status == RAN
+    for name, bound in CONVERGENCE_BOX.items():
+        with np.errstate(invalid="ignore"):
+            ok &= np.abs(final_error[:, _BOX_INDEX[name]]) <= bound
+    return ok
+
+
+def region_of_attraction(
+    reference, gain, params: VehicleParams, grid=33, range_mps=3.0, limits=None, control_dt=None, progress=None
+) -> RegionOfAttraction:
+    """Run the grid study on a `grid` x `grid` lattice spanning [-range_mps, range_mps]^2.
+
+    `progress(done, total)`, if given, is called after each chunk of grid points.
+    """
+    if not (isinstance(grid, int) and grid >= 2):
+        raise ValueError(f"grid must be an integer >= 2, got {grid!r}")
+    if not range_mps > 0.0:
+        raise ValueError(f"range must be positive, got {range_mps!r}")
+    limits = limits or ActuatorLimits()
+    dt = reference.spec.dt_s
+    per_tick = _ticks(control_dt or dt, dt)
+    axis = np.linspace(-range_mps, range_mps, grid)
+    dv0, du0 = (a.ravel() for a in np.meshgrid(axis, axis, indexing="ij"))
+    starts = np.repeat(reference.states[:1], dv0.size, axis=0)
+    starts[:, 0] += dv0
+    starts[:, 1] += du0
+    status = np.empty(dv0.size, dtype=np.int64)
+    limit_hit = np.empty(dv0.size, dtype=np.bool_)
+    final_error = np.empty((dv0.size, starts.shape[1]))
+    started = time.perf_counter()
+    gain = np.ascontiguousarray(gain, dtype=np.float64)
+    chunk = 128
+    for first in range(0, dv0.size, chunk):
+        part = slice(first, min(first + chunk, dv0.size))
+        track_batch(
+            starts[part],
+            reference.states,
+            reference.inputs,
+            gain,
+            limits.as_array(),
+            per_tick,
+            dt,
+            params.kernel_array,
+            status[part],
+            limit_hit[part],
+            final_error[part],
+        )
+        if progress is not None:
+            progress(part.stop, dv0.size)
+    elapsed = time.perf_counter() - started
+    return RegionOfAttraction(
+        dv0,
+        du0,
+        converged_mask(final_error, status),
+        status == DIVERGED,
+        status == LOST,
+        limit_hit,
+        final_error,
+        float(reference.t[-1]),
+        elapsed,
+    )
+
+
+def write_csv(roa: RegionOfAttraction, path) -> None:
+    """One row per grid point: initial errors, outcome, and the final errors."""
+    header = "dv0_mps,du0_mps,converged,diverged,lost,limit_hit,final_dv_mps,final_du_mps,final_y_L_m,final_dpsi_rad"
+    rows = np.column_stack(
+        [
+            roa.dv0,
+            roa.du0,
+            roa.converged,
+            roa.diverged,
+            roa.lost,
+            roa.limit_hit,
+            roa.final_error[:, 0],
+            roa.final_error[:, 1],
+            roa.final_error[:, 6],
+            roa.final_error[:, 7],
+        ]
+    )
+    fmt = ["%.6g", "%.6g", "%d", "%d", "%d", "%d", "%.6g", "%.6g", "%.6g", "%.6g"]
+    np.savetxt(path, rows, delimiter=",", header=header, comments="", fmt=fmt)

@@ -1,0 +1,1 @@
+"""Traffic scenarios around the nonlinear ego, and the `swerve` command line."""
