@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import time
 
+import numba
 import numpy as np
 
 from vehicle import VehicleParams
@@ -105,22 +106,23 @@ def region_of_attraction(
     final_error = np.empty((dv0.size, starts.shape[1]))
     started = time.perf_counter()
     gain = np.ascontiguousarray(gain, dtype=np.float64)
-    chunk = 128
+    chunk = max(64, dv0.size // 8)  # a few progress updates; each chunk runs in parallel
     for first in range(0, dv0.size, chunk):
         part = slice(first, min(first + chunk, dv0.size))
-        track_batch(
-            starts[part],
-            reference.states,
-            reference.inputs,
-            gain,
-            limits.as_array(),
-            per_tick,
-            dt,
-            params.kernel_array,
-            status[part],
-            limit_hit[part],
-            final_error[part],
-        )
+        with numba.parallel_chunksize(1):  # runs differ in length (lost ones stop early): balance them
+            track_batch(
+                starts[part],
+                reference.states,
+                reference.inputs,
+                gain,
+                limits.as_array(),
+                per_tick,
+                dt,
+                params.kernel_array,
+                status[part],
+                limit_hit[part],
+                final_error[part],
+            )
         if progress is not None:
             progress(part.stop, dv0.size)
     elapsed = time.perf_counter() - started

@@ -1,0 +1,93 @@
+"""Vehicle-model benchmark (run by hand): derivative cost, 6 s runs at 1 ms, single and batch of 1000.
+
+    python benchmarks/vehicle.py
+
+The baseline, measured in the same run, is the very same code interpreted by
+Python (NUMBA_DISABLE_JIT=1 in a child process), on a shorter run extrapolated
+per step. Targets (2-core machine): single 6 s run <= 0.1 s, 1000 runs <= 20 s.
+"""
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from vehicle import VehicleParams, derivatives, free_rolling_state, simulate  # noqa: E402
+
+DT, DURATION = 1e-3, 6.0
+
+
+def steering_inputs(steps):
+    t = DT * np.arange(steps)
+    phase = (t - 0.5) / 3.0
+    steer = np.where((phase > 0) & (phase < 1), 0.042 * np.sin(2 * np.pi * phase), 0.0)
+    return np.stack([steer, np.zeros_like(t), np.zeros_like(t)], axis=1)
+
+
+def best_of(repeats, function):
+    times = []
+    for _ in range(repeats):
+        started = time.perf_counter()
+        function()
+        times.append(time.perf_counter() - started)
+    return min(times)
+
+
+def interpreted_step_cost(steps):
+    code = (
+        "import sys, time; sys.path.insert(0, %r);"
+        "from benchmarks.vehicle import steering_inputs, DT;"
+        "from vehicle import VehicleParams, free_rolling_state, simulate;"
+        "p = VehicleParams(); u = steering_inputs(%d); x = free_rolling_state(70/3.6, p);"
+        "t0 = time.perf_counter(); simulate(x, u, DT, p); print((time.perf_counter() - t0) / %d)"
+    ) % (str(Path(__file__).resolve().parents[1]), steps, steps)
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def main():
+    params = VehicleParams()
+    x0 = free_rolling_state(70 / 3.6, params)
+    steps = int(DURATION / DT)
+    inputs = steering_inputs(steps)
+    simulate(x0, inputs[:10], DT, params)  # compile
+    derivatives(x0, inputs[0], params)
+    batch_states = np.tile(x0, (1000, 1))
+    derivatives(batch_states, inputs[0], params)
+
+    call_single = best_of(2000, lambda: derivatives(x0, inputs[1000], params))
+    call_batch = best_of(50, lambda: derivatives(batch_states, inputs[1000], params))
+    single_run = best_of(5, lambda: simulate(x0, inputs, DT, params))
+    per_eval = single_run / (4 * steps)
+    batch_run = best_of(1, lambda: simulate(batch_states, inputs, DT, params))
+    baseline_step = interpreted_step_cost(300)
+    results = {
+        "derivatives_call_single_us": call_single * 1e6,
+        "derivatives_call_batch1000_us_per_state": call_batch / 1000 * 1e6,
+        "rk4_stage_in_loop_us": per_eval * 1e6,
+        "single_6s_run_s": single_run,
+        "single_real_time_factor": DURATION / single_run,
+        "batch1000_6s_runs_s": batch_run,
+        "interpreted_baseline_6s_run_s": baseline_step * steps,
+        "speedup_vs_interpreted": baseline_step * steps / single_run,
+    }
+    print(f"derivatives(), one state (incl. Python call)  {results['derivatives_call_single_us']:8.2f} us")
+    print(f"derivatives(), batch of 1000, per state       {results['derivatives_call_batch1000_us_per_state']:8.3f} us")
+    print(f"one RK4 stage inside the compiled loop        {results['rk4_stage_in_loop_us']:8.3f} us")
+    print(f"6 s steering run at 1 ms, single              {single_run:8.4f} s  (target <= 0.1 s; {DURATION / single_run:.0f}x real time)")
+    print(f"6 s steering run at 1 ms, batch of 1000       {batch_run:8.2f} s  (target <= 20 s)")
+    print(f"same run interpreted (NUMBA_DISABLE_JIT=1)    {baseline_step * steps:8.2f} s  (extrapolated from 300 steps)")
+    print(f"ratio interpreted / compiled                  {results['speedup_vs_interpreted']:8.0f}x")
+    if "--json" in sys.argv:
+        print(json.dumps(results))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,68 @@
+"""The LPV feedback on the nonlinear model: the paper's case, invariance, negative controls, limits."""
+
+import numpy as np
+import pytest
+
+from control.design import PAPER_CASE_ERROR
+from control.feedback import ActuatorLimits, simulate_tracking
+
+
+def _within_limits(commands, limits, tick_s):
+    steer, front, rear = commands.T
+    assert np.all(np.abs(steer) <= limits.steer_max_rad + 1e-12)
+    assert np.all(np.abs(np.diff(steer)) <= limits.steer_rate_max_radps * tick_s + 1e-12)
+    assert np.all((front >= limits.tau_front_nm[0]) & (front <= limits.tau_front_nm[1]))
+    assert np.all((rear >= limits.tau_rear_nm[0]) & (rear <= limits.tau_rear_nm[1]))
+
+
+def test_time_varying_closed_loop_is_stable_along_the_reference(default_design):
+    worst = default_design.report["eigenvalues"]["trajectory_worst_real"]
+    assert worst < default_design.options.strip[1] * 0.9
+
+
+def test_zero_initial_error_stays_exactly_on_the_reference(default_design, params):
+    run = simulate_tracking(default_design.reference, default_design.K, np.zeros(8), params)
+    assert np.max(np.abs(run.errors)) == 0.0
+
+
+def test_paper_case_converges_within_the_actuator_limits(default_design, params):
+    limits = ActuatorLimits()
+    run = simulate_tracking(default_design.reference, default_design.K, PAPER_CASE_ERROR, params, limits)
+    assert run.status == 0
+    after_2s = run.t >= 2.0
+    assert np.max(np.abs(run.errors[after_2s, 6])) < 0.05
+    assert np.max(np.abs(run.errors[-1, :3])) < 0.01
+    _within_limits(run.commands, limits, default_design.reference.spec.dt_s)
+    assert np.max(np.abs(run.commands[:, 0])) < 0.5 * limits.steer_max_rad
+
+
+def test_open_loop_reference_does_not_recover_from_the_paper_case(default_design, params):
+    run = simulate_tracking(default_design.reference, np.zeros((3, 8)), PAPER_CASE_ERROR, params)
+    # Without feedback the initial lateral speed error alone drifts the car sideways.
+    assert np.abs(run.errors[-1, 6]) > 0.5
+
+
+def test_paper_as_printed_design_fails_on_the_nonlinear_model(paper_as_printed, params):
+    run = simulate_tracking(paper_as_printed.reference, paper_as_printed.K, PAPER_CASE_ERROR, params)
+    final_lateral = np.abs(run.errors[np.isfinite(run.errors[:, 6]), 6][-1])
+    assert run.status != 0 or final_lateral > 0.5
+
+
+def test_steering_rate_limit_is_enforced(default_design, params):
+    limits = ActuatorLimits(steer_rate_max_radps=0.05)
+    error = np.zeros(8)
+    error[1] = 1.0
+    run = simulate_tracking(default_design.reference, default_design.K, error, params, limits)
+    _within_limits(run.commands[np.all(np.isfinite(run.commands), axis=1)], limits, default_design.reference.spec.dt_s)
+
+
+def test_rear_drive_demand_goes_to_the_front_axle(default_design, params):
+    error = np.zeros(8)
+    error[0] = -1.0  # too slow: the controller asks for drive torque
+    shared = simulate_tracking(default_design.reference, default_design.K, error, params)
+    clipped = simulate_tracking(
+        default_design.reference, default_design.K, error, params, ActuatorLimits(rear_excess_to_front=False)
+    )
+    assert np.all(shared.commands[:, 2] <= 0.0)
+    assert shared.commands[0, 1] > clipped.commands[0, 1]
+    assert abs(shared.errors[-1, 0]) < 0.05

@@ -1,0 +1,69 @@
+"""The LFT linearization (eq. 14, 15) against finite differences of the nonlinear model."""
+
+import numpy as np
+import pytest
+
+from control.linearize import linearize, reduce_wheels
+from vehicle import derivatives
+
+
+@pytest.fixture(scope="module")
+def linearization(paper_reference, params):
+    return linearize(paper_reference, params, stride=100)
+
+
+def _finite_difference_jacobians(state, inputs, params):
+    a = np.empty((8, 8))
+    b = np.empty((8, 3))
+    for j, step in enumerate([1e-5, 1e-5, 1e-6, 1e-4, 1e-4, 1e-3, 1e-3, 1e-7]):
+        e = np.zeros(8)
+        e[j] = step
+        a[:, j] = (derivatives(state + e, inputs, params) - derivatives(state - e, inputs, params)) / (2 * step)
+    for j, step in enumerate([1e-7, 1e-1, 1e-1]):
+        e = np.zeros(3)
+        e[j] = step
+        b[:, j] = (derivatives(state, inputs + e, params) - derivatives(state, inputs - e, params)) / (2 * step)
+    return a, b
+
+
+def test_exact_sector_closure_is_the_jacobian_of_the_model(linearization, paper_reference, params):
+    a_tilde, b_tilde = linearization.exact()
+    for k in range(0, linearization.t.size, 7):
+        i = int(round(linearization.t[k] / paper_reference.spec.dt_s))
+        a_fd, b_fd = _finite_difference_jacobians(paper_reference.states[i], paper_reference.inputs[i], params)
+        np.testing.assert_allclose(a_tilde[k], a_fd, rtol=1e-5, atol=1e-5 * np.abs(a_fd).max())
+        np.testing.assert_allclose(b_tilde[k], b_fd, rtol=1e-5, atol=1e-5 * np.abs(b_fd).max())
+
+
+def test_error_kinematics_are_the_exact_linearization(linearization, paper_reference):
+    a_tilde, _ = linearization.exact()
+    index = np.round(linearization.t / paper_reference.spec.dt_s).astype(int)
+    v, u, psi = (paper_reference.states[index, k] for k in (0, 1, 7))
+    np.testing.assert_allclose(a_tilde[:, 5, 0], np.cos(psi), atol=1e-8)
+    np.testing.assert_allclose(a_tilde[:, 6, 0], np.sin(psi), atol=1e-8)
+    np.testing.assert_allclose(a_tilde[:, 6, 1], np.cos(psi), atol=1e-8)
+    np.testing.assert_allclose(a_tilde[:, 6, 7], v * np.cos(psi) - u * np.sin(psi), rtol=1e-7)
+    np.testing.assert_allclose(a_tilde[:, 5, 7], -v * np.sin(psi) - u * np.cos(psi), atol=1e-6)
+    np.testing.assert_allclose(a_tilde[:, 7, 2], 1.0, atol=1e-9)
+
+
+def test_slopes_are_those_of_the_saturations(linearization):
+    slopes = linearization.slopes
+    assert np.all(slopes > 0.0) and np.all(slopes <= 1.0 + 1e-9)
+    # Normal loads: the logistic between 0 and mg/2 has slope 4e/(1+e)^2 with e = exp(-4(N-mg/4)/(mg/2)).
+    assert slopes[:, 0].max() < 1.0 and slopes[:, 0].min() > 0.9
+    midpoint = linearization.paper_slopes()
+    np.testing.assert_allclose(midpoint, 0.5 * (slopes.min(0) + slopes.max(0)))
+
+
+def test_singular_perturbation_on_a_known_system():
+    # Slow state s, fast state f: s' = -s + 2 f + u, f' = -100 f + 50 s + 10 u.
+    # With f' = 0: f = (50 s + 10 u)/100, so s' = (-1 + 1) s + (1 + 0.2) u.
+    a = np.zeros((8, 8))
+    b = np.zeros((8, 3))
+    a[0, 0], a[0, 3], a[3, 3], a[3, 0] = -1.0, 2.0, -100.0, 50.0
+    a[4, 4] = -100.0
+    b[0, 0], b[3, 0] = 1.0, 10.0
+    a_slow, b_slow = reduce_wheels(a, b)
+    assert a_slow[0, 0] == pytest.approx(0.0, abs=1e-12)
+    assert b_slow[0, 0] == pytest.approx(1.2, rel=1e-12)

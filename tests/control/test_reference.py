@@ -1,0 +1,38 @@
+"""The open-loop avoidance reference: shooting hits its targets; sides mirror; cache is faithful."""
+
+import numpy as np
+import pytest
+
+from control.reference import ManeuverSpec, reference_maneuver
+
+
+def test_paper_reference_ends_six_metres_left_heading_straight(paper_reference):
+    end = paper_reference.states[-1]
+    assert end[6] == pytest.approx(6.0, abs=1e-5)
+    assert end[7] == pytest.approx(0.0, abs=1e-6)
+    assert np.all(paper_reference.inputs[:, 1:] == 0.0), "the paper's reference has no wheel torque"
+    # Zero torque: the car only loses speed (drag, rolling resistance, tire scrub).
+    assert np.all(np.diff(paper_reference.states[:, 0]) <= 1e-12)
+    first, second = paper_reference.amplitudes_rad
+    assert first > 0 and second > 0, "left first, then right"
+
+
+def test_right_side_is_the_mirror_image(params, paper_reference):
+    right = reference_maneuver(ManeuverSpec(side="right"), params)
+    flip = np.array([1, -1, -1, 1, 1, 1, -1, -1])
+    np.testing.assert_allclose(right.states, paper_reference.states * flip, atol=1e-9)
+    np.testing.assert_allclose(right.amplitudes_rad, -paper_reference.amplitudes_rad, rtol=1e-6)
+
+
+def test_cached_reference_equals_a_fresh_one(params, paper_reference):
+    fresh = reference_maneuver(params=params, use_cache=False)
+    np.testing.assert_array_equal(fresh.states, paper_reference.states)
+
+
+@pytest.mark.parametrize(
+    "changes, message",
+    [({"speed_kmh": 5.0}, "speed_kmh"), ({"offset_m": -1.0}, "offset_m"), ({"side": "up"}, "side must be one of")],
+)
+def test_bad_specs_are_rejected(changes, message):
+    with pytest.raises(ValueError, match=message):
+        ManeuverSpec(**changes)

@@ -1,0 +1,35 @@
+"""Region of attraction: at least the paper's, and the square measure is right."""
+
+import numpy as np
+import pytest
+
+from control.roa import RegionOfAttraction, region_of_attraction
+
+
+def test_the_paper_region_converges(default_design, params):
+    # The paper reports |dv0| <= 0.4, |du0| <= 0.64 m/s; check a lattice over that box.
+    roa = region_of_attraction(default_design.reference, default_design.K, params, grid=5, range_mps=0.64)
+    inside = np.abs(roa.dv0) <= 0.4 + 1e-9
+    assert np.all(roa.converged[inside])
+
+
+def test_region_reaches_two_metres_per_second(default_design, params):
+    roa = region_of_attraction(default_design.reference, default_design.K, params, grid=9, range_mps=2.0)
+    assert roa.converged.all(), roa.summary()
+    assert roa.largest_converged_square_mps == pytest.approx(2.0)
+
+
+def test_open_loop_region_is_empty_but_for_the_centre(default_design, params):
+    roa = region_of_attraction(default_design.reference, np.zeros((3, 8)), params, grid=3, range_mps=1.0)
+    assert roa.converged.sum() == 1 and roa.converged[4]
+
+
+def test_largest_square_on_a_hand_made_grid():
+    axis = np.array([-2.0, -1.0, 0.0, 1.0, 2.0])
+    dv0, du0 = (a.ravel() for a in np.meshgrid(axis, axis, indexing="ij"))
+    converged = np.maximum(np.abs(dv0), np.abs(du0)) <= 1.0
+    converged[(dv0 == 2.0) & (du0 == 2.0)] = True  # an island outside does not count
+    empty = np.zeros_like(converged)
+    roa = RegionOfAttraction(dv0, du0, converged, empty, empty, empty, np.zeros((25, 8)), 6.0, 0.0)
+    assert roa.largest_converged_square_mps == 1.0
+    assert roa.converged_fraction == pytest.approx(10 / 25)

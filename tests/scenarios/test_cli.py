@@ -1,0 +1,69 @@
+"""The `swerve` command line: outputs, exports, bad input (exit 2, one line, no traceback)."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from scenarios.cli import main
+
+
+@pytest.mark.parametrize(
+    "argv, fragment",
+    [
+        (["synth", "--speed-kmh", "fast"], "--speed-kmh"),
+        (["synth", "--speed-kmh", "400"], "speed_kmh must lie in"),
+        (["synth", "--side", "up"], "--side"),
+        (["roa", "--grid", "0"], "--grid"),
+        (["synth", "--json", "/no/such/folder/report.json"], "does not exist"),
+        (["fly"], "invalid choice"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(argv, fragment, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert fragment in err
+    assert len(err.splitlines()) == 1
+
+
+def test_bad_input_in_a_real_process_shows_no_traceback():
+    done = subprocess.run(
+        [sys.executable, "-m", "scenarios.cli", "synth", "--offset-m", "-3"], capture_output=True, text=True
+    )
+    assert done.returncode == 2
+    assert "Traceback" not in done.stderr and len(done.stderr.strip().splitlines()) == 1
+
+
+def test_synth_exports_what_is_needed_to_check_the_claims(tmp_path, capsys):
+    export, report = tmp_path / "design.npz", tmp_path / "report.json"
+    assert main(["synth", "--export", str(export), "--json", str(report)]) == 0
+    with np.load(export, allow_pickle=False) as data:
+        assert data["K"].shape == (3, 8)
+        assert data["A_vertices"].shape[0] == 256
+        assert data["A_traj"].shape[1:] == (8, 8) and data["B_traj"].shape[1:] == (8, 3)
+        worst = np.linalg.eigvals(data["A_traj"] + data["B_traj"] @ data["K"]).real.max()
+    stored = json.loads(report.read_text())
+    assert worst == pytest.approx(stored["eigenvalues"]["trajectory_worst_real"], rel=1e-9)
+    assert "inside the strip" in capsys.readouterr().out
+
+
+def test_roa_writes_csv_png_and_json(tmp_path):
+    summary = tmp_path / "roa.json"
+    assert main(["roa", "--grid", "3", "--range", "1", "--out", str(tmp_path), "--json", str(summary)]) == 0
+    rows = np.genfromtxt(tmp_path / "roa.csv", delimiter=",", names=True)
+    assert rows.size == 9 and set(rows.dtype.names) >= {"dv0_mps", "du0_mps", "converged"}
+    assert (tmp_path / "roa.png").stat().st_size > 1000
+    data = json.loads(summary.read_text())
+    assert data["converged_fraction"] == pytest.approx(rows["converged"].mean())
+    assert "largest_converged_square_mps" in data
+
+
+def test_run_writes_a_summary(tmp_path):
+    assert main(["run", "--out", str(tmp_path)]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["status"] == "ran"
+    assert summary["max_lateral_error_after_2s_m"] < 0.05
+    for path in summary["outputs"]:
+        assert (tmp_path / path.split("/")[-1]).exists()
