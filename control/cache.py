@@ -12,12 +12,26 @@ import hashlib
 import json
 import os
 import tempfile
+import zipfile
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
-#: Bump when a change of code changes what a cached entry would contain.
+#: Bump to invalidate every entry by hand; the code itself is also hashed into each key.
 CACHE_VERSION = 1
+
+
+@lru_cache(maxsize=1)
+def code_digest() -> str:
+    """A hash of the source of the packages whose code determines cached results."""
+    root = Path(__file__).resolve().parents[1]
+    digest = hashlib.sha256()
+    for package in ("vehicle", "control"):
+        for path in sorted((root / package).glob("*.py")):
+            digest.update(path.name.encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
 
 
 def cache_dir() -> Path:
@@ -39,8 +53,10 @@ def _canonical(value):
 
 
 def cache_key(kind: str, **parts) -> str:
-    """A hex digest of `kind`, the cache version and `parts` (dataclasses, numbers, arrays)."""
-    text = json.dumps({"kind": kind, "version": CACHE_VERSION, "parts": _canonical(parts)}, sort_keys=True)
+    """A hex digest of `kind`, the cache version, the code and `parts` (dataclasses, numbers, arrays)."""
+    text = json.dumps(
+        {"kind": kind, "version": CACHE_VERSION, "code": code_digest(), "parts": _canonical(parts)}, sort_keys=True
+    )
     return f"{kind}-{hashlib.sha256(text.encode()).hexdigest()[:20]}"
 
 
@@ -50,7 +66,7 @@ def load(key: str) -> dict[str, np.ndarray] | None:
     try:
         with np.load(path, allow_pickle=False) as data:
             return {name: data[name] for name in data.files}
-    except (OSError, ValueError, EOFError):
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError):
         return None
 
 

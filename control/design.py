@@ -10,7 +10,7 @@ reduced model (wheel spin eliminated by singular perturbation: it is 40 times
 faster than anything the controller moves) and minimises the gain norm in the
 strip [-40, -1]. The right edge -1 instead of the paper's -2 was chosen on
 measurement: at -2 the gain is five times larger, saturates the tires and the
-actuators, and the region of attraction shrinks from about +-3 m/s to +-0.5 m/s
+actuators, and the region of attraction shrinks from about +-3 m/s to +-0.75 m/s
 (`swerve roa`, README table); at -1 the paper's case is still within 5 mm of the
 reference after 2 s.
 """
@@ -29,8 +29,8 @@ from . import cache
 from .feedback import ActuatorLimits, simulate_tracking
 from .linearize import SLOW, Linearization, linearize, reduce_wheels
 from .polytope import TYPICAL_INPUT, TYPICAL_STATE, build_polytope
-from .reference import ManeuverSpec, Reference, reference_maneuver
-from .synthesis import OBJECTIVES, synthesize
+from .reference import ManeuverSpec, Reference, reference_maneuver, straight_reference
+from .synthesis import OBJECTIVES, SynthesisInfeasible, synthesize
 
 ERROR_STATE_NAMES = ("dv", "du", "dr", "domega_f", "domega_r", "x_L", "y_L", "dpsi")
 MODELS = ("reduced", "full")
@@ -113,6 +113,7 @@ def _eigen_checks(polytope, design_gain, lin, gain, options, index):
     traj_real = np.linalg.eigvals(a_exact + b_exact @ gain).real.max(axis=1)
     left, right = options.strip
     checks = {
+        "linear_tv_log10_growth": _linear_time_varying_growth(lin.t, a_exact + b_exact @ gain),
         "vertex_real_min": float(vertex_poles.real.min()),
         "vertex_real_max": float(vertex_poles.real.max()),
         "vertices_in_strip": bool(np.all((vertex_poles.real > left) & (vertex_poles.real < right))),
@@ -125,6 +126,27 @@ def _eigen_checks(polytope, design_gain, lin, gain, options, index):
             np.linalg.eigvals(slow_a + slow_b @ gain[:, index]).real.max()
         )
     return checks, traj_real
+
+
+def _linear_time_varying_growth(t, closed_loop) -> float:
+    """log10 of |dx(T)| / |dx(0)| for the time-varying linear closed loop dx' = (A~(t) + B~(t) K) dx.
+
+    Frozen-time eigenvalues do not prove a time-varying system stable; this
+    simulates it (exact exponentials over each sample interval) from the
+    paper's initial error, norms taken in the scaled units of the synthesis.
+    """
+    from scipy.linalg import expm
+
+    dx = PAPER_CASE_ERROR / TYPICAL_STATE
+    start = np.linalg.norm(dx)
+    scaled = closed_loop * TYPICAL_STATE[None, None, :] / TYPICAL_STATE[None, :, None]
+    log_norm = 0.0
+    for k in range(t.size - 1):
+        dx = expm(scaled[k] * (t[k + 1] - t[k])) @ dx
+        size = np.linalg.norm(dx)
+        log_norm += np.log10(size)
+        dx /= size  # renormalised, so that a diverging design does not overflow
+    return float(log_norm - np.log10(start))
 
 
 def _paper_case(reference, gain, params, limits):
@@ -152,6 +174,12 @@ def _synthesize_fresh(reference, params, options):
     gain = np.zeros((3, len(ERROR_STATE_NAMES)))
     gain[:, index] = synthesis.K
     checks, traj_real = _eigen_checks(polytope, synthesis.K, lin, gain, options, index)
+    if not checks["vertices_in_strip"]:
+        raise SynthesisInfeasible(
+            f"the {synthesis.status} solution leaves some vertex poles outside the strip "
+            f"[{options.strip[0]:g}, {options.strip[1]:g}] (Re in [{checks['vertex_real_min']:.3g}, "
+            f"{checks['vertex_real_max']:.3g}])"
+        )
     a_exact, b_exact = lin.exact()
     report = {
         "maneuver": dataclasses.asdict(reference.spec),
@@ -203,10 +231,29 @@ def design_controller(
     """
     spec = spec or ManeuverSpec()
     params = params or VehicleParams()
-    limits = limits or ActuatorLimits()
-    started = time.perf_counter()
     reference = reference_maneuver(spec, params, use_cache=use_cache)
     key = cache.cache_key("design", spec=spec, params=params, options=options)
+    return design_on_reference(reference, key, params, options, limits, use_cache)
+
+
+def design_for_cruise(
+    speed_mps: float,
+    params: VehicleParams | None = None,
+    dt_s: float = 1e-3,
+    options: DesignOptions = DEFAULT_DESIGN,
+    use_cache: bool = True,
+) -> Design:
+    """The same synthesis on a straight, constant-speed reference: the nominal lane-keeping gain."""
+    params = params or VehicleParams()
+    reference = straight_reference(speed_mps, params, duration_s=2.0, dt_s=dt_s)
+    key = cache.cache_key("cruise-design", speed_mps=float(speed_mps), dt_s=dt_s, params=params, options=options)
+    return design_on_reference(reference, key, params, options, None, use_cache, check_paper_case=False)
+
+
+def design_on_reference(reference, key, params, options, limits=None, use_cache=True, check_paper_case=True):
+    """Synthesis and verification along `reference`, cached under `key`."""
+    limits = limits or ActuatorLimits()
+    started = time.perf_counter()
     stored = cache.load(key) if use_cache else None
     if stored is not None:
         report = json.loads(str(stored.pop("report_json")))
@@ -217,6 +264,7 @@ def design_controller(
         gain, report, arrays = _synthesize_fresh(reference, params, options)
         cache.store(key, {**arrays, "report_json": np.array(json.dumps(report))})
         report["from_cache"] = False
-    report["paper_case"] = _paper_case(reference, gain, params, limits)
+    if check_paper_case:
+        report["paper_case"] = _paper_case(reference, gain, params, limits)
     report["total_time_s"] = time.perf_counter() - started
     return Design(reference, options, gain, report, arrays)

@@ -85,17 +85,33 @@ def _apply_limits(command, previous_steer, tick_s, limits, out):
 
 
 RAN, DIVERGED, LOST = 0, 1, 2
+
+
+@numba.njit(cache=True)
+def init_actuator(command):
+    """Actuator memory at rest on `command` (3,): applied = command, previous steering = command[0]."""
+    actuator = np.empty(4)
+    actuator[:3] = command
+    actuator[3] = command[0]
+    return actuator
 LOST_HEADING_RAD = 1.0
 LOST_LATERAL_M = 10.0
 
 
 @numba.njit(cache=True)
-def track(x_init, ref_states, ref_inputs, gain, limits, per_tick, dt, p, states, commands):
+def track(x_init, ref_states, ref_inputs, gain, limits, per_tick, dt, p, states, commands, actuator):
     """Closed loop along a reference sampled at every integration step.
 
     ref_states/ref_inputs have T + 1 rows; T steps are run. `states` (T + 1, 8) and
     `commands` (T, 3) record the run when they have those lengths (pass (1, 8) and
-    (1, 3) arrays to record nothing). Returns (failed_step or -1, limit_hit, final_error (8,)).
+    (1, 3) arrays to record nothing). `actuator` (4,) is the actuator memory,
+    [applied delta, tau_f, tau_r, previous steering command], read at the start
+    and written at the end, so that a long run can be cut into blocks (`init_actuator`).
+
+    A run is stopped as lost when the car has spun (|d psi| > LOST_HEADING_RAD) or
+    left the corridor (|y_L| > LOST_LATERAL_M): it cannot come back onto the reference.
+    Returns (status, stop_step, limit_hit, final_error (8,)) with status RAN (0, ran
+    to the end), DIVERGED (1, non-finite state) or LOST (2).
     """
     steps = ref_inputs.shape[0] - 1
     record = states.shape[0] == steps + 1
@@ -104,8 +120,8 @@ def track(x_init, ref_states, ref_inputs, gain, limits, per_tick, dt, p, states,
     sigma = np.empty(N_SATURATIONS)
     x = x_init.copy()
     raw = np.empty(N_INPUTS)
-    applied = ref_inputs[0].copy()
-    previous_steer = ref_inputs[0, 0]
+    applied = actuator[:3].copy()
+    previous_steer = actuator[3]
     limit_hit = False
     ax = 0.0
     if record:
@@ -127,6 +143,8 @@ def track(x_init, ref_states, ref_inputs, gain, limits, per_tick, dt, p, states,
             if record:
                 states[k + 1 :] = np.nan
             return DIVERGED, k, limit_hit, np.full(N_STATES, np.nan)
+        actuator[:3] = applied
+        actuator[3] = previous_steer
         if record:
             states[k + 1] = x
         if abs(x[7] - ref_states[k + 1, 7]) > LOST_HEADING_RAD or abs(x[6] - ref_states[k + 1, 6]) > LOST_LATERAL_M:
@@ -144,7 +162,8 @@ def track_batch(x_inits, ref_states, ref_inputs, gain, limits, per_tick, dt, p, 
         no_states = np.empty((1, N_STATES))
         no_commands = np.empty((1, N_INPUTS))
         status[n], _, limit_hit[n], final_error[n] = track(
-            x_inits[n], ref_states, ref_inputs, gain, limits, per_tick, dt, p, no_states, no_commands
+            x_inits[n], ref_states, ref_inputs, gain, limits, per_tick, dt, p, no_states, no_commands,
+            init_actuator(ref_inputs[0]),
         )
 
 
@@ -213,6 +232,7 @@ def simulate_tracking(reference, gain, initial_error, params: VehicleParams, lim
         params.kernel_array,
         states,
         commands,
+        init_actuator(reference.inputs[0]),
     )
     stopped_at = stop * dt if status != RAN else math.nan
     return ClosedLoopRun(reference.t, states, reference.states, commands, int(status), stopped_at, bool(hit))

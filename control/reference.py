@@ -15,7 +15,7 @@ import math
 import numpy as np
 from scipy.optimize import root
 
-from vehicle import VehicleParams, free_rolling_state, lft_terms, simulate
+from vehicle import VehicleParams, derivatives, free_rolling_state, lft_terms, simulate
 
 from . import cache
 
@@ -159,6 +159,41 @@ def reference_maneuver(spec: ManeuverSpec | None = None, params: VehicleParams |
         amplitudes = _shoot(spec, params)
         cache.store(key, {"amplitudes_rad": amplitudes})
     return _build(spec, params, amplitudes)
+
+
+def cruise_inputs(speed_mps: float, params: VehicleParams) -> tuple[np.ndarray, np.ndarray]:
+    """Straight driving at constant speed: the steady state (8,) and the inputs (3,) holding it.
+
+    The front axle drives against drag and rolling resistance (the rear only
+    brakes); the wheel speeds include the small drive slip. Solved on the
+    nonlinear model (v' = omega_f' = omega_r' = 0).
+    """
+    state = free_rolling_state(speed_mps, params)
+
+    def residual(z):
+        trial = state.copy()
+        trial[3], trial[4] = z[0], z[1]
+        return derivatives(trial, np.array([0.0, z[2], 0.0]), params)[[0, 3, 4]]
+
+    resist = 0.5 * params.air_density * params.drag_area * speed_mps**2 + params.rolling_coeff * params.mass * params.g
+    solution = root(residual, [state[3], state[4], resist * params.wheel_radius], method="hybr", tol=1e-12)
+    if not solution.success:
+        raise RuntimeError(f"no steady cruise at {speed_mps:.2f} m/s: {solution.message}")
+    state[3], state[4] = solution.x[0], solution.x[1]
+    return state, np.array([0.0, solution.x[2], 0.0])
+
+
+def straight_reference(speed_mps: float, params: VehicleParams, duration_s: float, dt_s: float) -> Reference:
+    """Constant-speed straight driving along y = 0 (the nominal lane-keeping reference)."""
+    state, inputs = cruise_inputs(speed_mps, params)
+    steps = int(round(duration_s / dt_s))
+    t = dt_s * np.arange(steps + 1)
+    states = np.repeat(state[None], steps + 1, axis=0)
+    states[:, 5] = speed_mps * t
+    held = np.repeat(inputs[None], steps + 1, axis=0)
+    terms = lft_terms(states, held, params)
+    spec = ManeuverSpec(speed_kmh=speed_mps * 3.6, offset_m=1.0, start_s=0.0, period_s=duration_s, duration_s=duration_s, dt_s=dt_s)
+    return Reference(spec, np.zeros(2), t, states, held, terms["sigma"], terms["h"], terms["xdot"])
 
 
 def _build(spec: ManeuverSpec, params: VehicleParams, amplitudes) -> Reference:

@@ -83,6 +83,10 @@ def synthesize(vertices_a, vertices_b, strip, state_scale, input_scale, objectiv
         raise ValueError(f"objective must be one of {', '.join(OBJECTIVES)}, got {objective!r}")
     started = time.perf_counter()
     count, n, m = vertices_b.shape
+    # Identical vertices (parameters that do not vary, e.g. on a straight reference) add nothing.
+    stacked = np.concatenate([vertices_a, vertices_b], axis=2).reshape(count, -1)
+    _, first = np.unique(stacked, axis=0, return_index=True)
+    vertices_a, vertices_b = vertices_a[np.sort(first)], vertices_b[np.sort(first)]
     sx, su = np.asarray(state_scale, float), np.asarray(input_scale, float)
     a_scaled = vertices_a * sx[None, None, :] / sx[None, :, None]
     b_scaled = vertices_b * su[None, None, :] / sx[None, :, None]

@@ -1,4 +1,4 @@
-"""The `swerve` command line: run, synth, roa, figures.
+"""The `swerve` command line: run, list, maneuver, synth, roa, figures.
 
 Exit status: 0 the command ran (whatever the outcome it reports), 2 bad input
 (one line on stderr), 3 a numerical outcome that leaves nothing to report
@@ -14,6 +14,8 @@ import sys
 import time
 import traceback
 from pathlib import Path
+
+from .backend import BACKENDS
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_NUMERICAL = 0, 1, 2, 3
 
@@ -67,12 +69,25 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="swerve", description="Emergency collision-avoidance control in simulated traffic.")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    run = commands.add_parser("run", help="closed-loop avoidance maneuver; writes summary.json and plots")
-    _add_maneuver(run)
-    run.add_argument("--dv0", type=float, default=0.3, help="initial longitudinal speed error [m/s] (0.3)")
-    run.add_argument("--du0", type=float, default=0.3, help="initial lateral speed error [m/s] (0.3)")
-    run.add_argument("--controller", choices=("lpv", "open-loop"), default="lpv", help="lpv or open-loop (lpv)")
+    run = commands.add_parser("run", help="run a traffic scenario; writes summary.json, episode.npz, episode.mp4")
+    run.add_argument("scenario", nargs="?", default="highway-obstacle", help="library name or TOML path (highway-obstacle)")
+    run.add_argument("--backend", choices=BACKENDS, default="highway-env", help="traffic engine (highway-env)")
+    run.add_argument("--seed", type=int, help="traffic seed (the spec's traffic.seed)")
+    run.add_argument("--controller", choices=("lpv", "open-loop", "none"), help="override controller.kind")
+    run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a spec key (repeatable)")
     run.add_argument("--out", type=Path, help="output folder (a fresh one under ./runs/)")
+    run.add_argument("--no-video", action="store_true", help="do not record episode.mp4")
+
+    commands.add_parser("list", help="the scenario library, one line each")
+
+    maneuver = commands.add_parser(
+        "maneuver", help="the paper's maneuver in closed loop on the vehicle model alone; summary and plots"
+    )
+    _add_maneuver(maneuver)
+    maneuver.add_argument("--dv0", type=float, default=0.3, help="initial longitudinal speed error [m/s] (0.3)")
+    maneuver.add_argument("--du0", type=float, default=0.3, help="initial lateral speed error [m/s] (0.3)")
+    maneuver.add_argument("--controller", choices=("lpv", "open-loop"), default="lpv", help="lpv or open-loop (lpv)")
+    maneuver.add_argument("--out", type=Path, help="output folder (a fresh one under ./runs/)")
 
     synth = commands.add_parser("synth", help="synthesize the LPV gain and print the verification report")
     _add_maneuver(synth)
@@ -140,6 +155,10 @@ def _print_synth(report):
         f"trajectory   worst Re of A~(t)+B~(t)K on the full model: {eig['trajectory_worst_real']:+.3f} 1/s"
         f" at t = {eig['trajectory_worst_time_s']:.2f} s",
     ]
+    lines.append(
+        f"             time-varying linear closed loop from the paper's error: |dx(T)|/|dx(0)| = "
+        f"10^{eig['linear_tv_log10_growth']:+.1f}"
+    )
     if "trajectory_worst_real_slow" in eig:
         lines.append(f"             (slow dynamics, wheel spin eliminated: {eig['trajectory_worst_real_slow']:+.3f} 1/s)")
     lines.append(f"gain         ||K||_2 = {report['gain_norm']:.4g} (mixed units), scaled bound {report['gain_bound_scaled']:.4g}")
@@ -230,13 +249,61 @@ def _cmd_figures(args):
 
 
 def _cmd_run(args):
+    from .runner import run_episode
+    from .spec import load_scenario
+
+    overrides = list(args.set)
+    if args.controller:
+        overrides.append(f"controller.kind={args.controller}")
+    spec = load_scenario(args.scenario, overrides)
+    folder = _fresh_folder(args.out, spec.name)
+    result = run_episode(spec, args.backend, args.seed, folder, video=not args.no_video)
+    s = result.summary
+    if s["collided"]:
+        verdict = f"COLLISION with the {s['collided_with']}"
+    elif s["diverged"]:
+        verdict = f"ego {s['ego_status'].upper()}"
+    else:
+        verdict = "no collision"
+    clearance = s["min_clearance_obstacle_m"]
+    lines = [
+        f"{s['scenario']} on {s['backend']}, seed {s['seed']}, controller {s['controller']}: {verdict}",
+        f"  trigger    "
+        + (
+            f"at {s['trigger_time_s']:.2f} s, TTC {s['ttc_at_trigger_s']:.2f} s, side {s['side']}"
+            if s["triggered"] and s["ttc_at_trigger_s"] is not None
+            else (f"at {s['trigger_time_s']:.2f} s, side {s['side']}" if s["triggered"] else "none")
+        ),
+        "  obstacle   " + (f"closest {clearance:.2f} m" if clearance is not None else "none"),
+        f"  tracking   max |lateral error| {s['max_lateral_error_m'] * 100:.1f} cm, rms {s['rms_lateral_error_m'] * 100:.1f} cm",
+        f"  commands   max |steer| {s['max_abs_steer_rad']:.3f} rad, max |torque| {s['max_abs_torque_nm']:.0f} N m, "
+        f"peak lateral acceleration {s['peak_lateral_accel_mps2']:.2f} m/s^2",
+        f"  episode    {s['duration_s']:.2f} s simulated in {s['wall_time_s']:.1f} s; final lane {s['final_lane']}, "
+        f"{s['final_speed_kmh']:.1f} km/h" + ("; left the road" if s["offroad"] else ""),
+    ]
+    print("\n".join(lines))
+    for name in ("summary.json", "episode.npz", "episode.mp4"):
+        if (folder / name).exists():
+            print(f"wrote {folder / name}")
+    return EXIT_OK
+
+
+def _cmd_list(args):
+    from .spec import library_names, load_scenario
+
+    for name in library_names():
+        print(f"{name:<24} {load_scenario(name).description}")
+    return EXIT_OK
+
+
+def _cmd_maneuver(args):
     import numpy as np
 
     from control import figures
     from control.feedback import ActuatorLimits, simulate_tracking
     from vehicle import VehicleParams
 
-    folder = _fresh_folder(args.out, "run")
+    folder = _fresh_folder(args.out, "maneuver")
     started = time.perf_counter()
     design = _design(args)
     params = VehicleParams()
@@ -249,8 +316,7 @@ def _cmd_run(args):
     finite = np.isfinite(err[:, 6])
     after_2s = design.reference.t >= 2.0
     summary = {
-        "scenario": "paper-maneuver",
-        "backend": "none (vehicle model only; the traffic scenarios are not implemented yet)",
+        "scenario": "paper-maneuver (vehicle model only, no traffic engine)",
         "controller": args.controller,
         "design": args.design,
         "maneuver": design.report["maneuver"],
@@ -286,7 +352,14 @@ def _cmd_run(args):
     return EXIT_OK
 
 
-COMMANDS = {"run": _cmd_run, "synth": _cmd_synth, "roa": _cmd_roa, "figures": _cmd_figures}
+COMMANDS = {
+    "run": _cmd_run,
+    "list": _cmd_list,
+    "maneuver": _cmd_maneuver,
+    "synth": _cmd_synth,
+    "roa": _cmd_roa,
+    "figures": _cmd_figures,
+}
 
 
 def main(argv=None) -> int:

@@ -44,8 +44,3 @@ def default_design(params):
     return design_controller(params=params)
 
 
-@pytest.fixture(scope="session")
-def paper_as_printed(params):
-    from control.design import PAPER_AS_PRINTED, design_controller
-
-    return design_controller(params=params, options=PAPER_AS_PRINTED)

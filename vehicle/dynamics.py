@@ -210,8 +210,9 @@ def derivatives(state, inputs, params):
     Raises
     ------
     ValueError
-        Wrong shapes, NaN or inf in the arguments, or an algebraic loop that
-        did not converge (outside the model's validity, e.g. mu far above 2).
+        Wrong shapes, NaN or inf in the arguments.
+    RuntimeError
+        The algebraic loop did not converge (outside the model's validity).
     """
     states, ins, single = check_state_input(state, inputs)
     out = np.empty_like(states)
@@ -219,7 +220,7 @@ def derivatives(state, inputs, params):
     iterations = np.empty(states.shape[0], dtype=np.int64)
     _derivatives_batch(states, ins, params.kernel_array, out, ax, iterations)
     if np.any(iterations > AX_MAX_ITERATIONS):
-        raise ValueError("the load-transfer fixed point did not converge for some states")
+        raise RuntimeError("the load-transfer fixed point did not converge for some states")
     return out[0] if single else out
 
 

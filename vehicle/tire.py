@@ -64,7 +64,9 @@ def slips(v, u, r, omega_f, omega_r, delta, lf, lr, wheel_radius, speed_floor):
 def kissai_stiffnesses(kappa, alpha, load, mu, c_kappa, c_alpha):
     """Combined-slip stiffnesses (c*_kappa, c*_alpha) of eq. 5 with kappa*, alpha* of eq. 6.
 
-    They reduce to (c_kappa, c_alpha) in pure slip and fall as the other slip grows.
+    They reduce to (c_kappa, c_alpha) in pure slip and fall as the other slip grows
+    (but for Dugoff's 1/(1 - s) factor, which lets c*_alpha exceed c_alpha by a
+    fraction of a percent at small braking slip).
     A tire with (practically) no load has no stiffness: the formulas divide by
     grip^2, so grip = mu N below 1e-9 N is treated as zero.
     """
@@ -81,8 +83,11 @@ def kissai_stiffnesses(kappa, alpha, load, mu, c_kappa, c_alpha):
         load * c_kappa * mu * (4.0 * math.sqrt(s_kappa_sq) + grip * (kappa_star - 1.0)) / (4.0 * s_kappa_sq)
     )
     s_alpha_sq = alpha_star * alpha_star * c_alpha * c_alpha + c_kappa * c_kappa * kappa * kappa
+    # Eq. 5b is Dugoff's reduction written in his slip s, positive when braking (the
+    # paper's prose); our kappa is positive when driving (eq. 4), so s = -kappa here.
+    braking_slip = -kappa
     c_alpha_star = (
-        load * c_alpha * mu * (4.0 * math.sqrt(s_alpha_sq) + grip * (kappa - 1.0)) / (4.0 * s_alpha_sq)
+        load * c_alpha * mu * (4.0 * math.sqrt(s_alpha_sq) + grip * (braking_slip - 1.0)) / (4.0 * s_alpha_sq)
     )
     return c_kappa_star, c_alpha_star
 

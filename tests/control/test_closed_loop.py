@@ -16,8 +16,15 @@ def _within_limits(commands, limits, tick_s):
 
 
 def test_time_varying_closed_loop_is_stable_along_the_reference(default_design):
-    worst = default_design.report["eigenvalues"]["trajectory_worst_real"]
-    assert worst < default_design.options.strip[1] * 0.9
+    from control.design import _linear_time_varying_growth
+
+    eig = default_design.report["eigenvalues"]
+    assert eig["trajectory_worst_real"] < default_design.options.strip[1] * 0.9
+    # Simulated, not only frozen-time: the error decays by at least e^-1 per second over 6 s.
+    assert eig["linear_tv_log10_growth"] < -6 * np.log10(np.e) * 0.9
+    # Negative control: without feedback the position errors do not decay at all.
+    arrays = default_design.arrays
+    assert _linear_time_varying_growth(arrays["t"], arrays["A_traj"]) > -0.1
 
 
 def test_zero_initial_error_stays_exactly_on_the_reference(default_design, params):
@@ -40,12 +47,6 @@ def test_open_loop_reference_does_not_recover_from_the_paper_case(default_design
     run = simulate_tracking(default_design.reference, np.zeros((3, 8)), PAPER_CASE_ERROR, params)
     # Without feedback the initial lateral speed error alone drifts the car sideways.
     assert np.abs(run.errors[-1, 6]) > 0.5
-
-
-def test_paper_as_printed_design_fails_on_the_nonlinear_model(paper_as_printed, params):
-    run = simulate_tracking(paper_as_printed.reference, paper_as_printed.K, PAPER_CASE_ERROR, params)
-    final_lateral = np.abs(run.errors[np.isfinite(run.errors[:, 6]), 6][-1])
-    assert run.status != 0 or final_lateral > 0.5
 
 
 def test_steering_rate_limit_is_enforced(default_design, params):

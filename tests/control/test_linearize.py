@@ -47,13 +47,20 @@ def test_error_kinematics_are_the_exact_linearization(linearization, paper_refer
     np.testing.assert_allclose(a_tilde[:, 7, 2], 1.0, atol=1e-9)
 
 
-def test_slopes_are_those_of_the_saturations(linearization):
+def test_slopes_are_those_of_the_saturations(linearization, paper_reference, params):
     slopes = linearization.slopes
     assert np.all(slopes > 0.0) and np.all(slopes <= 1.0 + 1e-9)
-    # Normal loads: the logistic between 0 and mg/2 has slope 4e/(1+e)^2 with e = exp(-4(N-mg/4)/(mg/2)).
-    assert slopes[:, 0].max() < 1.0 and slopes[:, 0].min() > 0.9
-    midpoint = linearization.paper_slopes()
-    np.testing.assert_allclose(midpoint, 0.5 * (slopes.min(0) + slopes.max(0)))
+    index = np.round(linearization.t / paper_reference.spec.dt_s).astype(int)
+    # Loads: the logistic between 0 and B = mg/2 is B / (1 + e) with e = exp(-4 (N - B/2) / B),
+    # whose derivative is 4 e / (1 + e)^2.
+    bound = params.mass * params.g / 2
+    e = np.exp(-4.0 * (paper_reference.h[index, :2] - bound / 2) / bound)
+    np.testing.assert_allclose(slopes[:, :2], 4 * e / (1 + e) ** 2, rtol=1e-6)
+    # Lateral forces (longitudinal ones are ~0 on the reference): the radial saturation
+    # b tanh(|F|/b) has slope 1 - tanh^2(|F^|/b) along the force, b = mu N.
+    grip = params.mu * paper_reference.sigma[index, :2]
+    lateral = np.abs(paper_reference.h[index, 4:6])
+    np.testing.assert_allclose(slopes[:, 4:6], 1 - np.tanh(lateral / grip) ** 2, rtol=1e-3, atol=1e-4)
 
 
 def test_singular_perturbation_on_a_known_system():

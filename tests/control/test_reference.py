@@ -24,9 +24,36 @@ def test_right_side_is_the_mirror_image(params, paper_reference):
     np.testing.assert_allclose(right.amplitudes_rad, -paper_reference.amplitudes_rad, rtol=1e-6)
 
 
-def test_cached_reference_equals_a_fresh_one(params, paper_reference):
-    fresh = reference_maneuver(params=params, use_cache=False)
-    np.testing.assert_array_equal(fresh.states, paper_reference.states)
+def test_cached_reference_equals_a_fresh_one(params, tmp_path, monkeypatch):
+    monkeypatch.setenv("SWERVE_CACHE_DIR", str(tmp_path))
+    spec = ManeuverSpec(speed_kmh=60.0, offset_m=3.5)
+    fresh = reference_maneuver(spec, params, use_cache=False)  # computes, and refreshes the entry
+    assert len(list(tmp_path.glob("reference-*.npz"))) == 1
+    cached = reference_maneuver(spec, params)
+    np.testing.assert_array_equal(cached.states, fresh.states)
+
+
+def test_cache_keys_change_with_what_determines_the_result(params):
+    from control import cache
+    from control.design import DEFAULT_DESIGN, PAPER_STRIP_REDUCED
+
+    base = cache.cache_key("design", spec=ManeuverSpec(), params=params, options=DEFAULT_DESIGN)
+    assert base == cache.cache_key("design", spec=ManeuverSpec(), params=params, options=DEFAULT_DESIGN)
+    assert base != cache.cache_key("design", spec=ManeuverSpec(), params=params.replace(mu=0.9), options=DEFAULT_DESIGN)
+    assert base != cache.cache_key("design", spec=ManeuverSpec(), params=params, options=PAPER_STRIP_REDUCED)
+    assert base != cache.cache_key("design", spec=ManeuverSpec(side="right"), params=params, options=DEFAULT_DESIGN)
+
+
+def test_a_damaged_cache_entry_is_recomputed(params, tmp_path, monkeypatch):
+    from control import cache
+
+    monkeypatch.setenv("SWERVE_CACHE_DIR", str(tmp_path))
+    spec = ManeuverSpec(speed_kmh=60.0, offset_m=3.5)
+    reference_maneuver(spec, params)
+    (entry,) = tmp_path.glob("reference-*.npz")
+    entry.write_bytes(b"not a zip file")
+    assert cache.load(entry.stem) is None
+    np.testing.assert_allclose(reference_maneuver(spec, params).states[-1, 6], 3.5, atol=1e-5)
 
 
 @pytest.mark.parametrize(

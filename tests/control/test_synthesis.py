@@ -37,9 +37,10 @@ def test_default_design_has_every_vertex_in_the_strip(default_design):
     assert np.all(poles.real > left) and np.all(poles.real < right)
 
 
-def test_vertex_feasibility_proves_nothing_on_its_own(paper_as_printed):
-    # The paper's set-up as printed: feasible at all 256 vertices, unstable along the reference.
-    arrays = paper_as_printed.arrays
-    poles = np.linalg.eigvals(arrays["A_vertices"] + arrays["B_vertices"] @ arrays["K_design"])
-    assert np.all((poles.real > -40.0) & (poles.real < -2.0))
-    assert paper_as_printed.report["eigenvalues"]["trajectory_worst_real"] > 1.0
+def test_paper_as_printed_is_reported_infeasible(params):
+    # Full model with wheel spin and the strip [-40, -2]: the wheel modes near -400 1/s
+    # cannot be pulled into the strip over the whole polytope.
+    from control.design import PAPER_AS_PRINTED, design_controller
+
+    with pytest.raises(SynthesisInfeasible, match=r"infeasible for the strip \[-40, -2\] 1/s over 256 vertices"):
+        design_controller(params=params, options=PAPER_AS_PRINTED)

@@ -60,8 +60,8 @@ def test_roa_writes_csv_png_and_json(tmp_path):
     assert "largest_converged_square_mps" in data
 
 
-def test_run_writes_a_summary(tmp_path):
-    assert main(["run", "--out", str(tmp_path)]) == 0
+def test_maneuver_writes_a_summary(tmp_path):
+    assert main(["maneuver", "--out", str(tmp_path)]) == 0
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["status"] == "ran"
     assert summary["max_lateral_error_after_2s_m"] < 0.05

@@ -205,7 +205,7 @@ def _kinetic_energy_rate(state, xdot, p):
     steer=st.floats(-0.5, 0.5),
 )
 def test_tires_only_dissipate_energy(speed, lateral, yaw_rate, wheel_slip_f, wheel_slip_r, steer):
-    p = VehicleParams()
+    p = VehicleParams(drag_area=0.0, rolling_coeff=0.0)  # the tires alone
     omega = speed / p.wheel_radius
     state = np.array([speed, lateral, yaw_rate, omega * (1 + wheel_slip_f), omega * (1 + wheel_slip_r), 0, 0, 0])
     xdot = derivatives(state, np.array([steer, 0.0, 0.0]), p)

@@ -25,6 +25,20 @@ def test_pure_slip_reduces_to_the_linear_stiffnesses(load, mu):
         assert c_alpha_star == pytest.approx(p.c_alpha, rel=1e-12)
 
 
+@pytest.mark.parametrize("kappa", [0.005, 0.02, 0.1, 0.3])
+def test_driving_slip_reduces_the_cornering_stiffness(kappa):
+    p = VehicleParams()
+    _, c_alpha_star = kissai_stiffnesses(kappa, 0.02, 4000.0, 1.0, p.c_kappa, p.c_alpha)
+    assert c_alpha_star < p.c_alpha
+
+
+@pytest.mark.parametrize("kappa", [-0.3, -0.05, 0.05, 0.3])
+def test_large_slip_either_way_reduces_the_cornering_stiffness(kappa):
+    p = VehicleParams()
+    _, c_alpha_star = kissai_stiffnesses(kappa, 0.02, 4000.0, 1.0, p.c_kappa, p.c_alpha)
+    assert c_alpha_star < 0.9 * p.c_alpha
+
+
 def test_combined_slip_reduces_both_stiffnesses():
     p = VehicleParams()
     ck0, ca0 = kissai_stiffnesses(0.0, 0.0, 4000.0, 1.0, p.c_kappa, p.c_alpha)

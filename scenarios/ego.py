@@ -1,0 +1,141 @@
+"""The nonlinear ego, engine-neutral: state, the plan it tracks, and its fine-step integration.
+
+Frame: x along the road, y to the left, psi counter-clockwise (the vehicle
+model's frame); the road's right edge is y = 0 and lane i's centre is at
+(i + 1/2) lane_width. Each backend maps this frame to its engine's.
+
+A `Plan` is a reference sampled at the integration step, with a gain: the
+nominal lane keeping (a straight constant-speed reference and the cruise gain
+of `control.design.design_for_cruise`), the avoidance lane change (the
+paper's reference placed at the trigger pose, with its LPV gain), or a brake
+in lane. All go through the same compiled closed loop, `control.feedback.track`,
+so the hand-over between them only swaps arrays.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from control.feedback import ActuatorLimits, init_actuator, track
+from vehicle import N_INPUTS, N_STATES, VehicleParams
+
+
+@dataclasses.dataclass
+class Plan:
+    """A reference for the ego from `start_s` on, one row per integration step.
+
+    Attributes
+    ----------
+    kind : "cruise", "avoid" or "brake"
+    start_s : float, time of row 0 [s]
+    dt_s : float, time between rows (the ego's integration step) [s]
+    states : (M + 1, 8) reference states in the road frame
+    inputs : (M + 1, 3) reference inputs
+    gain : (3, 8) feedback gain (zeros for an open-loop plan)
+    """
+
+    kind: str
+    start_s: float
+    dt_s: float
+    states: np.ndarray
+    inputs: np.ndarray
+    gain: np.ndarray
+
+    @property
+    def end_s(self) -> float:
+        return self.start_s + (self.states.shape[0] - 1) * self.dt_s
+
+    def state_at(self, time_s: float) -> np.ndarray:
+        row = min(max(int(round((time_s - self.start_s) / self.dt_s)), 0), self.states.shape[0] - 1)
+        return self.states[row]
+
+
+class EgoModel:
+    """Integrates the ego along its current plan; records every control tick."""
+
+    def __init__(self, state, params: VehicleParams, dt_s: float, per_tick: int, limits: ActuatorLimits):
+        self.state = np.asarray(state, dtype=np.float64).copy()
+        self.params = params
+        self.dt_s = dt_s
+        self.per_tick = per_tick
+        self.limits = limits.as_array()
+        self.time_s = 0.0
+        self.step_index = 0
+        self.plan: Plan | None = None
+        self.actuator = np.zeros(4)
+        self.status = 0  # control.feedback: 0 ran, 1 diverged, 2 lost
+        self.limit_hit = False
+        self.renew = None  # renew(plan, time_s) -> the plan that continues `plan` from time_s
+        self._log: list[tuple] = []
+
+    def set_plan(self, plan: Plan) -> None:
+        """Follow `plan` from now on; the actuators keep their current position."""
+        if abs(plan.dt_s - self.dt_s) > 1e-12:
+            raise ValueError(f"plan step {plan.dt_s} s differs from the ego's {self.dt_s} s")
+        if self.plan is None:
+            self.actuator = init_actuator(plan.inputs[0])
+        self.plan = plan
+
+    def plan_row(self) -> int:
+        return int(round((self.time_s - self.plan.start_s) / self.dt_s))
+
+    def advance(self, steps: int) -> None:
+        """Integrate `steps` fine steps (a whole number of control ticks) along the plan."""
+        if self.status != 0:
+            return
+        row = self.plan_row()
+        if row + steps >= self.plan.states.shape[0]:
+            if self.renew is None:
+                raise RuntimeError(f"the {self.plan.kind} plan ends before t = {self.time_s + steps * self.dt_s:.3f} s")
+            self.set_plan(self.renew(self.plan, self.time_s))
+            row = self.plan_row()
+        ref_x = self.plan.states[row : row + steps + 1]
+        ref_u = self.plan.inputs[row : row + steps + 1]
+        states = np.empty((steps + 1, N_STATES))
+        commands = np.empty((steps, N_INPUTS))
+        status, stop, hit, _ = track(
+            self.state,
+            ref_x,
+            ref_u,
+            self.plan.gain,
+            self.limits,
+            self.per_tick,
+            self.dt_s,
+            self.params.kernel_array,
+            states,
+            commands,
+            self.actuator,
+        )
+        self.limit_hit |= bool(hit)
+        done = steps if status == 0 else stop
+        for k in range(0, done, self.per_tick):
+            self._log.append(
+                (self.time_s + k * self.dt_s, states[k], commands[k], ref_x[k], self.plan.kind)
+            )
+        if status == 1:  # diverged: keep the last finite state
+            self.status = 1
+            finite = np.all(np.isfinite(states), axis=1)
+            self.state = states[np.flatnonzero(finite)[-1]].copy()
+            return
+        self.state = states[done].copy()
+        self.time_s += done * self.dt_s
+        self.step_index += done
+
+    def driven_path(self) -> np.ndarray:
+        """(J, 2) positions (x, y) of the centre of gravity so far, one per control tick."""
+        return np.array([entry[1][5:7] for entry in self._log] + [self.state[5:7]])
+
+    def record(self) -> dict[str, np.ndarray]:
+        """The time series so far: t, states, commands, reference states, plan kind per row."""
+        if not self._log:
+            return {"t": np.zeros(0)}
+        t, states, commands, refs, kinds = zip(*self._log)
+        return {
+            "t": np.array(t),
+            "states": np.array(states),
+            "commands": np.array(commands),
+            "reference": np.array(refs),
+            "plan": np.array(kinds),
+        }

@@ -1,0 +1,331 @@
+"""The highway-env backend: our nonlinear ego inside highway-env's road, IDM/MOBIL traffic around it.
+
+Frames: highway-env has y pointing down the screen and lane 0 at the top (the
+leftmost lane); the spec counts lanes from the right. With n lanes of width w,
+road frame -> highway-env is x = x, y_hw = (n - 1/2) w - y, heading_hw = -psi.
+The vehicle model's state is the centre of gravity; the body's centre (what
+highway-env draws and checks for collisions) is the wheelbase midpoint,
+(l_r - l_f)/2 behind it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pygame
+from gymnasium.envs.registration import register, registry
+from highway_env import utils
+from highway_env.envs.highway_env import HighwayEnv
+from highway_env.road.lane import LineType, StraightLane
+from highway_env.road.road import Road, RoadNetwork
+from highway_env.vehicle.behavior import IDMVehicle
+from highway_env.vehicle.kinematics import Vehicle
+from highway_env.vehicle.objects import Obstacle
+
+from vehicle import VehicleParams
+
+from .avoidance import Planner, lane_centre
+from .backend import Other, Overlay
+from .ego import EgoModel
+from .spec import ScenarioSpec, load_scenario
+
+ENV_ID = "swerve/HighwayObstacle-v0"
+EGO_X0_M = 200.0  # start of the ego along the road: room for traffic behind it
+OBSTACLE_COLOR = (230, 40, 40)
+
+
+class RoadFrame:
+    """Conversions between the road frame and highway-env's for one road."""
+
+    def __init__(self, spec: ScenarioSpec, params: VehicleParams):
+        self.width = spec.road.lane_width_m
+        self.lanes = spec.road.lanes
+        self.centre_offset = 0.5 * (params.lr - params.lf)  # CG ahead of the body centre [m]
+
+    def to_engine(self, x, y):
+        return np.array([x, (self.lanes - 0.5) * self.width - y], dtype=float)
+
+    def from_engine(self, position):
+        return float(position[0]), (self.lanes - 0.5) * self.width - float(position[1])
+
+    def engine_lane(self, lane: int) -> int:
+        return self.lanes - 1 - lane
+
+
+class NonlinearEgoVehicle(Vehicle):
+    """A highway-env vehicle whose motion is our nonlinear model (`EgoModel`).
+
+    `step(dt)` integrates the model at its fine step over dt along its current
+    plan and updates position, heading, speed and lane. `velocity` includes the
+    side slip. The env's action is ignored: the plan is the command. Copies made
+    by highway-env for predictions (`create_from`) have no model and move
+    kinematically, as the stock vehicle does.
+    """
+
+    def __init__(self, road, position, heading=0.0, speed=0.0, model=None, frame=None):
+        super().__init__(road, position, heading, speed)
+        self.model = model
+        self.frame = frame
+        self.color = (50, 200, 0)
+        self._world_velocity = self.speed * self.direction
+        if model is not None:
+            self.LENGTH, self.WIDTH = model.params.length, model.params.width
+            self.diagonal = float(np.hypot(self.LENGTH, self.WIDTH))
+            self.sync()
+
+    def act(self, action=None) -> None:
+        """The plan drives the car; commands from the env are ignored."""
+
+    def sync(self) -> None:
+        """Pose, speed and velocity from the model's state."""
+        v, lateral, _, _, _, x, y, psi = self.model.state
+        offset = self.frame.centre_offset
+        centre_x, centre_y = x - offset * np.cos(psi), y - offset * np.sin(psi)
+        self.position = self.frame.to_engine(centre_x, centre_y)
+        self.heading = -psi
+        self.speed = float(v)
+        world = np.array([v * np.cos(psi) - lateral * np.sin(psi), v * np.sin(psi) + lateral * np.cos(psi)])
+        self._world_velocity = np.array([world[0], -world[1]])
+        self.on_state_update()
+
+    @property
+    def velocity(self) -> np.ndarray:
+        return self._world_velocity
+
+    def step(self, dt: float) -> None:
+        if self.model is None:
+            super().step(dt)
+            return
+        steps = int(round(dt / self.model.dt_s))
+        self.model.advance(steps)
+        self.sync()
+
+
+def _straight_road(spec: ScenarioSpec, np_random) -> Road:
+    network = RoadNetwork()
+    width, lanes = spec.road.lane_width_m, spec.road.lanes
+    for i in range(lanes):
+        y = i * width
+        line_types = (
+            LineType.CONTINUOUS_LINE if i == 0 else LineType.STRIPED,
+            LineType.CONTINUOUS_LINE if i == lanes - 1 else LineType.NONE,
+        )
+        lane = StraightLane([0.0, y], [spec.road.length_m, y], width=width, line_types=line_types, speed_limit=40.0)
+        network.add_lane("0", "1", lane)
+    return Road(network=network, np_random=np_random, record_history=False)
+
+
+class SwerveHighwayEnv(HighwayEnv):
+    """highway-env's highway with our nonlinear ego, built from a swerve scenario spec.
+
+    Config: "scenario" (a `ScenarioSpec`, a library name or a TOML path) and
+    "overrides" (list of "key=value", applied to a name or path). The ego cruises in its lane on its own; obstacles are added
+    with `add_obstacle` (the scenario runner does, at the spec's time).
+    """
+
+    @classmethod
+    def default_config(cls) -> dict:
+        config = super().default_config()
+        config.update(
+            {
+                "scenario": "highway-obstacle",
+                "overrides": [],
+                "observation": {"type": "Kinematics", "normalize": False},
+                "action": {"type": "ContinuousAction"},
+                "simulation_frequency": 15,
+                "policy_frequency": 15,
+                "screen_width": 900,
+                "screen_height": 300,
+                "scaling": 5.0,
+                "centering_position": [0.35, 0.5],
+                "offroad_terminal": False,
+            }
+        )
+        return config
+
+    def __init__(self, config=None, render_mode=None, ego_model=None):
+        self.pending_ego = ego_model
+        self.spec_data = None
+        super().__init__(config, render_mode)
+
+    def _reset(self) -> None:
+        spec = self.config["scenario"]
+        if not isinstance(spec, ScenarioSpec):
+            spec = load_scenario(spec, list(self.config["overrides"]))
+        self.scenario = spec
+        rate = spec.rates.traffic_hz
+        self.config["simulation_frequency"] = self.config["policy_frequency"] = rate
+        self.config["duration"] = spec.duration_s
+        self.params = VehicleParams(mu=spec.road.mu)
+        self.frame = RoadFrame(spec, self.params)
+        self.road = _straight_road(spec, self.np_random)
+        self.obstacles = []
+        self._create_ego(spec)
+        self._create_traffic(spec)
+
+    def _create_ego(self, spec: ScenarioSpec) -> None:
+        model = self.pending_ego
+        if model is None:
+            model = default_ego(spec, self.params)
+        self.ego_model = model
+        ego = NonlinearEgoVehicle(self.road, [0.0, 0.0], model=model, frame=self.frame)
+        self.road.vehicles.append(ego)
+        self.controlled_vehicles = [ego]
+
+    def _create_traffic(self, spec: ScenarioSpec) -> None:
+        """Traffic around the ego, drawn from the env's seeded generator."""
+        t = spec.traffic
+        rng = self.np_random
+        ego_x = float(self.ego_model.state[5])
+        count = t.vehicles
+        lane_span = max(count / spec.road.lanes, 1.0) * 45.0 / t.density
+        occupied = {lane: [] for lane in range(spec.road.lanes)}
+        ego_lane = spec.ego.lane
+        occupied[ego_lane].append(ego_x)
+        if t.beside != "none":
+            lane = ego_lane + (1 if t.beside == "left" else -1)
+            if 0 <= lane < spec.road.lanes:
+                self._add_traffic(ego_x, lane, spec.ego.speed_kmh / 3.6)
+                occupied[lane].append(ego_x)
+        free = None
+        if t.free_lane != "none":
+            free = ego_lane + (1 if t.free_lane == "left" else -1)
+        placed, attempts = 0, 0
+        while placed < count and attempts < 50 * max(count, 1):
+            attempts += 1
+            lane = int(rng.integers(spec.road.lanes))
+            x = ego_x + rng.uniform(-lane_span / 3, 2 * lane_span / 3)
+            if lane in (ego_lane, free) and -60.0 < x - ego_x < t.clear_ahead_m:
+                continue
+            if any(abs(x - other) < 20.0 for other in occupied[lane]):
+                continue
+            speed = rng.uniform(t.speed_min_kmh, t.speed_max_kmh) / 3.6
+            self._add_traffic(x, lane, speed)
+            occupied[lane].append(x)
+            placed += 1
+
+    def _add_traffic(self, x, lane, speed):
+        position = self.frame.to_engine(x, lane_centre(lane, self.scenario))
+        index = ("0", "1", self.frame.engine_lane(lane))
+        car = IDMVehicle(self.road, position, heading=0.0, speed=speed, target_lane_index=index, target_speed=speed)
+        self.road.vehicles.append(car)
+
+    def add_obstacle(self, x: float, lane: int, kind: str) -> Other:
+        position = self.frame.to_engine(x, lane_centre(lane, self.scenario))
+        if kind == "debris":
+            body = Obstacle(self.road, position)
+        else:
+            body = Vehicle(self.road, position, heading=0.0, speed=0.0)
+        body.color = OBSTACLE_COLOR
+        (self.road.objects if kind == "debris" else self.road.vehicles).append(body)
+        self.obstacles.append(body)
+        return Other(x, lane_centre(lane, self.scenario), 0.0, body.LENGTH, body.WIDTH)
+
+    def _is_truncated(self) -> bool:
+        return bool(self.time >= self.config["duration"])
+
+    def _is_terminated(self) -> bool:
+        return bool(self.vehicle.crashed or self.ego_model.status != 0)
+
+
+def default_ego(spec: ScenarioSpec, params: VehicleParams) -> EgoModel:
+    """The ego of `spec` cruising in its lane at its speed, from x = EGO_X0_M."""
+    from control.feedback import ActuatorLimits
+
+    dt = spec.integration_dt_s
+    planner = Planner(spec, params, dt)
+    plan = planner.cruise(0.0, EGO_X0_M, spec.ego.lane, spec.ego.speed_kmh / 3.6)
+    model = EgoModel(plan.states[0], params, dt, spec.rates.integration_hz // spec.rates.control_hz, ActuatorLimits())
+    model.set_plan(plan)
+    model.renew = planner.continuation
+    return model
+
+
+if ENV_ID not in registry:
+    register(id=ENV_ID, entry_point="scenarios.highway:SwerveHighwayEnv")
+
+
+class HighwayEnvBackend:
+    """`scenarios.backend.Backend` on highway-env."""
+
+    name = "highway-env"
+
+    def __init__(self, render: bool = False):
+        self.render_enabled = render
+        self.env = None
+
+    def reset(self, spec: ScenarioSpec, seed: int, ego: EgoModel) -> None:
+        self.env = SwerveHighwayEnv(
+            config={"scenario": spec},
+            render_mode="rgb_array" if self.render_enabled else None,
+            ego_model=ego,
+        )
+        self.env.reset(seed=seed)
+        self.env.unwrapped.enable_auto_render = False
+        self._no_action = np.zeros(self.env.action_space.shape, dtype=np.float32)
+        self._hit = None
+
+    def add_obstacle(self, x: float, lane: int, kind: str) -> Other:
+        return self.env.add_obstacle(x, lane, kind)
+
+    def step(self) -> None:
+        self.env.step(self._no_action)
+        if self._hit is None:
+            self._hit = self._check_collision()
+
+    def _check_collision(self):
+        ego = self.env.vehicle
+        mine = ego.polygon()
+        for body in self.env.road.vehicles + self.env.road.objects:
+            if body is ego:
+                continue
+            if utils.are_polygons_intersecting(mine, body.polygon(), np.zeros(2), np.zeros(2))[0]:
+                return "obstacle" if any(body is o for o in self.env.obstacles) else "vehicle"
+        return None
+
+    def collision(self):
+        return self._hit
+
+    def others(self) -> list[Other]:
+        result = []
+        for car in self.env.road.vehicles:
+            if car is self.env.vehicle or any(car is o for o in self.env.obstacles):
+                continue
+            x, y = self.env.frame.from_engine(car.position)
+            result.append(Other(x, y, float(car.speed), car.LENGTH, car.WIDTH, -float(car.heading)))
+        return result
+
+    def obstacle_corners(self) -> list[np.ndarray]:
+        corners = []
+        for body in self.env.obstacles:
+            x, y = self.env.frame.from_engine(body.position)
+            corners.append(Other(x, y, 0.0, body.LENGTH, body.WIDTH, -float(body.heading)).corners())
+        return corners
+
+    def render(self, overlay: Overlay) -> np.ndarray:
+        env = self.env
+        if env.viewer is None:
+            env.render()
+        viewer = env.viewer
+        viewer.display()
+        surface = viewer.sim_surface
+        frame = env.frame
+        for path, color in ((overlay.reference_path, (40, 110, 255)), (overlay.driven_path, (0, 170, 0))):
+            if len(path) > 1:
+                points = [surface.pos2pix(*frame.to_engine(x, y)) for x, y in path]
+                pygame.draw.lines(surface, color, False, points, 2)
+        for body in env.obstacles:
+            centre = surface.pos2pix(*body.position)
+            pygame.draw.circle(surface, OBSTACLE_COLOR, centre, int(surface.pix(max(body.LENGTH, 2.0))), 2)
+        font = pygame.font.Font(None, 20)
+        box = pygame.Surface((250, 16 * len(overlay.hud) + 8), pygame.SRCALPHA)
+        box.fill((255, 255, 255, 200))
+        for i, line in enumerate(overlay.hud):
+            box.blit(font.render(line, True, (10, 10, 10)), (6, 4 + 16 * i))
+        surface.blit(box, (8, 8))
+        return viewer.get_image()
+
+    def close(self) -> None:
+        if self.env is not None:
+            self.env.close()
+            self.env = None
+

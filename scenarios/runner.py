@@ -1,0 +1,211 @@
+"""The scenario runner: one episode on a backend, its record, metrics and video.
+
+Each traffic step: the obstacle appears when the spec says; the trigger rule is
+checked (after the reaction delay); on trigger the side is chosen, the ego is
+perturbed by (dv0, du0) as the spec asks, and the avoidance (or brake) plan
+replaces the cruise plan; then the backend advances the world, the ego inside
+it. The episode ends at duration_s, at the first collision, or when the ego's
+integration diverges or its control is lost.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from control.feedback import ActuatorLimits
+from vehicle import VehicleParams, derivatives
+
+from .avoidance import Planner, choose_side, lane_of, time_to_collision
+from .backend import Other, Overlay, make_backend, polygon_distance, rectangle
+from .ego import EgoModel
+from .highway import EGO_X0_M
+from .recording import VideoRecorder
+from .spec import ScenarioSpec
+
+STATUS_NAMES = ("ok", "diverged", "lost control")
+
+
+@dataclasses.dataclass
+class EpisodeResult:
+    summary: dict
+    record: dict
+    events: list
+
+
+def _ego_corners(state, params):
+    offset = 0.5 * (params.lr - params.lf)
+    x, y, psi = state[5], state[6], state[7]
+    return rectangle(x - offset * np.cos(psi), y - offset * np.sin(psi), psi, params.length, params.width)
+
+
+def run_episode(spec: ScenarioSpec, backend_name="highway-env", seed=None, out_dir: Path | None = None, video=True):
+    """Run `spec` once; write episode.npz, summary.json (and episode.mp4) to `out_dir` if given."""
+    started = time.perf_counter()
+    seed = spec.traffic.seed if seed is None else int(seed)
+    params = VehicleParams(mu=spec.road.mu)
+    dt = spec.integration_dt_s
+    planner = Planner(spec, params, dt)
+    cruise = planner.cruise(0.0, EGO_X0_M, spec.ego.lane, spec.ego.speed_kmh / 3.6)
+    limits = ActuatorLimits()
+    ego = EgoModel(cruise.states[0], params, dt, spec.rates.integration_hz // spec.rates.control_hz, limits)
+    ego.set_plan(cruise)
+    ego.renew = planner.continuation
+    backend = make_backend(backend_name, render=video and out_dir is not None)
+    recorder = VideoRecorder(out_dir / "episode.mp4", spec.rates.traffic_hz) if video and out_dir else None
+    events = []
+    obstacle: Other | None = None
+    triggered = False
+    detected_s = None
+    outcome = {"side": None, "trigger_time_s": None, "ttc_at_trigger_s": None}
+    min_clearance = math.inf
+    traffic_dt = 1.0 / spec.rates.traffic_hz
+    collided_with = None
+    try:
+        backend.reset(spec, seed, ego)
+        total_steps = int(round(spec.duration_s * spec.rates.traffic_hz))
+        for step in range(total_steps):
+            now = step * traffic_dt
+            if spec.obstacle is not None and obstacle is None and now >= spec.obstacle.appear_s - 1e-9:
+                obstacle = _spawn_obstacle(spec, backend, ego, params)
+                events.append({"t_s": now, "event": "obstacle", "x_m": obstacle.x, "lane": spec.obstacle_lane})
+                detected_s = now
+            if spec.controller.kind != "none" and not triggered and _trigger_fires(spec, now, ego, obstacle, detected_s, params):
+                triggered = True
+                outcome.update(_trigger(spec, planner, backend, ego, obstacle, now, params))
+                events.append({"t_s": now, "event": "trigger", **outcome})
+            backend.step()
+            if obstacle is not None:
+                for corners in _obstacle_corners(backend, obstacle):
+                    min_clearance = min(min_clearance, polygon_distance(_ego_corners(ego.state, params), corners))
+            if recorder is not None:
+                recorder.add(backend.render(_overlay(ego, now + traffic_dt, spec)), now + traffic_dt)
+            collided_with = backend.collision()
+            if collided_with is not None:
+                events.append({"t_s": now + traffic_dt, "event": "collision", "with": collided_with})
+                break
+            if ego.status != 0:
+                events.append({"t_s": now + traffic_dt, "event": STATUS_NAMES[ego.status]})
+                break
+    finally:
+        backend.close()
+        if recorder is not None:
+            recorder.close()
+    record = ego.record()
+    summary = _summary(spec, backend_name, seed, record, params, outcome, triggered, collided_with, min_clearance, ego)
+    summary["wall_time_s"] = time.perf_counter() - started
+    summary["video"] = str(out_dir / "episode.mp4") if recorder is not None else None
+    if out_dir is not None:
+        np.savez(
+            out_dir / "episode.npz",
+            t=record["t"],
+            states=record["states"],
+            commands=record["commands"],
+            reference=record["reference"],
+            plan=record["plan"].astype(str),
+            events=np.array(json.dumps(events)),
+        )
+        (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+    return EpisodeResult(summary, record, events)
+
+
+def _spawn_obstacle(spec: ScenarioSpec, backend, ego: EgoModel, params) -> Other:
+    o = spec.obstacle
+    front = ego.state[5] + params.lf + 0.5 * (params.length - params.wheelbase)
+    gap = o.ttc_s * ego.state[0] if o.ttc_s > 0 else o.distance_m
+    length = 2.0 if o.kind == "debris" else 5.0
+    return backend.add_obstacle(front + gap + length / 2, spec.obstacle_lane, o.kind)
+
+
+def _obstacle_corners(backend, obstacle: Other):
+    getter = getattr(backend, "obstacle_corners", None)
+    return getter() if getter is not None else [obstacle.corners()]
+
+
+def _trigger_fires(spec: ScenarioSpec, now, ego, obstacle, detected_s, params) -> bool:
+    a = spec.avoidance
+    if a.trigger == "time":
+        return now >= a.at_s - 1e-9
+    if obstacle is None or now < detected_s + a.reaction_s - 1e-9:
+        return False
+    if a.trigger == "immediate":
+        return True
+    ttc = time_to_collision(ego.state[5], ego.state[0], params.length, obstacle)
+    return ttc <= a.ttc_s
+
+
+def _trigger(spec: ScenarioSpec, planner: Planner, backend, ego: EgoModel, obstacle, now, params) -> dict:
+    reference = ego.plan.state_at(now)
+    lane = lane_of(reference[6], spec)
+    speed = float(reference[0])
+    ttc = time_to_collision(ego.state[5], ego.state[0], params.length, obstacle) if obstacle else None
+    if spec.avoidance.side == "auto":
+        side = choose_side(spec, ego.state[5], ego.state[0], params.length, lane, backend.others(), spec.avoidance.period_s)
+    else:
+        target = lane + (spec.avoidance.lanes if spec.avoidance.side == "left" else -spec.avoidance.lanes)
+        side = spec.avoidance.side if 0 <= target < spec.road.lanes else "brake"
+    feedback = spec.controller.kind == "lpv"
+    if side == "brake":
+        plan = planner.brake(now, reference[5], lane, speed)
+    else:
+        plan = planner.avoid(now, reference[5], lane, speed, side, feedback=feedback)
+    ego.state[0] += spec.ego.dv0_mps
+    ego.state[1] += spec.ego.du0_mps
+    ego.set_plan(plan)
+    return {"side": side, "trigger_time_s": now, "ttc_at_trigger_s": None if ttc is None or math.isinf(ttc) else ttc}
+
+
+def _overlay(ego: EgoModel, now, spec: ScenarioSpec) -> Overlay:
+    plan = ego.plan
+    row = max(ego.plan_row(), 0)
+    reference = plan.states[row:: max(1, len(plan.states) // 60), 5:7]
+    driven = ego.driven_path()
+    state = ego.state
+    command = ego.actuator
+    lateral_error = state[6] - plan.state_at(ego.time_s)[6]
+    hud = [
+        f"t {now:5.2f} s   {plan.kind}",
+        f"speed {state[0] * 3.6:5.1f} km/h",
+        f"steer {np.degrees(command[0]):+5.2f} deg",
+        f"tau_f {command[1]:+6.0f} N m  tau_r {command[2]:+6.0f} N m",
+        f"lateral error {lateral_error * 100:+6.1f} cm",
+    ]
+    return Overlay(reference, driven, hud)
+
+
+def _summary(spec, backend_name, seed, record, params, outcome, triggered, collided_with, min_clearance, ego):
+    states, commands, reference = record["states"], record["commands"], record["reference"]
+    lateral = states[:, 6] - reference[:, 6]
+    xdot = derivatives(states, commands, params)
+    lateral_accel = xdot[:, 1] + states[:, 2] * states[:, 0]
+    road_width = spec.road.lanes * spec.road.lane_width_m
+    offroad = bool(np.any((states[:, 6] < 0.0) | (states[:, 6] > road_width)))
+    return {
+        "scenario": spec.name,
+        "backend": backend_name,
+        "seed": seed,
+        "controller": spec.controller.kind,
+        "collided": collided_with is not None,
+        "collided_with": collided_with,
+        "offroad": offroad,
+        "diverged": ego.status != 0,
+        "ego_status": STATUS_NAMES[ego.status],
+        "triggered": triggered,
+        "trigger_time_s": outcome["trigger_time_s"],
+        "side": outcome["side"],
+        "ttc_at_trigger_s": outcome["ttc_at_trigger_s"],
+        "min_clearance_obstacle_m": None if math.isinf(min_clearance) else float(min_clearance),
+        "max_lateral_error_m": float(np.max(np.abs(lateral))),
+        "rms_lateral_error_m": float(np.sqrt(np.mean(lateral**2))),
+        "max_abs_steer_rad": float(np.max(np.abs(commands[:, 0]))),
+        "max_abs_torque_nm": float(np.max(np.abs(commands[:, 1:]))),
+        "peak_lateral_accel_mps2": float(np.max(np.abs(lateral_accel))),
+        "final_lane": lane_of(states[-1, 6], spec),
+        "final_speed_kmh": float(states[-1, 0] * 3.6),
+        "duration_s": float(record["t"][-1] + 1.0 / spec.rates.control_hz),
+    }

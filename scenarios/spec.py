@@ -1,0 +1,298 @@
+"""Scenario specs: TOML data loaded into validated, frozen dataclasses.
+
+A spec is engine-neutral: lanes count from 0 = the rightmost lane, positions
+are metres along and across the road, speeds in km/h or m/s as their names
+say. Unknown keys and bad values raise `SpecError` naming the key and what is
+valid. Files are parsed with `tomllib` only: data, never code.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from pathlib import Path
+
+
+LIBRARY = Path(__file__).resolve().parent / "library"
+
+
+class SpecError(ValueError):
+    """A scenario spec that cannot be used; the message names the key."""
+
+
+def _number(low, high, integer=False, open_low=False):
+    return {"kind": int if integer else float, "low": low, "high": high, "open_low": open_low}
+
+
+def _choice(*values):
+    return {"kind": str, "choices": values}
+
+
+def _spec_field(default, rule, doc):
+    return dataclasses.field(default=default, metadata={"rule": rule, "doc": doc})
+
+
+@dataclasses.dataclass(frozen=True)
+class RoadSpec:
+    lanes: int = _spec_field(3, _number(2, 6, integer=True), "number of lanes")
+    lane_width_m: float = _spec_field(4.0, _number(2.5, 5.0), "lane width [m]")
+    mu: float = _spec_field(1.0, _number(0.1, 1.5), "tire-road friction coefficient")
+    length_m: float = _spec_field(2000.0, _number(200.0, 20000.0), "road length [m]")
+
+
+@dataclasses.dataclass(frozen=True)
+class EgoSpec:
+    lane: int = _spec_field(1, _number(0, 5, integer=True), "starting lane, 0 = rightmost")
+    speed_kmh: float = _spec_field(70.0, _number(30.0, 130.0), "cruise speed [km/h]")
+    dv0_mps: float = _spec_field(0.0, _number(-5.0, 5.0), "longitudinal speed perturbation at the trigger [m/s]")
+    du0_mps: float = _spec_field(0.0, _number(-5.0, 5.0), "lateral speed perturbation at the trigger [m/s]")
+
+
+@dataclasses.dataclass(frozen=True)
+class TrafficSpec:
+    vehicles: int = _spec_field(20, _number(0, 200, integer=True), "number of traffic vehicles")
+    density: float = _spec_field(1.0, _number(0.1, 5.0), "spawn density (highway-env vehicles_density)")
+    seed: int = _spec_field(0, _number(0, 2**31 - 1, integer=True), "traffic seed (overridden by --seed)")
+    speed_min_kmh: float = _spec_field(60.0, _number(20.0, 150.0), "slowest traffic target speed [km/h]")
+    speed_max_kmh: float = _spec_field(85.0, _number(20.0, 150.0), "fastest traffic target speed [km/h]")
+    beside: str = _spec_field(
+        "none", _choice("none", "left", "right"), "a car driving alongside the ego in that lane at the ego's speed"
+    )
+    free_lane: str = _spec_field(
+        "none", _choice("none", "left", "right"), "keep the lane beside the ego on this side empty around it at spawn"
+    )
+    clear_ahead_m: float = _spec_field(
+        120.0, _number(0.0, 500.0), "no traffic spawned this far ahead of the ego in its own lane [m]"
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class ObstacleSpec:
+    kind: str = _spec_field("stopped-car", _choice("stopped-car", "debris"), "what appears")
+    lane: str = _spec_field("ego", {"kind": "lane"}, "lane of the obstacle: 'ego' or a lane number")
+    appear_s: float = _spec_field(2.0, _number(0.0, 600.0), "time at which it appears [s]")
+    distance_m: float = _spec_field(
+        50.0, _number(5.0, 500.0), "gap from the ego's front to the obstacle's rear when it appears [m]"
+    )
+    ttc_s: float = _spec_field(
+        0.0, _number(0.0, 30.0), "if > 0, place it at this time-to-collision instead of distance_m [s]"
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class AvoidanceSpec:
+    trigger: str = _spec_field(
+        "ttc",
+        _choice("ttc", "immediate", "time"),
+        "ttc: when the time-to-collision drops to ttc_s; immediate: when the obstacle appears; time: at at_s",
+    )
+    at_s: float = _spec_field(1.0, _number(0.0, 600.0), "trigger time for 'time' [s]")
+    lanes: int = _spec_field(1, _number(1, 3, integer=True), "how many lanes the maneuver moves over")
+    ttc_s: float = _spec_field(2.6, _number(0.5, 10.0, open_low=True), "trigger threshold for 'ttc' [s]")
+    reaction_s: float = _spec_field(0.0, _number(0.0, 2.0), "delay from detection to the maneuver [s]")
+    side: str = _spec_field("auto", _choice("auto", "left", "right"), "avoidance side")
+    min_gap_m: float = _spec_field(15.0, _number(0.0, 200.0), "free gap a target lane needs behind and ahead [m]")
+    period_s: float = _spec_field(3.0, _number(1.5, 6.0), "steering period of the lane change [s]")
+    settle_s: float = _spec_field(2.0, _number(0.5, 10.0), "reference length after the steering ends [s]")
+    brake_mps2: float = _spec_field(6.0, _number(1.0, 9.0), "deceleration when no lane is free [m/s^2]")
+
+
+@dataclasses.dataclass(frozen=True)
+class ControllerSpec:
+    kind: str = _spec_field(
+        "lpv",
+        _choice("lpv", "open-loop", "none"),
+        "lpv: LPV tracking; open-loop: the reference inputs without feedback; none: no avoidance",
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class RatesSpec:
+    traffic_hz: int = _spec_field(15, _number(5, 60, integer=True), "traffic (engine) step rate [Hz]")
+    control_hz: int = _spec_field(120, _number(10, 2000, integer=True), "control law rate [Hz]")
+    integration_hz: int = _spec_field(960, _number(100, 10000, integer=True), "RK4 step rate of the ego [Hz]")
+
+
+SECTIONS = {
+    "road": RoadSpec,
+    "ego": EgoSpec,
+    "traffic": TrafficSpec,
+    "obstacle": ObstacleSpec,
+    "avoidance": AvoidanceSpec,
+    "controller": ControllerSpec,
+    "rates": RatesSpec,
+}
+TOP_LEVEL = {"name": str, "description": str, "duration_s": float}
+
+
+@dataclasses.dataclass(frozen=True)
+class ScenarioSpec:
+    """A whole scenario. Sections as in `SECTIONS`; `duration_s` is the episode length."""
+
+    name: str = "unnamed"
+    description: str = ""
+    duration_s: float = 12.0
+    road: RoadSpec = RoadSpec()
+    ego: EgoSpec = EgoSpec()
+    traffic: TrafficSpec = TrafficSpec()
+    obstacle: ObstacleSpec | None = ObstacleSpec()
+    avoidance: AvoidanceSpec = AvoidanceSpec()
+    controller: ControllerSpec = ControllerSpec()
+    rates: RatesSpec = RatesSpec()
+
+    @property
+    def integration_dt_s(self) -> float:
+        return 1.0 / self.rates.integration_hz
+
+    @property
+    def obstacle_lane(self) -> int | None:
+        if self.obstacle is None:
+            return None
+        return self.ego.lane if self.obstacle.lane == "ego" else int(self.obstacle.lane)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def _check_value(key, value, rule):
+    kind = rule["kind"]
+    if kind == "lane":
+        if value == "ego" or (isinstance(value, int) and not isinstance(value, bool) and 0 <= value <= 5):
+            return value
+        raise SpecError(f"{key} must be 'ego' or a lane number 0-5, got {value!r}")
+    if kind is str:
+        if value not in rule["choices"]:
+            raise SpecError(f"{key} must be one of {', '.join(rule['choices'])}, got {value!r}")
+        return value
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise SpecError(f"{key} must be a number, got {value!r}")
+    if kind is int:
+        if not float(value).is_integer():
+            raise SpecError(f"{key} must be an integer, got {value!r}")
+        value = int(value)
+    else:
+        value = float(value)
+        if not math.isfinite(value):
+            raise SpecError(f"{key} must be finite, got {value!r}")
+    low, high = rule["low"], rule["high"]
+    below = value <= low if rule.get("open_low") else value < low
+    if below or value > high:
+        bracket = "(" if rule.get("open_low") else "["
+        raise SpecError(f"{key} must lie in {bracket}{low}, {high}], got {value!r}")
+    return value
+
+
+def _section(name, cls, data):
+    if not isinstance(data, dict):
+        raise SpecError(f"[{name}] must be a table, got {data!r}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    values = {}
+    for key, value in data.items():
+        if key not in fields:
+            raise SpecError(f"unknown key {name}.{key} (valid: {', '.join(fields)})")
+        values[key] = _check_value(f"{name}.{key}", value, fields[key].metadata["rule"])
+    return cls(**values)
+
+
+def _cross_checks(spec: ScenarioSpec) -> None:
+    if spec.ego.lane >= spec.road.lanes:
+        raise SpecError(f"ego.lane must be below road.lanes = {spec.road.lanes}, got {spec.ego.lane}")
+    lane = spec.obstacle_lane
+    if lane is not None and lane >= spec.road.lanes:
+        raise SpecError(f"obstacle.lane must be below road.lanes = {spec.road.lanes}, got {lane}")
+    if spec.traffic.speed_min_kmh > spec.traffic.speed_max_kmh:
+        raise SpecError("traffic.speed_min_kmh must not exceed traffic.speed_max_kmh")
+    rates = spec.rates
+    if rates.control_hz % rates.traffic_hz or rates.integration_hz % rates.control_hz:
+        raise SpecError(
+            "rates must nest: rates.control_hz must be a multiple of rates.traffic_hz and "
+            f"rates.integration_hz a multiple of rates.control_hz, got {rates.traffic_hz}, "
+            f"{rates.control_hz}, {rates.integration_hz}"
+        )
+    if not 1.0 <= spec.duration_s <= 600.0:
+        raise SpecError(f"duration_s must lie in [1, 600], got {spec.duration_s!r}")
+
+
+def spec_from_dict(data: dict) -> ScenarioSpec:
+    """Validate a parsed TOML document into a `ScenarioSpec`."""
+    values = {}
+    for key, value in data.items():
+        if key in SECTIONS:
+            if key == "obstacle" and value == {"kind": "none"}:
+                values[key] = None
+                continue
+            values[key] = _section(key, SECTIONS[key], value)
+        elif key in TOP_LEVEL:
+            kind = TOP_LEVEL[key]
+            if kind is float:
+                values[key] = _check_value(key, value, _number(0.0, 1e9))
+            elif not isinstance(value, str):
+                raise SpecError(f"{key} must be a string, got {value!r}")
+            else:
+                values[key] = value
+        else:
+            raise SpecError(f"unknown key {key} (valid: {', '.join([*TOP_LEVEL, *SECTIONS])})")
+    spec = ScenarioSpec(**values)
+    _cross_checks(spec)
+    return spec
+
+
+def _parse_value(text: str):
+    """A --set value: a TOML literal (3, 4.5, true, "x", [1, 2]) or else a bare string."""
+    try:
+        return tomllib.loads(f"value = {text}")["value"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def apply_overrides(data: dict, overrides: list[str]) -> dict:
+    """Apply `key.path=value` overrides to a parsed TOML document (a new dict)."""
+    merged = {k: dict(v) if isinstance(v, dict) else v for k, v in data.items()}
+    for item in overrides:
+        if "=" not in item:
+            raise SpecError(f"--set expects key=value, got {item!r}")
+        path, text = item.split("=", 1)
+        parts = path.strip().split(".")
+        value = _parse_value(text.strip())
+        if len(parts) == 1:
+            if parts[0] not in TOP_LEVEL:
+                raise SpecError(f"unknown key {parts[0]} (valid top-level keys: {', '.join(TOP_LEVEL)})")
+            merged[parts[0]] = value
+        elif len(parts) == 2 and parts[0] in SECTIONS:
+            section = merged.setdefault(parts[0], {})
+            if section == {"kind": "none"} and parts[0] == "obstacle":
+                section = merged[parts[0]] = {}
+            valid = [f.name for f in dataclasses.fields(SECTIONS[parts[0]])]
+            if parts[1] not in valid:
+                raise SpecError(f"unknown key {path} (valid: {', '.join(valid)})")
+            section[parts[1]] = value
+        else:
+            raise SpecError(f"unknown key {path} (sections: {', '.join(SECTIONS)})")
+    return merged
+
+
+def library_names() -> list[str]:
+    """Names of the scenarios shipped in scenarios/library/."""
+    return sorted(p.stem for p in LIBRARY.glob("*.toml"))
+
+
+def _read_document(name_or_path: str) -> dict:
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists():
+        if not path.is_file():
+            raise SpecError(f"scenario file {name_or_path} does not exist")
+        text = path.read_text()
+    else:
+        if name_or_path not in library_names():
+            raise SpecError(f"unknown scenario {name_or_path!r} (library: {', '.join(library_names())})")
+        text = (LIBRARY / f"{name_or_path}.toml").read_text()
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise SpecError(f"{name_or_path}: not valid TOML: {error}") from None
+
+
+def load_scenario(name_or_path: str, overrides: list[str] | None = None) -> ScenarioSpec:
+    """A library scenario by name, or a TOML file by path, with optional --set overrides."""
+    return spec_from_dict(apply_overrides(_read_document(name_or_path), overrides or []))

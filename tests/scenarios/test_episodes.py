@@ -1,0 +1,91 @@
+"""Whole episodes on highway-env: avoidance outcomes, negative control, determinism, video."""
+
+import json
+
+import imageio.v3 as iio
+import numpy as np
+import pytest
+
+from scenarios.cli import main
+from scenarios.runner import run_episode
+from scenarios.spec import load_scenario
+
+
+def _run(name, overrides=(), seed=None, out=None, video=False):
+    return run_episode(load_scenario(name, list(overrides)), seed=seed, out_dir=out, video=video).summary
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_lpv_avoids_the_obstacle_in_traffic(seed):
+    summary = _run("highway-obstacle", seed=seed)
+    assert summary["triggered"] and summary["side"] in ("left", "right")
+    assert not summary["collided"] and not summary["offroad"] and not summary["diverged"]
+    assert summary["min_clearance_obstacle_m"] > 0.3
+    assert summary["max_lateral_error_m"] < 0.10
+    assert summary["final_lane"] != 1  # it ended in the lane beside the obstacle's
+
+
+def test_without_avoidance_the_car_hits_the_obstacle():
+    summary = _run("highway-obstacle", ["controller.kind=none"])
+    assert not summary["triggered"]
+    assert summary["collided"] and summary["collided_with"] == "obstacle"
+
+
+def test_dense_traffic_blocks_the_left_lane():
+    summary = _run("highway-obstacle-dense")
+    assert summary["side"] in ("right", "brake")
+    assert not summary["collided"]
+
+
+def test_forced_side_into_the_escort_collides_or_is_refused():
+    # Negative control for the side choice: forcing the blocked left lane must not be "safe".
+    summary = _run("highway-obstacle-dense", ["avoidance.side=left", "avoidance.min_gap_m=0"])
+    assert summary["side"] == "left"
+    assert summary["collided"] and summary["collided_with"] == "vehicle"
+
+
+def test_paper_maneuver_tracks_the_reference():
+    summary = _run("paper-maneuver")
+    assert summary["triggered"] and summary["side"] == "left"
+    assert not summary["collided"] and not summary["diverged"]
+    assert summary["final_lane"] == 2  # 6 m = two 3 m lanes to the left
+    assert summary["max_lateral_error_m"] < 0.05
+
+
+def test_same_seed_same_summary():
+    first, second = _run("highway-obstacle", seed=3), _run("highway-obstacle", seed=3)
+    first.pop("wall_time_s"), second.pop("wall_time_s")
+    assert first == second
+    other = _run("highway-obstacle", seed=4)
+    other.pop("wall_time_s")
+    assert other != first
+
+
+def test_episode_files_and_video(tmp_path):
+    summary = _run("highway-obstacle", ["duration_s=4"], out=tmp_path, video=True)
+    assert json.loads((tmp_path / "summary.json").read_text())["scenario"] == "highway-obstacle"
+    with np.load(tmp_path / "episode.npz", allow_pickle=False) as record:
+        assert record["states"].shape[1] == 8 and record["t"].size == record["commands"].shape[0]
+        assert "trigger" in str(record["events"])
+    reader = iio.imiter(tmp_path / "episode.mp4")
+    frames = np.array([frame for frame in reader])
+    meta = iio.immeta(tmp_path / "episode.mp4")
+    assert meta["fps"] == 30
+    assert abs(frames.shape[0] / 30 - summary["duration_s"]) <= 2 / 30
+    assert frames.std() > 10  # not blank
+    assert np.abs(frames[-1].astype(int) - frames[0].astype(int)).mean() > 1  # the picture moves
+
+
+def test_run_cli_bad_input_is_one_line(capsys):
+    assert main(["run", "highway-obstacle", "--set", "road.lanes=1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "road.lanes must lie in [2, 6]" in err[0]
+    assert main(["run", "no-such-scenario"]) == 2
+    assert "unknown scenario" in capsys.readouterr().err
+
+
+def test_run_cli_writes_outputs(tmp_path, capsys):
+    assert main(["run", "paper-maneuver", "--out", str(tmp_path), "--no-video"]) == 0
+    out = capsys.readouterr().out
+    assert "no collision" in out and str(tmp_path / "summary.json") in out
+    assert not (tmp_path / "episode.mp4").exists()

@@ -1,0 +1,94 @@
+"""The highway-env backend: a real gymnasium env with our nonlinear ego, frames not blank."""
+
+import copy
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from scenarios.highway import ENV_ID, RoadFrame, SwerveHighwayEnv
+from scenarios.spec import load_scenario
+from vehicle import VehicleParams
+
+
+@pytest.fixture()
+def env():
+    environment = gym.make(ENV_ID, render_mode="rgb_array")
+    yield environment
+    environment.close()
+
+
+def test_env_passes_the_gymnasium_checker(env):
+    check_env(env.unwrapped)
+
+
+def test_same_seed_same_start(env):
+    first, _ = env.reset(seed=7)
+    second, _ = env.reset(seed=7)
+    np.testing.assert_array_equal(first, second)
+    third, _ = env.reset(seed=8)
+    assert not np.array_equal(first, third)
+
+
+def test_ego_cruises_in_its_lane_at_its_speed(env):
+    env.reset(seed=0)
+    ego = env.unwrapped.ego_model
+    x0, speed = ego.state[5], ego.state[0]
+    for _ in range(30):  # 2 s at 15 Hz
+        env.step(np.zeros(2))
+    assert ego.state[5] - x0 == pytest.approx(2.0 * speed, rel=1e-6)
+    assert ego.state[6] == pytest.approx(6.0, abs=1e-9)  # centre of lane 1 of 4 m lanes
+    assert env.unwrapped.vehicle.lane_index[2] == 1  # engine lane 1 of 3 counted from the left
+
+
+def test_road_frame_maps_lane_zero_to_the_rightmost_engine_lane():
+    spec = load_scenario("highway-obstacle", ["road.lanes=4"])
+    frame = RoadFrame(spec, VehicleParams())
+    assert frame.engine_lane(0) == 3
+    # Lane 0's centre (y = 2 m from the right edge) is engine lane 3 at y_hw = 12 m.
+    np.testing.assert_allclose(frame.to_engine(10.0, 2.0), [10.0, 12.0])
+    assert frame.from_engine(frame.to_engine(3.0, 5.5)) == pytest.approx((3.0, 5.5))
+
+
+def test_velocity_carries_the_side_slip(env):
+    env.reset(seed=0)
+    vehicle = env.unwrapped.vehicle
+    vehicle.model.state[1] = 0.5  # lateral speed in the body frame
+    vehicle.sync()
+    slip = np.arctan2(-vehicle.velocity[1], vehicle.velocity[0])  # back to y-left
+    assert slip == pytest.approx(np.arctan2(0.5, vehicle.model.state[0]), rel=1e-9)
+
+
+def test_deep_copy_keeps_the_ego_consistent(env):
+    env.reset(seed=0)
+    twin = copy.deepcopy(env.unwrapped)
+    for _ in range(5):
+        env.step(np.zeros(2))
+        twin.step(np.zeros(2))
+    np.testing.assert_allclose(env.unwrapped.ego_model.state, twin.ego_model.state, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(env.unwrapped.vehicle.position, twin.vehicle.position, rtol=1e-12)
+    assert twin.vehicle.model is twin.ego_model  # the copy drives its own model, not the original's
+
+
+def test_rendered_frame_is_not_blank(env):
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (300, 900, 3)
+    assert frame.std() > 10 and len(np.unique(frame.reshape(-1, 3), axis=0)) > 5
+
+
+def test_stopped_car_is_seen_by_idm_traffic():
+    environment = SwerveHighwayEnv(config={"scenario": "paper-maneuver", "overrides": ["traffic.vehicles=0"]})
+    environment.reset(seed=0)
+    from highway_env.vehicle.behavior import IDMVehicle
+
+    follower = IDMVehicle(
+        environment.road, environment.frame.to_engine(400.0, 4.5), speed=20.0, target_speed=20.0, enable_lane_change=False
+    )
+    environment.road.vehicles.append(follower)
+    environment.add_obstacle(460.0, 1, "stopped-car")
+    for _ in range(120):
+        environment.step(np.zeros(2))
+    assert not follower.crashed
+    assert follower.speed < 1.0  # it stopped behind the obstacle

@@ -1,0 +1,69 @@
+"""Scenario specs: the library loads, bad keys and values are named, overrides are data."""
+
+import pytest
+
+from scenarios.spec import SpecError, library_names, load_scenario
+
+
+def test_library_has_the_required_scenarios():
+    assert {"highway-obstacle", "highway-obstacle-dense", "paper-maneuver"} <= set(library_names())
+    for name in library_names():
+        assert load_scenario(name).name == name
+
+
+def test_overrides_reach_every_documented_key():
+    spec = load_scenario(
+        "highway-obstacle",
+        [
+            "ego.lane=0",
+            "ego.speed_kmh=80",
+            "ego.dv0_mps=0.2",
+            "ego.du0_mps=-0.1",
+            "road.lanes=4",
+            "road.mu=0.8",
+            "traffic.vehicles=5",
+            "obstacle.distance_m=60",
+            "avoidance.side=left",
+            "duration_s=8",
+        ],
+    )
+    assert (spec.ego.lane, spec.ego.speed_kmh, spec.ego.dv0_mps, spec.ego.du0_mps) == (0, 80.0, 0.2, -0.1)
+    assert (spec.road.lanes, spec.road.mu, spec.traffic.vehicles) == (4, 0.8, 5)
+    assert (spec.obstacle.distance_m, spec.avoidance.side, spec.duration_s) == (60.0, "left", 8.0)
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ("road.lane=3", "unknown key road.lane (valid: lanes, lane_width_m"),
+        ("avoidance.side=up", "avoidance.side must be one of auto, left, right"),
+        ("road.lanes=1", "road.lanes must lie in [2, 6]"),
+        ("ego.lane=3", "ego.lane must be below road.lanes = 3"),
+        ("traffic.vehicles=2.5", "traffic.vehicles must be an integer"),
+        ("colour=red", "unknown key colour"),
+        ("weather.rain=1", "unknown key weather.rain"),
+        ("rates.control_hz=100", "rates must nest"),
+        ("road.mu", "--set expects key=value"),
+    ],
+)
+def test_bad_overrides_name_the_key(override, message):
+    with pytest.raises(SpecError, match=message.replace("[", r"\[").replace("(", r"\(")):
+        load_scenario("highway-obstacle", [override])
+
+
+def test_values_are_data_not_code():
+    with pytest.raises(SpecError, match="must be a number"):
+        load_scenario("highway-obstacle", ["ego.speed_kmh=__import__('os').getpid()"])
+
+
+def test_unknown_scenario_and_bad_files(tmp_path):
+    with pytest.raises(SpecError, match="unknown scenario 'nowhere'"):
+        load_scenario("nowhere")
+    broken = tmp_path / "broken.toml"
+    broken.write_text("[road\nlanes = 3")
+    with pytest.raises(SpecError, match="not valid TOML"):
+        load_scenario(str(broken))
+    odd = tmp_path / "odd.toml"
+    odd.write_text("[road]\nlanes = 3\nsurface = 'ice'\n")
+    with pytest.raises(SpecError, match="unknown key road.surface"):
+        load_scenario(str(odd))
