@@ -1,18 +1,18 @@
 """From a maneuver to a verified gain: reference, linearization, polytope, LMIs, checks (cached).
 
 Design choice (README, "Controller design"). The paper's set-up as printed (full
-model with wheel spin, strip [-40, -2]) gives a gain that is feasible at every
-vertex and unstable on the real time-varying system: the wheel modes (about
--2 c_kappa r_e^2 / (I_wy v), -400 1/s at 70 km/h) must be pulled inside the
-strip, which the LMI does with large wheel-speed gains. `PAPER_AS_PRINTED` keeps
-that design as a negative control. The default, `DEFAULT_DESIGN`, designs on the
+model with wheel spin, strip [-40, -2]) has no solution: the wheel modes (about
+-2 c_kappa r_e^2 / (I_wy v), -400 1/s at 70 km/h) would have to be pulled inside
+the strip over the whole polytope. (With the Dugoff slip sign of eq. 5b as
+printed it was feasible at every vertex and unstable along the reference.)
+`PAPER_AS_PRINTED` keeps that set-up as a negative control. The default, `DEFAULT_DESIGN`, designs on the
 reduced model (wheel spin eliminated by singular perturbation: it is 40 times
 faster than anything the controller moves) and minimises the gain norm in the
 strip [-40, -1]. The right edge -1 instead of the paper's -2 was chosen on
-measurement: at -2 the gain is five times larger, saturates the tires and the
-actuators, and the region of attraction shrinks from about +-3 m/s to +-0.75 m/s
-(`swerve roa`, README table); at -1 the paper's case is still within 5 mm of the
-reference after 2 s.
+measurement: at -2 the gain is several times larger, saturates the tires and
+the actuators, and the region of attraction shrinks from +-1.75 m/s to
++-0.5 m/s (`swerve roa`, README table); at -1 the paper's case is still within
+3 mm of the reference after 2 s.
 """
 
 from __future__ import annotations

@@ -274,10 +274,11 @@ class HighwayEnvBackend:
 
     def _check_collision(self):
         ego = self.env.vehicle
-        mine = ego.polygon()
+        mine = None
         for body in self.env.road.vehicles + self.env.road.objects:
-            if body is ego:
+            if body is ego or np.linalg.norm(body.position - ego.position) > (body.diagonal + ego.diagonal) / 2:
                 continue
+            mine = ego.polygon() if mine is None else mine
             if utils.are_polygons_intersecting(mine, body.polygon(), np.zeros(2), np.zeros(2))[0]:
                 return "obstacle" if any(body is o for o in self.env.obstacles) else "vehicle"
         return None
