@@ -79,6 +79,7 @@ class Planner:
         self.params = params
         self.dt_s = dt_s
         self._cruise_gains: dict[float, np.ndarray] = {}
+        self._cruise_trims: dict[float, tuple] = {}
 
     def _cruise_gain(self, speed_mps: float) -> np.ndarray:
         key = round(speed_mps, 1)
@@ -88,7 +89,9 @@ class Planner:
 
     def cruise(self, start_s, x_ref, lane, speed_mps, feedback=True) -> Plan:
         """Keep `lane` at `speed_mps` from reference position x_ref at `start_s`."""
-        state, inputs = cruise_inputs(speed_mps, self.params)
+        if speed_mps not in self._cruise_trims:  # renewals reuse the speed: solve its trim once
+            self._cruise_trims[speed_mps] = cruise_inputs(speed_mps, self.params)
+        state, inputs = self._cruise_trims[speed_mps]
         rows = int(round(CRUISE_HORIZON_S / self.dt_s)) + 1
         t = self.dt_s * np.arange(rows)
         states = np.repeat(state[None], rows, axis=0)

@@ -105,12 +105,16 @@ class Backend(Protocol):
 
 
 def make_backend(name: str, render: bool) -> Backend:
-    """A backend by name ("highway-env")."""
+    """A backend by name ("highway-env" or "sumo")."""
     if name == "highway-env":
         from .highway import HighwayEnvBackend
 
         return HighwayEnvBackend(render=render)
-    raise ValueError(f"unknown backend {name!r} (available: highway-env)")
+    if name == "sumo":
+        from .sumo import SumoBackend
+
+        return SumoBackend(render=render)
+    raise ValueError(f"unknown backend {name!r} (available: {', '.join(BACKENDS)})")
 
 
-BACKENDS = ("highway-env",)
+BACKENDS = ("highway-env", "sumo")

@@ -26,7 +26,9 @@ from vehicle import VehicleParams
 from .avoidance import Planner, lane_centre
 from .backend import Other, Overlay
 from .ego import EgoModel
+from .recording import draw_overlay
 from .spec import ScenarioSpec, load_scenario
+from .traffic import layout
 
 ENV_ID = "swerve/HighwayObstacle-v0"
 EGO_X0_M = 200.0  # start of the ego along the road: room for traffic behind it
@@ -142,8 +144,9 @@ class SwerveHighwayEnv(HighwayEnv):
         )
         return config
 
-    def __init__(self, config=None, render_mode=None, ego_model=None):
+    def __init__(self, config=None, render_mode=None, ego_model=None, traffic_seed=None):
         self.pending_ego = ego_model
+        self.pending_seed = traffic_seed
         self.spec_data = None
         super().__init__(config, render_mode)
 
@@ -172,36 +175,10 @@ class SwerveHighwayEnv(HighwayEnv):
         self.controlled_vehicles = [ego]
 
     def _create_traffic(self, spec: ScenarioSpec) -> None:
-        """Traffic around the ego, drawn from the env's seeded generator."""
-        t = spec.traffic
-        rng = self.np_random
-        ego_x = float(self.ego_model.state[5])
-        count = t.vehicles
-        lane_span = max(count / spec.road.lanes, 1.0) * 45.0 / t.density
-        occupied = {lane: [] for lane in range(spec.road.lanes)}
-        ego_lane = spec.ego.lane
-        occupied[ego_lane].append(ego_x)
-        if t.beside != "none":
-            lane = ego_lane + (1 if t.beside == "left" else -1)
-            if 0 <= lane < spec.road.lanes:
-                self._add_traffic(ego_x, lane, spec.ego.speed_kmh / 3.6)
-                occupied[lane].append(ego_x)
-        free = None
-        if t.free_lane != "none":
-            free = ego_lane + (1 if t.free_lane == "left" else -1)
-        placed, attempts = 0, 0
-        while placed < count and attempts < 50 * max(count, 1):
-            attempts += 1
-            lane = int(rng.integers(spec.road.lanes))
-            x = ego_x + rng.uniform(-lane_span / 3, 2 * lane_span / 3)
-            if lane in (ego_lane, free) and -60.0 < x - ego_x < t.clear_ahead_m:
-                continue
-            if any(abs(x - other) < 20.0 for other in occupied[lane]):
-                continue
-            speed = rng.uniform(t.speed_min_kmh, t.speed_max_kmh) / 3.6
-            self._add_traffic(x, lane, speed)
-            occupied[lane].append(x)
-            placed += 1
+        """The shared layout of `scenarios.traffic`, seeded like the episode."""
+        seed = int(self.np_random.integers(2**31)) if self.pending_seed is None else self.pending_seed
+        for spawn in layout(spec, seed, float(self.ego_model.state[5])):
+            self._add_traffic(spawn.x, spawn.lane, spawn.speed)
 
     def _add_traffic(self, x, lane, speed):
         position = self.frame.to_engine(x, lane_centre(lane, self.scenario))
@@ -258,6 +235,7 @@ class HighwayEnvBackend:
             config={"scenario": spec},
             render_mode="rgb_array" if self.render_enabled else None,
             ego_model=ego,
+            traffic_seed=seed,
         )
         self.env.reset(seed=seed)
         self.env.unwrapped.enable_auto_render = False
@@ -310,19 +288,10 @@ class HighwayEnvBackend:
         viewer.display()
         surface = viewer.sim_surface
         frame = env.frame
-        for path, color in ((overlay.reference_path, (40, 110, 255)), (overlay.driven_path, (0, 170, 0))):
-            if len(path) > 1:
-                points = [surface.pos2pix(*frame.to_engine(x, y)) for x, y in path]
-                pygame.draw.lines(surface, color, False, points, 2)
         for body in env.obstacles:
             centre = surface.pos2pix(*body.position)
             pygame.draw.circle(surface, OBSTACLE_COLOR, centre, int(surface.pix(max(body.LENGTH, 2.0))), 2)
-        font = pygame.font.Font(None, 20)
-        box = pygame.Surface((250, 16 * len(overlay.hud) + 8), pygame.SRCALPHA)
-        box.fill((255, 255, 255, 200))
-        for i, line in enumerate(overlay.hud):
-            box.blit(font.render(line, True, (10, 10, 10)), (6, 4 + 16 * i))
-        surface.blit(box, (8, 8))
+        draw_overlay(surface, lambda x, y: surface.pos2pix(*frame.to_engine(x, y)), overlay)
         return viewer.get_image()
 
     def close(self) -> None:

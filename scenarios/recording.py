@@ -6,6 +6,7 @@ from pathlib import Path
 
 import imageio.v2 as imageio
 import numpy as np
+import pygame
 
 VIDEO_FPS = 30
 
@@ -43,3 +44,24 @@ class VideoRecorder:
     @property
     def frames_written(self) -> int:
         return self._written
+
+
+REFERENCE_COLOR, DRIVEN_COLOR = (40, 110, 255), (0, 170, 0)
+
+
+def draw_overlay(surface, to_pixel, overlay) -> None:
+    """Reference path, driven path and the HUD box on a pygame surface.
+
+    `to_pixel(x, y)` maps the road frame to the surface's pixels.
+    """
+    for path, color in ((overlay.reference_path, REFERENCE_COLOR), (overlay.driven_path, DRIVEN_COLOR)):
+        if len(path) > 1:
+            pygame.draw.lines(surface, color, False, [to_pixel(x, y) for x, y in path], 2)
+    if not pygame.font.get_init():
+        pygame.font.init()
+    font = pygame.font.Font(None, 20)
+    box = pygame.Surface((250, 16 * len(overlay.hud) + 8), pygame.SRCALPHA)
+    box.fill((255, 255, 255, 200))
+    for i, line in enumerate(overlay.hud):
+        box.blit(font.render(line, True, (10, 10, 10)), (6, 4 + 16 * i))
+    surface.blit(box, (8, 8))

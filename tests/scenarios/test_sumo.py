@@ -1,0 +1,94 @@
+"""The SUMO backend: the same scenarios, SUMO traffic reacting to our ego, collisions, agreement."""
+
+import numpy as np
+import pytest
+
+from control.feedback import ActuatorLimits
+from scenarios.avoidance import Planner
+from scenarios.ego import EgoModel
+from scenarios.runner import run_episode
+from scenarios.spec import load_scenario
+from scenarios.sumo import EGO_ID, SumoBackend
+from vehicle import VehicleParams
+
+
+def _run(name, overrides=(), seed=None, backend="sumo"):
+    return run_episode(load_scenario(name, list(overrides)), backend, seed=seed, video=False)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_lpv_avoids_the_obstacle_in_sumo_traffic(seed):
+    summary = _run("highway-obstacle", seed=seed).summary
+    assert summary["backend"] == "sumo" and summary["triggered"]
+    assert not summary["collided"] and not summary["diverged"]
+    assert summary["max_lateral_error_m"] < 0.10
+
+
+def test_without_avoidance_the_car_hits_the_obstacle_in_sumo():
+    summary = _run("highway-obstacle", ["controller.kind=none"]).summary
+    assert summary["collided"] and summary["collided_with"] == "obstacle"
+
+
+def test_same_seed_same_summary_in_sumo():
+    first, second = _run("highway-obstacle", seed=5).summary, _run("highway-obstacle", seed=5).summary
+    first.pop("wall_time_s"), second.pop("wall_time_s")
+    assert first == second
+
+
+def test_ego_trajectory_is_the_same_on_both_engines():
+    on_sumo = _run("paper-maneuver").record
+    on_highway = _run("paper-maneuver", backend="highway-env").record
+    np.testing.assert_allclose(on_sumo["states"], on_highway["states"], rtol=0, atol=1e-9)
+
+
+def _bare_backend(spec_overrides):
+    spec = load_scenario("paper-maneuver", ["traffic.vehicles=0", *spec_overrides])
+    params = VehicleParams()
+    planner = Planner(spec, params, spec.integration_dt_s)
+    plan = planner.cruise(0.0, 200.0, spec.ego.lane, spec.ego.speed_kmh / 3.6)
+    ego = EgoModel(plan.states[0], params, spec.integration_dt_s, 8, ActuatorLimits())
+    ego.set_plan(plan)
+    ego.renew = planner.continuation
+    backend = SumoBackend()
+    backend.reset(spec, 0, ego)
+    return spec, planner, ego, backend
+
+
+def test_a_sumo_follower_brakes_when_the_ego_brakes():
+    spec, planner, ego, backend = _bare_backend([])
+    traci = backend.traci
+    try:
+        traci.vehicle.add("follower", "along", typeID="car", depart="now", departLane="0", departSpeed="19.44")
+        traci.vehicle.moveTo("follower", "road_0", 200.0 - 30.0)
+        traci.vehicle.setMaxSpeed("follower", 19.44)
+        for _ in range(15):
+            backend.step()
+        cruising = traci.vehicle.getSpeed("follower")
+        ego.set_plan(planner.brake(ego.time_s, ego.plan.state_at(ego.time_s)[5], 0, ego.state[0]))
+        for _ in range(45):
+            backend.step()
+        assert ego.state[0] < 3.0
+        # It cruised with the ego, then shed most of its speed behind it, without touching it.
+        assert cruising > 19.0 and traci.vehicle.getSpeed("follower") < cruising - 8.0
+        assert traci.vehicle.getPosition("follower")[0] < ego.state[5]
+        assert backend.collision() is None
+    finally:
+        backend.close()
+
+
+def test_a_collision_with_a_sumo_car_is_reported():
+    spec, planner, ego, backend = _bare_backend([])
+    traci = backend.traci
+    try:
+        traci.vehicle.add("parked", "along", typeID="car", depart="now", departLane="0", departSpeed="0")
+        traci.vehicle.setSpeedMode("parked", 0)
+        traci.vehicle.moveTo("parked", "road_0", 200.0 + 30.0)
+        traci.vehicle.setSpeed("parked", 0.0)
+        for _ in range(45):
+            backend.step()
+            if backend.collision():
+                break
+        assert backend.collision() == "vehicle"
+        assert EGO_ID in traci.simulation.getCollidingVehiclesIDList() or ego.state[5] > 225.0
+    finally:
+        backend.close()
