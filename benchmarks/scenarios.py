@@ -1,11 +1,15 @@
-"""Scenario benchmark (run by hand): real-time factor of a 10 s highway-obstacle episode, 50 vehicles.
+"""Scenario benchmark (run by hand): real-time factor of a 10 s highway-obstacle episode.
 
     python benchmarks/scenarios.py
 
-Rows: our nonlinear ego through the full runner (avoidance, metrics), without
-and with video; and, as the baseline in the same run, the same road, traffic
-and obstacle with highway-env's stock kinematic ego stepped by env.step.
-Target: our ego costs at most 15 % over the stock ego without video.
+highway-env, 50 vehicles: our nonlinear ego through the full runner
+(avoidance, metrics), without and with video; the baseline, in the same run, is
+the same road, traffic and obstacle with highway-env's stock kinematic ego
+stepped by env.step. Target: at most 15 % over the stock ego without video.
+
+SUMO, 60 vehicles: the same rows on the SUMO backend; the baseline is SUMO
+alone on the same network and routes, the ego replaced by an ordinary SUMO
+car. Targets: at most 10 % over SUMO alone, at least 20x real time without video.
 """
 
 import os
@@ -21,7 +25,8 @@ os.environ.setdefault("SWERVE_CACHE_DIR", tempfile.mkdtemp(prefix="swerve-bench-
 
 from highway_env.vehicle.kinematics import Vehicle  # noqa: E402
 
-from scenarios.highway import SwerveHighwayEnv  # noqa: E402
+from scenarios.highway import EGO_X0_M, SwerveHighwayEnv  # noqa: E402
+from scenarios.sumo import LATERAL_RESOLUTION_M, _routes_file, build_network  # noqa: E402
 from scenarios.runner import run_episode  # noqa: E402
 from scenarios.spec import load_scenario  # noqa: E402
 
@@ -57,9 +62,42 @@ def stock_episode(spec, seed):
     return elapsed
 
 
-def ours(spec, seed, video):
+def sumo_alone(spec, seed):
+    import libsumo
+
+    routes, desired = _routes_file(spec, seed, EGO_X0_M)
+    step = 1.0 / spec.rates.traffic_hz
+    libsumo.start(
+        ["sumo", "-n", str(build_network(spec)), "-r", str(routes), "--step-length", f"{step:.10g}",
+         "--lateral-resolution", str(LATERAL_RESOLUTION_M), "--collision.action", "warn", "--seed", str(seed),
+         "--eager-insert", "true", "--no-step-log", "true", "--no-warnings", "true"]
+    )  # fmt: skip
+    speed = spec.ego.speed_kmh / 3.6
+    libsumo.vehicle.add("ego", "along", typeID="car", depart="now", departLane=str(spec.ego.lane),
+                        departPos=str(EGO_X0_M + 2.5), departSpeed=str(speed))  # fmt: skip
+    libsumo.simulationStep()
+    for vehicle, target in desired.items():
+        libsumo.vehicle.setMaxSpeed(vehicle, target)
+    libsumo.vehicle.setMaxSpeed("ego", speed)
+    steps = int(spec.duration_s * spec.rates.traffic_hz)
+    appear = int(spec.obstacle.appear_s * spec.rates.traffic_hz)
+    started = time.perf_counter()
+    for k in range(steps):
+        if k == appear:
+            front = libsumo.vehicle.getLanePosition("ego")
+            libsumo.vehicle.add("obstacle", "along", typeID="car", depart="now", departLane=str(spec.ego.lane), departSpeed="0")
+            libsumo.vehicle.setSpeedMode("obstacle", 0)
+            libsumo.vehicle.moveTo("obstacle", f"road_{spec.ego.lane}", front + 55.0)
+            libsumo.vehicle.setSpeed("obstacle", 0.0)
+        libsumo.simulationStep()
+    elapsed = time.perf_counter() - started
+    libsumo.close()
+    return elapsed
+
+
+def ours(spec, seed, video, backend="highway-env"):
     with tempfile.TemporaryDirectory() as folder:
-        summary = run_episode(spec, seed=seed, out_dir=Path(folder) if video else None, video=video).summary
+        summary = run_episode(spec, backend, seed=seed, out_dir=Path(folder) if video else None, video=video).summary
     return summary["wall_time_s"]
 
 
@@ -76,6 +114,16 @@ def main():
     print(f"nonlinear ego + runner, no video       {no_video:6.2f} s  ({duration / no_video:5.1f}x real time)")
     print(f"nonlinear ego + runner, with video     {with_video:6.2f} s  ({duration / with_video:5.1f}x real time)")
     print(f"ratio ours / stock without video       {no_video / stock:6.3f}  (target <= 1.15)")
+
+    spec = load_scenario("highway-obstacle", ["traffic.vehicles=60", "duration_s=10"])
+    ours(spec, 0, False, "sumo")
+    alone = min(sumo_alone(spec, s) for s in range(repeats))
+    sumo_no_video = min(ours(spec, s, False, "sumo") for s in range(repeats))
+    sumo_video = ours(spec, 0, True, "sumo")
+    print(f"SUMO alone, ordinary car as ego        {alone:6.2f} s  ({duration / alone:5.1f}x real time)")
+    print(f"SUMO + nonlinear ego + runner          {sumo_no_video:6.2f} s  ({duration / sumo_no_video:5.1f}x real time; target >= 20x)")
+    print(f"SUMO + nonlinear ego, with video       {sumo_video:6.2f} s  ({duration / sumo_video:5.1f}x real time)")
+    print(f"ratio ours / SUMO alone without video  {sumo_no_video / alone:6.3f}  (target <= 1.10)")
 
 
 if __name__ == "__main__":

@@ -219,8 +219,11 @@ def design_controller(
     options: DesignOptions = DEFAULT_DESIGN,
     limits: ActuatorLimits | None = None,
     use_cache: bool = True,
+    check_paper_case: bool = True,
 ) -> Design:
     """Reference, synthesis and verification for `spec`; from the disk cache when possible.
+
+    `check_paper_case` adds the nonlinear run from dv0 = du0 = 0.3 m/s to the report.
 
     Raises
     ------
@@ -233,7 +236,7 @@ def design_controller(
     params = params or VehicleParams()
     reference = reference_maneuver(spec, params, use_cache=use_cache)
     key = cache.cache_key("design", spec=spec, params=params, options=options)
-    return design_on_reference(reference, key, params, options, limits, use_cache)
+    return design_on_reference(reference, key, params, options, limits, use_cache, check_paper_case)
 
 
 def design_for_cruise(

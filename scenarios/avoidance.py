@@ -116,7 +116,7 @@ class Planner:
         """The lane change to `side`, placed at (x_ref, centre of `lane`) at `start_s`."""
         maneuver = self.maneuver_spec(speed_mps, side)
         if feedback:
-            design = design_controller(maneuver, self.params, DEFAULT_DESIGN)
+            design = design_controller(maneuver, self.params, DEFAULT_DESIGN, check_paper_case=False)
             reference, gain = design.reference, design.K
         else:
             reference, gain = reference_maneuver(maneuver, self.params), np.zeros((3, 8))

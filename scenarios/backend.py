@@ -39,33 +39,31 @@ def rectangle(x, y, heading, length, width) -> np.ndarray:
     return np.array([x, y]) + half @ np.array([[c, s], [-s, c]])
 
 
+def polygons_overlap(a: np.ndarray, b: np.ndarray) -> bool:
+    """Separating-axis test of two convex polygons."""
+    for poly in (a, b):
+        edges = np.roll(poly, -1, axis=0) - poly
+        normals = np.stack([-edges[:, 1], edges[:, 0]], axis=1)
+        pa, pb = a @ normals.T, b @ normals.T
+        if np.any((pa.max(axis=0) < pb.min(axis=0)) | (pb.max(axis=0) < pa.min(axis=0))):
+            return False
+    return True
+
+
+def _points_to_edges(points: np.ndarray, poly: np.ndarray) -> float:
+    start = poly
+    edge = np.roll(poly, -1, axis=0) - poly
+    rel = points[:, None, :] - start[None, :, :]
+    t = np.clip(np.einsum("pkd,kd->pk", rel, edge) / np.einsum("kd,kd->k", edge, edge), 0.0, 1.0)
+    nearest = start[None] + t[..., None] * edge[None]
+    return float(np.sqrt(((points[:, None, :] - nearest) ** 2).sum(-1)).min())
+
+
 def polygon_distance(a: np.ndarray, b: np.ndarray) -> float:
     """Distance between two convex polygons (vertices in order); 0 if they overlap."""
-
-    def separated(p, q):
-        for poly in (p, q):
-            edges = np.roll(poly, -1, axis=0) - poly
-            normals = np.stack([-edges[:, 1], edges[:, 0]], axis=1)
-            for n in normals:
-                pa, qa = p @ n, q @ n
-                if pa.max() < qa.min() or qa.max() < pa.min():
-                    return True
-        return False
-
-    if not separated(a, b):
+    if polygons_overlap(a, b):
         return 0.0
-
-    def point_segment(p, s0, s1):
-        d = s1 - s0
-        t = np.clip(np.dot(p - s0, d) / np.dot(d, d), 0.0, 1.0)
-        return np.linalg.norm(p - (s0 + t * d))
-
-    best = np.inf
-    for p, q in ((a, b), (b, a)):
-        for point in p:
-            for i in range(len(q)):
-                best = min(best, point_segment(point, q[i], q[(i + 1) % len(q)]))
-    return float(best)
+    return min(_points_to_edges(a, b), _points_to_edges(b, a))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -80,7 +80,8 @@ def run_episode(spec: ScenarioSpec, backend_name="highway-env", seed=None, out_d
                 outcome.update(_trigger(spec, planner, backend, ego, obstacle, now, params))
                 events.append({"t_s": now, "event": "trigger", **outcome})
             backend.step()
-            if obstacle is not None:
+            if obstacle is not None and abs(obstacle.x - ego.state[5]) - (obstacle.length + params.length) < min_clearance:
+                # only near enough to beat the closest approach so far is the exact distance needed
                 for corners in _obstacle_corners(backend, obstacle):
                     min_clearance = min(min_clearance, polygon_distance(_ego_corners(ego.state, params), corners))
             if recorder is not None:

@@ -29,7 +29,7 @@ import pygame
 from control.cache import cache_dir
 
 from .avoidance import lane_centre
-from .backend import Other, Overlay, polygon_distance, rectangle
+from .backend import Other, Overlay, polygons_overlap, rectangle
 from .ego import EgoModel
 from .recording import draw_overlay
 from .spec import ScenarioSpec
@@ -85,18 +85,23 @@ def build_network(spec: ScenarioSpec) -> Path:
     return network
 
 
-def _routes_file(spec: ScenarioSpec, seed: int, ego_x: float) -> Path:
-    """Vehicle types and the traffic of `scenarios.traffic.layout`, all departing at t = 0."""
-    spawns = layout(spec, seed, ego_x)
+def _routes_file(spec: ScenarioSpec, seed: int, ego_x: float) -> tuple[Path, dict]:
+    """Vehicle types and the traffic of `scenarios.traffic.layout`, all departing at t = 0.
+
+    Each car departs at its place with the largest speed SUMO deems safe there
+    ("max"), so that none waits for insertion; its desired speed is the layout's.
+    Returns the file and {vehicle id: desired speed [m/s]}.
+    """
+    spawns = sorted(layout(spec, seed, ego_x), key=lambda s: -s.x)  # downstream first: none blocks the next
     lines = [
         "<routes>",
         f'  <vType id="car" length="{CAR_LENGTH_M}" width="{CAR_WIDTH_M}" minGap="2.5" latAlignment="center"/>',
         '  <route id="along" edges="road"/>',
     ]
-    for i, spawn in enumerate(sorted(spawns, key=lambda s: s.x)):
+    for i, spawn in enumerate(spawns):
         lines.append(
             f'  <vehicle id="car{i}" type="car" route="along" depart="0" departLane="{spawn.lane}" '
-            f'departPos="{spawn.x + CAR_LENGTH_M / 2:.3f}" departSpeed="{spawn.speed:.4f}"/>'
+            f'departPos="{spawn.x + CAR_LENGTH_M / 2:.3f}" departSpeed="max"/>'
         )
     lines.append("</routes>")
     text = "\n".join(lines) + "\n"
@@ -104,7 +109,7 @@ def _routes_file(spec: ScenarioSpec, seed: int, ego_x: float) -> Path:
     path = folder / f"routes-{hashlib.sha256(text.encode()).hexdigest()[:16]}.rou.xml"
     if not path.exists():
         _write_atomic(path, text)
-    return path
+    return path, {f"car{i}": spawn.speed for i, spawn in enumerate(spawns)}
 
 
 class SumoBackend:
@@ -126,13 +131,13 @@ class SumoBackend:
         self.offset_y = spec.road.lanes * spec.road.lane_width_m / 2
         self.centre_offset = 0.5 * (ego.params.lr - ego.params.lf)
         network = build_network(spec)
-        routes = _routes_file(spec, seed, float(ego.state[5]))
+        routes, desired = _routes_file(spec, seed, float(ego.state[5]))
         step = 1.0 / spec.rates.traffic_hz
         options = [
             "-n", str(network), "-r", str(routes),
             "--step-length", f"{step:.10g}", "--lateral-resolution", str(LATERAL_RESOLUTION_M),
             "--collision.action", "warn", "--collision.mingap-factor", "0", "--collision.check-junctions", "true",
-            "--seed", str(seed), "--no-step-log", "true", "--no-warnings", "true", "--duration-log.disable", "true",
+            "--seed", str(seed), "--eager-insert", "true", "--no-step-log", "true", "--no-warnings", "true", "--duration-log.disable", "true",
         ]  # fmt: skip
         try:
             libsumo.start(["sumo", *options])
@@ -149,9 +154,11 @@ class SumoBackend:
         libsumo.vehicle.setLaneChangeMode(EGO_ID, 0)
         self._place_ego()
         libsumo.simulationStep()  # inserts the traffic and the ego
-        for vehicle in libsumo.vehicle.getIDList():
-            if vehicle != EGO_ID:
-                libsumo.vehicle.setMaxSpeed(vehicle, libsumo.vehicle.getSpeed(vehicle))
+        missing = set(desired) - set(libsumo.vehicle.getIDList())
+        if missing:
+            raise SumoError(f"SUMO could not insert {len(missing)} of {len(desired)} traffic vehicles")
+        for vehicle, speed in desired.items():
+            libsumo.vehicle.setMaxSpeed(vehicle, speed)
         self._place_ego()
 
     def _front(self, x, y, psi):
@@ -195,17 +202,24 @@ class SumoBackend:
         if self._hit is None:
             self._hit = self._check_collision()
 
-    def _bodies(self):
+    def _body(self, vehicle) -> Other:
         libsumo = self.traci
-        for vehicle in libsumo.vehicle.getIDList():
+        front_x, front_y = libsumo.vehicle.getPosition(vehicle)
+        psi = math.radians(90.0 - libsumo.vehicle.getAngle(vehicle))
+        length, width = libsumo.vehicle.getLength(vehicle), libsumo.vehicle.getWidth(vehicle)
+        x = front_x - length / 2 * math.cos(psi)
+        y = front_y - length / 2 * math.sin(psi) + self.offset_y
+        return Other(x, y, libsumo.vehicle.getSpeed(vehicle), length, width, psi)
+
+    def _bodies(self, within_m=math.inf):
+        """(id, body) of every vehicle but the ego whose front is within `within_m` of the ego's x."""
+        ego_x = self.ego.state[5]
+        for vehicle in self.traci.vehicle.getIDList():
             if vehicle == EGO_ID:
                 continue
-            front_x, front_y = libsumo.vehicle.getPosition(vehicle)
-            psi = math.radians(90.0 - libsumo.vehicle.getAngle(vehicle))
-            length, width = libsumo.vehicle.getLength(vehicle), libsumo.vehicle.getWidth(vehicle)
-            x = front_x - length / 2 * math.cos(psi)
-            y = front_y - length / 2 * math.sin(psi) + self.offset_y
-            yield vehicle, Other(x, y, libsumo.vehicle.getSpeed(vehicle), length, width, psi)
+            if within_m < math.inf and abs(self.traci.vehicle.getPosition(vehicle)[0] - ego_x) > within_m:
+                continue
+            yield vehicle, self._body(vehicle)
 
     def _ego_corners(self):
         _, _, _, _, _, x, y, psi = self.ego.state
@@ -214,10 +228,13 @@ class SumoBackend:
 
     def _check_collision(self):
         mine = self._ego_corners()
-        for vehicle, body in self._bodies():
-            if abs(body.x - mine[:, 0].mean()) > 10.0:
-                continue
-            if polygon_distance(mine, body.corners()) == 0.0:
+        reach = 0.5 * math.hypot(self.ego.params.length, self.ego.params.width)
+        for vehicle, body in self._bodies(within_m=15.0):
+            if math.hypot(body.x - self.ego.state[5], body.y - self.ego.state[6]) > reach + 0.5 * math.hypot(
+                body.length, body.width
+            ) + abs(self.centre_offset):
+                continue  # bounding circles apart
+            if polygons_overlap(mine, body.corners()):
                 return "obstacle" if vehicle.startswith(OBSTACLE_ID) else "vehicle"
         colliding = self.traci.simulation.getCollidingVehiclesIDList()
         if EGO_ID in colliding:  # SUMO saw one our geometry did not (it checks gaps, we overlap)
@@ -231,10 +248,11 @@ class SumoBackend:
         return [body for vehicle, body in self._bodies() if not vehicle.startswith(OBSTACLE_ID)]
 
     def obstacle_corners(self) -> list[np.ndarray]:
-        return [body.corners() for vehicle, body in self._bodies() if vehicle.startswith(OBSTACLE_ID)]
+        return [self._body(f"{OBSTACLE_ID}{i}").corners() for i in range(len(self._obstacles))]
 
     def render(self, overlay: Overlay) -> np.ndarray:
-        return render_frame(self.spec, self._ego_corners(), list(self._bodies()), overlay)
+        visible = SCREEN[0] / SCALE
+        return render_frame(self.spec, self._ego_corners(), list(self._bodies(within_m=visible)), overlay)
 
     def close(self) -> None:
         if self._running:

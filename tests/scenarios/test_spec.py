@@ -67,3 +67,17 @@ def test_unknown_scenario_and_bad_files(tmp_path):
     odd.write_text("[road]\nlanes = 3\nsurface = 'ice'\n")
     with pytest.raises(SpecError, match="unknown key road.surface"):
         load_scenario(str(odd))
+
+
+def test_polygon_distance_on_known_shapes():
+    import numpy as np
+
+    from scenarios.backend import polygon_distance, rectangle
+
+    unit = rectangle(0.0, 0.0, 0.0, 2.0, 2.0)
+    assert polygon_distance(unit, rectangle(5.0, 0.0, 0.0, 2.0, 2.0)) == 3.0
+    assert polygon_distance(unit, rectangle(1.5, 0.5, 0.3, 2.0, 2.0)) == 0.0
+    diagonal = rectangle(4.0, 4.0, 0.0, 2.0, 2.0)  # corner (1, 1) to corner (3, 3)
+    assert polygon_distance(unit, diagonal) == np.sqrt(8.0)
+    rotated = rectangle(1.0 + np.sqrt(2.0) + 0.5, 0.0, np.pi / 4, 2.0, 2.0)  # its corner points at the square
+    assert abs(polygon_distance(unit, rotated) - 0.5) < 1e-12
