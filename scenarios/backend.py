@@ -17,6 +17,10 @@ from .ego import EgoModel
 from .spec import ScenarioSpec
 
 
+class BackendError(RuntimeError):
+    """The traffic engine failed; the message is one line. The runner records it as the outcome."""
+
+
 @dataclasses.dataclass(frozen=True)
 class Other:
     """Another road user in the road frame: centre x, y [m], speed along x [m/s], size [m], heading [rad]."""

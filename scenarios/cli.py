@@ -259,7 +259,9 @@ def _cmd_run(args):
     folder = _fresh_folder(args.out, spec.name)
     result = run_episode(spec, args.backend, args.seed, folder, video=not args.no_video)
     s = result.summary
-    if s["collided"]:
+    if s["backend_error"]:
+        verdict = f"STOPPED by the engine: {s['backend_error']}"
+    elif s["collided"]:
         verdict = f"COLLISION with the {s['collided_with']}"
     elif s["diverged"]:
         verdict = f"ego {s['ego_status'].upper()}"

@@ -22,7 +22,7 @@ from control.feedback import ActuatorLimits
 from vehicle import VehicleParams, derivatives
 
 from .avoidance import Planner, choose_side, lane_of, time_to_collision
-from .backend import Other, Overlay, make_backend, polygon_distance, rectangle
+from .backend import BackendError, Other, Overlay, make_backend, polygon_distance, rectangle
 from .ego import EgoModel
 from .highway import EGO_X0_M
 from .recording import VideoRecorder
@@ -66,6 +66,7 @@ def run_episode(spec: ScenarioSpec, backend_name="highway-env", seed=None, out_d
     min_clearance = math.inf
     traffic_dt = 1.0 / spec.rates.traffic_hz
     collided_with = None
+    backend_error = None
     try:
         backend.reset(spec, seed, ego)
         total_steps = int(round(spec.duration_s * spec.rates.traffic_hz))
@@ -93,12 +94,18 @@ def run_episode(spec: ScenarioSpec, backend_name="highway-env", seed=None, out_d
             if ego.status != 0:
                 events.append({"t_s": now + traffic_dt, "event": STATUS_NAMES[ego.status]})
                 break
+    except BackendError as error:  # the engine failed: what ran so far is still the episode's record
+        backend_error = str(error)
+        events.append({"t_s": ego.time_s, "event": "backend error", "message": backend_error})
+        if not ego.record()["t"].size:
+            raise
     finally:
         backend.close()
         if recorder is not None:
             recorder.close()
     record = ego.record()
     summary = _summary(spec, backend_name, seed, record, params, outcome, triggered, collided_with, min_clearance, ego)
+    summary["backend_error"] = backend_error
     summary["wall_time_s"] = time.perf_counter() - started
     summary["video"] = str(out_dir / "episode.mp4") if recorder is not None else None
     if out_dir is not None:

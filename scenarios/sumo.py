@@ -29,7 +29,7 @@ import pygame
 from control.cache import cache_dir
 
 from .avoidance import lane_centre
-from .backend import Other, Overlay, polygons_overlap, rectangle
+from .backend import BackendError, Other, Overlay, polygons_overlap, rectangle
 from .ego import EgoModel
 from .recording import draw_overlay
 from .spec import ScenarioSpec
@@ -40,7 +40,7 @@ CAR_LENGTH_M, CAR_WIDTH_M = 5.0, 2.0
 LATERAL_RESOLUTION_M = 0.8
 
 
-class SumoError(RuntimeError):
+class SumoError(BackendError):
     """SUMO refused something; the message is one line."""
 
 

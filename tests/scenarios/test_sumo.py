@@ -92,3 +92,22 @@ def test_a_collision_with_a_sumo_car_is_reported():
         assert EGO_ID in traci.simulation.getCollidingVehiclesIDList() or ego.state[5] > 225.0
     finally:
         backend.close()
+
+
+def test_an_engine_failure_is_recorded_not_lost(tmp_path, monkeypatch):
+    from scenarios import sumo
+
+    calls = {"n": 0}
+    original = sumo.SumoBackend.step
+
+    def failing_step(self):
+        calls["n"] += 1
+        if calls["n"] == 20:
+            raise sumo.SumoError("SUMO step failed: simulated fault")
+        original(self)
+
+    monkeypatch.setattr(sumo.SumoBackend, "step", failing_step)
+    result = run_episode(load_scenario("highway-obstacle"), "sumo", out_dir=tmp_path, video=False)
+    assert result.summary["backend_error"] == "SUMO step failed: simulated fault"
+    assert (tmp_path / "summary.json").exists() and (tmp_path / "episode.npz").exists()
+    assert result.record["t"][-1] > 1.0
