@@ -1,8 +1,10 @@
 """Avoidance logic: when to trigger, which side, and the plans handed to the ego.
 
-Side choice ("auto"). An adjacent lane (or the lane `lanes` over) is free
-when, over the maneuver's duration T, no vehicle in it comes closer to the ego
-than `min_gap_m` bumper to bumper, both moving at their current speeds (the
+Trigger: only an obstacle in the ego's path (ahead of its front, overlapping
+its width) counts. Side choice ("auto"). The lane `lanes` over is free when,
+over the maneuver's duration T (steering period plus settling), no vehicle in
+it or in a lane crossed on the way, the obstacle included, comes closer to the
+ego than `min_gap_m` bumper to bumper, both moving at their current speeds (the
 smallest |x_o(t) - x_e(t)| over t in [0, T] of two uniform motions). Of the free
 lanes the one whose closest approach is largest wins; left wins a tie (the
 overtaking side). No free lane: brake in lane at `brake_mps2`, reported as
@@ -32,10 +34,21 @@ def lane_of(y: float, spec: ScenarioSpec) -> int:
     return int(np.clip(np.floor(y / spec.road.lane_width_m), 0, spec.road.lanes - 1))
 
 
-def time_to_collision(ego_x, ego_speed, ego_length, obstacle: Other) -> float:
+def ego_front_x(state, params) -> float:
+    """x of the ego's front bumper: the body is centred on the wheelbase, (l_r - l_f)/2 behind the CG."""
+    return float(state[5] + params.lf + 0.5 * (params.length - params.wheelbase))
+
+
+def in_path(state, params, obstacle: Other, margin_m=0.3) -> bool:
+    """The obstacle is ahead of the ego's front and overlaps its width (plus a margin)."""
+    ahead = obstacle.x + obstacle.length / 2 > ego_front_x(state, params)
+    return ahead and abs(obstacle.y - state[6]) < (params.width + obstacle.width) / 2 + margin_m
+
+
+def time_to_collision(state, params, obstacle: Other) -> float:
     """Gap from the ego's front to the obstacle's rear over the closing speed [s] (inf if opening)."""
-    gap = obstacle.x - obstacle.length / 2 - (ego_x + ego_length / 2)
-    closing = ego_speed - obstacle.speed
+    gap = obstacle.x - obstacle.length / 2 - ego_front_x(state, params)
+    closing = state[0] - obstacle.speed
     if gap <= 0.0:
         return 0.0
     return gap / closing if closing > 1e-9 else float("inf")
@@ -52,16 +65,21 @@ def closest_approach(ego_x, ego_speed, other: Other, horizon_s: float) -> float:
 
 
 def choose_side(spec: ScenarioSpec, ego_x, ego_speed, ego_length, lane, others, maneuver_s) -> str:
-    """'left', 'right' or 'brake' (module docstring); spec.avoidance.side restricts the candidates."""
+    """'left', 'right' or 'brake' (module docstring); spec.avoidance.side restricts the candidates.
+
+    `others` includes the obstacle; every lane the maneuver crosses must be free.
+    """
     wanted = spec.avoidance.side
-    candidates = {"left": lane + spec.avoidance.lanes, "right": lane - spec.avoidance.lanes}
+    step = spec.avoidance.lanes
     clearance = {}
-    for side, target in candidates.items():
+    for side, sign in (("left", 1), ("right", -1)):
+        target = lane + sign * step
         if not 0 <= target < spec.road.lanes or (wanted != "auto" and side != wanted):
             continue
+        crossed = {lane + sign * k for k in range(1, step + 1)}
         worst = np.inf
         for other in others:
-            if lane_of(other.y, spec) == target:
+            if lane_of(other.y, spec) in crossed:
                 bodies = (ego_length + other.length) / 2
                 worst = min(worst, closest_approach(ego_x, ego_speed, other, maneuver_s) - bodies)
         if worst >= spec.avoidance.min_gap_m:

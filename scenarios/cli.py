@@ -42,6 +42,16 @@ def _positive(kind):
     return parse
 
 
+def _seed(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer in [0, 2^31), got {text!r}") from None
+    if not 0 <= value < 2**31:
+        raise argparse.ArgumentTypeError(f"expected an integer in [0, 2^31), got {text!r}")
+    return value
+
+
 def _add_maneuver(parser):
     parser.add_argument("--speed-kmh", type=_positive(float), default=70.0, help="entry speed [km/h] (70)")
     parser.add_argument("--offset-m", type=_positive(float), default=6.0, help="lateral offset [m] (6)")
@@ -72,7 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
     run = commands.add_parser("run", help="run a traffic scenario; writes summary.json, episode.npz, episode.mp4")
     run.add_argument("scenario", nargs="?", default="highway-obstacle", help="library name or TOML path (highway-obstacle)")
     run.add_argument("--backend", choices=BACKENDS, default="highway-env", help="traffic engine (highway-env)")
-    run.add_argument("--seed", type=int, help="traffic seed (the spec's traffic.seed)")
+    run.add_argument("--seed", type=_seed, help="traffic seed (the spec's traffic.seed)")
     run.add_argument("--controller", choices=("lpv", "open-loop", "none"), help="override controller.kind")
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a spec key (repeatable)")
     run.add_argument("--out", type=Path, help="output folder (a fresh one under ./runs/)")

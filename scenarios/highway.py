@@ -27,11 +27,10 @@ from .avoidance import Planner, lane_centre
 from .backend import Other, Overlay
 from .ego import EgoModel
 from .recording import draw_overlay
-from .spec import ScenarioSpec, load_scenario
+from .spec import EGO_START_X_M, ScenarioSpec, load_scenario
 from .traffic import layout
 
 ENV_ID = "swerve/HighwayObstacle-v0"
-EGO_X0_M = 200.0  # start of the ego along the road: room for traffic behind it
 OBSTACLE_COLOR = (230, 40, 40)
 
 
@@ -68,6 +67,9 @@ class NonlinearEgoVehicle(Vehicle):
         self.model = model
         self.frame = frame
         self.color = (50, 200, 0)
+        # Collisions with the ego are ours to detect (on the bodies' polygons): highway-env's own
+        # handling would shift cars by a predicted impact and stop them without any overlap.
+        self.collidable = model is None
         self._world_velocity = self.speed * self.direction
         if model is not None:
             self.LENGTH, self.WIDTH = model.params.length, model.params.width
@@ -197,20 +199,32 @@ class SwerveHighwayEnv(HighwayEnv):
         self.obstacles.append(body)
         return Other(x, lane_centre(lane, self.scenario), 0.0, body.LENGTH, body.WIDTH)
 
+    def ego_collision(self):
+        """What the ego's body overlaps now: "obstacle", "vehicle" or None."""
+        ego = self.vehicle
+        mine = None
+        for body in self.road.vehicles + self.road.objects:
+            if body is ego or np.linalg.norm(body.position - ego.position) > (body.diagonal + ego.diagonal) / 2:
+                continue
+            mine = ego.polygon() if mine is None else mine
+            if utils.are_polygons_intersecting(mine, body.polygon(), np.zeros(2), np.zeros(2))[0]:
+                return "obstacle" if any(body is o for o in self.obstacles) else "vehicle"
+        return None
+
     def _is_truncated(self) -> bool:
         return bool(self.time >= self.config["duration"])
 
     def _is_terminated(self) -> bool:
-        return bool(self.vehicle.crashed or self.ego_model.status != 0)
+        return bool(self.ego_collision() is not None or self.ego_model.status != 0)
 
 
 def default_ego(spec: ScenarioSpec, params: VehicleParams) -> EgoModel:
-    """The ego of `spec` cruising in its lane at its speed, from x = EGO_X0_M."""
+    """The ego of `spec` cruising in its lane at its speed, from x = EGO_START_X_M."""
     from control.feedback import ActuatorLimits
 
     dt = spec.integration_dt_s
     planner = Planner(spec, params, dt)
-    plan = planner.cruise(0.0, EGO_X0_M, spec.ego.lane, spec.ego.speed_kmh / 3.6)
+    plan = planner.cruise(0.0, EGO_START_X_M, spec.ego.lane, spec.ego.speed_kmh / 3.6)
     model = EgoModel(plan.states[0], params, dt, spec.rates.integration_hz // spec.rates.control_hz, ActuatorLimits())
     model.set_plan(plan)
     model.renew = planner.continuation
@@ -251,15 +265,7 @@ class HighwayEnvBackend:
             self._hit = self._check_collision()
 
     def _check_collision(self):
-        ego = self.env.vehicle
-        mine = None
-        for body in self.env.road.vehicles + self.env.road.objects:
-            if body is ego or np.linalg.norm(body.position - ego.position) > (body.diagonal + ego.diagonal) / 2:
-                continue
-            mine = ego.polygon() if mine is None else mine
-            if utils.are_polygons_intersecting(mine, body.polygon(), np.zeros(2), np.zeros(2))[0]:
-                return "obstacle" if any(body is o for o in self.env.obstacles) else "vehicle"
-        return None
+        return self.env.ego_collision()
 
     def collision(self):
         return self._hit

@@ -14,9 +14,9 @@ VIDEO_FPS = 30
 class VideoRecorder:
     """Collects frames sampled at the traffic rate and writes them at 30 fps in real time.
 
-    A frame stands for the world at its time stamp; each video frame shows the
-    latest world frame at or before its own time, so the playback runs at real
-    speed whatever the traffic rate.
+    A frame stands for the world at its time stamp; each video frame (at j / 30 s)
+    shows the latest world frame at or before its own time, so the playback runs
+    at real speed whatever the traffic rate. The first frame should be t = 0.
     """
 
     def __init__(self, path: Path, source_hz: float):
@@ -25,19 +25,23 @@ class VideoRecorder:
         self._writer = None
         self._written = 0
         self._last = None
+        self._last_time = 0.0
 
     def add(self, frame: np.ndarray, time_s: float) -> None:
         if self._writer is None:
             self._writer = imageio.get_writer(
                 self.path, fps=VIDEO_FPS, codec="libx264", macro_block_size=1, pixelformat="yuv420p", quality=7
             )
-        self._last = frame
-        while self._written / VIDEO_FPS <= time_s + 1e-9:
-            self._writer.append_data(frame)
+        while self._last is not None and self._written / VIDEO_FPS < time_s - 1e-9:
+            self._writer.append_data(self._last)
             self._written += 1
+        self._last, self._last_time = frame, time_s
 
     def close(self) -> None:
         if self._writer is not None:
+            while self._written / VIDEO_FPS <= self._last_time + 1e-9:
+                self._writer.append_data(self._last)
+                self._written += 1
             self._writer.close()
             self._writer = None
 

@@ -1,7 +1,7 @@
 """The scenario runner: one episode on a backend, its record, metrics and video.
 
 Each traffic step: the obstacle appears when the spec says; the trigger rule is
-checked (after the reaction delay); on trigger the side is chosen, the ego is
+checked, and the maneuver starts `reaction_s` after it first holds; on trigger the side is chosen, the ego is
 perturbed by (dv0, du0) as the spec asks, and the avoidance (or brake) plan
 replaces the cruise plan; then the backend advances the world, the ego inside
 it. The episode ends at duration_s, at the first collision, or when the ego's
@@ -21,12 +21,11 @@ import numpy as np
 from control.feedback import ActuatorLimits
 from vehicle import VehicleParams, derivatives
 
-from .avoidance import Planner, choose_side, lane_of, time_to_collision
+from .avoidance import Planner, choose_side, in_path, lane_of, time_to_collision
 from .backend import BackendError, Other, Overlay, make_backend, polygon_distance, rectangle
 from .ego import EgoModel
-from .highway import EGO_X0_M
 from .recording import VideoRecorder
-from .spec import ScenarioSpec
+from .spec import EGO_START_X_M, ScenarioSpec
 
 STATUS_NAMES = ("ok", "diverged", "lost control")
 
@@ -51,7 +50,7 @@ def run_episode(spec: ScenarioSpec, backend_name="highway-env", seed=None, out_d
     params = VehicleParams(mu=spec.road.mu)
     dt = spec.integration_dt_s
     planner = Planner(spec, params, dt)
-    cruise = planner.cruise(0.0, EGO_X0_M, spec.ego.lane, spec.ego.speed_kmh / 3.6)
+    cruise = planner.cruise(0.0, EGO_START_X_M, spec.ego.lane, spec.ego.speed_kmh / 3.6)
     limits = ActuatorLimits()
     ego = EgoModel(cruise.states[0], params, dt, spec.rates.integration_hz // spec.rates.control_hz, limits)
     ego.set_plan(cruise)
@@ -61,22 +60,26 @@ def run_episode(spec: ScenarioSpec, backend_name="highway-env", seed=None, out_d
     events = []
     obstacle: Other | None = None
     triggered = False
-    detected_s = None
+    rule_since = None  # when the trigger rule first held; the maneuver starts reaction_s later
     outcome = {"side": None, "trigger_time_s": None, "ttc_at_trigger_s": None}
     min_clearance = math.inf
+    min_traffic_clearance = math.inf
     traffic_dt = 1.0 / spec.rates.traffic_hz
     collided_with = None
     backend_error = None
     try:
         backend.reset(spec, seed, ego)
+        if recorder is not None:
+            recorder.add(backend.render(_overlay(ego, 0.0, spec)), 0.0)
         total_steps = int(round(spec.duration_s * spec.rates.traffic_hz))
         for step in range(total_steps):
             now = step * traffic_dt
             if spec.obstacle is not None and obstacle is None and now >= spec.obstacle.appear_s - 1e-9:
                 obstacle = _spawn_obstacle(spec, backend, ego, params)
                 events.append({"t_s": now, "event": "obstacle", "x_m": obstacle.x, "lane": spec.obstacle_lane})
-                detected_s = now
-            if spec.controller.kind != "none" and not triggered and _trigger_fires(spec, now, ego, obstacle, detected_s, params):
+            if rule_since is None and spec.controller.kind != "none" and _rule_holds(spec, now, ego, obstacle, params):
+                rule_since = now
+            if not triggered and rule_since is not None and now >= rule_since + spec.avoidance.reaction_s - 1e-9:
                 triggered = True
                 outcome.update(_trigger(spec, planner, backend, ego, obstacle, now, params))
                 events.append({"t_s": now, "event": "trigger", **outcome})
@@ -85,6 +88,7 @@ def run_episode(spec: ScenarioSpec, backend_name="highway-env", seed=None, out_d
                 # only near enough to beat the closest approach so far is the exact distance needed
                 for corners in _obstacle_corners(backend, obstacle):
                     min_clearance = min(min_clearance, polygon_distance(_ego_corners(ego.state, params), corners))
+            min_traffic_clearance = min(min_traffic_clearance, _traffic_clearance(backend, ego, params))
             if recorder is not None:
                 recorder.add(backend.render(_overlay(ego, now + traffic_dt, spec)), now + traffic_dt)
             collided_with = backend.collision()
@@ -105,6 +109,7 @@ def run_episode(spec: ScenarioSpec, backend_name="highway-env", seed=None, out_d
             recorder.close()
     record = ego.record()
     summary = _summary(spec, backend_name, seed, record, params, outcome, triggered, collided_with, min_clearance, ego)
+    summary["min_clearance_traffic_m"] = None if math.isinf(min_traffic_clearance) else float(min_traffic_clearance)
     summary["backend_error"] = backend_error
     summary["wall_time_s"] = time.perf_counter() - started
     summary["video"] = str(out_dir / "episode.mp4") if recorder is not None else None
@@ -135,26 +140,38 @@ def _obstacle_corners(backend, obstacle: Other):
     return getter() if getter is not None else [obstacle.corners()]
 
 
-def _trigger_fires(spec: ScenarioSpec, now, ego, obstacle, detected_s, params) -> bool:
+def _rule_holds(spec: ScenarioSpec, now, ego, obstacle, params) -> bool:
+    """The trigger rule of the spec, for an obstacle in the ego's path (module docstring)."""
     a = spec.avoidance
     if a.trigger == "time":
         return now >= a.at_s - 1e-9
-    if obstacle is None or now < detected_s + a.reaction_s - 1e-9:
+    if obstacle is None or not in_path(ego.state, params, obstacle):
         return False
-    if a.trigger == "immediate":
-        return True
-    ttc = time_to_collision(ego.state[5], ego.state[0], params.length, obstacle)
-    return ttc <= a.ttc_s
+    return a.trigger == "immediate" or time_to_collision(ego.state, params, obstacle) <= a.ttc_s
+
+
+def _traffic_clearance(backend, ego, params, reach_m=30.0) -> float:
+    """Closest body-to-body distance from the ego to any traffic vehicle within reach_m along x."""
+    mine = None
+    best = math.inf
+    for other in backend.others():
+        if abs(other.x - ego.state[5]) > reach_m:
+            continue
+        mine = _ego_corners(ego.state, params) if mine is None else mine
+        best = min(best, polygon_distance(mine, other.corners()))
+    return best
 
 
 def _trigger(spec: ScenarioSpec, planner: Planner, backend, ego: EgoModel, obstacle, now, params) -> dict:
     reference = ego.plan.state_at(now)
     lane = lane_of(reference[6], spec)
     speed = float(reference[0])
-    ttc = time_to_collision(ego.state[5], ego.state[0], params.length, obstacle) if obstacle else None
+    ttc = time_to_collision(ego.state, params, obstacle) if obstacle else None
+    others = backend.others() + ([obstacle] if obstacle is not None else [])
+    horizon = spec.avoidance.period_s + spec.avoidance.settle_s
     if spec.avoidance.side == "auto":
-        side = choose_side(spec, ego.state[5], ego.state[0], params.length, lane, backend.others(), spec.avoidance.period_s)
-    else:
+        side = choose_side(spec, ego.state[5], ego.state[0], params.length, lane, others, horizon)
+    else:  # a forced side is taken as long as the road has the lane (the spec checked it at the start)
         target = lane + (spec.avoidance.lanes if spec.avoidance.side == "left" else -spec.avoidance.lanes)
         side = spec.avoidance.side if 0 <= target < spec.road.lanes else "brake"
     feedback = spec.controller.kind == "lpv"
@@ -192,7 +209,9 @@ def _summary(spec, backend_name, seed, record, params, outcome, triggered, colli
     xdot = derivatives(states, commands, params)
     lateral_accel = xdot[:, 1] + states[:, 2] * states[:, 0]
     road_width = spec.road.lanes * spec.road.lane_width_m
-    offroad = bool(np.any((states[:, 6] < 0.0) | (states[:, 6] > road_width)))
+    # off the road: any corner of the body beyond an edge line
+    lateral_extent = 0.5 * (params.length * np.abs(np.sin(states[:, 7])) + params.width * np.abs(np.cos(states[:, 7])))
+    offroad = bool(np.any((states[:, 6] - lateral_extent < 0.0) | (states[:, 6] + lateral_extent > road_width)))
     return {
         "scenario": spec.name,
         "backend": backend_name,
@@ -201,7 +220,8 @@ def _summary(spec, backend_name, seed, record, params, outcome, triggered, colli
         "collided": collided_with is not None,
         "collided_with": collided_with,
         "offroad": offroad,
-        "diverged": ego.status != 0,
+        "diverged": ego.status == 1,
+        "lost_control": ego.status == 2,
         "ego_status": STATUS_NAMES[ego.status],
         "triggered": triggered,
         "trigger_time_s": outcome["trigger_time_s"],

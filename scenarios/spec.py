@@ -15,6 +15,9 @@ from pathlib import Path
 
 
 LIBRARY = Path(__file__).resolve().parent / "library"
+EGO_START_X_M = 200.0  # where the ego starts along the road: room for traffic behind it
+ROAD_END_MARGIN_M = 200.0
+MAX_OFFSET_M = 12.0  # the reference generator's limit (control.reference.ManeuverSpec)
 
 
 class SpecError(ValueError):
@@ -69,7 +72,7 @@ class TrafficSpec:
 
 @dataclasses.dataclass(frozen=True)
 class ObstacleSpec:
-    kind: str = _spec_field("stopped-car", _choice("stopped-car", "debris"), "what appears")
+    kind: str = _spec_field("stopped-car", _choice("stopped-car", "debris", "none"), "what appears ('none': nothing)")
     lane: str = _spec_field("ego", {"kind": "lane"}, "lane of the obstacle: 'ego' or a lane number")
     appear_s: float = _spec_field(2.0, _number(0.0, 600.0), "time at which it appears [s]")
     distance_m: float = _spec_field(
@@ -168,9 +171,8 @@ def _check_value(key, value, rule):
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise SpecError(f"{key} must be a number, got {value!r}")
     if kind is int:
-        if not float(value).is_integer():
+        if not isinstance(value, int):
             raise SpecError(f"{key} must be an integer, got {value!r}")
-        value = int(value)
     else:
         value = float(value)
         if not math.isfinite(value):
@@ -212,6 +214,30 @@ def _cross_checks(spec: ScenarioSpec) -> None:
         )
     if not 1.0 <= spec.duration_s <= 600.0:
         raise SpecError(f"duration_s must lie in [1, 600], got {spec.duration_s!r}")
+    needed = EGO_START_X_M + (spec.ego.speed_kmh / 3.6 + abs(spec.ego.dv0_mps)) * spec.duration_s + ROAD_END_MARGIN_M
+    if needed > spec.road.length_m:
+        raise SpecError(
+            f"road.length_m = {spec.road.length_m:g} is too short for duration_s = {spec.duration_s:g} at "
+            f"ego.speed_kmh = {spec.ego.speed_kmh:g}: needs at least {math.ceil(needed)} m"
+        )
+    a = spec.avoidance
+    if a.lanes * spec.road.lane_width_m > MAX_OFFSET_M:
+        raise SpecError(
+            f"avoidance.lanes x road.lane_width_m = {a.lanes * spec.road.lane_width_m:g} m exceeds the "
+            f"{MAX_OFFSET_M:g} m a reference maneuver can offset"
+        )
+    lanes_left = spec.road.lanes - 1 - spec.ego.lane
+    if a.side == "left" and a.lanes > lanes_left or a.side == "right" and a.lanes > spec.ego.lane:
+        raise SpecError(
+            f"avoidance.side = {a.side} needs {a.lanes} lane(s) on that side of ego.lane = {spec.ego.lane} "
+            f"on a {spec.road.lanes}-lane road"
+        )
+    if a.side == "auto" and a.lanes > max(lanes_left, spec.ego.lane):
+        raise SpecError(f"avoidance.lanes = {a.lanes} leaves no target lane on either side of ego.lane = {spec.ego.lane}")
+    for key in ("beside", "free_lane"):
+        side = getattr(spec.traffic, key)
+        if side == "left" and lanes_left < 1 or side == "right" and spec.ego.lane < 1:
+            raise SpecError(f"traffic.{key} = {side}: there is no lane on that side of ego.lane = {spec.ego.lane}")
 
 
 def spec_from_dict(data: dict) -> ScenarioSpec:
@@ -219,10 +245,9 @@ def spec_from_dict(data: dict) -> ScenarioSpec:
     values = {}
     for key, value in data.items():
         if key in SECTIONS:
-            if key == "obstacle" and value == {"kind": "none"}:
-                values[key] = None
-                continue
             values[key] = _section(key, SECTIONS[key], value)
+            if key == "obstacle" and values[key].kind == "none":
+                values[key] = None
         elif key in TOP_LEVEL:
             kind = TOP_LEVEL[key]
             if kind is float:
@@ -261,8 +286,6 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
             merged[parts[0]] = value
         elif len(parts) == 2 and parts[0] in SECTIONS:
             section = merged.setdefault(parts[0], {})
-            if section == {"kind": "none"} and parts[0] == "obstacle":
-                section = merged[parts[0]] = {}
             valid = [f.name for f in dataclasses.fields(SECTIONS[parts[0]])]
             if parts[1] not in valid:
                 raise SpecError(f"unknown key {path} (valid: {', '.join(valid)})")

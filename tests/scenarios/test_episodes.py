@@ -57,13 +57,59 @@ def test_same_seed_same_summary():
     first.pop("wall_time_s"), second.pop("wall_time_s")
     assert first == second
     other = _run("highway-obstacle", seed=4)
-    other.pop("wall_time_s")
-    assert other != first
+    other.pop("wall_time_s"), other.pop("seed"), first.pop("seed")
+    assert other["min_clearance_traffic_m"] != first["min_clearance_traffic_m"]  # the traffic is another
+
+
+def test_the_ttc_rule_fires_at_its_threshold():
+    # The stopped car appears 60 m ahead at 2 s; at 70 km/h the TTC falls to 2.6 s 0.51 s later,
+    # and the rule is checked at 15 Hz.
+    summary = _run("highway-obstacle", ["traffic.vehicles=0"])
+    expected = 2.0 + (60.0 - 70 / 3.6 * 2.6) / (70 / 3.6)
+    assert expected <= summary["trigger_time_s"] < expected + 1 / 15 + 1e-9
+    assert summary["ttc_at_trigger_s"] <= 2.6
+
+
+def test_reaction_delay_counts_from_the_rule():
+    plain = _run("highway-obstacle", ["traffic.vehicles=0"])
+    delayed = _run("highway-obstacle", ["traffic.vehicles=0", "avoidance.reaction_s=0.4"])
+    assert delayed["trigger_time_s"] == pytest.approx(plain["trigger_time_s"] + 0.4, abs=1 / 15 + 1e-9)
+    assert delayed["min_clearance_obstacle_m"] < plain["min_clearance_obstacle_m"]
+
+
+def test_an_obstacle_in_another_lane_is_left_alone():
+    summary = _run("highway-obstacle", ["traffic.vehicles=0", "obstacle.lane=0"])
+    assert not summary["triggered"] and not summary["collided"]
+    assert summary["final_lane"] == 1
+
+
+def test_the_obstacle_lane_is_never_the_target():
+    # Obstacles in the ego's lane and, 60 m on, beside it on the left: the maneuver must go right.
+    summary = _run("highway-obstacle", ["traffic.vehicles=0", "traffic.free_lane=none"])
+    assert summary["side"] == "left"  # baseline: left is preferred on a tie
+    from scenarios.avoidance import choose_side
+    from scenarios.backend import Other
+
+    spec = load_scenario("highway-obstacle", ["traffic.vehicles=0"])
+    blocker = Other(x=260.0, y=10.0, speed=0.0, length=5.0, width=2.0)  # lane 2, ahead
+    assert choose_side(spec, 200.0, 19.4, 4.4, 1, [blocker], 5.0) == "right"
+
+
+def test_debris_and_braking_when_boxed_in():
+    debris = _run("highway-obstacle", ["obstacle.kind=debris", "traffic.vehicles=0"])
+    assert debris["triggered"] and not debris["collided"]
+    boxed = _run("highway-obstacle-dense", ["avoidance.side=auto", "traffic.beside=left", "avoidance.min_gap_m=200"])
+    assert boxed["side"] == "brake" and not boxed["collided"]
+    assert boxed["final_speed_kmh"] < 1.0
 
 
 def test_episode_files_and_video(tmp_path):
     summary = _run("highway-obstacle", ["duration_s=4"], out=tmp_path, video=True)
-    assert json.loads((tmp_path / "summary.json").read_text())["scenario"] == "highway-obstacle"
+    stored = json.loads((tmp_path / "summary.json").read_text())
+    required = """scenario backend seed controller collided collided_with offroad diverged triggered trigger_time_s side
+        ttc_at_trigger_s min_clearance_obstacle_m max_lateral_error_m rms_lateral_error_m max_abs_steer_rad
+        max_abs_torque_nm peak_lateral_accel_mps2 duration_s wall_time_s video""".split()
+    assert set(required) <= set(stored) and stored["scenario"] == "highway-obstacle"
     with np.load(tmp_path / "episode.npz", allow_pickle=False) as record:
         assert record["states"].shape[1] == 8 and record["t"].size == record["commands"].shape[0]
         assert "trigger" in str(record["events"])

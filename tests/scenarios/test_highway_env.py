@@ -31,15 +31,16 @@ def test_same_seed_same_start(env):
     assert not np.array_equal(first, third)
 
 
-def test_ego_cruises_in_its_lane_at_its_speed(env):
+def test_ego_cruises_in_its_lane_at_its_speed():
+    env = SwerveHighwayEnv(config={"scenario": "highway-obstacle", "overrides": ["ego.lane=0"]})
     env.reset(seed=0)
-    ego = env.unwrapped.ego_model
+    ego = env.ego_model
     x0, speed = ego.state[5], ego.state[0]
     for _ in range(30):  # 2 s at 15 Hz
         env.step(np.zeros(2))
     assert ego.state[5] - x0 == pytest.approx(2.0 * speed, rel=1e-6)
-    assert ego.state[6] == pytest.approx(6.0, abs=1e-9)  # centre of lane 1 of 4 m lanes
-    assert env.unwrapped.vehicle.lane_index[2] == 1  # engine lane 1 of 3 counted from the left
+    assert ego.state[6] == pytest.approx(2.0, abs=1e-9)  # centre of the rightmost of three 4 m lanes
+    assert env.vehicle.lane_index[2] == 2  # highway-env counts its lanes from the left
 
 
 def test_road_frame_maps_lane_zero_to_the_rightmost_engine_lane():

@@ -1,5 +1,7 @@
 """Scenario specs: the library loads, bad keys and values are named, overrides are data."""
 
+import re
+
 import pytest
 
 from scenarios.spec import SpecError, library_names, load_scenario
@@ -44,11 +46,21 @@ def test_overrides_reach_every_documented_key():
         ("weather.rain=1", "unknown key weather.rain"),
         ("rates.control_hz=100", "rates must nest"),
         ("road.mu", "--set expects key=value"),
+        ("duration_s=200", "road.length_m = 2000 is too short"),
+        ("avoidance.lanes=3", "avoidance.lanes = 3 leaves no target lane"),
+        ("ego.lane=0;avoidance.side=right", "avoidance.side = right needs 1 lane(s)"),
+        ("road.lanes=6;road.lane_width_m=4.5;avoidance.lanes=3;ego.lane=0", "exceeds the 12 m"),
+        ("ego.lane=2;traffic.beside=left", "traffic.beside = left: there is no lane"),
+        ("ego.lane=1.0", "ego.lane must be an integer"),
     ],
 )
 def test_bad_overrides_name_the_key(override, message):
-    with pytest.raises(SpecError, match=message.replace("[", r"\[").replace("(", r"\(")):
-        load_scenario("highway-obstacle", [override])
+    with pytest.raises(SpecError, match=re.escape(message)):
+        load_scenario("highway-obstacle", override.split(";"))
+
+
+def test_obstacle_none_removes_it():
+    assert load_scenario("highway-obstacle", ["obstacle.kind=none"]).obstacle is None
 
 
 def test_values_are_data_not_code():
