@@ -93,8 +93,8 @@ class Backend(Protocol):
     def step(self) -> None:
         """Advance the world one traffic step; the ego advances by its own fine steps within it."""
 
-    def others(self) -> list[Other]:
-        """The traffic vehicles (not the obstacle)."""
+    def others(self, within_m: float = float("inf")) -> list[Other]:
+        """The traffic vehicles (not the obstacle), those within `within_m` of the ego along x if given."""
 
     def collision(self) -> str | None:
         """What the ego has hit since reset: "obstacle", "vehicle" or None."""

@@ -270,10 +270,13 @@ class HighwayEnvBackend:
     def collision(self):
         return self._hit
 
-    def others(self) -> list[Other]:
+    def others(self, within_m: float = float("inf")) -> list[Other]:
         result = []
+        ego_x = self.env.vehicle.position[0]
         for car in self.env.road.vehicles:
             if car is self.env.vehicle or any(car is o for o in self.env.obstacles):
+                continue
+            if abs(car.position[0] - ego_x) > within_m:
                 continue
             x, y = self.env.frame.from_engine(car.position)
             result.append(Other(x, y, float(car.speed), car.LENGTH, car.WIDTH, -float(car.heading)))

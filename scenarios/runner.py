@@ -67,11 +67,13 @@ def run_episode(spec: ScenarioSpec, backend_name="highway-env", seed=None, out_d
     traffic_dt = 1.0 / spec.rates.traffic_hz
     collided_with = None
     backend_error = None
+    loop_started = None
     try:
         backend.reset(spec, seed, ego)
         if recorder is not None:
             recorder.add(backend.render(_overlay(ego, 0.0, spec)), 0.0)
         total_steps = int(round(spec.duration_s * spec.rates.traffic_hz))
+        loop_started = time.perf_counter()
         for step in range(total_steps):
             now = step * traffic_dt
             if spec.obstacle is not None and obstacle is None and now >= spec.obstacle.appear_s - 1e-9:
@@ -112,6 +114,7 @@ def run_episode(spec: ScenarioSpec, backend_name="highway-env", seed=None, out_d
     summary["min_clearance_traffic_m"] = None if math.isinf(min_traffic_clearance) else float(min_traffic_clearance)
     summary["backend_error"] = backend_error
     summary["wall_time_s"] = time.perf_counter() - started
+    summary["loop_time_s"] = None if loop_started is None else time.perf_counter() - loop_started
     summary["video"] = str(out_dir / "episode.mp4") if recorder is not None else None
     if out_dir is not None:
         np.savez(
@@ -154,9 +157,7 @@ def _traffic_clearance(backend, ego, params, reach_m=30.0) -> float:
     """Closest body-to-body distance from the ego to any traffic vehicle within reach_m along x."""
     mine = None
     best = math.inf
-    for other in backend.others():
-        if abs(other.x - ego.state[5]) > reach_m:
-            continue
+    for other in backend.others(within_m=reach_m):
         mine = _ego_corners(ego.state, params) if mine is None else mine
         best = min(best, polygon_distance(mine, other.corners()))
     return best

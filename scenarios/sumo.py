@@ -244,8 +244,8 @@ class SumoBackend:
     def collision(self):
         return self._hit
 
-    def others(self) -> list[Other]:
-        return [body for vehicle, body in self._bodies() if not vehicle.startswith(OBSTACLE_ID)]
+    def others(self, within_m: float = math.inf) -> list[Other]:
+        return [body for vehicle, body in self._bodies(within_m) if not vehicle.startswith(OBSTACLE_ID)]
 
     def obstacle_corners(self) -> list[np.ndarray]:
         return [self._body(f"{OBSTACLE_ID}{i}").corners() for i in range(len(self._obstacles))]
