@@ -54,10 +54,10 @@ def test_paper_maneuver_tracks_the_reference():
 
 def test_same_seed_same_summary():
     first, second = _run("highway-obstacle", seed=3), _run("highway-obstacle", seed=3)
-    first.pop("wall_time_s"), second.pop("wall_time_s")
+    [d.pop(k) for d in (first, second) for k in ("wall_time_s", "loop_time_s")]
     assert first == second
     other = _run("highway-obstacle", seed=4)
-    other.pop("wall_time_s"), other.pop("seed"), first.pop("seed")
+    other.pop("seed"), first.pop("seed")
     assert other["min_clearance_traffic_m"] != first["min_clearance_traffic_m"]  # the traffic is another
 
 

@@ -31,7 +31,7 @@ def test_without_avoidance_the_car_hits_the_obstacle_in_sumo():
 
 def test_same_seed_same_summary_in_sumo():
     first, second = _run("highway-obstacle", seed=5).summary, _run("highway-obstacle", seed=5).summary
-    first.pop("wall_time_s"), second.pop("wall_time_s")
+    [d.pop(k) for d in (first, second) for k in ("wall_time_s", "loop_time_s")]
     assert first == second
 
 
