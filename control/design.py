@@ -23,7 +23,7 @@ import time
 
 import numpy as np
 
-from vehicle import INPUT_NAMES, STATE_NAMES, VehicleParams
+from vehicle import INPUT_NAMES, VehicleParams
 
 from . import cache
 from .feedback import ActuatorLimits, simulate_tracking

@@ -9,12 +9,14 @@ advances them at its traffic step and shows the result to its traffic.
 from __future__ import annotations
 
 import dataclasses
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
-from .ego import EgoModel
 from .spec import ScenarioSpec
+
+if TYPE_CHECKING:  # the ego module draws its body with rectangle() below
+    from .ego import EgoModel
 
 
 class BackendError(RuntimeError):
@@ -84,7 +86,7 @@ class Backend(Protocol):
 
     name: str
 
-    def reset(self, spec: ScenarioSpec, seed: int, ego: EgoModel) -> None:
+    def reset(self, spec: ScenarioSpec, seed: int, ego: "EgoModel") -> None:
         """Build road and traffic for `spec`, seeded, and place `ego` (its state is in the road frame)."""
 
     def add_obstacle(self, x: float, lane: int, kind: str) -> Other:
@@ -95,6 +97,9 @@ class Backend(Protocol):
 
     def others(self, within_m: float = float("inf")) -> list[Other]:
         """The traffic vehicles (not the obstacle), those within `within_m` of the ego along x if given."""
+
+    def obstacle_corners(self) -> list[np.ndarray]:
+        """(4, 2) corners of each obstacle, where the engine has them."""
 
     def collision(self) -> str | None:
         """What the ego has hit since reset: "obstacle", "vehicle" or None."""

@@ -280,7 +280,7 @@ def _cmd_run(args):
     clearance = s["min_clearance_obstacle_m"]
     lines = [
         f"{s['scenario']} on {s['backend']}, seed {s['seed']}, controller {s['controller']}: {verdict}",
-        f"  trigger    "
+        "  trigger    "
         + (
             f"at {s['trigger_time_s']:.2f} s, TTC {s['ttc_at_trigger_s']:.2f} s, side {s['side']}"
             if s["triggered"] and s["ttc_at_trigger_s"] is not None

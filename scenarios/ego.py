@@ -21,6 +21,8 @@ import numpy as np
 from control.feedback import ActuatorLimits, init_actuator, track
 from vehicle import N_INPUTS, N_STATES, VehicleParams
 
+from .backend import rectangle
+
 
 @dataclasses.dataclass
 class Plan:
@@ -43,13 +45,16 @@ class Plan:
     inputs: np.ndarray
     gain: np.ndarray
 
-    @property
-    def end_s(self) -> float:
-        return self.start_s + (self.states.shape[0] - 1) * self.dt_s
-
     def state_at(self, time_s: float) -> np.ndarray:
         row = min(max(int(round((time_s - self.start_s) / self.dt_s)), 0), self.states.shape[0] - 1)
         return self.states[row]
+
+
+def body_corners(state, params: VehicleParams) -> np.ndarray:
+    """(4, 2) corners of the ego's body in the road frame: centred on the wheelbase, (l_r - l_f)/2 behind the CG."""
+    offset = 0.5 * (params.lr - params.lf)
+    x, y, psi = state[5], state[6], state[7]
+    return rectangle(x - offset * np.cos(psi), y - offset * np.sin(psi), psi, params.length, params.width)
 
 
 class EgoModel:

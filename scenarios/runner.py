@@ -21,9 +21,9 @@ import numpy as np
 from control.feedback import ActuatorLimits
 from vehicle import VehicleParams, derivatives
 
-from .avoidance import Planner, choose_side, in_path, lane_of, time_to_collision
-from .backend import BackendError, Other, Overlay, make_backend, polygon_distance, rectangle
-from .ego import EgoModel
+from .avoidance import Planner, choose_side, ego_front_x, in_path, lane_of, time_to_collision
+from .backend import BackendError, Other, Overlay, make_backend, polygon_distance
+from .ego import EgoModel, body_corners
 from .recording import VideoRecorder
 from .spec import EGO_START_X_M, ScenarioSpec
 
@@ -35,12 +35,6 @@ class EpisodeResult:
     summary: dict
     record: dict
     events: list
-
-
-def _ego_corners(state, params):
-    offset = 0.5 * (params.lr - params.lf)
-    x, y, psi = state[5], state[6], state[7]
-    return rectangle(x - offset * np.cos(psi), y - offset * np.sin(psi), psi, params.length, params.width)
 
 
 def run_episode(spec: ScenarioSpec, backend_name="highway-env", seed=None, out_dir: Path | None = None, video=True):
@@ -88,8 +82,8 @@ def run_episode(spec: ScenarioSpec, backend_name="highway-env", seed=None, out_d
             backend.step()
             if obstacle is not None and abs(obstacle.x - ego.state[5]) - (obstacle.length + params.length) < min_clearance:
                 # only near enough to beat the closest approach so far is the exact distance needed
-                for corners in _obstacle_corners(backend, obstacle):
-                    min_clearance = min(min_clearance, polygon_distance(_ego_corners(ego.state, params), corners))
+                for corners in backend.obstacle_corners():
+                    min_clearance = min(min_clearance, polygon_distance(body_corners(ego.state, params), corners))
             min_traffic_clearance = min(min_traffic_clearance, _traffic_clearance(backend, ego, params))
             if recorder is not None:
                 recorder.add(backend.render(_overlay(ego, now + traffic_dt, spec)), now + traffic_dt)
@@ -132,15 +126,10 @@ def run_episode(spec: ScenarioSpec, backend_name="highway-env", seed=None, out_d
 
 def _spawn_obstacle(spec: ScenarioSpec, backend, ego: EgoModel, params) -> Other:
     o = spec.obstacle
-    front = ego.state[5] + params.lf + 0.5 * (params.length - params.wheelbase)
+    front = ego_front_x(ego.state, params)
     gap = o.ttc_s * ego.state[0] if o.ttc_s > 0 else o.distance_m
     length = 2.0 if o.kind == "debris" else 5.0
     return backend.add_obstacle(front + gap + length / 2, spec.obstacle_lane, o.kind)
-
-
-def _obstacle_corners(backend, obstacle: Other):
-    getter = getattr(backend, "obstacle_corners", None)
-    return getter() if getter is not None else [obstacle.corners()]
 
 
 def _rule_holds(spec: ScenarioSpec, now, ego, obstacle, params) -> bool:
@@ -158,7 +147,7 @@ def _traffic_clearance(backend, ego, params, reach_m=30.0) -> float:
     mine = None
     best = math.inf
     for other in backend.others(within_m=reach_m):
-        mine = _ego_corners(ego.state, params) if mine is None else mine
+        mine = body_corners(ego.state, params) if mine is None else mine
         best = min(best, polygon_distance(mine, other.corners()))
     return best
 
@@ -233,6 +222,7 @@ def _summary(spec, backend_name, seed, record, params, outcome, triggered, colli
         "rms_lateral_error_m": float(np.sqrt(np.mean(lateral**2))),
         "max_abs_steer_rad": float(np.max(np.abs(commands[:, 0]))),
         "max_abs_torque_nm": float(np.max(np.abs(commands[:, 1:]))),
+        "actuator_limit_active": bool(ego.limit_hit),
         "peak_lateral_accel_mps2": float(np.max(np.abs(lateral_accel))),
         "final_lane": lane_of(states[-1, 6], spec),
         "final_speed_kmh": float(states[-1, 0] * 3.6),

@@ -93,7 +93,7 @@ class AvoidanceSpec:
     at_s: float = _spec_field(1.0, _number(0.0, 600.0), "trigger time for 'time' [s]")
     lanes: int = _spec_field(1, _number(1, 3, integer=True), "how many lanes the maneuver moves over")
     ttc_s: float = _spec_field(2.6, _number(0.5, 10.0, open_low=True), "trigger threshold for 'ttc' [s]")
-    reaction_s: float = _spec_field(0.0, _number(0.0, 2.0), "delay from detection to the maneuver [s]")
+    reaction_s: float = _spec_field(0.0, _number(0.0, 2.0), "delay from the trigger rule first holding to the maneuver [s]")
     side: str = _spec_field("auto", _choice("auto", "left", "right"), "avoidance side")
     min_gap_m: float = _spec_field(15.0, _number(0.0, 200.0), "free gap a target lane needs behind and ahead [m]")
     period_s: float = _spec_field(3.0, _number(1.5, 6.0), "steering period of the lane change [s]")

@@ -29,8 +29,8 @@ import pygame
 from control.cache import cache_dir
 
 from .avoidance import lane_centre
-from .backend import BackendError, Other, Overlay, polygons_overlap, rectangle
-from .ego import EgoModel
+from .backend import BackendError, Other, Overlay, polygons_overlap
+from .ego import EgoModel, body_corners
 from .recording import draw_overlay
 from .spec import ScenarioSpec
 from .traffic import layout
@@ -222,9 +222,7 @@ class SumoBackend:
             yield vehicle, self._body(vehicle)
 
     def _ego_corners(self):
-        _, _, _, _, _, x, y, psi = self.ego.state
-        c = self.centre_offset
-        return rectangle(x - c * math.cos(psi), y - c * math.sin(psi), psi, self.ego.params.length, self.ego.params.width)
+        return body_corners(self.ego.state, self.ego.params)
 
     def _check_collision(self):
         mine = self._ego_corners()

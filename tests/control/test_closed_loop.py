@@ -1,7 +1,6 @@
 """The LPV feedback on the nonlinear model: the paper's case, invariance, negative controls, limits."""
 
 import numpy as np
-import pytest
 
 from control.design import PAPER_CASE_ERROR
 from control.feedback import ActuatorLimits, simulate_tracking
