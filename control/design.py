@@ -10,7 +10,7 @@ reduced model (wheel spin eliminated by singular perturbation: it is 40 times
 faster than anything the controller moves) and minimises the gain norm in the
 strip [-40, -1]. The right edge -1 instead of the paper's -2 was chosen on
 measurement: at -2 the gain is several times larger, saturates the tires and
-the actuators, and the region of attraction shrinks from +-1.75 m/s to
+the actuators, and the region of attraction shrinks from +-2 m/s to
 +-0.5 m/s (`swerve roa`, README table); at -1 the paper's case is still within
 3 mm of the reference after 2 s.
 """

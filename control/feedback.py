@@ -15,6 +15,7 @@ import numba
 import numpy as np
 
 from vehicle import N_INPUTS, N_SATURATIONS, N_STATES, VehicleParams
+from vehicle.dynamics import _LF, _RE, _VFLOOR
 from vehicle.integrate import rk4_step_inplace
 
 
@@ -35,6 +36,11 @@ class ActuatorLimits:
         (a drive demand on a brake-only axle) is added to the front command
         instead of being clipped away. In a bicycle model the two axles' torques
         act on the car almost alike (same longitudinal force, no yaw moment).
+    anti_lock : bool
+        An anti-lock brake: an axle's brake torque is scaled down linearly as
+        its wheel's braking slip grows from ABS_SLIP_START to ABS_SLIP_FULL,
+        evaluated with the law. A locked wheel has no lateral grip; every car
+        on the road has this.
     """
 
     steer_max_rad: float = 0.6
@@ -42,6 +48,7 @@ class ActuatorLimits:
     tau_front_nm: tuple = (-4000.0, 2000.0)
     tau_rear_nm: tuple = (-2000.0, 0.0)
     rear_excess_to_front: bool = True
+    anti_lock: bool = True
 
     def __post_init__(self) -> None:
         if not (self.steer_max_rad > 0 and self.steer_rate_max_radps > 0):
@@ -59,13 +66,35 @@ class ActuatorLimits:
                 *self.tau_front_nm,
                 *self.tau_rear_nm,
                 float(self.rear_excess_to_front),
+                float(self.anti_lock),
             ]
         )
 
     @classmethod
     def unlimited(cls) -> "ActuatorLimits":
         big = 1e12
-        return cls(big, big, (-big, big), (-big, big), False)
+        return cls(big, big, (-big, big), (-big, big), False, False)
+
+
+@numba.njit(cache=True)
+def _anti_lock(x, out, limits, p):
+    """Release a brake whose wheel slips past ABS_SLIP_START, fully at ABS_SLIP_FULL (braking slips < 0)."""
+    if limits[7] <= 0.0:
+        return False
+    delta = out[0]
+    v = max(x[0], p[_VFLOOR])
+    wheel_speeds = (max(x[0] * math.cos(delta) + (x[1] + p[_LF] * x[2]) * math.sin(delta), p[_VFLOOR]), v)
+    released = False
+    for axle in range(2):
+        tau = out[1 + axle]
+        if tau >= 0.0:
+            continue
+        slip = (x[3 + axle] * p[_RE] - wheel_speeds[axle]) / wheel_speeds[axle]
+        keep = min(max((slip + ABS_SLIP_FULL) / (ABS_SLIP_FULL - ABS_SLIP_START), 0.0), 1.0)
+        if keep < 1.0:
+            out[1 + axle] = tau * keep
+            released = True
+    return released
 
 
 @numba.njit(cache=True)
@@ -85,6 +114,7 @@ def _apply_limits(command, previous_steer, tick_s, limits, out):
 
 
 RAN, DIVERGED, LOST = 0, 1, 2
+ABS_SLIP_START, ABS_SLIP_FULL = 0.10, 0.20  # braking slip magnitudes where the anti-lock acts
 
 
 @numba.njit(cache=True)
@@ -134,6 +164,8 @@ def track(x_init, ref_states, ref_inputs, gain, limits, per_tick, dt, p, states,
                     acc += gain[i, j] * (x[j] - ref_states[k, j])
                 raw[i] = acc
             if _apply_limits(raw, previous_steer, per_tick * dt, limits, applied):
+                limit_hit = True
+            if _anti_lock(x, applied, limits, p):
                 limit_hit = True
             previous_steer = applied[0]
         ax, ok = rk4_step_inplace(x, applied, dt, p, work, h, sigma, ax)

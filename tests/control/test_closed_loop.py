@@ -66,3 +66,20 @@ def test_rear_drive_demand_goes_to_the_front_axle(default_design, params):
     assert np.all(shared.commands[:, 2] <= 0.0)
     assert shared.commands[0, 1] > clipped.commands[0, 1]
     assert abs(shared.errors[-1, 0]) < 0.05
+
+
+def test_anti_lock_keeps_the_braked_wheels_turning(default_design, params):
+    # A braking demand far beyond the grip: without the anti-lock both wheels lock (slip -1).
+    error = np.zeros(8)
+    error[0] = 6.0  # far too fast: the gain asks for full braking
+    with_abs = simulate_tracking(default_design.reference, default_design.K, error, params)
+    without = simulate_tracking(
+        default_design.reference, default_design.K, error, params, ActuatorLimits(anti_lock=False)
+    )
+
+    def worst_rear_slip(run):
+        s = run.states[np.all(np.isfinite(run.states), axis=1)][:1500]  # the first 1.5 s
+        return np.min((s[:, 4] * params.wheel_radius - s[:, 0]) / s[:, 0])
+
+    assert worst_rear_slip(without) < -0.9
+    assert worst_rear_slip(with_abs) > -0.3

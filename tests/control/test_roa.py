@@ -13,11 +13,11 @@ def test_the_paper_region_converges(default_design, params):
     assert np.all(roa.converged[inside])
 
 
-def test_region_reaches_one_and_a_half_metres_per_second(default_design, params):
-    # The README's measured claim (+-1.75 m/s on the 33 x 33 grid), checked on a coarser lattice.
-    roa = region_of_attraction(default_design.reference, default_design.K, params, grid=7, range_mps=1.5)
+def test_region_reaches_two_metres_per_second(default_design, params):
+    # The README's measured claim (+-2 m/s on the 33 x 33 grid), checked on a coarser lattice.
+    roa = region_of_attraction(default_design.reference, default_design.K, params, grid=9, range_mps=2.0)
     assert roa.converged.all(), roa.summary()
-    assert roa.largest_converged_square_mps == pytest.approx(1.5)
+    assert roa.largest_converged_square_mps == pytest.approx(2.0)
 
 
 def test_open_loop_region_is_empty_but_for_the_centre(default_design, params):
