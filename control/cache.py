@@ -13,25 +13,14 @@ import json
 import os
 import tempfile
 import zipfile
-from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
+from vehicle._jit_cache import code_digest
+
 #: Bump to invalidate every entry by hand; the code itself is also hashed into each key.
 CACHE_VERSION = 1
-
-
-@lru_cache(maxsize=1)
-def code_digest() -> str:
-    """A hash of the source of the packages whose code determines cached results."""
-    root = Path(__file__).resolve().parents[1]
-    digest = hashlib.sha256()
-    for package in ("vehicle", "control"):
-        for path in sorted((root / package).glob("*.py")):
-            digest.update(path.name.encode())
-            digest.update(path.read_bytes())
-    return digest.hexdigest()[:16]
 
 
 def cache_dir() -> Path:

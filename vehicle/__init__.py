@@ -1,5 +1,9 @@
 """The nonlinear bicycle model of the paper, section II: parameters, tires, loads, dynamics, integration."""
 
+from ._jit_cache import configure_numba_cache
+
+configure_numba_cache()  # before any kernel is compiled: see vehicle/_jit_cache.py
+
 from .dynamics import (
     INPUT_NAMES,
     N_INPUTS,

@@ -83,6 +83,7 @@ def _unsaturated(ax, x, u, p, sigma_nf, sigma_nr, use_sigma, h):
     kf, kr, af, ar = slips(v, lat, r, om_f, om_r, delta, p[_LF], p[_LR], p[_RE], p[_VFLOOR])
     h[2], h[4] = unsaturated_forces(kf, af, sigma_nf, p[_MU], p[_CK], p[_CA])
     h[3], h[5] = unsaturated_forces(kr, ar, sigma_nr, p[_MU], p[_CK], p[_CA])
+    return sigma_nf, sigma_nr
 
 
 @numba.njit(cache=True)
@@ -126,8 +127,10 @@ def _evaluate(x, u, p, ax_guess, xdot, h, sigma):
     """
     ax = ax_guess
     for iteration in range(1, AX_MAX_ITERATIONS + 1):
-        _unsaturated(ax, x, u, p, 0.0, 0.0, False, h)
-        _saturate(h, p, sigma)
+        sigma[0], sigma[1] = _unsaturated(ax, x, u, p, 0.0, 0.0, False, h)
+        # sigma(h) of eq. 12 with the loads just saturated (as `_saturate`, without redoing them)
+        sigma[2], sigma[4] = friction_circle(h[2], h[4], p[_MU] * sigma[0])
+        sigma[3], sigma[5] = friction_circle(h[3], h[5], p[_MU] * sigma[1])
         _assemble(x, u, sigma, p, xdot)
         ax_new = xdot[0] - x[2] * x[1]
         if abs(ax_new - ax) < AX_TOLERANCE:

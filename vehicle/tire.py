@@ -112,11 +112,10 @@ def friction_circle(fx_hat, fy_hat, bound):
         return 0.0, 0.0
     if norm < _TINY_FORCE:
         return fx_hat, fy_hat
-    bx = bound * abs(fx_hat) / norm
-    by = bound * abs(fy_hat) / norm
-    fx = logistic(fx_hat, bx, -bx) if bx > 0.0 else 0.0
-    fy = logistic(fy_hat, by, -by) if by > 0.0 else 0.0
-    return fx, fy
+    # logistic(F_i, b_i, -b_i) = b_i tanh(F_i / b_i) with b_i = bound |F_i| / norm, which is
+    # F_i (bound / norm) tanh(norm / bound) for both components: one tanh instead of two logistics.
+    scale = bound / norm * math.tanh(norm / bound)
+    return fx_hat * scale, fy_hat * scale
 
 
 @numba.njit(cache=True)

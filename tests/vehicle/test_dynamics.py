@@ -210,3 +210,11 @@ def test_tires_only_dissipate_energy(speed, lateral, yaw_rate, wheel_slip_f, whe
     state = np.array([speed, lateral, yaw_rate, omega * (1 + wheel_slip_f), omega * (1 + wheel_slip_r), 0, 0, 0])
     xdot = derivatives(state, np.array([steer, 0.0, 0.0]), p)
     assert _kinetic_energy_rate(state, xdot, p) <= 1e-6
+
+
+def test_compiled_kernels_are_cached_per_source_version():
+    import numba
+
+    from vehicle._jit_cache import code_digest
+
+    assert numba.config.CACHE_DIR.endswith(f"numba-{code_digest()}")

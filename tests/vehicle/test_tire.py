@@ -105,3 +105,17 @@ def test_saturation_is_radial():
     fx, fy = friction_circle(3000.0, 4000.0, 1000.0)
     assert fy / fx == pytest.approx(4.0 / 3.0, rel=1e-12)
     assert math.hypot(fx, fy) == pytest.approx(1000.0 * math.tanh(5.0), rel=1e-12)
+
+
+@settings(max_examples=200, deadline=None)
+@given(fx=st.floats(-2e4, 2e4), fy=st.floats(-2e4, 2e4), bound=st.floats(10.0, 8000.0))
+def test_radial_saturation_is_the_componentwise_logistic_of_eq_8(fx, fy, bound):
+    norm = math.hypot(fx, fy)
+    if norm < 1e-6:
+        return
+    bx, by = bound * abs(fx) / norm, bound * abs(fy) / norm
+    expected_x = logistic(fx, bx, -bx) if bx > 0 else 0.0
+    expected_y = logistic(fy, by, -by) if by > 0 else 0.0
+    got_x, got_y = friction_circle(fx, fy, bound)
+    assert got_x == pytest.approx(expected_x, rel=1e-9, abs=1e-9)
+    assert got_y == pytest.approx(expected_y, rel=1e-9, abs=1e-9)

@@ -1,0 +1,36 @@
+"""Where numba keeps its compiled kernels: a folder per version of the source.
+
+numba's `cache=True` notices when a function's own file changes, not when a
+kernel it calls from another file does; a stale cache then silently mixes old
+and new code. Every cached kernel of swerve lives in `vehicle/` or `control/`,
+so the cache folder is keyed by a hash of those files' source.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from functools import lru_cache
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+KERNEL_PACKAGES = ("vehicle", "control")
+
+
+@lru_cache(maxsize=1)
+def code_digest() -> str:
+    """A hash of the source of the packages whose code determines compiled and cached results."""
+    digest = hashlib.sha256()
+    for package in KERNEL_PACKAGES:
+        for path in sorted((ROOT / package).glob("*.py")):
+            digest.update(path.name.encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def configure_numba_cache() -> None:
+    """Point numba's cache at <base>/numba-<digest> (base: $NUMBA_CACHE_DIR, else ~/.cache/swerve)."""
+    import numba
+
+    base = Path(os.environ.get("NUMBA_CACHE_DIR") or Path.home() / ".cache" / "swerve")
+    numba.config.CACHE_DIR = str(base / f"numba-{code_digest()}")
