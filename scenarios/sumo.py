@@ -120,7 +120,6 @@ class SumoBackend:
     def __init__(self, render: bool = False):
         self.render_enabled = render
         self._running = False
-        self._surface = None
 
     def reset(self, spec: ScenarioSpec, seed: int, ego: EgoModel) -> None:
         import libsumo
@@ -146,6 +145,13 @@ class SumoBackend:
         self._running = True
         self._hit = None
         self._obstacles: list[Other] = []
+        try:
+            self._insert(spec, ego, desired)
+        except libsumo.TraCIException as error:
+            raise SumoError(f"SUMO refused the set-up: {error}") from None
+
+    def _insert(self, spec, ego, desired) -> None:
+        libsumo = self.traci
         libsumo.vehicletype.copy("car", "egoType")
         libsumo.vehicletype.setLength("egoType", ego.params.length)
         libsumo.vehicletype.setWidth("egoType", ego.params.width)
@@ -174,6 +180,12 @@ class SumoBackend:
         self.traci.vehicle.setSpeed(EGO_ID, max(float(v), 0.0))
 
     def add_obstacle(self, x: float, lane: int, kind: str) -> Other:
+        try:
+            return self._add_obstacle(x, lane, kind)
+        except self.traci.TraCIException as error:
+            raise SumoError(f"SUMO refused the obstacle: {error}") from None
+
+    def _add_obstacle(self, x: float, lane: int, kind: str) -> Other:
         libsumo = self.traci
         length, width = (2.0, 2.0) if kind == "debris" else (CAR_LENGTH_M, CAR_WIDTH_M)
         type_id = f"{kind}Type"
@@ -192,12 +204,11 @@ class SumoBackend:
         return obstacle
 
     def step(self) -> None:
-        steps = int(round(self.ego.dt_s ** -1 / self.spec.rates.traffic_hz))
-        self.ego.advance(steps)
+        self.ego.advance(self.spec.rates.integration_hz // self.spec.rates.traffic_hz)
         self._place_ego()
         try:
             self.traci.simulationStep()
-        except Exception as error:
+        except self.traci.TraCIException as error:
             raise SumoError(f"SUMO step failed: {error}") from None
         if self._hit is None:
             self._hit = self._check_collision()
