@@ -151,6 +151,9 @@ def reference_maneuver(spec: ManeuverSpec | None = None, params: VehicleParams |
     """
     spec = spec or ManeuverSpec()
     params = params or VehicleParams()
+    memo = (spec, params, str(cache.cache_dir()))
+    if use_cache and memo in _BUILT:
+        return _BUILT[memo]
     key = cache.cache_key("reference", spec=spec, params=params)
     stored = cache.load(key) if use_cache else None
     if stored is not None:
@@ -158,7 +161,14 @@ def reference_maneuver(spec: ManeuverSpec | None = None, params: VehicleParams |
     else:
         amplitudes = _shoot(spec, params)
         cache.store(key, {"amplitudes_rad": amplitudes})
-    return _build(spec, params, amplitudes)
+    reference = _build(spec, params, amplitudes)
+    _BUILT[memo] = reference
+    return reference
+
+
+#: References built in this process, per cache folder (rebuilding one from its cached amplitudes
+#: costs a 6 s simulation).
+_BUILT: dict = {}
 
 
 def cruise_inputs(speed_mps: float, params: VehicleParams) -> tuple[np.ndarray, np.ndarray]:

@@ -84,7 +84,7 @@ def run_episode(spec: ScenarioSpec, backend_name="highway-env", seed=None, out_d
                 # only near enough to beat the closest approach so far is the exact distance needed
                 for corners in backend.obstacle_corners():
                     min_clearance = min(min_clearance, polygon_distance(body_corners(ego.state, params), corners))
-            min_traffic_clearance = min(min_traffic_clearance, _traffic_clearance(backend, ego, params))
+            min_traffic_clearance = _traffic_clearance(backend, ego, params, best=min_traffic_clearance)
             if recorder is not None:
                 recorder.add(backend.render(_overlay(ego, now + traffic_dt, spec)), now + traffic_dt)
             collided_with = backend.collision()
@@ -142,11 +142,17 @@ def _rule_holds(spec: ScenarioSpec, now, ego, obstacle, params) -> bool:
     return a.trigger == "immediate" or time_to_collision(ego.state, params, obstacle) <= a.ttc_s
 
 
-def _traffic_clearance(backend, ego, params, reach_m=30.0) -> float:
-    """Closest body-to-body distance from the ego to any traffic vehicle within reach_m along x."""
+def _traffic_clearance(backend, ego, params, reach_m=30.0, best=math.inf) -> float:
+    """Closest body-to-body distance from the ego to any traffic vehicle within reach_m along x.
+
+    The exact distance is only computed where the bounding circles could beat `best`.
+    """
     mine = None
-    best = math.inf
+    ego_radius = 0.5 * math.hypot(params.length, params.width) + 0.5 * abs(params.lr - params.lf)
     for other in backend.others(within_m=reach_m):
+        lower = math.hypot(other.x - ego.state[5], other.y - ego.state[6]) - ego_radius
+        if lower - 0.5 * math.hypot(other.length, other.width) >= best:
+            continue
         mine = body_corners(ego.state, params) if mine is None else mine
         best = min(best, polygon_distance(mine, other.corners()))
     return best

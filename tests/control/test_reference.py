@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from control import reference as reference_module
 from control.reference import ManeuverSpec, reference_maneuver
 
 
@@ -29,6 +30,7 @@ def test_cached_reference_equals_a_fresh_one(params, tmp_path, monkeypatch):
     spec = ManeuverSpec(speed_kmh=60.0, offset_m=3.5)
     fresh = reference_maneuver(spec, params, use_cache=False)  # computes, and refreshes the entry
     assert len(list(tmp_path.glob("reference-*.npz"))) == 1
+    reference_module._BUILT.clear()  # the in-process memo aside: read the disk entry
     cached = reference_maneuver(spec, params)
     np.testing.assert_array_equal(cached.states, fresh.states)
 
@@ -53,6 +55,7 @@ def test_a_damaged_cache_entry_is_recomputed(params, tmp_path, monkeypatch):
     (entry,) = tmp_path.glob("reference-*.npz")
     entry.write_bytes(b"not a zip file")
     assert cache.load(entry.stem) is None
+    reference_module._BUILT.clear()
     np.testing.assert_allclose(reference_maneuver(spec, params).states[-1, 6], 3.5, atol=1e-5)
 
 
