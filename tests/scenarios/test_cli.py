@@ -67,3 +67,11 @@ def test_maneuver_writes_a_summary(tmp_path):
     assert summary["max_lateral_error_after_2s_m"] < 0.05
     for path in summary["outputs"]:
         assert (tmp_path / path.split("/")[-1]).exists()
+
+
+@pytest.mark.parametrize("command", ["run", "list", "maneuver", "synth", "roa", "figures"])
+def test_every_command_has_help(command, capsys):
+    with pytest.raises(SystemExit) as done:
+        main([command, "--help"])
+    assert done.value.code == 0
+    assert "usage: swerve" in capsys.readouterr().out
