@@ -16,12 +16,13 @@ from __future__ import annotations
 import numpy as np
 
 from control.design import DEFAULT_DESIGN, design_controller, design_for_cruise
+from control.feedback import ActuatorLimits
 from control.reference import ManeuverSpec, cruise_inputs, reference_maneuver
 from vehicle import VehicleParams
 
 from .backend import Other
-from .ego import Plan
-from .spec import ScenarioSpec
+from .ego import EgoModel, Plan
+from .spec import EGO_START_X_M, ScenarioSpec
 
 CRUISE_HORIZON_S = 3.0  # a cruise plan is renewed before it runs out
 
@@ -181,3 +182,14 @@ class Planner:
         gain = self._cruise_gain(speed_mps).copy()
         gain[:, 5] = 0.0
         return Plan("brake", start_s, self.dt_s, states, inputs, gain)
+
+
+def cruising_ego(spec: ScenarioSpec, params: VehicleParams) -> tuple[EgoModel, Planner]:
+    """The ego of `spec` cruising in its lane at its speed from x = EGO_START_X_M, and its planner."""
+    dt = spec.integration_dt_s
+    planner = Planner(spec, params, dt)
+    plan = planner.cruise(0.0, EGO_START_X_M, spec.ego.lane, spec.ego.speed_kmh / 3.6)
+    ego = EgoModel(plan.states[0], params, dt, spec.rates.integration_hz // spec.rates.control_hz, ActuatorLimits())
+    ego.set_plan(plan)
+    ego.renew = planner.continuation
+    return ego, planner

@@ -50,9 +50,14 @@ class Plan:
         return self.states[row]
 
 
+def body_centre_offset(params: VehicleParams) -> float:
+    """How far the body's centre (the wheelbase midpoint) lies behind the centre of gravity [m]."""
+    return 0.5 * (params.lr - params.lf)
+
+
 def body_corners(state, params: VehicleParams) -> np.ndarray:
-    """(4, 2) corners of the ego's body in the road frame: centred on the wheelbase, (l_r - l_f)/2 behind the CG."""
-    offset = 0.5 * (params.lr - params.lf)
+    """(4, 2) corners of the ego's body in the road frame (`body_centre_offset` behind the CG)."""
+    offset = body_centre_offset(params)
     x, y, psi = state[5], state[6], state[7]
     return rectangle(x - offset * np.cos(psi), y - offset * np.sin(psi), psi, params.length, params.width)
 

@@ -23,11 +23,11 @@ from highway_env.vehicle.objects import Obstacle
 
 from vehicle import VehicleParams
 
-from .avoidance import Planner, lane_centre
+from .avoidance import cruising_ego, lane_centre
 from .backend import Other, Overlay
-from .ego import EgoModel
+from .ego import EgoModel, body_centre_offset
 from .recording import draw_overlay
-from .spec import EGO_START_X_M, ScenarioSpec, load_scenario
+from .spec import ScenarioSpec, load_scenario
 from .traffic import layout
 
 ENV_ID = "swerve/HighwayObstacle-v0"
@@ -40,7 +40,7 @@ class RoadFrame:
     def __init__(self, spec: ScenarioSpec, params: VehicleParams):
         self.width = spec.road.lane_width_m
         self.lanes = spec.road.lanes
-        self.centre_offset = 0.5 * (params.lr - params.lf)  # CG ahead of the body centre [m]
+        self.centre_offset = body_centre_offset(params)
 
     def to_engine(self, x, y):
         return np.array([x, (self.lanes - 0.5) * self.width - y], dtype=float)
@@ -170,7 +170,7 @@ class SwerveHighwayEnv(HighwayEnv):
     def _create_ego(self, spec: ScenarioSpec) -> None:
         model = self.pending_ego
         if model is None:
-            model = default_ego(spec, self.params)
+            model, _ = cruising_ego(spec, self.params)
         self.ego_model = model
         ego = NonlinearEgoVehicle(self.road, [0.0, 0.0], model=model, frame=self.frame)
         self.road.vehicles.append(ego)
@@ -216,19 +216,6 @@ class SwerveHighwayEnv(HighwayEnv):
 
     def _is_terminated(self) -> bool:
         return bool(self.ego_collision() is not None or self.ego_model.status != 0)
-
-
-def default_ego(spec: ScenarioSpec, params: VehicleParams) -> EgoModel:
-    """The ego of `spec` cruising in its lane at its speed, from x = EGO_START_X_M."""
-    from control.feedback import ActuatorLimits
-
-    dt = spec.integration_dt_s
-    planner = Planner(spec, params, dt)
-    plan = planner.cruise(0.0, EGO_START_X_M, spec.ego.lane, spec.ego.speed_kmh / 3.6)
-    model = EgoModel(plan.states[0], params, dt, spec.rates.integration_hz // spec.rates.control_hz, ActuatorLimits())
-    model.set_plan(plan)
-    model.renew = planner.continuation
-    return model
 
 
 if ENV_ID not in registry:

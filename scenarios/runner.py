@@ -18,14 +18,13 @@ from pathlib import Path
 
 import numpy as np
 
-from control.feedback import ActuatorLimits
 from vehicle import VehicleParams, derivatives
 
-from .avoidance import Planner, choose_side, ego_front_x, in_path, lane_of, time_to_collision
+from .avoidance import Planner, choose_side, cruising_ego, ego_front_x, in_path, lane_of, time_to_collision
 from .backend import BackendError, Other, Overlay, make_backend, polygon_distance
 from .ego import EgoModel, body_corners
 from .recording import VideoRecorder
-from .spec import EGO_START_X_M, ScenarioSpec
+from .spec import ScenarioSpec
 
 STATUS_NAMES = ("ok", "diverged", "lost control")
 
@@ -42,13 +41,7 @@ def run_episode(spec: ScenarioSpec, backend_name="highway-env", seed=None, out_d
     started = time.perf_counter()
     seed = spec.traffic.seed if seed is None else int(seed)
     params = VehicleParams(mu=spec.road.mu)
-    dt = spec.integration_dt_s
-    planner = Planner(spec, params, dt)
-    cruise = planner.cruise(0.0, EGO_START_X_M, spec.ego.lane, spec.ego.speed_kmh / 3.6)
-    limits = ActuatorLimits()
-    ego = EgoModel(cruise.states[0], params, dt, spec.rates.integration_hz // spec.rates.control_hz, limits)
-    ego.set_plan(cruise)
-    ego.renew = planner.continuation
+    ego, planner = cruising_ego(spec, params)
     backend = make_backend(backend_name, render=video and out_dir is not None)
     recorder = VideoRecorder(out_dir / "episode.mp4", spec.rates.traffic_hz) if video and out_dir else None
     events = []

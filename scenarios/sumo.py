@@ -30,7 +30,7 @@ from control.cache import cache_dir
 
 from .avoidance import lane_centre
 from .backend import BackendError, Other, Overlay, polygons_overlap
-from .ego import EgoModel, body_corners
+from .ego import EgoModel, body_centre_offset, body_corners
 from .recording import draw_overlay
 from .spec import ScenarioSpec
 from .traffic import layout
@@ -128,7 +128,7 @@ class SumoBackend:
         self.traci = libsumo
         self.spec, self.ego = spec, ego
         self.offset_y = spec.road.lanes * spec.road.lane_width_m / 2
-        self.centre_offset = 0.5 * (ego.params.lr - ego.params.lf)
+        self.centre_offset = body_centre_offset(ego.params)
         network = build_network(spec)
         routes, desired = _routes_file(spec, seed, float(ego.state[5]))
         step = 1.0 / spec.rates.traffic_hz

@@ -3,9 +3,7 @@
 import numpy as np
 import pytest
 
-from control.feedback import ActuatorLimits
-from scenarios.avoidance import Planner
-from scenarios.ego import EgoModel
+from scenarios.avoidance import cruising_ego
 from scenarios.runner import run_episode
 from scenarios.spec import load_scenario
 from scenarios.sumo import EGO_ID, SumoBackend
@@ -43,12 +41,8 @@ def test_ego_trajectory_is_the_same_on_both_engines():
 
 def _bare_backend(spec_overrides):
     spec = load_scenario("paper-maneuver", ["traffic.vehicles=0", *spec_overrides])
-    params = VehicleParams()
-    planner = Planner(spec, params, spec.integration_dt_s)
-    plan = planner.cruise(0.0, 200.0, spec.ego.lane, spec.ego.speed_kmh / 3.6)
-    ego = EgoModel(plan.states[0], params, spec.integration_dt_s, 8, ActuatorLimits())
-    ego.set_plan(plan)
-    ego.renew = planner.continuation
+    ego, planner = cruising_ego(spec, VehicleParams())
+    assert ego.state[5] == 200.0  # the tests below place cars relative to this start
     backend = SumoBackend()
     backend.reset(spec, 0, ego)
     return spec, planner, ego, backend
