@@ -31,7 +31,7 @@ class ManeuverSpec:
     speed_kmh : float
         Entry speed [km/h]; the car starts free rolling, straight, at y = 0.
     offset_m : float
-        Lateral displacement at the end [m], > 0.
+        Lateral displacement at the end [m], in [0, 12]; 0 is straight driving.
     side : str
         "left" (+y) or "right" (-y).
     start_s, period_s, duration_s : float
@@ -51,8 +51,8 @@ class ManeuverSpec:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.speed_kmh) and 10.0 <= self.speed_kmh <= 200.0):
             raise ValueError(f"speed_kmh must lie in [10, 200], got {self.speed_kmh!r}")
-        if not (math.isfinite(self.offset_m) and 0.0 < self.offset_m <= 12.0):
-            raise ValueError(f"offset_m must lie in (0, 12], got {self.offset_m!r}")
+        if not (math.isfinite(self.offset_m) and 0.0 <= self.offset_m <= 12.0):
+            raise ValueError(f"offset_m must lie in [0, 12], got {self.offset_m!r}")
         if self.side not in SIDES:
             raise ValueError(f"side must be one of {', '.join(SIDES)}, got {self.side!r}")
         if not (0.0 <= self.start_s and self.period_s > 0.0 and self.start_s + self.period_s <= self.duration_s):
@@ -202,7 +202,9 @@ def straight_reference(speed_mps: float, params: VehicleParams, duration_s: floa
     states[:, 5] = speed_mps * t
     held = np.repeat(inputs[None], steps + 1, axis=0)
     terms = lft_terms(states, held, params)
-    spec = ManeuverSpec(speed_kmh=speed_mps * 3.6, offset_m=1.0, start_s=0.0, period_s=duration_s, duration_s=duration_s, dt_s=dt_s)
+    spec = ManeuverSpec(
+        speed_kmh=speed_mps * 3.6, offset_m=0.0, start_s=0.0, period_s=duration_s, duration_s=duration_s, dt_s=dt_s
+    )
     return Reference(spec, np.zeros(2), t, states, held, terms["sigma"], terms["h"], terms["xdot"])
 
 

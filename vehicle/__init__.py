@@ -12,6 +12,7 @@ from .dynamics import (
     SATURATION_NAMES,
     STATE_NAMES,
     derivatives,
+    free_rolling_state,
     lft_terms,
     saturation_inputs,
     saturations,
@@ -40,11 +41,3 @@ __all__ = [
     "tire_forces",
 ]
 
-
-def free_rolling_state(speed_mps: float, params: VehicleParams | None = None, y_m: float = 0.0):
-    """Straight driving at `speed_mps` with the wheels rolling freely (zero slip)."""
-    import numpy as np
-
-    params = params or VehicleParams()
-    omega = speed_mps / params.wheel_radius
-    return np.array([speed_mps, 0.0, 0.0, omega, omega, 0.0, y_m, 0.0])

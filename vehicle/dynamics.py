@@ -163,6 +163,12 @@ def _lft_batch(states, inputs, p, xdot, h, sigma, g, b_sigma):
                 b_sigma[i, k, j] = column[k] - g[i, k]  # exact: x' is affine in sigma
 
 
+def free_rolling_state(speed_mps: float, params, y_m: float = 0.0) -> np.ndarray:
+    """Straight driving at `speed_mps` [m/s] along y = `y_m` with the wheels rolling freely (zero slip)."""
+    omega = speed_mps / params.wheel_radius
+    return np.array([speed_mps, 0.0, 0.0, omega, omega, 0.0, y_m, 0.0])
+
+
 def _as_batch(array, width, name):
     """(batch, single) for an input of shape (width,) or (N, width); rejects anything else."""
     array = np.asarray(array, dtype=np.float64)

@@ -13,9 +13,11 @@ from vehicle import (
     derivatives,
     free_rolling_state,
     lft_terms,
+    rk4_step,
     saturation_inputs,
     saturations,
     simulate,
+    simulate_closed_loop,
 )
 
 
@@ -218,3 +220,26 @@ def test_compiled_kernels_are_cached_per_source_version():
     from vehicle._jit_cache import code_digest
 
     assert numba.config.CACHE_DIR.endswith(f"numba-{code_digest()}")
+
+
+def test_a_law_in_the_loop_is_sampled_and_held_at_the_control_rate(params, cruise):
+    # A law that reads only the time, evaluated every 10 ms, equals the same inputs held open loop.
+    def law(t, _state):
+        return np.array([0.03 * np.sin(2 * np.pi * t / 2.0), 150.0, 0.0])
+
+    closed = simulate_closed_loop(cruise, law, 2.0, 1e-3, params, control_dt=1e-2)
+    ticks = np.arange(200) * 1e-2
+    held = np.repeat(np.array([law(t, None) for t in ticks]), 10, axis=0)
+    np.testing.assert_array_equal(closed.inputs, held)
+    np.testing.assert_allclose(closed.states, simulate(cruise, held, 1e-3, params).states, rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="whole multiple"):
+        simulate_closed_loop(cruise, law, 1.0, 1e-3, params, control_dt=1.5e-3)
+    with pytest.raises(ValueError, match="control law returned"):
+        simulate_closed_loop(cruise, lambda t, x: np.array([np.nan, 0.0, 0.0]), 1.0, 1e-3, params)
+
+
+def test_one_rk4_step_is_one_step_of_a_run(params, cruise):
+    inputs = np.array([0.02, 200.0, -100.0])
+    step = rk4_step(cruise, inputs, 2e-3, params)
+    np.testing.assert_array_equal(step, simulate(cruise, inputs[None], 2e-3, params).states[-1])
+    assert rk4_step(np.tile(cruise, (3, 1)), inputs, 2e-3, params).shape == (3, 8)
