@@ -20,10 +20,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 os.environ["SWERVE_CACHE_DIR"] = tempfile.mkdtemp(prefix="swerve-bench-")
 
-from control.design import PAPER_CASE_ERROR, design_controller  # noqa: E402
-from control.feedback import simulate_tracking  # noqa: E402
-from control.roa import region_of_attraction  # noqa: E402
-from vehicle import VehicleParams  # noqa: E402
+from swerve.control.design import PAPER_CASE_ERROR, design_controller  # noqa: E402
+from swerve.control.tracking import simulate_tracking  # noqa: E402
+from swerve.control.roa import region_of_attraction  # noqa: E402
+from swerve.vehicle import VehicleParams  # noqa: E402
 
 
 def timed(function):

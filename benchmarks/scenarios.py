@@ -25,11 +25,11 @@ os.environ.setdefault("SWERVE_CACHE_DIR", tempfile.mkdtemp(prefix="swerve-bench-
 
 from highway_env.vehicle.kinematics import Vehicle  # noqa: E402
 
-from scenarios.highway import SwerveHighwayEnv  # noqa: E402
-from scenarios.spec import EGO_START_X_M as EGO_X0_M  # noqa: E402
-from scenarios.sumo import LATERAL_RESOLUTION_M, _routes_file, build_network  # noqa: E402
-from scenarios.runner import run_episode  # noqa: E402
-from scenarios.spec import load_scenario  # noqa: E402
+from swerve.scenarios.engines.highway_env import SwerveHighwayEnv  # noqa: E402
+from swerve.scenarios.spec import EGO_START_X_M as EGO_X0_M  # noqa: E402
+from swerve.scenarios.engines.sumo import LATERAL_RESOLUTION_M, _routes_file, build_network  # noqa: E402
+from swerve.scenarios.runner import run_episode  # noqa: E402
+from swerve.scenarios import load_scenario  # noqa: E402
 
 OVERRIDES = ["traffic.vehicles=50", "duration_s=10"]
 

@@ -18,7 +18,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from vehicle import VehicleParams, derivatives, free_rolling_state, simulate  # noqa: E402
+from swerve.vehicle import VehicleParams, derivatives, free_rolling_state, simulate  # noqa: E402
 
 DT, DURATION = 1e-3, 6.0
 

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vehicle._jit_cache import code_digest
+from swerve.vehicle._jit_cache import code_digest
 
 #: Bump to invalidate every entry by hand; the code itself is also hashed into each key.
 CACHE_VERSION = 1

@@ -23,10 +23,11 @@ import time
 
 import numpy as np
 
-from vehicle import INPUT_NAMES, VehicleParams
+from swerve.vehicle import INPUT_NAMES, VehicleParams
 
 from . import cache
-from .feedback import ActuatorLimits, simulate_tracking
+from .actuators import ActuatorLimits
+from .tracking import RAN, simulate_tracking
 from .linearize import SLOW, Linearization, linearize, reduce_wheels
 from .polytope import TYPICAL_INPUT, TYPICAL_STATE, build_polytope
 from .reference import ManeuverSpec, Reference, reference_maneuver, straight_reference
@@ -155,8 +156,8 @@ def _paper_case(reference, gain, params, limits):
     lateral = np.abs(run.errors[after_2s, 6])
     return {
         "initial_error": {"dv0_mps": 0.3, "du0_mps": 0.3},
-        "status": ("ran", "diverged", "lost")[run.status],
-        "max_lateral_error_after_2s_m": float(np.nanmax(lateral)) if run.status == 0 else None,
+        "status": run.status.name.lower(),
+        "max_lateral_error_after_2s_m": float(np.nanmax(lateral)) if run.status == RAN else None,
         "peak_abs_steer_rad": float(np.nanmax(np.abs(run.commands[:, 0]))),
         "peak_abs_torque_nm": float(np.nanmax(np.abs(run.commands[:, 1:]))),
     }
@@ -221,13 +222,13 @@ def design_controller(
     use_cache: bool = True,
     check_paper_case: bool = True,
 ) -> Design:
-    """Reference, synthesis and verification for `spec`; from the disk cache when possible.
+    """Reference, synthesis and verification for the lane change `spec`; from the disk cache when possible.
 
     `check_paper_case` adds the nonlinear run from dv0 = du0 = 0.3 m/s to the report.
 
     Raises
     ------
-    control.synthesis.SynthesisInfeasible
+    swerve.control.synthesis.SynthesisInfeasible
         The LMIs have no solution for the requested region.
     RuntimeError
         No reference maneuver reaches the requested offset.
@@ -235,8 +236,7 @@ def design_controller(
     spec = spec or ManeuverSpec()
     params = params or VehicleParams()
     reference = reference_maneuver(spec, params, use_cache=use_cache)
-    key = cache.cache_key("design", spec=spec, params=params, options=options)
-    return design_on_reference(reference, key, params, options, limits, use_cache, check_paper_case)
+    return design_on_reference(reference, params, options, limits, use_cache, check_paper_case)
 
 
 def design_for_cruise(
@@ -246,17 +246,24 @@ def design_for_cruise(
     options: DesignOptions = DEFAULT_DESIGN,
     use_cache: bool = True,
 ) -> Design:
-    """The same synthesis on a straight, constant-speed reference: the nominal lane-keeping gain."""
+    """The same synthesis on a straight, constant-speed reference [m/s]: the nominal lane-keeping gain."""
     params = params or VehicleParams()
     reference = straight_reference(speed_mps, params, duration_s=2.0, dt_s=dt_s)
-    key = cache.cache_key("cruise-design", speed_mps=float(speed_mps), dt_s=dt_s, params=params, options=options)
-    return design_on_reference(reference, key, params, options, None, use_cache, check_paper_case=False)
+    return design_on_reference(reference, params, options, None, use_cache, check_paper_case=False)
 
 
-def design_on_reference(reference, key, params, options, limits=None, use_cache=True, check_paper_case=True):
-    """Synthesis and verification along `reference`, cached under `key`."""
+def design_on_reference(
+    reference: Reference,
+    params: VehicleParams,
+    options: DesignOptions = DEFAULT_DESIGN,
+    limits: ActuatorLimits | None = None,
+    use_cache: bool = True,
+    check_paper_case: bool = True,
+) -> Design:
+    """Synthesis and verification along `reference`, cached under a key of what determines it."""
     limits = limits or ActuatorLimits()
     started = time.perf_counter()
+    key = cache.cache_key("design", reference_kind=reference.kind, spec=reference.spec, params=params, options=options)
     stored = cache.load(key) if use_cache else None
     if stored is not None:
         report = json.loads(str(stored.pop("report_json")))
@@ -267,6 +274,7 @@ def design_on_reference(reference, key, params, options, limits=None, use_cache=
         gain, report, arrays = _synthesize_fresh(reference, params, options)
         cache.store(key, {**arrays, "report_json": np.array(json.dumps(report))})
         report["from_cache"] = False
+    report["cache_key"] = key
     if check_paper_case:
         report["paper_case"] = _paper_case(reference, gain, params, limits)
     report["total_time_s"] = time.perf_counter() - started

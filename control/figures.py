@@ -10,9 +10,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from vehicle import SATURATION_NAMES  # noqa: E402
+from swerve.vehicle import SATURATION_NAMES  # noqa: E402
 
-from .feedback import ClosedLoopRun  # noqa: E402
+from .tracking import ClosedLoopRun  # noqa: E402
 
 
 def _save(fig, path: Path) -> Path:

@@ -19,7 +19,7 @@ import dataclasses
 
 import numpy as np
 
-from vehicle import (
+from swerve.vehicle import (
     N_INPUTS,
     N_SATURATIONS,
     N_STATES,

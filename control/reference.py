@@ -15,7 +15,7 @@ import math
 import numpy as np
 from scipy.optimize import root
 
-from vehicle import VehicleParams, derivatives, free_rolling_state, lft_terms, simulate
+from swerve.vehicle import VehicleParams, derivatives, free_rolling_state, lft_terms, simulate
 
 from . import cache
 
@@ -86,6 +86,9 @@ class Reference:
         u0(t); the last row repeats the one before (held).
     sigma, h, xdot : ndarray (T + 1, 6), (T + 1, 6), (T + 1, 8)
         sigma0(t), h0(t) and x0'(t) (eq. 11-13) at each state.
+    kind : str
+        "lane-change" (the shooting of `reference_maneuver`) or "straight" (constant-speed
+        cruise of `straight_reference`); with `spec` it identifies the reference.
     """
 
     spec: ManeuverSpec
@@ -96,6 +99,7 @@ class Reference:
     sigma: np.ndarray
     h: np.ndarray
     xdot: np.ndarray
+    kind: str = "lane-change"
 
     @property
     def peak_lateral_accel_mps2(self) -> float:
@@ -205,7 +209,7 @@ def straight_reference(speed_mps: float, params: VehicleParams, duration_s: floa
     spec = ManeuverSpec(
         speed_kmh=speed_mps * 3.6, offset_m=0.0, start_s=0.0, period_s=duration_s, duration_s=duration_s, dt_s=dt_s
     )
-    return Reference(spec, np.zeros(2), t, states, held, terms["sigma"], terms["h"], terms["xdot"])
+    return Reference(spec, np.zeros(2), t, states, held, terms["sigma"], terms["h"], terms["xdot"], kind="straight")
 
 
 def _build(spec: ManeuverSpec, params: VehicleParams, amplitudes) -> Reference:

@@ -5,7 +5,7 @@ the closed loop, with the actuator limits, over the whole reference. Criterion:
 a run has *converged* when it never diverged and, at the end of the reference,
 every error is inside `CONVERGENCE_BOX` (a few centimetres and hundredths of a
 radian: back on the reference, not merely bounded). A run that spins or leaves
-the corridor is stopped early as *lost* (control.feedback.track).
+the corridor is stopped early as *lost* (swerve.control.tracking.track).
 """
 
 from __future__ import annotations
@@ -16,9 +16,10 @@ import time
 import numba
 import numpy as np
 
-from vehicle import VehicleParams
+from swerve.vehicle import VehicleParams
 
-from .feedback import DIVERGED, LOST, RAN, ActuatorLimits, _ticks, track_batch
+from .actuators import ActuatorLimits
+from .tracking import DIVERGED, LOST, RAN, _ticks, track_batch
 
 #: |error| bounds at the end of the horizon: dv, du (m/s), dr (rad/s), x_L, y_L (m), d psi (rad).
 CONVERGENCE_BOX = {"v": 0.05, "u": 0.05, "r": 0.01, "x_L": 0.2, "y_L": 0.05, "psi": 0.01}

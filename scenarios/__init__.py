@@ -1,1 +1,18 @@
-"""Traffic scenarios around the nonlinear ego, and the `swerve` command line."""
+"""Traffic scenarios around the nonlinear ego, on highway-env or SUMO.
+
+Importing this package registers the gymnasium environment `ENV_ID`
+(idempotently, as `import highway_env` does for its own); the engines
+themselves are imported only when a scenario asks for one.
+"""
+
+from gymnasium.envs.registration import register, registry
+
+from .loader import library_names, load_scenario
+from .spec import ScenarioSpec, SpecError
+
+ENV_ID = "swerve/HighwayObstacle-v0"
+
+if ENV_ID not in registry:
+    register(id=ENV_ID, entry_point="swerve.scenarios.engines.highway_env:SwerveHighwayEnv")
+
+__all__ = ["ENV_ID", "ScenarioSpec", "SpecError", "library_names", "load_scenario"]

@@ -4,12 +4,12 @@ Frame: x along the road, y to the left, psi counter-clockwise (the vehicle
 model's frame); the road's right edge is y = 0 and lane i's centre is at
 (i + 1/2) lane_width. Each backend maps this frame to its engine's.
 
-A `Plan` is a reference sampled at the integration step, with a gain: the
-nominal lane keeping (a straight constant-speed reference and the cruise gain
-of `control.design.design_for_cruise`), the avoidance lane change (the
-paper's reference placed at the trigger pose, with its LPV gain), or a brake
-in lane. All go through the same compiled closed loop, `control.feedback.track`,
-so the hand-over between them only swaps arrays.
+A `Plan` is a reference sampled at the integration step, with the law that
+tracks it: the nominal lane keeping (a straight constant-speed reference and
+the LPV cruise gain), the avoidance lane change (the maneuver's reference
+placed at the trigger pose, with the law the scenario's controller designed
+for it), or a brake in lane. All run through `swerve.control.tracking.run_law`
+and the one actuator layer, so the hand-over between them only swaps plans.
 """
 
 from __future__ import annotations
@@ -18,10 +18,11 @@ import dataclasses
 
 import numpy as np
 
-from control.feedback import ActuatorLimits, init_actuator, track
-from vehicle import N_INPUTS, N_STATES, VehicleParams
-
-from .backend import rectangle
+from swerve.control.actuators import ActuatorLimits, init_actuator
+from swerve.control.laws import Law
+from swerve.control.tracking import Status, run_law
+from swerve.vehicle import N_INPUTS, N_STATES, VehicleParams
+from swerve.vehicle.state import X, Y
 
 
 @dataclasses.dataclass
@@ -35,7 +36,7 @@ class Plan:
     dt_s : float, time between rows (the ego's integration step) [s]
     states : (M + 1, 8) reference states in the road frame
     inputs : (M + 1, 3) reference inputs
-    gain : (3, 8) feedback gain (zeros for an open-loop plan)
+    law : the law that tracks it
     """
 
     kind: str
@@ -43,23 +44,11 @@ class Plan:
     dt_s: float
     states: np.ndarray
     inputs: np.ndarray
-    gain: np.ndarray
+    law: Law
 
     def state_at(self, time_s: float) -> np.ndarray:
         row = min(max(int(round((time_s - self.start_s) / self.dt_s)), 0), self.states.shape[0] - 1)
         return self.states[row]
-
-
-def body_centre_offset(params: VehicleParams) -> float:
-    """How far the body's centre (the wheelbase midpoint) lies behind the centre of gravity [m]."""
-    return 0.5 * (params.lr - params.lf)
-
-
-def body_corners(state, params: VehicleParams) -> np.ndarray:
-    """(4, 2) corners of the ego's body in the road frame (`body_centre_offset` behind the CG)."""
-    offset = body_centre_offset(params)
-    x, y, psi = state[5], state[6], state[7]
-    return rectangle(x - offset * np.cos(psi), y - offset * np.sin(psi), psi, params.length, params.width)
 
 
 class EgoModel:
@@ -75,7 +64,7 @@ class EgoModel:
         self.step_index = 0
         self.plan: Plan | None = None
         self.actuator = np.zeros(4)
-        self.status = 0  # control.feedback: 0 ran, 1 diverged, 2 lost
+        self.status = Status.RAN
         self.limit_hit = False
         self.renew = None  # renew(plan, time_s) -> the plan that continues `plan` from time_s
         self._log: list[tuple] = []
@@ -93,7 +82,7 @@ class EgoModel:
 
     def advance(self, steps: int) -> None:
         """Integrate `steps` fine steps (a whole number of control ticks) along the plan."""
-        if self.status != 0:
+        if self.status != Status.RAN:
             return
         row = self.plan_row()
         if row + steps >= self.plan.states.shape[0]:
@@ -105,11 +94,12 @@ class EgoModel:
         ref_u = self.plan.inputs[row : row + steps + 1]
         states = np.empty((steps + 1, N_STATES))
         commands = np.empty((steps, N_INPUTS))
-        status, stop, hit, _ = track(
+        status, stop, hit, _ = run_law(
             self.state,
             ref_x,
             ref_u,
-            self.plan.gain,
+            self.plan.law,
+            self.time_s,
             self.limits,
             self.per_tick,
             self.dt_s,
@@ -119,23 +109,25 @@ class EgoModel:
             self.actuator,
         )
         self.limit_hit |= bool(hit)
-        done = steps if status == 0 else stop
+        status = Status(int(status))
+        done = steps if status == Status.RAN else stop
         for k in range(0, done, self.per_tick):
             self._log.append(
                 (self.time_s + k * self.dt_s, states[k], commands[k], ref_x[k], self.plan.kind)
             )
-        if status == 1:  # diverged: keep the last finite state
-            self.status = 1
+        if status == Status.DIVERGED:  # keep the last finite state
+            self.status = status
             finite = np.all(np.isfinite(states), axis=1)
             self.state = states[np.flatnonzero(finite)[-1]].copy()
             return
         self.state = states[done].copy()
         self.time_s += done * self.dt_s
         self.step_index += done
+        self.status = status
 
     def driven_path(self) -> np.ndarray:
         """(J, 2) positions (x, y) of the centre of gravity so far, one per control tick."""
-        return np.array([entry[1][5:7] for entry in self._log] + [self.state[5:7]])
+        return np.array([entry[1][[X, Y]] for entry in self._log] + [self.state[[X, Y]]])
 
     def record(self) -> dict[str, np.ndarray]:
         """The time series so far: t, states, commands, reference states, plan kind per row."""

@@ -3,18 +3,19 @@
 A spec is engine-neutral: lanes count from 0 = the rightmost lane, positions
 are metres along and across the road, speeds in km/h or m/s as their names
 say. Unknown keys and bad values raise `SpecError` naming the key and what is
-valid. Files are parsed with `tomllib` only: data, never code.
+valid. Road users other than the traffic are `[[actors]]` tables; the older
+`[obstacle]` table is shorthand for the first actor (`swerve.scenarios.loader`).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
-from pathlib import Path
 
+from swerve.control.controllers import CONTROLLERS
 
-LIBRARY = Path(__file__).resolve().parent / "library"
+from .actors import ACTORS
+
 EGO_START_X_M = 200.0  # where the ego starts along the road: room for traffic behind it
 ROAD_END_MARGIN_M = 200.0
 MAX_OFFSET_M = 12.0  # the reference generator's limit (control.reference.ManeuverSpec)
@@ -71,9 +72,11 @@ class TrafficSpec:
 
 
 @dataclasses.dataclass(frozen=True)
-class ObstacleSpec:
-    kind: str = _spec_field("stopped-car", _choice("stopped-car", "debris", "none"), "what appears ('none': nothing)")
-    lane: str = _spec_field("ego", {"kind": "lane"}, "lane of the obstacle: 'ego' or a lane number")
+class ActorSpec:
+    kind: str = _spec_field(
+        "stopped-car", _choice(*ACTORS.names(), "none"), "what appears ('none': nothing); see swerve.scenarios.actors"
+    )
+    lane: str = _spec_field("ego", {"kind": "lane"}, "lane of the actor: 'ego' (the ego's lane) or a lane number")
     appear_s: float = _spec_field(2.0, _number(0.0, 600.0), "time at which it appears [s]")
     distance_m: float = _spec_field(
         50.0, _number(5.0, 500.0), "gap from the ego's front to the obstacle's rear when it appears [m]"
@@ -105,8 +108,9 @@ class AvoidanceSpec:
 class ControllerSpec:
     kind: str = _spec_field(
         "lpv",
-        _choice("lpv", "open-loop", "none"),
-        "lpv: LPV tracking; open-loop: the reference inputs without feedback; none: no avoidance",
+        _choice(*CONTROLLERS.names()),
+        "the controller that tracks the avoidance maneuver (swerve.control.controllers): lpv, the paper's "
+        "gain; open-loop, the reference inputs without feedback; none, no avoidance",
     )
 
 
@@ -121,7 +125,6 @@ SECTIONS = {
     "road": RoadSpec,
     "ego": EgoSpec,
     "traffic": TrafficSpec,
-    "obstacle": ObstacleSpec,
     "avoidance": AvoidanceSpec,
     "controller": ControllerSpec,
     "rates": RatesSpec,
@@ -131,7 +134,11 @@ TOP_LEVEL = {"name": str, "description": str, "duration_s": float}
 
 @dataclasses.dataclass(frozen=True)
 class ScenarioSpec:
-    """A whole scenario. Sections as in `SECTIONS`; `duration_s` is the episode length."""
+    """A whole scenario. Sections as in `SECTIONS`, actors as `ActorSpec`s; `duration_s` is the episode length.
+
+    A document without actors gets the default one (a stopped car in the ego's
+    lane), as the first version's default `[obstacle]` did.
+    """
 
     name: str = "unnamed"
     description: str = ""
@@ -139,7 +146,7 @@ class ScenarioSpec:
     road: RoadSpec = RoadSpec()
     ego: EgoSpec = EgoSpec()
     traffic: TrafficSpec = TrafficSpec()
-    obstacle: ObstacleSpec | None = ObstacleSpec()
+    actors: tuple[ActorSpec, ...] = (ActorSpec(),)
     avoidance: AvoidanceSpec = AvoidanceSpec()
     controller: ControllerSpec = ControllerSpec()
     rates: RatesSpec = RatesSpec()
@@ -149,10 +156,13 @@ class ScenarioSpec:
         return 1.0 / self.rates.integration_hz
 
     @property
-    def obstacle_lane(self) -> int | None:
-        if self.obstacle is None:
-            return None
-        return self.ego.lane if self.obstacle.lane == "ego" else int(self.obstacle.lane)
+    def obstacle(self) -> ActorSpec | None:
+        """The first actor (what the `[obstacle]` shorthand sets), None when there is none."""
+        return self.actors[0] if self.actors else None
+
+    def actor_lane(self, actor: ActorSpec) -> int:
+        """The lane number of `actor` ("ego" resolved to the ego's lane)."""
+        return self.ego.lane if actor.lane == "ego" else int(actor.lane)
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -187,7 +197,7 @@ def _check_value(key, value, rule):
 
 def _section(name, cls, data):
     if not isinstance(data, dict):
-        raise SpecError(f"[{name}] must be a table, got {data!r}")
+        raise SpecError(f"{name} must be a table, got {data!r}")
     fields = {f.name: f for f in dataclasses.fields(cls)}
     values = {}
     for key, value in data.items():
@@ -200,9 +210,11 @@ def _section(name, cls, data):
 def _cross_checks(spec: ScenarioSpec) -> None:
     if spec.ego.lane >= spec.road.lanes:
         raise SpecError(f"ego.lane must be below road.lanes = {spec.road.lanes}, got {spec.ego.lane}")
-    lane = spec.obstacle_lane
-    if lane is not None and lane >= spec.road.lanes:
-        raise SpecError(f"obstacle.lane must be below road.lanes = {spec.road.lanes}, got {lane}")
+    for index, actor in enumerate(spec.actors):
+        if spec.actor_lane(actor) >= spec.road.lanes:
+            raise SpecError(
+                f"actors.{index}.lane must be below road.lanes = {spec.road.lanes}, got {spec.actor_lane(actor)}"
+            )
     if spec.traffic.speed_min_kmh > spec.traffic.speed_max_kmh:
         raise SpecError("traffic.speed_min_kmh must not exceed traffic.speed_max_kmh")
     rates = spec.rates
@@ -240,14 +252,21 @@ def _cross_checks(spec: ScenarioSpec) -> None:
             raise SpecError(f"traffic.{key} = {side}: there is no lane on that side of ego.lane = {spec.ego.lane}")
 
 
+def _actors(data) -> tuple[ActorSpec, ...]:
+    if not isinstance(data, list):
+        raise SpecError(f"actors must be an array of tables ([[actors]]), got {data!r}")
+    actors = (_section(f"actors.{i}", ActorSpec, table) for i, table in enumerate(data))
+    return tuple(actor for actor in actors if actor.kind != "none")
+
+
 def spec_from_dict(data: dict) -> ScenarioSpec:
-    """Validate a parsed TOML document into a `ScenarioSpec`."""
+    """Validate a parsed document (the `[obstacle]` shorthand already translated) into a `ScenarioSpec`."""
     values = {}
     for key, value in data.items():
         if key in SECTIONS:
             values[key] = _section(key, SECTIONS[key], value)
-            if key == "obstacle" and values[key].kind == "none":
-                values[key] = None
+        elif key == "actors":
+            values[key] = _actors(value)
         elif key in TOP_LEVEL:
             kind = TOP_LEVEL[key]
             if kind is float:
@@ -257,65 +276,9 @@ def spec_from_dict(data: dict) -> ScenarioSpec:
             else:
                 values[key] = value
         else:
-            raise SpecError(f"unknown key {key} (valid: {', '.join([*TOP_LEVEL, *SECTIONS])})")
+            raise SpecError(f"unknown key {key} (valid: {', '.join([*TOP_LEVEL, *SECTIONS, 'actors'])})")
     spec = ScenarioSpec(**values)
     _cross_checks(spec)
     return spec
 
 
-def _parse_value(text: str):
-    """A --set value: a TOML literal (3, 4.5, true, "x", [1, 2]) or else a bare string."""
-    try:
-        return tomllib.loads(f"value = {text}")["value"]
-    except tomllib.TOMLDecodeError:
-        return text
-
-
-def apply_overrides(data: dict, overrides: list[str]) -> dict:
-    """Apply `key.path=value` overrides to a parsed TOML document (a new dict)."""
-    merged = {k: dict(v) if isinstance(v, dict) else v for k, v in data.items()}
-    for item in overrides:
-        if "=" not in item:
-            raise SpecError(f"--set expects key=value, got {item!r}")
-        path, text = item.split("=", 1)
-        parts = path.strip().split(".")
-        value = _parse_value(text.strip())
-        if len(parts) == 1:
-            if parts[0] not in TOP_LEVEL:
-                raise SpecError(f"unknown key {parts[0]} (valid top-level keys: {', '.join(TOP_LEVEL)})")
-            merged[parts[0]] = value
-        elif len(parts) == 2 and parts[0] in SECTIONS:
-            section = merged.setdefault(parts[0], {})
-            valid = [f.name for f in dataclasses.fields(SECTIONS[parts[0]])]
-            if parts[1] not in valid:
-                raise SpecError(f"unknown key {path} (valid: {', '.join(valid)})")
-            section[parts[1]] = value
-        else:
-            raise SpecError(f"unknown key {path} (sections: {', '.join(SECTIONS)})")
-    return merged
-
-
-def library_names() -> list[str]:
-    """Names of the scenarios shipped in scenarios/library/."""
-    return sorted(p.stem for p in LIBRARY.glob("*.toml"))
-
-
-def _read_document(name_or_path: str) -> dict:
-    path = Path(name_or_path)
-    if path.suffix == ".toml" or path.exists():
-        if not path.is_file():
-            raise SpecError(f"scenario file {name_or_path} does not exist")
-        text = path.read_text()
-    else:
-        if name_or_path not in library_names():
-            raise SpecError(f"unknown scenario {name_or_path!r} (library: {', '.join(library_names())})")
-        text = (LIBRARY / f"{name_or_path}.toml").read_text()
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as error:
-        raise SpecError(f"{name_or_path}: not valid TOML: {error}") from None
-
-
-def load_scenario(name_or_path: str, overrides: list[str] | None = None) -> ScenarioSpec:
-    """A library scenario by name, or a TOML file by path, with optional --set overrides."""
-    return spec_from_dict(apply_overrides(_read_document(name_or_path), overrides or []))

@@ -2,8 +2,8 @@
 
 numba's `cache=True` notices when a function's own file changes, not when a
 kernel it calls from another file does; a stale cache then silently mixes old
-and new code. Every cached kernel of swerve lives in `vehicle/` or `control/`,
-so the cache folder is keyed by a hash of those files' source.
+and new code. Every cached kernel of swerve lives in `vehicle/` or `control/`
+(sub-folders included), so the cache folder is keyed by a hash of those files' source.
 """
 
 from __future__ import annotations
@@ -22,8 +22,8 @@ def code_digest() -> str:
     """A hash of the source of the packages whose code determines compiled and cached results."""
     digest = hashlib.sha256()
     for package in KERNEL_PACKAGES:
-        for path in sorted((ROOT / package).glob("*.py")):
-            digest.update(path.name.encode())
+        for path in sorted((ROOT / package).rglob("*.py")):
+            digest.update(str(path.relative_to(ROOT)).encode())
             digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
 

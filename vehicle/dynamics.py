@@ -32,12 +32,11 @@ import numba
 import numpy as np
 
 from .loads import saturated_load, unsaturated_loads
+from .state import INPUT_NAMES, N_INPUTS, N_STATES, STATE_NAMES  # noqa: F401 (re-exported)
 from .tire import friction_circle, slips, unsaturated_forces
 
-STATE_NAMES = ("v", "u", "r", "omega_f", "omega_r", "x", "y", "psi")
-INPUT_NAMES = ("delta_f", "tau_f", "tau_r")
 SATURATION_NAMES = ("N_f", "N_r", "F_xf", "F_xr", "F_yf", "F_yr")
-N_STATES, N_INPUTS, N_SATURATIONS = 8, 3, 6
+N_SATURATIONS = len(SATURATION_NAMES)
 
 # Indices into VehicleParams.kernel_array (order of params.KERNEL_FIELDS).
 _M, _IZZ, _LF, _LR, _H, _RE, _IW, _CK, _CA, _MU, _FR, _CDA, _RHO, _G, _VFLOOR, _VROLL, _WLOCK = range(17)

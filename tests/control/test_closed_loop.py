@@ -2,8 +2,9 @@
 
 import numpy as np
 
-from control.design import PAPER_CASE_ERROR
-from control.feedback import ActuatorLimits, simulate_tracking
+from swerve.control.design import PAPER_CASE_ERROR
+from swerve.control.actuators import ActuatorLimits
+from swerve.control.tracking import simulate_tracking
 
 
 def _within_limits(commands, limits, tick_s):
@@ -15,7 +16,7 @@ def _within_limits(commands, limits, tick_s):
 
 
 def test_time_varying_closed_loop_is_stable_along_the_reference(default_design):
-    from control.design import _linear_time_varying_growth
+    from swerve.control.design import _linear_time_varying_growth
 
     eig = default_design.report["eigenvalues"]
     assert eig["trajectory_worst_real"] < default_design.options.strip[1] * 0.9

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from control.linearize import linearize, reduce_wheels
-from vehicle import derivatives
+from swerve.control.linearize import linearize, reduce_wheels
+from swerve.vehicle import derivatives
 
 
 @pytest.fixture(scope="module")

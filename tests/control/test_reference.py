@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from control import reference as reference_module
-from control.reference import ManeuverSpec, reference_maneuver
+from swerve.control import reference as reference_module
+from swerve.control.reference import ManeuverSpec, reference_maneuver
 
 
 def test_paper_reference_ends_six_metres_left_heading_straight(paper_reference):
@@ -36,8 +36,8 @@ def test_cached_reference_equals_a_fresh_one(params, tmp_path, monkeypatch):
 
 
 def test_cache_keys_change_with_what_determines_the_result(params):
-    from control import cache
-    from control.design import DEFAULT_DESIGN, PAPER_STRIP_REDUCED
+    from swerve.control import cache
+    from swerve.control.design import DEFAULT_DESIGN, PAPER_STRIP_REDUCED
 
     base = cache.cache_key("design", spec=ManeuverSpec(), params=params, options=DEFAULT_DESIGN)
     assert base == cache.cache_key("design", spec=ManeuverSpec(), params=params, options=DEFAULT_DESIGN)
@@ -47,7 +47,7 @@ def test_cache_keys_change_with_what_determines_the_result(params):
 
 
 def test_a_damaged_cache_entry_is_recomputed(params, tmp_path, monkeypatch):
-    from control import cache
+    from swerve.control import cache
 
     monkeypatch.setenv("SWERVE_CACHE_DIR", str(tmp_path))
     spec = ManeuverSpec(speed_kmh=60.0, offset_m=3.5)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from control.roa import RegionOfAttraction, region_of_attraction
+from swerve.control.roa import RegionOfAttraction, region_of_attraction
 
 
 def test_the_paper_region_converges(default_design, params):

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from control.synthesis import SynthesisInfeasible, synthesize
+from swerve.control.synthesis import SynthesisInfeasible, synthesize
 
 
 def test_strip_places_a_polytope_of_double_integrators():
@@ -40,7 +40,7 @@ def test_default_design_has_every_vertex_in_the_strip(default_design):
 def test_paper_as_printed_is_reported_infeasible(params):
     # Full model with wheel spin and the strip [-40, -2]: the wheel modes near -400 1/s
     # cannot be pulled into the strip over the whole polytope.
-    from control.design import PAPER_AS_PRINTED, design_controller
+    from swerve.control.design import PAPER_AS_PRINTED, design_controller
 
     with pytest.raises(SynthesisInfeasible, match=r"infeasible for the strip \[-40, -2\] 1/s over 256 vertices"):
         design_controller(params=params, options=PAPER_AS_PRINTED)

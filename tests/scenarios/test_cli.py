@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from scenarios.cli import main
+from swerve.cli import main
 
 
 @pytest.mark.parametrize(
@@ -30,7 +30,7 @@ def test_bad_input_exits_2_with_one_line(argv, fragment, capsys):
 
 def test_bad_input_in_a_real_process_shows_no_traceback():
     done = subprocess.run(
-        [sys.executable, "-m", "scenarios.cli", "synth", "--offset-m", "-3"], capture_output=True, text=True
+        [sys.executable, "-m", "swerve.cli", "synth", "--offset-m", "-3"], capture_output=True, text=True
     )
     assert done.returncode == 2
     assert "Traceback" not in done.stderr and len(done.stderr.strip().splitlines()) == 1

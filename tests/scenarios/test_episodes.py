@@ -6,9 +6,9 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
-from scenarios.cli import main
-from scenarios.runner import run_episode
-from scenarios.spec import load_scenario
+from swerve.cli import main
+from swerve.scenarios.runner import run_episode
+from swerve.scenarios import load_scenario
 
 
 def _run(name, overrides=(), seed=None, out=None, video=False):
@@ -87,8 +87,8 @@ def test_the_obstacle_lane_is_never_the_target():
     # Obstacles in the ego's lane and, 60 m on, beside it on the left: the maneuver must go right.
     summary = _run("highway-obstacle", ["traffic.vehicles=0", "traffic.free_lane=none"])
     assert summary["side"] == "left"  # baseline: left is preferred on a tie
-    from scenarios.avoidance import choose_side
-    from scenarios.backend import Other
+    from swerve.scenarios.planning import choose_side
+    from swerve.scenarios.geometry import Body as Other
 
     spec = load_scenario("highway-obstacle", ["traffic.vehicles=0"])
     blocker = Other(x=260.0, y=10.0, speed=0.0, length=5.0, width=2.0)  # lane 2, ahead

@@ -4,7 +4,7 @@ import re
 
 import pytest
 
-from scenarios.spec import SpecError, library_names, load_scenario
+from swerve.scenarios import SpecError, library_names, load_scenario
 
 
 def test_library_has_the_required_scenarios():
@@ -84,7 +84,7 @@ def test_unknown_scenario_and_bad_files(tmp_path):
 def test_polygon_distance_on_known_shapes():
     import numpy as np
 
-    from scenarios.backend import polygon_distance, rectangle
+    from swerve.scenarios.geometry import polygon_distance, rectangle
 
     unit = rectangle(0.0, 0.0, 0.0, 2.0, 2.0)
     assert polygon_distance(unit, rectangle(5.0, 0.0, 0.0, 2.0, 2.0)) == 3.0

@@ -3,11 +3,13 @@
 import numpy as np
 import pytest
 
-from scenarios.avoidance import cruising_ego
-from scenarios.runner import run_episode
-from scenarios.spec import load_scenario
-from scenarios.sumo import EGO_ID, SumoBackend
-from vehicle import VehicleParams
+from swerve.scenarios.planning import cruising_ego
+from swerve.scenarios.runner import run_episode
+from swerve.scenarios import load_scenario
+from swerve.scenarios.geometry import front_x
+from swerve.scenarios.metrics import EpisodeMonitor
+from swerve.scenarios.engines.sumo import SumoEngine
+from swerve.vehicle import VehicleParams
 
 
 def _run(name, overrides=(), seed=None, backend="sumo"):
@@ -43,7 +45,7 @@ def _bare_backend(spec_overrides):
     spec = load_scenario("paper-maneuver", ["traffic.vehicles=0", *spec_overrides])
     ego, planner = cruising_ego(spec, VehicleParams())
     assert ego.state[5] == 200.0  # the tests below place cars relative to this start
-    backend = SumoBackend()
+    backend = SumoEngine()
     backend.reset(spec, 0, ego)
     return spec, planner, ego, backend
 
@@ -65,7 +67,8 @@ def test_a_sumo_follower_brakes_when_the_ego_brakes():
         # It cruised with the ego, then shed most of its speed behind it, without touching it.
         assert cruising > 19.0 and traci.vehicle.getSpeed("follower") < cruising - 8.0
         assert traci.vehicle.getPosition("follower")[0] < ego.state[5]
-        assert backend.collision() is None
+        assert not backend.reports_ego_collision()
+        assert EpisodeMonitor(ego.params).observe(ego, backend.traffic(), []) is None
     finally:
         backend.close()
 
@@ -78,21 +81,26 @@ def test_a_collision_with_a_sumo_car_is_reported():
         traci.vehicle.setSpeedMode("parked", 0)
         traci.vehicle.moveTo("parked", "road_0", 200.0 + 30.0)
         traci.vehicle.setSpeed("parked", 0.0)
+        monitor = EpisodeMonitor(ego.params)
         for _ in range(45):
             backend.step()
-            if backend.collision():
+            hit = monitor.observe(ego, backend.traffic(within_m=30.0), [])
+            if hit:
                 break
-        assert backend.collision() == "vehicle"
-        assert EGO_ID in traci.simulation.getCollidingVehiclesIDList() or ego.state[5] > 225.0
+        assert hit == "vehicle"
+        # The parked car's front is at 230 m, its rear at 225 m: the first step on which the
+        # bodies overlap is the one on which the ego's front bumper passes 225 m (one step: 1.3 m).
+        front = front_x(ego.state, ego.params)
+        assert 225.0 <= front <= 225.0 + ego.state[0] / spec.rates.traffic_hz + 1e-9
     finally:
         backend.close()
 
 
 def test_an_engine_failure_is_recorded_not_lost(tmp_path, monkeypatch):
-    from scenarios import sumo
+    from swerve.scenarios.engines import sumo
 
     calls = {"n": 0}
-    original = sumo.SumoBackend.step
+    original = sumo.SumoEngine.step
 
     def failing_step(self):
         calls["n"] += 1
@@ -100,7 +108,7 @@ def test_an_engine_failure_is_recorded_not_lost(tmp_path, monkeypatch):
             raise sumo.SumoError("SUMO step failed: simulated fault")
         original(self)
 
-    monkeypatch.setattr(sumo.SumoBackend, "step", failing_step)
+    monkeypatch.setattr(sumo.SumoEngine, "step", failing_step)
     result = run_episode(load_scenario("highway-obstacle"), "sumo", out_dir=tmp_path, video=False)
     assert result.summary["backend_error"] == "SUMO step failed: simulated fault"
     assert (tmp_path / "summary.json").exists() and (tmp_path / "episode.npz").exists()

@@ -7,8 +7,8 @@ from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 from scipy.optimize import fsolve
 
-from tests.conftest import lane_change_steer
-from vehicle import (
+from swerve.control.reference import steering_profile
+from swerve.vehicle import (
     VehicleParams,
     derivatives,
     free_rolling_state,
@@ -80,7 +80,7 @@ def test_straight_free_rolling_without_resistances_is_an_equilibrium():
 
 def test_steering_mirror_gives_the_mirrored_trajectory(params, cruise):
     t = np.arange(4000) * 1e-3
-    steer = np.stack([lane_change_steer(t, 0.05), np.zeros_like(t), np.zeros_like(t)], axis=1)
+    steer = np.stack([steering_profile(t, (0.05, 0.05), 0.5, 3.0), np.zeros_like(t), np.zeros_like(t)], axis=1)
     left = simulate(cruise, steer, 1e-3, params).states
     mirrored_input = steer * [-1.0, 1.0, 1.0]
     right = simulate(cruise, mirrored_input, 1e-3, params).states
@@ -139,7 +139,7 @@ def test_rk4_converges_at_fourth_order(params, cruise):
     # a lane change with the front torque switching between drive and brake.
     block, duration = 4e-3, 3.0
     t_blocks = np.arange(int(duration / block)) * block
-    steer = lane_change_steer(t_blocks, 0.15, start_s=0.2, period_s=2.0)
+    steer = steering_profile(t_blocks, (0.15, 0.15), 0.2, 2.0)
     torque = 400.0 * np.sign(np.sin(2 * np.pi * t_blocks / 0.8))
     blocks = np.stack([steer, torque, -np.abs(torque)], axis=1)
 
@@ -217,7 +217,7 @@ def test_tires_only_dissipate_energy(speed, lateral, yaw_rate, wheel_slip_f, whe
 def test_compiled_kernels_are_cached_per_source_version():
     import numba
 
-    from vehicle._jit_cache import code_digest
+    from swerve.vehicle._jit_cache import code_digest
 
     assert numba.config.CACHE_DIR.endswith(f"numba-{code_digest()}")
 

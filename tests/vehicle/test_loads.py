@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from vehicle import VehicleParams, free_rolling_state, lft_terms
+from swerve.vehicle import VehicleParams, free_rolling_state, lft_terms
 
 
 def _static_split(p):

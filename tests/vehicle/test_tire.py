@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vehicle import VehicleParams, tire_forces
-from vehicle.tire import friction_circle, kissai_stiffnesses, logistic, logistic_slope
+from swerve.vehicle import VehicleParams, tire_forces
+from swerve.vehicle.tire import friction_circle, kissai_stiffnesses, logistic, logistic_slope
 
 LOADS = [500.0, 2000.0, 4120.0, 6000.0]
 

@@ -1,12 +1,12 @@
-"""Offscreen episode video: H.264 mp4 at 30 fps, real-time playback, through imageio-ffmpeg."""
+"""Episode outputs: the record (episode.npz), the summary (summary.json) and the video (episode.mp4)."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import imageio.v2 as imageio
 import numpy as np
-import pygame
 
 VIDEO_FPS = 30
 
@@ -50,22 +50,17 @@ class VideoRecorder:
         return self._written
 
 
-REFERENCE_COLOR, DRIVEN_COLOR = (40, 110, 255), (0, 170, 0)
 
 
-def draw_overlay(surface, to_pixel, overlay) -> None:
-    """Reference path, driven path and the HUD box on a pygame surface.
-
-    `to_pixel(x, y)` maps the road frame to the surface's pixels.
-    """
-    for path, color in ((overlay.reference_path, REFERENCE_COLOR), (overlay.driven_path, DRIVEN_COLOR)):
-        if len(path) > 1:
-            pygame.draw.lines(surface, color, False, [to_pixel(x, y) for x, y in path], 2)
-    if not pygame.font.get_init():
-        pygame.font.init()
-    font = pygame.font.Font(None, 20)
-    box = pygame.Surface((250, 16 * len(overlay.hud) + 8), pygame.SRCALPHA)
-    box.fill((255, 255, 255, 200))
-    for i, line in enumerate(overlay.hud):
-        box.blit(font.render(line, True, (10, 10, 10)), (6, 4 + 16 * i))
-    surface.blit(box, (8, 8))
+def write_episode(out_dir: Path, record: dict, events: list, summary: dict) -> None:
+    """episode.npz (time series at the control rate, events as a JSON string) and summary.json."""
+    np.savez(
+        out_dir / "episode.npz",
+        t=record["t"],
+        states=record["states"],
+        commands=record["commands"],
+        reference=record["reference"],
+        plan=record["plan"].astype(str),
+        events=np.array(json.dumps(events)),
+    )
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))

@@ -1,4 +1,4 @@
-"""The SUMO backend (libsumo): SUMO's car-following and sublane traffic around our nonlinear ego.
+"""The SUMO engine (libsumo): SUMO's car-following and sublane traffic around our nonlinear ego.
 
 Network: one straight edge of `road.lanes` lanes built by the `netconvert` of the
 eclipse-sumo wheel with spreadType "center", so lane i's centre is at
@@ -7,7 +7,7 @@ SUMO is x = x, y_sumo = y - n w / 2. SUMO angles are navigational (degrees
 clockwise from north): angle = 90 - deg(psi). Positions to and from SUMO are
 front bumpers. Generated files are cached by a hash of what determines them.
 
-Options that matter (engines.md): the sublane model (`--lateral-resolution`),
+Options that matter (docs/engine-notes.md): the sublane model (`--lateral-resolution`),
 so that SUMO cars keep clear of an ego straddling two lanes, and
 `--collision.action warn`, without which collisions with a vehicle moved by
 moveToXY are never reported. libsumo runs one simulation per process: `reset`
@@ -26,21 +26,22 @@ from pathlib import Path
 import numpy as np
 import pygame
 
-from control.cache import cache_dir
+from swerve.control.cache import cache_dir
+from swerve.vehicle.state import PSI, V, X
 
-from .avoidance import lane_centre
-from .backend import BackendError, Other, Overlay, polygons_overlap
-from .ego import EgoModel, body_centre_offset, body_corners
-from .recording import draw_overlay
-from .spec import ScenarioSpec
-from .traffic import layout
+from ..ego import EgoModel
+from ..geometry import Body, body_corners, front_bumper
+from ..spec import ScenarioSpec
+from ..traffic import layout
+from .base import EngineError
+from .render import Overlay, draw_road, visible_reach_m
 
-EGO_ID, OBSTACLE_ID = "ego", "obstacle"
+EGO_ID, ACTOR_PREFIX = "ego", "actor"
 CAR_LENGTH_M, CAR_WIDTH_M = 5.0, 2.0
 LATERAL_RESOLUTION_M = 0.8
 
 
-class SumoError(BackendError):
+class SumoError(EngineError):
     """SUMO refused something; the message is one line."""
 
 
@@ -112,8 +113,8 @@ def _routes_file(spec: ScenarioSpec, seed: int, ego_x: float) -> tuple[Path, dic
     return path, {f"car{i}": spawn.speed for i, spawn in enumerate(spawns)}
 
 
-class SumoBackend:
-    """`scenarios.backend.Backend` on SUMO through libsumo."""
+class SumoEngine:
+    """`swerve.scenarios.engines.base.Engine` on SUMO through libsumo."""
 
     name = "sumo"
 
@@ -128,9 +129,8 @@ class SumoBackend:
         self.traci = libsumo
         self.spec, self.ego = spec, ego
         self.offset_y = spec.road.lanes * spec.road.lane_width_m / 2
-        self.centre_offset = body_centre_offset(ego.params)
         network = build_network(spec)
-        routes, desired = _routes_file(spec, seed, float(ego.state[5]))
+        routes, desired = _routes_file(spec, seed, float(ego.state[X]))
         step = 1.0 / spec.rates.traffic_hz
         options = [
             "-n", str(network), "-r", str(routes),
@@ -143,8 +143,7 @@ class SumoBackend:
         except Exception as error:  # libsumo raises its own TraCIException
             raise SumoError(f"SUMO did not start: {error}") from None
         self._running = True
-        self._hit = None
-        self._obstacles: list[Other] = []
+        self._actors: list[str] = []
         try:
             self._insert(spec, ego, desired)
         except libsumo.TraCIException as error:
@@ -167,41 +166,37 @@ class SumoBackend:
             libsumo.vehicle.setMaxSpeed(vehicle, speed)
         self._place_ego()
 
-    def _front(self, x, y, psi):
-        return x + (self.ego.params.length / 2 - self.centre_offset) * math.cos(psi), y + (
-            self.ego.params.length / 2 - self.centre_offset
-        ) * math.sin(psi)
-
     def _place_ego(self) -> None:
-        v, _, _, _, _, x, y, psi = self.ego.state
-        front_x, front_y = self._front(x, y, psi)
-        angle = 90.0 - math.degrees(psi)
+        state = self.ego.state
+        front_x, front_y = front_bumper(state, self.ego.params)
+        angle = 90.0 - math.degrees(state[PSI])
         self.traci.vehicle.moveToXY(EGO_ID, "", -1, front_x, front_y - self.offset_y, angle, keepRoute=2)
-        self.traci.vehicle.setSpeed(EGO_ID, max(float(v), 0.0))
+        self.traci.vehicle.setSpeed(EGO_ID, max(float(state[V]), 0.0))
 
-    def add_obstacle(self, x: float, lane: int, kind: str) -> Other:
+    def add_actor(self, name: str, kind: str, body: Body) -> None:
+        """A standing SUMO vehicle of the actor's size in its lane (SUMO's traffic stops or changes lane for it)."""
         try:
-            return self._add_obstacle(x, lane, kind)
+            self._add_standing(name, kind, body)
         except self.traci.TraCIException as error:
-            raise SumoError(f"SUMO refused the obstacle: {error}") from None
+            raise SumoError(f"SUMO refused actor {name}: {error}") from None
 
-    def _add_obstacle(self, x: float, lane: int, kind: str) -> Other:
+    def _add_standing(self, name: str, kind: str, body: Body) -> None:
         libsumo = self.traci
-        length, width = (2.0, 2.0) if kind == "debris" else (CAR_LENGTH_M, CAR_WIDTH_M)
         type_id = f"{kind}Type"
         if type_id not in libsumo.vehicletype.getIDList():
             libsumo.vehicletype.copy("car", type_id)
-            libsumo.vehicletype.setLength(type_id, length)
-            libsumo.vehicletype.setWidth(type_id, width)
-        name = f"{OBSTACLE_ID}{len(self._obstacles)}"
+            libsumo.vehicletype.setLength(type_id, body.length)
+            libsumo.vehicletype.setWidth(type_id, body.width)
+        lane = int(body.y // self.spec.road.lane_width_m)
         libsumo.vehicle.add(name, "along", typeID=type_id, depart="now", departLane=str(lane), departSpeed="0")
         libsumo.vehicle.setSpeedMode(name, 0)
         libsumo.vehicle.setLaneChangeMode(name, 0)
-        libsumo.vehicle.moveTo(name, f"road_{lane}", x + length / 2)
+        libsumo.vehicle.moveTo(name, f"road_{lane}", body.x + body.length / 2)
         libsumo.vehicle.setSpeed(name, 0.0)
-        obstacle = Other(x, lane_centre(lane, self.spec), 0.0, length, width)
-        self._obstacles.append(obstacle)
-        return obstacle
+        self._actors.append(name)
+
+    def actor_body(self, name: str) -> Body:
+        return self._body(name)
 
     def step(self) -> None:
         self.ego.advance(self.spec.rates.integration_hz // self.spec.rates.traffic_hz)
@@ -210,96 +205,40 @@ class SumoBackend:
             self.traci.simulationStep()
         except self.traci.TraCIException as error:
             raise SumoError(f"SUMO step failed: {error}") from None
-        if self._hit is None:
-            self._hit = self._check_collision()
 
-    def _body(self, vehicle) -> Other:
+    def _body(self, vehicle) -> Body:
         libsumo = self.traci
         front_x, front_y = libsumo.vehicle.getPosition(vehicle)
         psi = math.radians(90.0 - libsumo.vehicle.getAngle(vehicle))
         length, width = libsumo.vehicle.getLength(vehicle), libsumo.vehicle.getWidth(vehicle)
         x = front_x - length / 2 * math.cos(psi)
         y = front_y - length / 2 * math.sin(psi) + self.offset_y
-        return Other(x, y, libsumo.vehicle.getSpeed(vehicle), length, width, psi)
+        return Body(x, y, libsumo.vehicle.getSpeed(vehicle), length, width, psi)
 
-    def _bodies(self, within_m=math.inf):
-        """(id, body) of every vehicle but the ego whose front is within `within_m` of the ego's x."""
-        ego_x = self.ego.state[5]
+    def traffic(self, within_m: float = math.inf) -> list[Body]:
+        """SUMO's vehicles but the ego and the actors whose front is within `within_m` of the ego's x."""
+        ego_x = self.ego.state[X]
+        bodies = []
         for vehicle in self.traci.vehicle.getIDList():
-            if vehicle == EGO_ID:
+            if vehicle == EGO_ID or vehicle.startswith(ACTOR_PREFIX):
                 continue
             if within_m < math.inf and abs(self.traci.vehicle.getPosition(vehicle)[0] - ego_x) > within_m:
                 continue
-            yield vehicle, self._body(vehicle)
+            bodies.append(self._body(vehicle))
+        return bodies
 
-    def _ego_corners(self):
-        return body_corners(self.ego.state, self.ego.params)
-
-    def _check_collision(self):
-        mine = self._ego_corners()
-        reach = 0.5 * math.hypot(self.ego.params.length, self.ego.params.width)
-        for vehicle, body in self._bodies(within_m=15.0):
-            if math.hypot(body.x - self.ego.state[5], body.y - self.ego.state[6]) > reach + 0.5 * math.hypot(
-                body.length, body.width
-            ) + abs(self.centre_offset):
-                continue  # bounding circles apart
-            if polygons_overlap(mine, body.corners()):
-                return "obstacle" if vehicle.startswith(OBSTACLE_ID) else "vehicle"
-        colliding = self.traci.simulation.getCollidingVehiclesIDList()
-        if EGO_ID in colliding:  # SUMO saw one our geometry did not (it checks gaps, we overlap)
-            return "vehicle"
-        return None
-
-    def collision(self):
-        return self._hit
-
-    def others(self, within_m: float = math.inf) -> list[Other]:
-        return [body for vehicle, body in self._bodies(within_m) if not vehicle.startswith(OBSTACLE_ID)]
-
-    def obstacle_corners(self) -> list[np.ndarray]:
-        return [self._body(f"{OBSTACLE_ID}{i}").corners() for i in range(len(self._obstacles))]
+    def reports_ego_collision(self) -> bool:
+        return EGO_ID in self.traci.simulation.getCollidingVehiclesIDList()
 
     def render(self, overlay: Overlay) -> np.ndarray:
-        visible = SCREEN[0] / SCALE
-        return render_frame(self.spec, self._ego_corners(), list(self._bodies(within_m=visible)), overlay)
+        reach = visible_reach_m()
+        actors = [self._body(name) for name in self._actors]
+        return draw_road(
+            self.spec.road.lanes, self.spec.road.lane_width_m, body_corners(self.ego.state, self.ego.params),
+            self.traffic(within_m=reach), actors, overlay,
+        )  # fmt: skip
 
     def close(self) -> None:
         if self._running:
             self.traci.close()
             self._running = False
-
-
-SCREEN = (900, 300)
-SCALE = 5.0  # pixels per metre
-EGO_SCREEN_X = 0.35
-
-
-def render_frame(spec: ScenarioSpec, ego_corners, bodies, overlay: Overlay) -> np.ndarray:
-    """Our own offscreen drawing (sumo-gui cannot run here): road, vehicles, overlay, HUD."""
-    surface = pygame.Surface(SCREEN)
-    surface.fill((100, 100, 100))
-    centre_x = ego_corners[:, 0].mean()
-    road_width = spec.road.lanes * spec.road.lane_width_m
-    origin_x = centre_x - EGO_SCREEN_X * SCREEN[0] / SCALE
-    origin_y = road_width / 2 + 0.5 * SCREEN[1] / SCALE
-
-    def to_pixel(x, y):
-        return int(round((x - origin_x) * SCALE)), int(round((origin_y - y) * SCALE))
-
-    for i in range(spec.road.lanes + 1):
-        y = i * spec.road.lane_width_m
-        left, right = to_pixel(origin_x, y), to_pixel(origin_x + SCREEN[0] / SCALE, y)
-        if i in (0, spec.road.lanes):
-            pygame.draw.line(surface, (255, 255, 255), left, right, 2)
-        else:
-            for start in range(0, SCREEN[0], 30):
-                pygame.draw.line(surface, (255, 255, 255), (start, left[1]), (start + 15, left[1]), 1)
-    for vehicle, body in bodies:
-        color = (230, 40, 40) if vehicle.startswith(OBSTACLE_ID) else (100, 200, 255)
-        pygame.draw.polygon(surface, color, [to_pixel(*p) for p in body.corners()])
-        if vehicle.startswith(OBSTACLE_ID):
-            pygame.draw.circle(surface, (230, 40, 40), to_pixel(body.x, body.y), int(SCALE * body.length), 2)
-    pygame.draw.polygon(surface, (50, 200, 0), [to_pixel(*p) for p in ego_corners])
-    draw_overlay(surface, to_pixel, overlay)
-    return np.ascontiguousarray(np.transpose(pygame.surfarray.array3d(surface), (1, 0, 2)))
-

@@ -1,4 +1,4 @@
-"""The highway-env backend: our nonlinear ego inside highway-env's road, IDM/MOBIL traffic around it.
+"""The highway-env engine: our nonlinear ego inside highway-env's road, IDM/MOBIL traffic around it.
 
 Frames: highway-env has y pointing down the screen and lane 0 at the top (the
 leftmost lane); the spec counts lanes from the right. With n lanes of width w,
@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import numpy as np
 import pygame
-from gymnasium.envs.registration import register, registry
-from highway_env import utils
 from highway_env.envs.highway_env import HighwayEnv
 from highway_env.road.lane import LineType, StraightLane
 from highway_env.road.road import Road, RoadNetwork
@@ -21,17 +19,16 @@ from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import Obstacle
 
-from vehicle import VehicleParams
+from swerve.vehicle import VehicleParams
+from swerve.vehicle.state import PSI, U, V, X, Y
 
-from .avoidance import cruising_ego, lane_centre
-from .backend import Other, Overlay
-from .ego import EgoModel, body_centre_offset
-from .recording import draw_overlay
-from .spec import ScenarioSpec, load_scenario
-from .traffic import layout
-
-ENV_ID = "swerve/HighwayObstacle-v0"
-OBSTACLE_COLOR = (230, 40, 40)
+from ..ego import EgoModel
+from ..geometry import Body, body_centre_offset, ego_body, lane_centre, polygons_overlap
+from ..loader import load_scenario
+from ..planning import cruising_ego
+from ..spec import ScenarioSpec
+from ..traffic import layout
+from .render import ACTOR_COLOR, Overlay, draw_overlay
 
 
 class RoadFrame:
@@ -81,7 +78,8 @@ class NonlinearEgoVehicle(Vehicle):
 
     def sync(self) -> None:
         """Pose, speed and velocity from the model's state."""
-        v, lateral, _, _, _, x, y, psi = self.model.state
+        state = self.model.state
+        v, lateral, x, y, psi = state[V], state[U], state[X], state[Y], state[PSI]
         offset = self.frame.centre_offset
         centre_x, centre_y = x - offset * np.cos(psi), y - offset * np.sin(psi)
         self.position = self.frame.to_engine(centre_x, centre_y)
@@ -122,8 +120,11 @@ class SwerveHighwayEnv(HighwayEnv):
     """highway-env's highway with our nonlinear ego, built from a swerve scenario spec.
 
     Config: "scenario" (a `ScenarioSpec`, a library name or a TOML path) and
-    "overrides" (list of "key=value", applied to a name or path). The ego cruises in its lane on its own; obstacles are added
-    with `add_obstacle` (the scenario runner does, at the spec's time).
+    "overrides" (list of "key=value", applied to a name or path). The ego cruises
+    in its lane on its own; actors are added with `add_actor` (the scenario
+    runner does, at the spec's time). Standing alone (gymnasium.make), the env
+    prepares its ego's laws on the first reset of a scenario (from the disk
+    cache when they were designed before) and reuses them after.
     """
 
     @classmethod
@@ -149,7 +150,7 @@ class SwerveHighwayEnv(HighwayEnv):
     def __init__(self, config=None, render_mode=None, ego_model=None, traffic_seed=None):
         self.pending_ego = ego_model
         self.pending_seed = traffic_seed
-        self.spec_data = None
+        self._planners: dict = {}  # scenario -> prepared planner, for the env standing alone
         super().__init__(config, render_mode)
 
     def _reset(self) -> None:
@@ -163,14 +164,16 @@ class SwerveHighwayEnv(HighwayEnv):
         self.params = VehicleParams(mu=spec.road.mu)
         self.frame = RoadFrame(spec, self.params)
         self.road = _straight_road(spec, self.np_random)
-        self.obstacles = []
+        self.actors: dict = {}  # name -> highway-env body
         self._create_ego(spec)
         self._create_traffic(spec)
 
     def _create_ego(self, spec: ScenarioSpec) -> None:
         model = self.pending_ego
         if model is None:
-            model, _ = cruising_ego(spec, self.params)
+            if spec not in self._planners:
+                self._planners[spec] = cruising_ego(spec, self.params)[1]
+            model = self._planners[spec].new_ego()
         self.ego_model = model
         ego = NonlinearEgoVehicle(self.road, [0.0, 0.0], model=model, frame=self.frame)
         self.road.vehicles.append(ego)
@@ -183,47 +186,50 @@ class SwerveHighwayEnv(HighwayEnv):
             self._add_traffic(spawn.x, spawn.lane, spawn.speed)
 
     def _add_traffic(self, x, lane, speed):
-        position = self.frame.to_engine(x, lane_centre(lane, self.scenario))
+        position = self.frame.to_engine(x, lane_centre(lane, self.scenario.road.lane_width_m))
         index = ("0", "1", self.frame.engine_lane(lane))
         car = IDMVehicle(self.road, position, heading=0.0, speed=speed, target_lane_index=index, target_speed=speed)
         self.road.vehicles.append(car)
 
-    def add_obstacle(self, x: float, lane: int, kind: str) -> Other:
-        position = self.frame.to_engine(x, lane_centre(lane, self.scenario))
+    def add_actor(self, name: str, kind: str, body: Body) -> None:
+        """A debris `Obstacle` among the road's objects, any other kind a standing `Vehicle` (IDM sees both)."""
+        position = self.frame.to_engine(body.x, body.y)
         if kind == "debris":
-            body = Obstacle(self.road, position)
+            thing = Obstacle(self.road, position, heading=-body.heading)
         else:
-            body = Vehicle(self.road, position, heading=0.0, speed=0.0)
-        body.color = OBSTACLE_COLOR
-        (self.road.objects if kind == "debris" else self.road.vehicles).append(body)
-        self.obstacles.append(body)
-        return Other(x, lane_centre(lane, self.scenario), 0.0, body.LENGTH, body.WIDTH)
+            thing = Vehicle(self.road, position, heading=-body.heading, speed=body.speed)
+        thing.LENGTH, thing.WIDTH = body.length, body.width
+        thing.diagonal = float(np.hypot(body.length, body.width))
+        thing.color = ACTOR_COLOR
+        (self.road.objects if kind == "debris" else self.road.vehicles).append(thing)
+        self.actors[name] = thing
 
-    def ego_collision(self):
-        """What the ego's body overlaps now: "obstacle", "vehicle" or None."""
-        ego = self.vehicle
-        mine = None
-        for body in self.road.vehicles + self.road.objects:
-            if body is ego or np.linalg.norm(body.position - ego.position) > (body.diagonal + ego.diagonal) / 2:
+    def body_of(self, thing) -> Body:
+        """A highway-env vehicle or object in the road frame."""
+        x, y = self.frame.from_engine(thing.position)
+        return Body(x, y, float(thing.speed), thing.LENGTH, thing.WIDTH, -float(thing.heading))
+
+    def crashed(self) -> bool:
+        """The ego's body overlaps another body now (our polygons; highway-env's own check is off for it)."""
+        mine = ego_body(self.ego_model.state, self.params)
+        for thing in self.road.vehicles + self.road.objects:
+            if thing is self.vehicle:
                 continue
-            mine = ego.polygon() if mine is None else mine
-            if utils.are_polygons_intersecting(mine, body.polygon(), np.zeros(2), np.zeros(2))[0]:
-                return "obstacle" if any(body is o for o in self.obstacles) else "vehicle"
-        return None
+            other = self.body_of(thing)
+            if np.hypot(other.x - mine.x, other.y - mine.y) <= mine.radius + other.radius:
+                if polygons_overlap(mine.corners(), other.corners()):
+                    return True
+        return False
 
     def _is_truncated(self) -> bool:
         return bool(self.time >= self.config["duration"])
 
     def _is_terminated(self) -> bool:
-        return bool(self.ego_collision() is not None or self.ego_model.status != 0)
+        return bool(self.crashed() or self.ego_model.status != 0)
 
 
-if ENV_ID not in registry:
-    register(id=ENV_ID, entry_point="scenarios.highway:SwerveHighwayEnv")
-
-
-class HighwayEnvBackend:
-    """`scenarios.backend.Backend` on highway-env."""
+class HighwayEnvEngine:
+    """`swerve.scenarios.engines.base.Engine` on highway-env."""
 
     name = "highway-env"
 
@@ -241,40 +247,28 @@ class HighwayEnvBackend:
         self.env.reset(seed=seed)
         self.env.unwrapped.enable_auto_render = False
         self._no_action = np.zeros(self.env.action_space.shape, dtype=np.float32)
-        self._hit = None
 
-    def add_obstacle(self, x: float, lane: int, kind: str) -> Other:
-        return self.env.add_obstacle(x, lane, kind)
+    def add_actor(self, name: str, kind: str, body: Body) -> None:
+        self.env.add_actor(name, kind, body)
+
+    def actor_body(self, name: str) -> Body:
+        return self.env.body_of(self.env.actors[name])
 
     def step(self) -> None:
         self.env.step(self._no_action)
-        if self._hit is None:
-            self._hit = self._check_collision()
 
-    def _check_collision(self):
-        return self.env.ego_collision()
+    def traffic(self, within_m: float = float("inf")) -> list[Body]:
+        env = self.env
+        actors = list(env.actors.values())
+        ego_x = env.vehicle.position[0]
+        return [
+            env.body_of(car)
+            for car in env.road.vehicles
+            if car is not env.vehicle and not any(car is a for a in actors) and abs(car.position[0] - ego_x) <= within_m
+        ]
 
-    def collision(self):
-        return self._hit
-
-    def others(self, within_m: float = float("inf")) -> list[Other]:
-        result = []
-        ego_x = self.env.vehicle.position[0]
-        for car in self.env.road.vehicles:
-            if car is self.env.vehicle or any(car is o for o in self.env.obstacles):
-                continue
-            if abs(car.position[0] - ego_x) > within_m:
-                continue
-            x, y = self.env.frame.from_engine(car.position)
-            result.append(Other(x, y, float(car.speed), car.LENGTH, car.WIDTH, -float(car.heading)))
-        return result
-
-    def obstacle_corners(self) -> list[np.ndarray]:
-        corners = []
-        for body in self.env.obstacles:
-            x, y = self.env.frame.from_engine(body.position)
-            corners.append(Other(x, y, 0.0, body.LENGTH, body.WIDTH, -float(body.heading)).corners())
-        return corners
+    def reports_ego_collision(self) -> bool:
+        return False  # highway-env's collision handling is off for our ego (NonlinearEgoVehicle.collidable)
 
     def render(self, overlay: Overlay) -> np.ndarray:
         env = self.env
@@ -284,9 +278,9 @@ class HighwayEnvBackend:
         viewer.display()
         surface = viewer.sim_surface
         frame = env.frame
-        for body in env.obstacles:
-            centre = surface.pos2pix(*body.position)
-            pygame.draw.circle(surface, OBSTACLE_COLOR, centre, int(surface.pix(max(body.LENGTH, 2.0))), 2)
+        for thing in env.actors.values():
+            centre = surface.pos2pix(*thing.position)
+            pygame.draw.circle(surface, ACTOR_COLOR, centre, int(surface.pix(max(thing.LENGTH, 2.0))), 2)
         draw_overlay(surface, lambda x, y: surface.pos2pix(*frame.to_engine(x, y)), overlay)
         return viewer.get_image()
 
@@ -294,4 +288,3 @@ class HighwayEnvBackend:
         if self.env is not None:
             self.env.close()
             self.env = None
-

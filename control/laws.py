@@ -1,0 +1,47 @@
+"""Tracking laws: what a controller designs for one reference, evaluated at the control rate.
+
+A law maps the state, the reference state and the reference input at a control
+tick to a raw command [delta_f, tau_f, tau_r] (rad, N m, N m), before the
+actuator layer (`swerve.control.actuators`). A law that is a static state
+feedback u = u0(t) + K (x - x0(t)) says so through `static_gain`, and then runs
+in the compiled closed loop (`swerve.control.tracking.track`) without a Python
+call per tick.
+"""
+
+from __future__ import annotations
+
+import abc
+
+import numpy as np
+
+from swerve.vehicle.state import N_INPUTS, N_STATES
+
+
+class Law(abc.ABC):
+    """A feedback law along one reference.
+
+    Attributes
+    ----------
+    static_gain : ndarray (3, 8) or None
+        K of u = u0 + K (x - x0) when the law is exactly that; None otherwise.
+    """
+
+    static_gain: np.ndarray | None = None
+
+    @abc.abstractmethod
+    def command(self, time_s: float, state, reference_state, reference_input) -> np.ndarray:
+        """Raw command (3,) [rad, N m, N m] at `time_s` [s] from the state (8,) and the reference (8,), (3,)."""
+
+
+class StaticGainLaw(Law):
+    """u = u0(t) + K (x - x0(t)): the paper's law (eq. 19), and open loop with K = 0."""
+
+    def __init__(self, gain):
+        gain = np.ascontiguousarray(gain, dtype=np.float64)
+        if gain.shape != (N_INPUTS, N_STATES) or not np.all(np.isfinite(gain)):
+            raise ValueError(f"a static gain must be a finite ({N_INPUTS}, {N_STATES}) array, got shape {gain.shape}")
+        gain.setflags(write=False)
+        self.static_gain = gain
+
+    def command(self, time_s, state, reference_state, reference_input):
+        return reference_input + self.static_gain @ (state - reference_state)

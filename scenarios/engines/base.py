@@ -1,0 +1,57 @@
+"""The engine-neutral interface between the scenario runner and a traffic engine.
+
+Everything crossing it is in the road frame of `swerve.scenarios.geometry`
+(x along the road, y to the left from the right edge, lane 0 the rightmost).
+An engine owns the traffic and the actors' bodies; the ego's dynamics stay
+ours (`swerve.scenarios.ego.EgoModel`): an engine only advances them at its
+traffic step and shows the result to its traffic. Collisions are decided by
+the runner on our polygons, not by the engine.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+from ..ego import EgoModel
+from ..geometry import Body
+from ..spec import ScenarioSpec
+from .render import Overlay
+
+
+class EngineError(RuntimeError):
+    """The traffic engine failed; the message is one line. The runner records it as the outcome."""
+
+
+class Engine(Protocol):
+    """One traffic engine. A scenario runs on any engine through these calls only."""
+
+    name: str
+
+    def __init__(self, render: bool = False) -> None:
+        """`render`: frames will be asked for."""
+
+    def reset(self, spec: ScenarioSpec, seed: int, ego: EgoModel) -> None:
+        """Build road and traffic for `spec`, seeded, and place `ego` (its state is in the road frame)."""
+
+    def add_actor(self, name: str, kind: str, body: Body) -> None:
+        """Put actor `name` of `kind` (an `ACTORS` name) standing at `body`; the traffic respects it."""
+
+    def actor_body(self, name: str) -> Body:
+        """Where actor `name` is now."""
+
+    def step(self) -> None:
+        """Advance the world one traffic step; the ego advances by its own fine steps within it."""
+
+    def traffic(self, within_m: float = float("inf")) -> list[Body]:
+        """The engine's traffic (not the actors), those within `within_m` of the ego along x if given."""
+
+    def reports_ego_collision(self) -> bool:
+        """The engine's own collision detection saw the ego collide this step (a cross-check)."""
+
+    def render(self, overlay: Overlay) -> np.ndarray:
+        """An RGB frame (H, W, 3) uint8 of the current state with the overlay."""
+
+    def close(self) -> None:
+        """Release the engine."""

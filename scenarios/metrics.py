@@ -1,0 +1,101 @@
+"""What an episode measures: collisions and clearances during the run, the summary at the end.
+
+To add a summary metric: compute it in `episode_summary` from the record (or,
+for something only seen during the run, accumulate it in `EpisodeMonitor`) and
+document it in the README's list of summary fields.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from swerve.control.tracking import Status
+from swerve.vehicle import VehicleParams, derivatives
+from swerve.vehicle.state import PSI, R, STEER, V, X, Y
+
+from .ego import EgoModel
+from .geometry import Body, body_corners, ego_reach, lane_of, polygon_distance, polygons_overlap
+
+STATUS_LABELS = {Status.RAN: "ok", Status.DIVERGED: "diverged", Status.LOST: "lost control"}
+TRAFFIC_REACH_M = 30.0  # traffic farther than this along x is neither near-missed nor hit this step
+
+
+class EpisodeMonitor:
+    """Collision and closest approaches, checked after every traffic step on our polygons."""
+
+    def __init__(self, params: VehicleParams):
+        self.params = params
+        self.reach = ego_reach(params)
+        self.min_clearance_actors = math.inf
+        self.min_clearance_traffic = math.inf
+
+    def observe(self, ego: EgoModel, traffic: list[Body], actors: list[Body]) -> str | None:
+        """Update the clearances; return what the ego touches now ("vehicle", "obstacle") or None."""
+        state = ego.state
+        mine = None
+        hit = None
+        for role, bodies in (("vehicle", traffic), ("obstacle", actors)):
+            for body in bodies:
+                if math.hypot(body.x - state[X], body.y - state[Y]) > self.reach + body.radius:
+                    continue  # bounding circles apart
+                mine = body_corners(state, self.params) if mine is None else mine
+                if polygons_overlap(mine, body.corners()):
+                    hit = hit or role
+        for body in actors:
+            # only near enough to beat the closest approach so far is the exact distance needed
+            if abs(body.x - state[X]) - (body.length + self.params.length) < self.min_clearance_actors:
+                mine = body_corners(state, self.params) if mine is None else mine
+                self.min_clearance_actors = min(self.min_clearance_actors, polygon_distance(mine, body.corners()))
+        for body in traffic:
+            lower = math.hypot(body.x - state[X], body.y - state[Y]) - self.reach - body.radius
+            if lower >= self.min_clearance_traffic:
+                continue
+            mine = body_corners(state, self.params) if mine is None else mine
+            self.min_clearance_traffic = min(self.min_clearance_traffic, polygon_distance(mine, body.corners()))
+        return hit
+
+
+def _finite_or_none(value: float) -> float | None:
+    return None if math.isinf(value) else float(value)
+
+
+def episode_summary(spec, engine_name, seed, record, params, decision, collided_with, monitor, ego) -> dict:
+    """The summary.json fields of an episode (README, "Traffic scenarios", outputs)."""
+    states, commands, reference = record["states"], record["commands"], record["reference"]
+    lateral = states[:, Y] - reference[:, Y]
+    xdot = derivatives(states, commands, params)
+    lateral_accel = xdot[:, 1] + states[:, R] * states[:, V]
+    road_width = spec.road.lanes * spec.road.lane_width_m
+    # off the road: any corner of the body beyond an edge line
+    extent = 0.5 * (params.length * np.abs(np.sin(states[:, PSI])) + params.width * np.abs(np.cos(states[:, PSI])))
+    offroad = bool(np.any((states[:, Y] - extent < 0.0) | (states[:, Y] + extent > road_width)))
+    outcome = decision.outcome
+    return {
+        "scenario": spec.name,
+        "backend": engine_name,
+        "seed": seed,
+        "controller": spec.controller.kind,
+        "collided": collided_with is not None,
+        "collided_with": collided_with,
+        "offroad": offroad,
+        "diverged": ego.status == Status.DIVERGED,
+        "lost_control": ego.status == Status.LOST,
+        "ego_status": STATUS_LABELS[ego.status],
+        "triggered": decision.triggered,
+        "trigger_time_s": outcome["trigger_time_s"],
+        "side": outcome["side"],
+        "ttc_at_trigger_s": outcome["ttc_at_trigger_s"],
+        "min_clearance_obstacle_m": _finite_or_none(monitor.min_clearance_actors),
+        "max_lateral_error_m": float(np.max(np.abs(lateral))),
+        "rms_lateral_error_m": float(np.sqrt(np.mean(lateral**2))),
+        "max_abs_steer_rad": float(np.max(np.abs(commands[:, STEER]))),
+        "max_abs_torque_nm": float(np.max(np.abs(commands[:, 1:]))),
+        "actuator_limit_active": bool(ego.limit_hit),
+        "peak_lateral_accel_mps2": float(np.max(np.abs(lateral_accel))),
+        "final_lane": lane_of(states[-1, Y], spec.road.lane_width_m, spec.road.lanes),
+        "final_speed_kmh": float(states[-1, V] * 3.6),
+        "duration_s": float(record["t"][-1] + 1.0 / spec.rates.control_hz),
+        "min_clearance_traffic_m": _finite_or_none(monitor.min_clearance_traffic),
+    }

@@ -1,0 +1,53 @@
+"""The `swerve` command line.
+
+Exit status: 0 the command ran (whatever the outcome it reports), 2 bad input
+(one line on stderr), 3 a numerical outcome that leaves nothing to report
+(infeasible LMIs, an unreachable reference), 1 an internal failure. Each group
+of commands lives in its own module and adds its sub-parsers with `add_commands`.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import traceback
+
+from . import control_commands, scenario_commands
+from .common import EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_NUMERICAL, Parser, UsageError
+
+
+def build_parser() -> Parser:
+    parser = Parser(prog="swerve", description="Emergency collision-avoidance control in simulated traffic.")
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
+    scenario_commands.add_commands(commands)
+    control_commands.add_commands(commands)
+    return parser
+
+
+def main(argv=None) -> int:
+    from swerve.control.synthesis import SynthesisInfeasible
+
+    try:
+        args = build_parser().parse_args(argv)
+        return args.handler(args)
+    except UsageError as error:
+        print(f"{error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except ValueError as error:
+        print(f"swerve: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except SynthesisInfeasible as error:
+        print(f"swerve: synthesis failed: {error}", file=sys.stderr)
+        return EXIT_NUMERICAL
+    except RuntimeError as error:
+        print(f"swerve: numerical failure: {error}", file=sys.stderr)
+        return EXIT_NUMERICAL
+    except KeyboardInterrupt:
+        print("swerve: interrupted", file=sys.stderr)
+        return 130
+    except Exception as error:  # noqa: BLE001 - the last line of defence: one line, exit 1
+        if os.environ.get("SWERVE_DEBUG"):
+            traceback.print_exc()
+        print(f"swerve: internal error: {type(error).__name__}: {error} (SWERVE_DEBUG=1 shows the traceback)", file=sys.stderr)
+        return EXIT_INTERNAL
+
