@@ -10,14 +10,12 @@ Targets (2-core machine): fresh 256-vertex synthesis <= 5 s, cached <= 0.2 s,
 """
 
 import os
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 os.environ["SWERVE_CACHE_DIR"] = tempfile.mkdtemp(prefix="swerve-bench-")
 
 from swerve.control.design import PAPER_CASE_ERROR, design_controller  # noqa: E402

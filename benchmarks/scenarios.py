@@ -13,19 +13,18 @@ car. Targets: at most 10 % over SUMO alone, at least 20x real time without video
 """
 
 import os
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 os.environ.setdefault("SWERVE_CACHE_DIR", tempfile.mkdtemp(prefix="swerve-bench-"))
 
 from highway_env.vehicle.kinematics import Vehicle  # noqa: E402
 
 from swerve.scenarios.engines.highway_env import SwerveHighwayEnv  # noqa: E402
+from swerve.scenarios.geometry import Body, lane_centre  # noqa: E402
 from swerve.scenarios.spec import EGO_START_X_M as EGO_X0_M  # noqa: E402
 from swerve.scenarios.engines.sumo import LATERAL_RESOLUTION_M, _routes_file, build_network  # noqa: E402
 from swerve.scenarios.runner import run_episode  # noqa: E402
@@ -56,7 +55,8 @@ def stock_episode(spec, seed):
     started = time.perf_counter()
     for k in range(steps):
         if k == appear:
-            env.add_obstacle(env.vehicle.position[0] + 55.0, spec.ego.lane, "stopped-car")
+            x, lane_y = env.vehicle.position[0] + 55.0, lane_centre(spec.ego.lane, spec.road.lane_width_m)
+            env.add_actor("actor0", "stopped-car", Body(x, lane_y, 0.0, 5.0, 2.0))
         env.step(np.zeros(2))
     elapsed = time.perf_counter() - started
     env.close()

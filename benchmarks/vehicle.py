@@ -16,7 +16,6 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from swerve.vehicle import VehicleParams, derivatives, free_rolling_state, simulate  # noqa: E402
 
@@ -43,7 +42,7 @@ def interpreted_step_cost(steps):
     code = (
         "import sys, time; sys.path.insert(0, %r);"
         "from benchmarks.vehicle import steering_inputs, DT;"
-        "from vehicle import VehicleParams, free_rolling_state, simulate;"
+        "from swerve.vehicle import VehicleParams, free_rolling_state, simulate;"
         "p = VehicleParams(); u = steering_inputs(%d); x = free_rolling_state(70/3.6, p);"
         "t0 = time.perf_counter(); simulate(x, u, DT, p); print((time.perf_counter() - t0) / %d)"
     ) % (str(Path(__file__).resolve().parents[1]), steps, steps)

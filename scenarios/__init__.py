@@ -5,14 +5,19 @@ Importing this package registers the gymnasium environment `ENV_ID`
 themselves are imported only when a scenario asks for one.
 """
 
-from gymnasium.envs.registration import register, registry
+if __name__ != "swerve.scenarios":  # the repository root is on sys.path: see swerve/_toplevel.py
+    from swerve._toplevel import yield_to_installed
 
-from .loader import library_names, load_scenario
-from .spec import ScenarioSpec, SpecError
+    yield_to_installed(__name__, __file__)
+else:
+    from gymnasium.envs.registration import register, registry
 
-ENV_ID = "swerve/HighwayObstacle-v0"
+    from .loader import library_names, load_scenario
+    from .spec import ScenarioSpec, SpecError
 
-if ENV_ID not in registry:
-    register(id=ENV_ID, entry_point="swerve.scenarios.engines.highway_env:SwerveHighwayEnv")
+    ENV_ID = "swerve/HighwayObstacle-v0"
 
-__all__ = ["ENV_ID", "ScenarioSpec", "SpecError", "library_names", "load_scenario"]
+    if ENV_ID not in registry:
+        register(id=ENV_ID, entry_point="swerve.scenarios.engines.highway_env:SwerveHighwayEnv")
+
+    __all__ = ["ENV_ID", "ScenarioSpec", "SpecError", "library_names", "load_scenario"]

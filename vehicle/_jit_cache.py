@@ -17,15 +17,20 @@ ROOT = Path(__file__).resolve().parents[1]
 KERNEL_PACKAGES = ("vehicle", "control")
 
 
-@lru_cache(maxsize=1)
-def code_digest() -> str:
-    """A hash of the source of the packages whose code determines compiled and cached results."""
+def source_digest(root: Path) -> str:
+    """A hash of the names and contents of every .py file of `KERNEL_PACKAGES` below `root`."""
     digest = hashlib.sha256()
     for package in KERNEL_PACKAGES:
-        for path in sorted((ROOT / package).rglob("*.py")):
-            digest.update(str(path.relative_to(ROOT)).encode())
+        for path in sorted((root / package).rglob("*.py")):
+            digest.update(str(path.relative_to(root)).encode())
             digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
+
+
+@lru_cache(maxsize=1)
+def code_digest() -> str:
+    """`source_digest` of this installation: the version of the code behind compiled and cached results."""
+    return source_digest(ROOT)
 
 
 def configure_numba_cache() -> None:

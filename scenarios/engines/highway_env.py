@@ -10,6 +10,8 @@ highway-env draws and checks for collisions) is the wheelbase midpoint,
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pygame
 from highway_env.envs.highway_env import HighwayEnv
@@ -238,6 +240,9 @@ class HighwayEnvEngine:
         self.env = None
 
     def reset(self, spec: ScenarioSpec, seed: int, ego: EgoModel) -> None:
+        if self.render_enabled and os.environ.get("SDL_VIDEODRIVER") == "dummy":
+            # highway-env's viewer draws nothing under SDL's dummy driver (docs/engine-notes.md); offscreen works
+            os.environ["SDL_VIDEODRIVER"] = "offscreen"
         self.env = SwerveHighwayEnv(
             config={"scenario": spec},
             render_mode="rgb_array" if self.render_enabled else None,

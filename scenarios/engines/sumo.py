@@ -24,7 +24,6 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-import pygame
 
 from swerve.control.cache import cache_dir
 from swerve.vehicle.state import PSI, V, X

@@ -103,7 +103,8 @@ def test_debris_and_braking_when_boxed_in():
     assert boxed["final_speed_kmh"] < 1.0
 
 
-def test_episode_files_and_video(tmp_path):
+def test_episode_files_and_video(tmp_path, monkeypatch):
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")  # the caller's driver must not blank the video
     summary = _run("highway-obstacle", ["duration_s=4"], out=tmp_path, video=True)
     stored = json.loads((tmp_path / "summary.json").read_text())
     required = """scenario backend seed controller collided collided_with offroad diverged triggered trigger_time_s side
