@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from swerve.vehicle import VehicleParams
-from swerve.vehicle.state import PSI, X, Y
+from swerve.vehicle.state import PSI, V, X, Y
 
 
 @dataclasses.dataclass(frozen=True)
@@ -81,7 +81,7 @@ def ego_body(state, params: VehicleParams) -> Body:
     """The ego's body for a model state (8,): centred `body_centre_offset` behind the centre of gravity."""
     offset = body_centre_offset(params)
     x, y, psi = state[X], state[Y], state[PSI]
-    return Body(x - offset * math.cos(psi), y - offset * math.sin(psi), float(state[0]), params.length, params.width, psi)
+    return Body(x - offset * math.cos(psi), y - offset * math.sin(psi), float(state[V]), params.length, params.width, psi)
 
 
 def body_corners(state, params: VehicleParams) -> np.ndarray:

@@ -28,7 +28,7 @@ from swerve.control.controllers.lpv import LpvController
 from swerve.control.laws import StaticGainLaw
 from swerve.control.reference import ManeuverSpec, cruise_inputs, reference_maneuver, straight_reference
 from swerve.vehicle import VehicleParams
-from swerve.vehicle.state import V, X, Y
+from swerve.vehicle.state import OMEGA_F, OMEGA_R, U, V, X, Y
 
 from .ego import EgoModel, Plan
 from .geometry import Body, front_x, lane_centre, lane_of
@@ -227,7 +227,7 @@ class Planner:
         distance = np.where(speed > 0, speed_mps * t - 0.5 * decel * t**2, speed_mps**2 / (2 * decel))
         states = np.zeros((rows, 8))
         states[:, V] = speed
-        states[:, 3] = states[:, 4] = speed / self.params.wheel_radius
+        states[:, OMEGA_F] = states[:, OMEGA_R] = speed / self.params.wheel_radius
         states[:, X] = x_ref + distance
         states[:, Y] = lane_centre(lane, self.spec.road.lane_width_m)
         # Brake torque for the deceleration, split by the static load share (front lr / L).
@@ -295,7 +295,7 @@ class AvoidanceDecision:
         else:
             plan = self.planner.avoid(now, reference[X], lane, side)
         ego.state[V] += spec.ego.dv0_mps
-        ego.state[1] += spec.ego.du0_mps
+        ego.state[U] += spec.ego.du0_mps
         ego.set_plan(plan)
         ttc = None if ttc is None or math.isinf(ttc) else ttc
         return {"side": side, "trigger_time_s": now, "ttc_at_trigger_s": ttc}

@@ -14,6 +14,8 @@ from typing import ClassVar
 
 from swerve.vehicle import VehicleParams
 
+from swerve.vehicle.state import V
+
 from ..geometry import Body, front_x, lane_centre
 
 
@@ -53,7 +55,7 @@ class Actor(abc.ABC):
 
     def placement(self, ego_state, params: VehicleParams) -> Body:
         """Where it appears: `distance_m` (or `ttc_s` times the ego's speed) ahead of the ego's front, in its lane."""
-        gap = self.spec.ttc_s * ego_state[0] if self.spec.ttc_s > 0 else self.spec.distance_m
+        gap = self.spec.ttc_s * ego_state[V] if self.spec.ttc_s > 0 else self.spec.distance_m
         x = front_x(ego_state, params) + gap + self.length_m / 2
         return Body(x, self.lane_y, 0.0, self.length_m, self.width_m)
 

@@ -21,6 +21,7 @@ from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import Obstacle
 
+from swerve.control.tracking import Status
 from swerve.vehicle import VehicleParams
 from swerve.vehicle.state import PSI, U, V, X, Y
 
@@ -184,7 +185,7 @@ class SwerveHighwayEnv(HighwayEnv):
     def _create_traffic(self, spec: ScenarioSpec) -> None:
         """The shared layout of `scenarios.traffic`, seeded like the episode."""
         seed = int(self.np_random.integers(2**31)) if self.pending_seed is None else self.pending_seed
-        for spawn in layout(spec, seed, float(self.ego_model.state[5])):
+        for spawn in layout(spec, seed, float(self.ego_model.state[X])):
             self._add_traffic(spawn.x, spawn.lane, spawn.speed)
 
     def _add_traffic(self, x, lane, speed):
@@ -227,7 +228,7 @@ class SwerveHighwayEnv(HighwayEnv):
         return bool(self.time >= self.config["duration"])
 
     def _is_terminated(self) -> bool:
-        return bool(self.crashed() or self.ego_model.status != 0)
+        return bool(self.crashed() or self.ego_model.status != Status.RAN)
 
 
 class HighwayEnvEngine:
