@@ -16,16 +16,16 @@ from pathlib import Path
 
 import numpy as np
 
-
-from swerve.vehicle import VehicleParams, derivatives, free_rolling_state, simulate  # noqa: E402
+from swerve.control.reference import steering_profile
+from swerve.vehicle import VehicleParams, derivatives, free_rolling_state, simulate
 
 DT, DURATION = 1e-3, 6.0
 
 
 def steering_inputs(steps):
+    """The paper's lane-change steering (two 0.042 rad lobes over 3 s from 0.5 s), zero torque."""
     t = DT * np.arange(steps)
-    phase = (t - 0.5) / 3.0
-    steer = np.where((phase > 0) & (phase < 1), 0.042 * np.sin(2 * np.pi * phase), 0.0)
+    steer = steering_profile(t, (0.042, 0.042), 0.5, 3.0)
     return np.stack([steer, np.zeros_like(t), np.zeros_like(t)], axis=1)
 
 

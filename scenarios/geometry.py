@@ -46,7 +46,7 @@ def rectangle(x, y, heading, length, width) -> np.ndarray:
 
 
 def polygons_overlap(a: np.ndarray, b: np.ndarray) -> bool:
-    """Separating-axis test of two convex polygons (vertices in order)."""
+    """Separating-axis test of two convex polygons `a`, `b` ((K, 2) vertices in order [m]): True if they overlap."""
     for poly in (a, b):
         edges = np.roll(poly, -1, axis=0) - poly
         normals = np.stack([-edges[:, 1], edges[:, 0]], axis=1)
@@ -66,10 +66,22 @@ def _points_to_edges(points: np.ndarray, poly: np.ndarray) -> float:
 
 
 def polygon_distance(a: np.ndarray, b: np.ndarray) -> float:
-    """Distance [m] between two convex polygons (vertices in order); 0 if they overlap."""
+    """Distance [m] between two convex polygons `a`, `b` ((K, 2) vertices in order [m]); 0 if they overlap."""
     if polygons_overlap(a, b):
         return 0.0
     return min(_points_to_edges(a, b), _points_to_edges(b, a))
+
+
+def first_overlap(mine: Body, bodies) -> Body | None:
+    """The first of `bodies` whose rectangle overlaps `mine` (bounding circles tested first), or None."""
+    corners = None
+    for body in bodies:
+        if math.hypot(body.x - mine.x, body.y - mine.y) > mine.radius + body.radius:
+            continue
+        corners = mine.corners() if corners is None else corners
+        if polygons_overlap(corners, body.corners()):
+            return body
+    return None
 
 
 def body_centre_offset(params: VehicleParams) -> float:
@@ -104,15 +116,15 @@ def front_bumper(state, params: VehicleParams) -> tuple[float, float]:
 
 
 def front_x(state, params: VehicleParams) -> float:
-    """x of the ego's front bumper when it drives along the road (heading ignored) [m]."""
+    """x of the ego's front bumper for a model state (8,) when it drives along the road (heading ignored) [m]."""
     return float(state[X] + params.lf + 0.5 * (params.length - params.wheelbase))
 
 
 def lane_centre(lane: int, lane_width_m: float) -> float:
-    """y of lane `lane`'s centre line [m] (lane 0 is the rightmost)."""
+    """y of lane `lane`'s centre line [m] for lanes `lane_width_m` [m] wide (lane 0 is the rightmost)."""
     return (lane + 0.5) * lane_width_m
 
 
 def lane_of(y: float, lane_width_m: float, lanes: int) -> int:
-    """The lane that holds lateral position y [m], clipped to the road."""
+    """The lane that holds lateral position y [m], for lanes `lane_width_m` [m] wide, clipped to the road's `lanes`."""
     return int(np.clip(np.floor(y / lane_width_m), 0, lanes - 1))

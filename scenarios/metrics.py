@@ -16,7 +16,7 @@ from swerve.vehicle import VehicleParams, derivatives
 from swerve.vehicle.state import PSI, R, STEER, V, X, Y
 
 from .ego import EgoModel
-from .geometry import Body, body_corners, ego_reach, lane_of, polygon_distance, polygons_overlap
+from .geometry import Body, body_corners, ego_body, ego_reach, first_overlap, lane_of, polygon_distance
 
 STATUS_LABELS = {Status.RAN: "ok", Status.DIVERGED: "diverged", Status.LOST: "lost control"}
 TRAFFIC_REACH_M = 30.0  # traffic farther than this along x is neither near-missed nor hit this step
@@ -34,15 +34,13 @@ class EpisodeMonitor:
     def observe(self, ego: EgoModel, traffic: list[Body], actors: list[Body]) -> str | None:
         """Update the clearances; return what the ego touches now ("vehicle", "obstacle") or None."""
         state = ego.state
-        mine = None
+        me = ego_body(state, self.params)
         hit = None
-        for role, bodies in (("vehicle", traffic), ("obstacle", actors)):
-            for body in bodies:
-                if math.hypot(body.x - state[X], body.y - state[Y]) > self.reach + body.radius:
-                    continue  # bounding circles apart
-                mine = body_corners(state, self.params) if mine is None else mine
-                if polygons_overlap(mine, body.corners()):
-                    hit = hit or role
+        if first_overlap(me, traffic) is not None:
+            hit = "vehicle"
+        elif first_overlap(me, actors) is not None:
+            hit = "obstacle"
+        mine = None
         for body in actors:
             # only near enough to beat the closest approach so far is the exact distance needed
             if abs(body.x - state[X]) - (body.length + self.params.length) < self.min_clearance_actors:

@@ -26,7 +26,7 @@ from swerve.vehicle import VehicleParams
 from swerve.vehicle.state import PSI, U, V, X, Y
 
 from ..ego import EgoModel
-from ..geometry import Body, body_centre_offset, ego_body, lane_centre, polygons_overlap
+from ..geometry import Body, body_centre_offset, ego_body, first_overlap, lane_centre
 from ..loader import load_scenario
 from ..planning import cruising_ego
 from ..spec import ScenarioSpec
@@ -214,15 +214,8 @@ class SwerveHighwayEnv(HighwayEnv):
 
     def crashed(self) -> bool:
         """The ego's body overlaps another body now (our polygons; highway-env's own check is off for it)."""
-        mine = ego_body(self.ego_model.state, self.params)
-        for thing in self.road.vehicles + self.road.objects:
-            if thing is self.vehicle:
-                continue
-            other = self.body_of(thing)
-            if np.hypot(other.x - mine.x, other.y - mine.y) <= mine.radius + other.radius:
-                if polygons_overlap(mine.corners(), other.corners()):
-                    return True
-        return False
+        others = [self.body_of(thing) for thing in self.road.vehicles + self.road.objects if thing is not self.vehicle]
+        return first_overlap(ego_body(self.ego_model.state, self.params), others) is not None
 
     def _is_truncated(self) -> bool:
         return bool(self.time >= self.config["duration"])
@@ -242,7 +235,7 @@ class HighwayEnvEngine:
 
     def reset(self, spec: ScenarioSpec, seed: int, ego: EgoModel) -> None:
         if self.render_enabled and os.environ.get("SDL_VIDEODRIVER") == "dummy":
-            # highway-env's viewer draws nothing under SDL's dummy driver (docs/engine-notes.md); offscreen works
+            # highway-env's viewer draws nothing under SDL's dummy driver (docs/engine-notes.md E5); offscreen works
             os.environ["SDL_VIDEODRIVER"] = "offscreen"
         self.env = SwerveHighwayEnv(
             config={"scenario": spec},

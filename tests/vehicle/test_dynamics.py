@@ -57,13 +57,24 @@ def test_invalid_parameters_name_the_field(field, value):
 
 
 def test_lft_form_reproduces_the_model(params, cruise):
-    states = np.array([cruise, cruise + [1.0, 0.5, 0.1, 2.0, -3.0, 0, 0, 0.2]])
-    inputs = np.array([[0.05, 0.0, 0.0], [-0.02, 800.0, -600.0]])
+    states = np.array(
+        [
+            cruise + [0, 0, 0, 0, 0, 0, 0, 0.3],
+            cruise + [1.0, 0.5, 0.1, 2.0, -3.0, 0, 0, 0.2],
+            cruise + [-2.0, -0.8, -0.2, 1.0, 0.5, 40.0, -3.0, -2.0],
+            cruise + [0.0, 1.2, 0.3, 0.0, 0.0, -5.0, 7.0, 2.9],
+        ]
+    )
+    inputs = np.array([[0.05, 0.0, 0.0], [-0.02, 800.0, -600.0], [0.1, -500.0, -300.0], [-0.05, 300.0, 0.0]])
     terms = lft_terms(states, inputs, params)
     np.testing.assert_allclose(
         terms["g"] + np.einsum("nij,nj->ni", terms["b_sigma"], terms["sigma"]), terms["xdot"], rtol=1e-12, atol=1e-9
     )
-    np.testing.assert_allclose(terms["xdot"], derivatives(states, inputs, params), rtol=1e-12, atol=1e-12)
+    # Eq. 2 by hand: the body velocity (v, u) rotated by the heading psi, and psi' = r.
+    v, lateral, yaw_rate, psi = states[:, 0], states[:, 1], states[:, 2], states[:, 7]
+    np.testing.assert_allclose(terms["xdot"][:, 5], v * np.cos(psi) - lateral * np.sin(psi), rtol=1e-14, atol=1e-13)
+    np.testing.assert_allclose(terms["xdot"][:, 6], lateral * np.cos(psi) + v * np.sin(psi), rtol=1e-14, atol=1e-13)
+    np.testing.assert_array_equal(terms["xdot"][:, 7], yaw_rate)
     # The loop is closed: h(x', x, u, sigma) and sigma(h) are consistent.
     h = saturation_inputs(terms["xdot"], states, inputs, terms["sigma"], params)
     np.testing.assert_allclose(h, terms["h"], rtol=1e-9, atol=1e-6)
@@ -214,12 +225,43 @@ def test_tires_only_dissipate_energy(speed, lateral, yaw_rate, wheel_slip_f, whe
     assert _kinetic_energy_rate(state, xdot, p) <= 1e-6
 
 
-def test_compiled_kernels_are_cached_per_source_version():
+def test_compiled_kernels_are_cached_per_source_version(tmp_path):
+    import shutil
+    from pathlib import Path
+
     import numba
 
-    from swerve.vehicle._jit_cache import code_digest
+    import swerve.vehicle
+    from swerve.vehicle._jit_cache import source_digest
 
-    assert numba.config.CACHE_DIR.endswith(f"numba-{code_digest()}")
+    root = Path(swerve.vehicle.__file__).resolve().parents[1]
+    for package in ("vehicle", "control"):
+        shutil.copytree(root / package, tmp_path / package, ignore=shutil.ignore_patterns("__pycache__"))
+    original = source_digest(tmp_path)
+    # The key depends on the source, not on where the checkout lives.
+    assert original == source_digest(root)
+    assert numba.config.CACHE_DIR.endswith(f"numba-{source_digest(root)}")
+
+    def changed_by(path, text):
+        before = path.read_bytes()
+        path.write_bytes(before + text.encode())
+        digest = source_digest(tmp_path)
+        path.write_bytes(before)
+        assert source_digest(tmp_path) == original  # restored: the key is a function of the content
+        return digest != original
+
+    # A kernel two folders down (numba's own cache misses changes to kernels called from other files).
+    controllers = tmp_path / "control" / "controllers"
+    controller = next(f for f in sorted(controllers.glob("*.py")) if f.name != "__init__.py")
+    assert changed_by(controller, "\n# edited\n")
+    assert changed_by(tmp_path / "vehicle" / "tire.py", "\n# edited\n")
+    # A new module counts; files that are not Python source do not.
+    (controllers / "extra.py").write_text("X = 1\n")
+    assert source_digest(tmp_path) != original
+    (controllers / "extra.py").unlink()
+    for other in ("vehicle/notes.txt", "control/controllers/table.json", "control/data.npz"):
+        (tmp_path / other).write_text("not code")
+    assert source_digest(tmp_path) == original
 
 
 def test_a_law_in_the_loop_is_sampled_and_held_at_the_control_rate(params, cruise):
@@ -238,8 +280,43 @@ def test_a_law_in_the_loop_is_sampled_and_held_at_the_control_rate(params, cruis
         simulate_closed_loop(cruise, lambda t, x: np.array([np.nan, 0.0, 0.0]), 1.0, 1e-3, params)
 
 
-def test_one_rk4_step_is_one_step_of_a_run(params, cruise):
+@pytest.mark.parametrize("speed, heading", [(5.0, 0.0), (20.0, 0.0), (35.0, 0.7)])
+@pytest.mark.parametrize("dt", [1e-3, 5e-2])
+def test_one_rk4_step_of_free_rolling_moves_the_car_by_v_dt(speed, heading, dt):
+    # Without drag and rolling resistance, straight free rolling has x' = (0, 0, 0, 0, 0, v cos psi,
+    # v sin psi, 0) (eq. 1 with zero slips, eq. 2): RK4 of a constant derivative is exact.
+    p = VehicleParams(drag_area=0.0, rolling_coeff=0.0)
+    state = free_rolling_state(speed, p, y_m=1.5)
+    state[7] = heading
+    step = rk4_step(state, np.zeros(3), dt, p)
+    # Up to rounding: the step is split into n <= 31 sub-steps here (at 5 m/s and 50 ms), each adding
+    # a rounded v dt / n, so a few ulps of the displacement.
+    assert step[5] - state[5] == pytest.approx(speed * np.cos(heading) * dt, rel=1e-14, abs=1e-15)
+    assert step[6] - state[6] == pytest.approx(speed * np.sin(heading) * dt, rel=1e-14, abs=1e-15)
+    # omega r_e may differ from v by an ulp: a slip <= 2e-16 gives forces <= c_kappa 2e-16 = 2e-11 N,
+    # changes far below 1e-12 in any state over 50 ms.
+    rest = [0, 1, 2, 3, 4, 7]
+    np.testing.assert_allclose(step[rest], state[rest], rtol=0, atol=1e-12)
+
+
+def test_one_rk4_step_has_a_local_error_of_fifth_order(params, cruise):
+    # Against an independent integrator (scipy's DOP853 at rtol 1e-13) over the same step with the
+    # same constant input, from a state where every mode moves. RK4's local error is C dt^5 (1 + O(dt)).
+    state = cruise + [0.0, 0.3, 0.05, 0.5, -0.4, 0.0, 0.0, 0.1]
     inputs = np.array([0.02, 200.0, -100.0])
-    step = rk4_step(cruise, inputs, 2e-3, params)
-    np.testing.assert_array_equal(step, simulate(cruise, inputs[None], 2e-3, params).states[-1])
+    steps = np.array([1e-3, 5e-4, 2.5e-4])  # one RK4 sub-step each: |lambda_wheel| dt <= 0.4 < 2.5
+
+    def accurate(dt):
+        rhs = lambda _, x: derivatives(x, inputs, params)  # noqa: E731
+        return solve_ivp(rhs, (0.0, dt), state, method="DOP853", rtol=1e-13, atol=1e-13).y[:, -1]
+
+    errors = np.array([np.max(np.abs(rk4_step(state, inputs, dt, params) - accurate(dt))) for dt in steps])
+    orders = np.log2(errors[:-1] / errors[1:])
+    # The error is dominated by the wheel-spin mode, lambda ~ -400 1/s, whose RK4 error is
+    # z^5/120 (1 + z/6 + ...), z = lambda dt: the next term shifts the measured order by
+    # about |lambda| dt / (12 ln 2) <= 0.05 here. 0.3 separates order 5 from 4 (a global error) and 6.
+    # The reference is good to ~1e-11 (rtol 1e-13 on omega ~ 60 rad/s): at most 1 % of the smallest
+    # error if that exceeds 1e-9, which moves a measured order by less than log2(1.01 / 0.99) = 0.03.
+    assert errors[-1] > 1e-9
+    assert np.all(np.abs(orders - 5.0) < 0.3), (errors, orders)
     assert rk4_step(np.tile(cruise, (3, 1)), inputs, 2e-3, params).shape == (3, 8)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from swerve.vehicle import VehicleParams, free_rolling_state, lft_terms
+from swerve.vehicle.dynamics import AX_TOLERANCE
 
 
 def _static_split(p):
@@ -43,31 +44,80 @@ def test_loads_sum_to_the_weight_under_acceleration_and_braking(params, slip):
     assert 2 * (terms["sigma"][0] + terms["sigma"][1]) == pytest.approx(weight, rel=1e-12)
 
 
-def test_braking_shifts_load_forward_by_the_pitch_balance():
-    # Without rolling resistance the pitch balance about the centre of gravity reads
-    # 2 (N_r l_r - N_f l_f) = h (m a_x + F_aero): derive the front load from it.
+def _drag(p, speed):
+    return 0.5 * p.air_density * p.drag_area * speed**2
+
+
+# The load-transfer loop stops when successive a_x differ by less than AX_TOLERANCE, and the loads
+# come from the last-but-one a_x: a balance written with the returned a_x (xdot[0] - r u) is off by
+# less than m h AX_TOLERANCE (about 8e-8 N m here); twice that allows for rounding (~1e-11 N m).
+def _moment_tolerance(p):
+    return 2.0 * p.mass * p.cg_height * AX_TOLERANCE
+
+
+def test_braking_shifts_load_forward_by_the_moment_balance_about_the_rear_contact():
+    # The whole car in d'Alembert form, moments about the rear contact patch (a lateral line on the
+    # ground), nose-up positive, with rolling resistance zero:
+    #   front normal loads 2 N_f up, arm L ahead:               + 2 N_f L
+    #   weight m g down at the CG, arm l_r ahead:                 - m g l_r
+    #   rear normal loads and all tire forces act on that line:   0
+    #   drag F_aero backwards at CG height h:                     + F_aero h
+    #   inertial force -m a_x (forwards when braking) at h:       + m a_x h
+    # so 2 N_f L = m g l_r - h (m a_x + F_aero). The wheels' spin momentum is left out of the pitch
+    # balance, as in the model (eq. 9).
     p = VehicleParams(rolling_coeff=0.0)
     state = _braking_state(p, 25.0, -0.03)
     terms = lft_terms(state, np.zeros(3), p)
     ax = terms["xdot"][0] - state[2] * state[1]
     assert ax < -3.0, "the test needs a real deceleration"
-    drag = 0.5 * p.air_density * p.drag_area * state[0] ** 2
+    drag = _drag(p, state[0])
+    moment = 2 * terms["h"][0] * p.wheelbase - p.mass * p.g * p.lr + p.cg_height * (p.mass * ax + drag)
+    assert abs(moment) < _moment_tolerance(p)
     front_static, _ = _static_split(p)
-    expected_front = front_static - p.cg_height * (p.mass * ax + drag) / (2 * p.wheelbase)
-    assert terms["h"][0] == pytest.approx(expected_front, rel=1e-10)
     assert terms["h"][0] > front_static + 300.0
     # The same balance holds on the forces the tires actually produce (eq. 1a).
     fx_total = 2 * (terms["sigma"][2] + terms["sigma"][3])
     assert p.mass * ax == pytest.approx(fx_total - drag, rel=1e-9)
 
 
-def test_rolling_resistance_changes_the_balance_only_slightly(params):
+@pytest.mark.parametrize("lf, lr", [(1.06, 1.59), (1.5, 1.15), (0.9, 1.3)])
+def test_load_transfer_per_unit_deceleration_is_m_h_over_2_l(lf, lr):
+    # From the balance above, dN_f / da_x = -m h / (2 L) whatever the static split: measured between
+    # two decelerations at the same speed (same drag). N_f is linear in a_x, so the finite difference is
+    # exact but for the loop's tolerance: relative error < 2 AX_TOLERANCE / |a_1 - a_2|, doubled for rounding.
+    p = VehicleParams(rolling_coeff=0.0, lf=lf, lr=lr)
+    points = []
+    for slip in (-0.03, -0.01):
+        state = _braking_state(p, 25.0, slip)
+        terms = lft_terms(state, np.zeros(3), p)
+        points.append((terms["xdot"][0] - state[2] * state[1], terms["h"][0]))
+    (a_1, n_1), (a_2, n_2) = points
+    assert a_1 - a_2 < -2.0, "the test needs two clearly different decelerations"
+    slope = (n_1 - n_2) / (a_1 - a_2)
+    expected = -p.mass * p.cg_height / (2 * p.wheelbase)
+    assert slope == pytest.approx(expected, rel=4 * AX_TOLERANCE / abs(a_1 - a_2))
+
+
+@pytest.mark.parametrize("steer", [0.0, 0.1, -0.2])
+def test_rolling_resistance_at_the_hub_enters_the_balance_about_the_rear_contact(params, steer):
+    # As above, now with rolling resistance f_r s N per tire (s = tanh(v / v_s)) along each wheel at
+    # hub height r_e (departure 7), the front one turned by delta: backwards forces at height r_e add
+    #   + 2 r_e f_r s (N_f cos delta + N_r),
+    # so 2 N_f L - m g l_r + h (m a_x + F_aero) + 2 r_e f_r s (N_f cos delta + N_r) = 0. Cornering
+    # (lateral speed, yaw rate) enters only through a_x = v' - r u; lateral forces give no pitch moment.
     state = _braking_state(params, 25.0, -0.03)
-    with_roll = lft_terms(state, np.zeros(3), params)
-    ax = with_roll["xdot"][0]
-    drag = 0.5 * params.air_density * params.drag_area * state[0] ** 2
-    front_static, _ = _static_split(params)
-    no_roll_front = front_static - params.cg_height * (params.mass * ax + drag) / (2 * params.wheelbase)
-    # Rolling resistance at the hub shifts r_e f_r m g / (2 L) to the rear.
-    shift = params.wheel_radius * params.rolling_coeff * params.mass * params.g / (2 * params.wheelbase)
-    assert with_roll["h"][0] == pytest.approx(no_roll_front - shift * math.tanh(25.0 / 0.1), rel=1e-10)
+    state[1], state[2] = 0.3, 0.1
+    terms = lft_terms(state, np.array([steer, 0.0, 0.0]), params)
+    front, rear = terms["h"][0], terms["h"][1]
+    ax = terms["xdot"][0] - state[2] * state[1]
+    rolling = params.rolling_coeff * math.tanh(state[0] / params.rolling_speed_scale)
+    moment = (
+        2 * front * params.wheelbase
+        - params.mass * params.g * params.lr
+        + params.cg_height * (params.mass * ax + _drag(params, state[0]))
+        + 2 * params.wheel_radius * rolling * (front * math.cos(steer) + rear)
+    )
+    assert abs(moment) < _moment_tolerance(params)
+    # Small (0.2 % of the static front load in force), but the balance could tell if it were missing.
+    rolling_moment = 2 * params.wheel_radius * rolling * (front * math.cos(steer) + rear)
+    assert rolling_moment > 1e6 * _moment_tolerance(params)
