@@ -121,8 +121,28 @@ def _apply_limits(command, previous_steer, tick_s, limits, out):
 def actuate(raw, x, previous_steer, tick_s, limits, p, out):
     """What reaches the car from a raw command (3,) at state x: written to `out`.
 
-    `raw` may be modified (the rear drive demand moved to the front). Returns
-    True when a limit or the anti-lock changed the command.
+    Parameters
+    ----------
+    raw : ndarray, shape (3,)
+        The controller's command [delta_f (rad), tau_f (N m), tau_r (N m)]; it may
+        be modified (the rear drive demand moved to the front).
+    x : ndarray, shape (8,)
+        The car's state [SI units, rad], for the anti-lock's wheel slips.
+    previous_steer : float
+        The steering angle applied at the previous tick [rad], for the rate limit.
+    tick_s : float
+        Control period [s].
+    limits : ndarray
+        `ActuatorLimits.as_array()`.
+    p : ndarray
+        `VehicleParams.kernel_array`.
+    out : ndarray, shape (3,)
+        Receives the applied command [rad, N m, N m].
+
+    Returns
+    -------
+    bool
+        True when a limit or the anti-lock changed the command.
     """
     limited = _apply_limits(raw, previous_steer, tick_s, limits, out)
     released = _anti_lock(x, out, limits, p)

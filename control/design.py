@@ -224,7 +224,24 @@ def design_controller(
 ) -> Design:
     """Reference, synthesis and verification for the lane change `spec`; from the disk cache when possible.
 
-    `check_paper_case` adds the nonlinear run from dv0 = du0 = 0.3 m/s to the report.
+    Parameters
+    ----------
+    spec : ManeuverSpec, optional
+        The maneuver; default `ManeuverSpec()` (the paper's case).
+    params : VehicleParams, optional
+        The car; default `VehicleParams()`.
+    options : DesignOptions
+        Design model, LMI strip [1/s], objective, sector; default `DEFAULT_DESIGN`.
+    limits : ActuatorLimits, optional
+        Limits for the paper's-case run; default `ActuatorLimits()`.
+    use_cache : bool
+        Read and write the disk cache (reference and design).
+    check_paper_case : bool
+        Add the nonlinear run from dv0 = du0 = 0.3 m/s to the report.
+
+    Returns
+    -------
+    Design
 
     Raises
     ------
@@ -246,7 +263,12 @@ def design_for_cruise(
     options: DesignOptions = DEFAULT_DESIGN,
     use_cache: bool = True,
 ) -> Design:
-    """The same synthesis on a straight, constant-speed reference [m/s]: the nominal lane-keeping gain."""
+    """The same synthesis on a straight, constant-speed reference: the nominal lane-keeping gain.
+
+    At `speed_mps` [m/s], on the car `params` (default `VehicleParams()`), the
+    reference sampled every `dt_s` [s], designed with `options`; `use_cache`
+    reads and writes the disk cache. No paper's-case run is made.
+    """
     params = params or VehicleParams()
     reference = straight_reference(speed_mps, params, duration_s=2.0, dt_s=dt_s)
     return design_on_reference(reference, params, options, None, use_cache, check_paper_case=False)
@@ -260,7 +282,13 @@ def design_on_reference(
     use_cache: bool = True,
     check_paper_case: bool = True,
 ) -> Design:
-    """Synthesis and verification along `reference`, cached under a key of what determines it."""
+    """Synthesis and verification along `reference`, cached under a key of what determines it.
+
+    `options` (`DesignOptions`) says how the gain is designed; `limits`
+    (default `ActuatorLimits()`) applies to the paper's-case run that
+    `check_paper_case` adds to the report; `use_cache` reads and writes the disk
+    cache.
+    """
     limits = limits or ActuatorLimits()
     started = time.perf_counter()
     key = cache.cache_key("design", reference_kind=reference.kind, spec=reference.spec, params=params, options=options)

@@ -2,7 +2,7 @@
 
 The error state is dx = [dv, du, dr, d omega_f, d omega_r, x_L, y_L, d psi]
 with x_L = x - x0, y_L = y - y0, d psi = psi - psi0 (eq. 16). Its last three
-rows are the exact linearization of eq. 2 (paper-notes #13: the paper drops
+rows are the exact linearization of eq. 2 (docs/model-notes.md M13: the paper drops
 the lateral speed; keeping it costs nothing):
 
     x_L' = cos psi0 dv - sin psi0 du - (v0 sin psi0 + u0 cos psi0) d psi

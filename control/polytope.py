@@ -1,6 +1,6 @@
 """The LPV polytope (paper section II-D): 8 varying entries of [A~ B~], 2^8 vertices.
 
-Ranking rule (the paper leaves it open, paper-notes #14). An entry (i, j) of
+Ranking rule (the paper leaves it open, docs/model-notes.md M14). An entry (i, j) of
 [A~(t) B~(t)] multiplies the state or input j, whose typical size s_j is
 `TYPICAL_STATE` / `TYPICAL_INPUT`; row i's dominant term is
 D_i = max_j mean_t |entry_ij(t)| s_j. The score of a varying entry is its range

@@ -110,7 +110,9 @@ class Reference:
 def steering_profile(t, amplitudes, start_s, period_s):
     """One sine period from `start_s`: the first half-lobe scaled by amplitudes[0], the second by amplitudes[1].
 
-    With both amplitudes positive the car steers left, then right.
+    Steering angle [rad] at times `t` [s] (array_like), for `amplitudes` (2,)
+    [rad], a start `start_s` [s] and a sine period `period_s` [s]; zero outside
+    the period. With both amplitudes positive the car steers left, then right.
     """
     t = np.asarray(t, dtype=np.float64)
     phase = (t - start_s) / period_s
@@ -150,8 +152,11 @@ def _shoot(spec: ManeuverSpec, params: VehicleParams) -> np.ndarray:
 def reference_maneuver(spec: ManeuverSpec | None = None, params: VehicleParams | None = None, use_cache=True):
     """The reference for `spec` on the car `params`, from the disk cache when possible.
 
-    Raises RuntimeError when no steering profile reaches the target (e.g. an offset
-    beyond what the tires can give in the time allowed).
+    `spec` defaults to `ManeuverSpec()` (the paper's case), `params` to
+    `VehicleParams()`; `use_cache` False recomputes the shooting and neither
+    reads nor writes the cache. Raises RuntimeError when no steering profile
+    reaches the target (e.g. an offset beyond what the tires can give in the time
+    allowed).
     """
     spec = spec or ManeuverSpec()
     params = params or VehicleParams()
@@ -176,7 +181,7 @@ _BUILT: dict = {}
 
 
 def cruise_inputs(speed_mps: float, params: VehicleParams) -> tuple[np.ndarray, np.ndarray]:
-    """Straight driving at constant speed: the steady state (8,) and the inputs (3,) holding it.
+    """Straight driving at constant `speed_mps` [m/s]: the steady state (8,) and the inputs (3,) holding it.
 
     The front axle drives against drag and rolling resistance (the rear only
     brakes); the wheel speeds include the small drive slip. Solved on the
@@ -198,7 +203,11 @@ def cruise_inputs(speed_mps: float, params: VehicleParams) -> tuple[np.ndarray, 
 
 
 def straight_reference(speed_mps: float, params: VehicleParams, duration_s: float, dt_s: float) -> Reference:
-    """Constant-speed straight driving along y = 0 (the nominal lane-keeping reference)."""
+    """Constant-speed straight driving along y = 0 (the nominal lane-keeping reference).
+
+    At `speed_mps` [m/s] for `duration_s` [s], sampled every `dt_s` [s], with the
+    inputs of `cruise_inputs`; `Reference.kind` is "straight".
+    """
     state, inputs = cruise_inputs(speed_mps, params)
     steps = int(round(duration_s / dt_s))
     t = dt_s * np.arange(steps + 1)

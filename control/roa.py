@@ -75,7 +75,11 @@ class RegionOfAttraction:
 
 
 def converged_mask(final_error, status):
-    """Apply the convergence criterion of the module docstring to batched outcomes."""
+    """Apply the convergence criterion of the module docstring to batched outcomes.
+
+    `final_error` (N, 8) is the error at the end of each run, `status` (N,) the
+    `track` status of each; returns an (N,) bool array.
+    """
     ok = status == RAN
     for name, bound in CONVERGENCE_BOX.items():
         with np.errstate(invalid="ignore"):
@@ -88,7 +92,27 @@ def region_of_attraction(
 ) -> RegionOfAttraction:
     """Run the grid study on a `grid` x `grid` lattice spanning [-range_mps, range_mps]^2.
 
-    `progress(done, total)`, if given, is called after each chunk of grid points.
+    Parameters
+    ----------
+    reference : swerve.control.reference.Reference
+        The reference tracked; its step is the integration step.
+    gain : ndarray, shape (3, 8)
+        Static gain K of u = u0 + K dx.
+    params : VehicleParams
+    grid : int
+        Points per axis (>= 2).
+    range_mps : float
+        Half-width of the lattice in dv0 and du0 [m/s].
+    limits : ActuatorLimits, optional
+        Default `ActuatorLimits()`.
+    control_dt : float, optional
+        Control period [s], a whole multiple of the reference step; default that step.
+    progress : callable, optional
+        `progress(done, total)` is called after each chunk of grid points.
+
+    Returns
+    -------
+    RegionOfAttraction
     """
     if not (isinstance(grid, int) and grid >= 2):
         raise ValueError(f"grid must be an integer >= 2, got {grid!r}")
@@ -141,7 +165,7 @@ def region_of_attraction(
 
 
 def write_csv(roa: RegionOfAttraction, path) -> None:
-    """One row per grid point: initial errors, outcome, and the final errors."""
+    """Write `roa` to the CSV file `path`: one row per grid point, initial errors, outcome, final errors."""
     header = "dv0_mps,du0_mps,converged,diverged,lost,limit_hit,final_dv_mps,final_du_mps,final_y_L_m,final_dpsi_rad"
     rows = np.column_stack(
         [

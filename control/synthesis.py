@@ -3,7 +3,7 @@
 An LMI region D = {z : L + z M + conj(z) M^T < 0} (eq. 21); the vertical strip
 a < Re z < b is L = diag(-2b, 2a), M = diag(1, -1). The polytope is
 D-stabilizable by K = R Q^-1 if, at every vertex i (eq. 22, with the paper's
-typo B_i L corrected to B_i R, paper-notes #2),
+typo B_i L corrected to B_i R, docs/model-notes.md M15),
 
     L (x) Q + M (x) (A_i Q + B_i R) + M^T (x) (A_i Q + B_i R)^T < 0,
 

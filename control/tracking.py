@@ -42,16 +42,39 @@ LOST_LATERAL_M = 10.0
 def track(x_init, ref_states, ref_inputs, gain, limits, per_tick, dt, p, states, commands, actuator):
     """Closed loop along a reference sampled at every integration step.
 
-    ref_states/ref_inputs have T + 1 rows; T steps are run. `states` (T + 1, 8) and
-    `commands` (T, 3) record the run when they have those lengths (pass (1, 8) and
-    (1, 3) arrays to record nothing). `actuator` (4,) is the actuator memory,
-    [applied delta, tau_f, tau_r, previous steering command], read at the start
-    and written at the end, so that a long run can be cut into blocks (`init_actuator`).
-
     A run is stopped as lost when the car has spun (|d psi| > LOST_HEADING_RAD) or
     left the corridor (|y_L| > LOST_LATERAL_M): it cannot come back onto the reference.
-    Returns (status, stop_step, limit_hit, final_error (8,)) with status RAN (0, ran
-    to the end), DIVERGED (1, non-finite state) or LOST (2).
+
+    Parameters
+    ----------
+    x_init : ndarray, shape (8,)
+        Initial state [SI units, rad].
+    ref_states, ref_inputs : ndarray, shape (T + 1, 8), (T + 1, 3)
+        The reference x0(t), u0(t) at every integration step; T steps are run.
+    gain : ndarray, shape (3, 8)
+        K of u = u0 + K (x - x0) [SI units].
+    limits : ndarray
+        `ActuatorLimits.as_array()`.
+    per_tick : int
+        Integration steps per control tick (the command is held in between).
+    dt : float
+        Integration step [s].
+    p : ndarray
+        `VehicleParams.kernel_array`.
+    states, commands : ndarray, shape (T + 1, 8), (T, 3)
+        Receive the run when they have those lengths; pass (1, 8) and (1, 3)
+        arrays to record nothing.
+    actuator : ndarray, shape (4,)
+        The actuator memory, [applied delta, tau_f, tau_r, previous steering
+        command], read at the start and written at the end, so that a long run
+        can be cut into blocks (`init_actuator`).
+
+    Returns
+    -------
+    (status, stop_step, limit_hit, final_error)
+        status RAN (0, ran to the end), DIVERGED (1, non-finite state) or LOST
+        (2); the step where the run stopped; whether an actuator limit or the
+        anti-lock was ever active; the error x - x0 (8,) at the end.
     """
     steps = ref_inputs.shape[0] - 1
     record = states.shape[0] == steps + 1
@@ -97,7 +120,13 @@ def track(x_init, ref_states, ref_inputs, gain, limits, per_tick, dt, p, states,
 
 @numba.njit(cache=True, parallel=True)
 def track_batch(x_inits, ref_states, ref_inputs, gain, limits, per_tick, dt, p, status, limit_hit, final_error):
-    """`track` for many initial states in parallel, recording only the outcome."""
+    """`track` for many initial states in parallel, recording only the outcome.
+
+    `x_inits` (N, 8) are the initial states; `ref_states`, `ref_inputs`, `gain`,
+    `limits`, `per_tick`, `dt` and `p` are as in `track`. The outcome of run n is
+    written to `status[n]`, `limit_hit[n]` and `final_error[n]` (arrays of N,
+    N and (N, 8)).
+    """
     for n in numba.prange(x_inits.shape[0]):
         no_states = np.empty((1, N_STATES))
         no_commands = np.empty((1, N_INPUTS))
@@ -114,6 +143,15 @@ def run_law(x_init, ref_states, ref_inputs, law: Law, start_s, limits, per_tick,
     for its raw command once per control tick (time `start_s` + k dt), and the
     held command goes through the same kernel with a zero gain, so that the
     actuator layer, the integration and the stop rules are the very same.
+
+    Parameters
+    ----------
+    x_init, ref_states, ref_inputs, limits, per_tick, dt, p, states, commands, actuator
+        As in `track`.
+    law : Law
+        The feedback law.
+    start_s : float
+        Time of the reference's first sample [s], handed to `Law.command`.
 
     Raises
     ------
@@ -208,7 +246,7 @@ def _ticks(control_dt, dt):
 
 
 def as_law(law_or_gain) -> Law:
-    """A `Law` as it is; a (3, 8) array as the static gain law u = u0 + K dx."""
+    """`law_or_gain` as a `Law`: a `Law` as it is, a (3, 8) array K as the static gain law u = u0 + K dx."""
     return law_or_gain if isinstance(law_or_gain, Law) else StaticGainLaw(law_or_gain)
 
 

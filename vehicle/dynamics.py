@@ -18,10 +18,11 @@ rolling-resistance switch tanh(v / v_s), equal to 1 above walking pace. A brakin
 paper's signed torque while the wheel rolls.
 
 The loop is closed by a scalar fixed point on the body acceleration a_x = v' - r u
-(paper-notes #6): given a_x the loads follow in closed form (vehicle.loads), then
+(docs/model-notes.md M6): given a_x the loads follow in closed form (vehicle.loads), then
 the forces, then a new a_x. Its contraction factor is about (h / L)|dF_xr/dN - dF_xf/dN|,
 below 0.5 for mu <= 1, so the iteration stops when |a_x change| < 1e-10 m/s^2,
-typically after 1-2 iterations warm-started and 4-8 cold; at most 60 are made.
+along a smooth reference after 1-3 iterations warm-started and 2-4 cold (more
+in hard closed-loop transients, docs/model-notes.md M6); at most 60 are made.
 """
 
 from __future__ import annotations
@@ -57,7 +58,12 @@ def _rolling_switch(v, p):
 
 @numba.njit(cache=True)
 def wheel_torque(tau, omega, p):
-    """The torque reaching the wheel: drive as commanded, braking only against the spin."""
+    """The torque reaching the wheel [N m]: drive as commanded, braking only against the spin.
+
+    `tau` is the axle's command [N m] (negative brakes), `omega` the wheel's spin
+    [rad/s]; a brake torque is scaled by tanh(omega / brake_lock_speed)
+    (docs/model-notes.md M18).
+    """
     if tau >= 0.0:
         return tau
     return tau * math.tanh(omega / p[_WLOCK])
@@ -234,6 +240,14 @@ def derivatives(state, inputs, params):
 
 def lft_terms(state, inputs, params):
     """The model in the LFT form of eq. 11-13 at given states and inputs.
+
+    Parameters
+    ----------
+    state : array_like, shape (8,) or (N, 8)
+        [v, u, r, omega_f, omega_r, x, y, psi] in SI units and radians.
+    inputs : array_like, shape (3,) or (N, 3)
+        [delta_f (rad), tau_f (N m per axle), tau_r (N m per axle)].
+    params : VehicleParams
 
     Returns
     -------

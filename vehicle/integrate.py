@@ -39,7 +39,10 @@ RK4_STABILITY_MARGIN = 2.5
 
 @numba.njit(cache=True)
 def substeps_needed(x, u, dt, p):
-    """Number of equal RK4 sub-steps keeping the wheel-spin mode stable (module docstring)."""
+    """Number of equal RK4 sub-steps over `dt` [s] keeping the wheel-spin mode stable (module docstring).
+
+    `x` is the state (8,) and `u` the input (3,) held over the step.
+    """
     vw = max(abs(x[0] * math.cos(u[0])), p[_VFLOOR])
     wheel_pole = 2.0 * p[_CK] * p[_RE] * p[_RE] / (p[_IW] * vw)
     brake_pole = 0.0  # a braked wheel near lock-up: d(tau tanh(omega/w))/d omega
@@ -57,7 +60,32 @@ def _stage(x, k, scale, out):
 
 @numba.njit(cache=True)
 def rk4_step_inplace(x, u, dt, p, work, h, sigma, ax):
-    """Advance x (in place) by dt with constant input u. Returns (a_x, ok)."""
+    """Advance x (in place) by dt with constant input u; the compiled step every run uses.
+
+    Parameters
+    ----------
+    x : ndarray, shape (8,)
+        State, overwritten with the state after the step.
+    u : ndarray, shape (3,)
+        Input held over the step [rad, N m, N m].
+    dt : float
+        Step [s], split into `substeps_needed` equal sub-steps.
+    p : ndarray
+        `VehicleParams.kernel_array`.
+    work : ndarray, shape (5, 8)
+        Scratch space for the RK4 stages.
+    h, sigma : ndarray, shape (6,)
+        Scratch space for the saturation inputs and their saturations.
+    ax : float
+        Body acceleration a_x [m/s^2] that warm-starts the load-transfer loop
+        (the one returned by the previous step, or 0).
+
+    Returns
+    -------
+    (ax, ok) : (float, bool)
+        The last a_x [m/s^2], and False when the state became non-finite or the
+        load-transfer loop did not converge (x is then not usable).
+    """
     n = substeps_needed(x, u, dt, p)
     step = dt / n
     k1, k2, k3, k4, tmp = work[0], work[1], work[2], work[3], work[4]
@@ -177,7 +205,20 @@ def simulate(x0, inputs, dt, params: VehicleParams) -> SimulationResult:
 def rk4_step(state, inputs, dt, params: VehicleParams):
     """One RK4 step (with the stability sub-steps) for a state (8,) or a batch (N, 8).
 
-    Returns the new state(s); NaN rows where the step diverged.
+    Parameters
+    ----------
+    state : array_like, shape (8,) or (N, 8)
+        State(s) [SI units, rad].
+    inputs : array_like, shape (3,) or (N, 3)
+        Input held over the step [rad, N m, N m].
+    dt : float
+        Step [s].
+    params : VehicleParams
+
+    Returns
+    -------
+    ndarray, shape (8,) or (N, 8)
+        The new state(s); NaN rows where the step diverged.
     """
     dt = _check_step(dt)
     states, ins, single = check_state_input(state, inputs)
@@ -196,6 +237,24 @@ def simulate_closed_loop(
 
     The law ``u = law(t, state)`` is evaluated every `control_dt` seconds (a
     multiple of `dt`; default `dt`) and held in between.
+
+    Parameters
+    ----------
+    x0 : array_like, shape (8,)
+        Initial state [SI units, rad].
+    law : callable (t [s], state (8,)) -> input (3,) [rad, N m, N m]
+    duration : float
+        Length of the run [s].
+    dt : float
+        Integration step [s].
+    params : VehicleParams
+    control_dt : float, optional
+        Period of the law [s], a whole multiple of `dt`; default `dt`.
+
+    Returns
+    -------
+    SimulationResult
+        Single run: states (T + 1, 8), inputs (T, 3); NaN after a divergence.
 
     Raises
     ------

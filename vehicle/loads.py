@@ -1,15 +1,15 @@
 """Normal loads from vertical and pitch balance with load transfer (eq. 9).
 
-Per tire (paper-notes #3): vertical balance 2 N_f + 2 N_r = m g. Pitch balance
+Per tire (docs/model-notes.md M3): vertical balance 2 N_f + 2 N_r = m g. Pitch balance
 about the centre of gravity, with the tire forces at the ground (depth h) and
-rolling resistance at the hub (depth h - r_e, paper-notes #7):
+rolling resistance at the hub (depth h - r_e, docs/model-notes.md M7):
 
     2 (N_r l_r - N_f l_f) = 2 h (F_xxf - F_xyf + F_xr) - 2 (h - r_e)(R_xxf + R_xr).
 
-The "roll" equation of the paper is dropped (a bicycle has no track; note #5).
+The "roll" equation of the paper is dropped (a bicycle has no track; docs/model-notes.md M5).
 The tire forces are eliminated with the longitudinal equation of motion (eq. 1a),
 2 (F_xxf - F_xyf + F_xr) = m a_x + 2 (R_xxf + R_xr) + F_aero, where
-a_x = v' - r u is the body acceleration (note #6). Rolling resistance is
+a_x = v' - r u is the body acceleration (docs/model-notes.md M6). Rolling resistance is
 f_r N per tire, so the balance is linear in the loads and
 
     N_f = [m g (l_r - r_e f_r s) - h (m a_x + F_aero)] / (2 L - 2 r_e f_r s (1 - cos delta))
@@ -17,7 +17,7 @@ f_r N per tire, so the balance is linear in the loads and
 
 with s = tanh(v / v_s) the rolling-resistance switch. These are the saturation
 inputs h_1, h_2 of eq. 13; the loads the tires feel are their logistic
-saturations in [0, m g / 2] (paper-notes #4).
+saturations in [0, m g / 2] (docs/model-notes.md M4).
 """
 
 from __future__ import annotations
@@ -31,7 +31,29 @@ from .tire import logistic
 
 @numba.njit(cache=True)
 def unsaturated_loads(ax, f_aero, delta, rolling_switch, mass, g, lf, lr, cg_height, wheel_radius, rolling_coeff):
-    """(N^_f, N^_r) per tire [N] for body acceleration `ax` [m/s^2]; see the module docstring."""
+    """(N^_f, N^_r) per tire [N] for body acceleration `ax` [m/s^2]; see the module docstring.
+
+    Parameters
+    ----------
+    ax : float
+        Body acceleration a_x = v' - r u [m/s^2].
+    f_aero : float
+        Aerodynamic drag force [N].
+    delta : float
+        Front steering angle [rad].
+    rolling_switch : float
+        tanh(v / v_s), the rolling-resistance switch s in [0, 1].
+    mass, g : float
+        Vehicle mass [kg] and gravitational acceleration [m/s^2].
+    lf, lr : float
+        Distances from the centre of gravity to the front and rear axles [m].
+    cg_height : float
+        Height h of the centre of gravity [m].
+    wheel_radius : float
+        Effective rolling radius r_e [m].
+    rolling_coeff : float
+        Rolling-resistance coefficient f_r [-].
+    """
     roll = wheel_radius * rolling_coeff * rolling_switch
     wheelbase = lf + lr
     n_front = (mass * g * (lr - roll) - cg_height * (mass * ax + f_aero)) / (
@@ -42,5 +64,5 @@ def unsaturated_loads(ax, f_aero, delta, rolling_switch, mass, g, lf, lr, cg_hei
 
 @numba.njit(cache=True)
 def saturated_load(n_hat, load_bound):
-    """The tire's load: N^ through the logistic between 0 and m g / 2 (eq. 8)."""
+    """The tire's load [N]: `n_hat` = N^ [N] through the logistic between 0 and `load_bound` = m g / 2 [N] (eq. 8)."""
     return logistic(n_hat, load_bound, 0.0)

@@ -80,8 +80,10 @@ class VehicleParams:
     brake_lock_speed : float
         Wheel spin rate [rad/s] of the tanh that makes a negative (braking) torque
         act against the wheel's rotation: a friction brake locks a wheel, it does
-        not spin it backwards. tanh(omega/scale) = 1 to double precision at any
-        rolling speed above 7 km/h, so the paper's signed torque is unchanged there.
+        not spin it backwards. For the default 1 rad/s, tanh(omega/scale) is within
+        1e-5 of 1 at any rolling speed above 7 km/h and equal to 1 in double
+        precision above about 21 km/h, so the paper's signed torque is practically
+        unchanged there.
     length, width : float
         Body dimensions [m], used for geometry (collisions, drawing), not dynamics.
     """
@@ -134,7 +136,7 @@ class VehicleParams:
 
     @property
     def load_bound(self) -> float:
-        """Upper bound of each tire's normal load, m g / 2 [N] (paper's P_z, note 4)."""
+        """Upper bound of each tire's normal load, m g / 2 [N] (paper's P_z, docs/model-notes.md M4)."""
         return 0.5 * self.mass * self.g
 
     @cached_property

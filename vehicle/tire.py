@@ -20,7 +20,7 @@ def logistic(x, upper, lower):
     """Logistic saturation between `lower` and `upper` (eq. 8, centre corrected).
 
     The paper prints the centre as (u - l)/2; the function is only centred, with
-    unit slope at the centre, for (u + l)/2 (paper-notes #1). With lower = -upper
+    unit slope at the centre, for (u + l)/2 (docs/model-notes.md M1). With lower = -upper
     this is upper * tanh(x / upper).
     """
     span = upper - lower
@@ -32,7 +32,7 @@ def logistic(x, upper, lower):
 
 @numba.njit(cache=True)
 def logistic_slope(x, upper, lower):
-    """d logistic / dx: the tangent slope of the saturation (paper-notes #12)."""
+    """d logistic(x, upper, lower) / dx: the tangent slope of the saturation (docs/model-notes.md M12)."""
     span = upper - lower
     z = -4.0 / span * (x - 0.5 * (upper + lower))
     if abs(z) > 700.0:
@@ -45,9 +45,31 @@ def logistic_slope(x, upper, lower):
 def slips(v, u, r, omega_f, omega_r, delta, lf, lr, wheel_radius, speed_floor):
     """Longitudinal slips and slip angles of eq. 4: (kappa_f, kappa_r, alpha_f, alpha_r).
 
-    kappa > 0 when the wheel drives (paper-notes #10). The denominators are the
+    kappa > 0 when the wheel drives (docs/model-notes.md M10). The denominators are the
     wheel-heading speeds, held at `speed_floor` when smaller: eq. 4 is singular at
     standstill. Forward driving (v >= 0) is assumed.
+
+    Parameters
+    ----------
+    v, u : float
+        Longitudinal and lateral speed in the body frame [m/s].
+    r : float
+        Yaw rate [rad/s].
+    omega_f, omega_r : float
+        Front and rear wheel spin [rad/s].
+    delta : float
+        Front steering angle [rad].
+    lf, lr : float
+        Distances from the centre of gravity to the front and rear axles [m].
+    wheel_radius : float
+        Effective rolling radius r_e [m].
+    speed_floor : float
+        Smallest denominator [m/s] (`VehicleParams.slip_speed_floor`).
+
+    Returns
+    -------
+    (kappa_f, kappa_r, alpha_f, alpha_r) : tuple of float
+        Slips [-] and slip angles [rad].
     """
     vw_f = v * math.cos(delta) + (u + lf * r) * math.sin(delta)
     den_f = max(abs(vw_f), speed_floor)
@@ -84,7 +106,8 @@ def kissai_stiffnesses(kappa, alpha, load, mu, c_kappa, c_alpha):
     )
     s_alpha_sq = alpha_star * alpha_star * c_alpha * c_alpha + c_kappa * c_kappa * kappa * kappa
     # Eq. 5b is Dugoff's reduction written in his slip s, positive when braking (the
-    # paper's prose); our kappa is positive when driving (eq. 4), so s = -kappa here.
+    # paper's prose); our kappa is positive when driving (eq. 4), so s = -kappa here
+    # (docs/model-notes.md M11, README departure 16).
     braking_slip = -kappa
     c_alpha_star = (
         load * c_alpha * mu * (4.0 * math.sqrt(s_alpha_sq) + grip * (braking_slip - 1.0)) / (4.0 * s_alpha_sq)
@@ -94,17 +117,22 @@ def kissai_stiffnesses(kappa, alpha, load, mu, c_kappa, c_alpha):
 
 @numba.njit(cache=True)
 def unsaturated_forces(kappa, alpha, load, mu, c_kappa, c_alpha):
-    """Forces before saturation, eq. 3: (F^_x, F^_y) = (c*_kappa kappa, c*_alpha alpha)."""
+    """Forces before saturation, eq. 3: (F^_x, F^_y) = (c*_kappa kappa, c*_alpha alpha) [N].
+
+    For slip `kappa` [-] and slip angle `alpha` [rad] of one tire under normal
+    `load` [N], with friction coefficient `mu` and the tire's stiffnesses
+    `c_kappa` [N] and `c_alpha` [N/rad] (see `kissai_stiffnesses`).
+    """
     ck, ca = kissai_stiffnesses(kappa, alpha, load, mu, c_kappa, c_alpha)
     return ck * kappa, ca * alpha
 
 
 @numba.njit(cache=True)
 def friction_circle(fx_hat, fy_hat, bound):
-    """Saturate (F^_x, F^_y) into the circle of radius `bound` = mu N (eq. 7).
+    """Saturate (F^_x, F^_y) = (`fx_hat`, `fy_hat`) [N] into the circle of radius `bound` = mu N [N] (eq. 7).
 
     Each component goes through the logistic of eq. 8 with bounds
-    +-bound |F^_i| / |F^| (paper-notes #11): a radial saturation,
+    +-bound |F^_i| / |F^| (docs/model-notes.md M2): a radial saturation,
     F = F^ (bound / |F^|) tanh(|F^| / bound), so |F| < bound and dF/dF^ = I at 0.
     """
     norm = math.sqrt(fx_hat * fx_hat + fy_hat * fy_hat)

@@ -5,13 +5,14 @@ eclipse-sumo wheel with spreadType "center", so lane i's centre is at
 y = (i - (n - 1)/2) w with lane 0 the rightmost, as in the spec: road frame ->
 SUMO is x = x, y_sumo = y - n w / 2. SUMO angles are navigational (degrees
 clockwise from north): angle = 90 - deg(psi). Positions to and from SUMO are
-front bumpers. Generated files are cached by a hash of what determines them.
+front bumpers (docs/engine-notes.md E9, E10). Generated files are cached by a
+hash of what determines them.
 
-Options that matter (docs/engine-notes.md): the sublane model (`--lateral-resolution`),
+Options that matter (docs/engine-notes.md E11, E12): the sublane model (`--lateral-resolution`),
 so that SUMO cars keep clear of an ego straddling two lanes, and
 `--collision.action warn`, without which collisions with a vehicle moved by
 moveToXY are never reported. libsumo runs one simulation per process: `reset`
-closes any previous one first.
+closes any previous one first (E14).
 """
 
 from __future__ import annotations
@@ -90,6 +91,7 @@ def _routes_file(spec: ScenarioSpec, seed: int, ego_x: float) -> tuple[Path, dic
 
     Each car departs at its place with the largest speed SUMO deems safe there
     ("max"), so that none waits for insertion; its desired speed is the layout's.
+    SUMO's "max" ignores that desired speed (docs/engine-notes.md E15).
     Returns the file and {vehicle id: desired speed [m/s]}.
     """
     spawns = sorted(layout(spec, seed, ego_x), key=lambda s: -s.x)  # downstream first: none blocks the next
