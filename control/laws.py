@@ -37,7 +37,7 @@ class StaticGainLaw(Law):
     """u = u0(t) + K (x - x0(t)): the paper's law (eq. 19), and open loop with K = 0."""
 
     def __init__(self, gain):
-        gain = np.ascontiguousarray(gain, dtype=np.float64)
+        gain = np.array(gain, dtype=np.float64)  # a copy: the caller's array stays writable
         if gain.shape != (N_INPUTS, N_STATES) or not np.all(np.isfinite(gain)):
             raise ValueError(f"a static gain must be a finite ({N_INPUTS}, {N_STATES}) array, got shape {gain.shape}")
         gain.setflags(write=False)
