@@ -93,14 +93,12 @@ def ego_body(state, params: VehicleParams) -> Body:
     """The ego's body for a model state (8,): centred `body_centre_offset` behind the centre of gravity."""
     offset = body_centre_offset(params)
     x, y, psi = state[X], state[Y], state[PSI]
-    return Body(x - offset * math.cos(psi), y - offset * math.sin(psi), float(state[V]), params.length, params.width, psi)
+    return Body(x - offset * np.cos(psi), y - offset * np.sin(psi), float(state[V]), params.length, params.width, psi)
 
 
 def body_corners(state, params: VehicleParams) -> np.ndarray:
     """(4, 2) corners of the ego's body in the road frame for a model state (8,)."""
-    offset = body_centre_offset(params)
-    x, y, psi = state[X], state[Y], state[PSI]
-    return rectangle(x - offset * np.cos(psi), y - offset * np.sin(psi), psi, params.length, params.width)
+    return ego_body(state, params).corners()
 
 
 def ego_reach(params: VehicleParams) -> float:

@@ -214,8 +214,13 @@ class SwerveHighwayEnv(HighwayEnv):
 
     def crashed(self) -> bool:
         """The ego's body overlaps another body now (our polygons; highway-env's own check is off for it)."""
-        others = [self.body_of(thing) for thing in self.road.vehicles + self.road.objects if thing is not self.vehicle]
-        return first_overlap(ego_body(self.ego_model.state, self.params), others) is not None
+        ego = self.vehicle
+        near = [  # bounding circles in the engine's frame first: only these are converted
+            self.body_of(thing)
+            for thing in self.road.vehicles + self.road.objects
+            if thing is not ego and np.linalg.norm(thing.position - ego.position) <= (thing.diagonal + ego.diagonal) / 2
+        ]
+        return first_overlap(ego_body(self.ego_model.state, self.params), near) is not None
 
     def _is_truncated(self) -> bool:
         return bool(self.time >= self.config["duration"])
