@@ -149,10 +149,40 @@ def actuate(raw, x, previous_steer, tick_s, limits, p, out):
     return limited or released
 
 
+ACTUATOR_MEMORY = 4  # applied [delta_f, tau_f, tau_r], previous steering command; then the delay line
+
+
 @numba.njit(cache=True)
-def init_actuator(command):
-    """Actuator memory at rest on `command` (3,): applied = command, previous steering = command[0]."""
-    actuator = np.empty(4)
+def init_actuator(command, delay_ticks=0):
+    """Actuator memory at rest on `command` (3,), with a transport delay of `delay_ticks` control ticks.
+
+    Layout: [applied delta_f, tau_f, tau_r, previous steering, then the delay
+    line: `delay_ticks` commands of 3, oldest first]. The line starts full of
+    `command`: the car was driving on it before the run began.
+    """
+    actuator = np.empty(ACTUATOR_MEMORY + 3 * delay_ticks)
     actuator[:3] = command
     actuator[3] = command[STEER]
+    for k in range(delay_ticks):
+        actuator[ACTUATOR_MEMORY + 3 * k : ACTUATOR_MEMORY + 3 * k + 3] = command
     return actuator
+
+
+@numba.njit(cache=True)
+def delay_command(raw, actuator):
+    """Push the fresh command `raw` (3,) into the delay line of `actuator`; `raw` becomes the oldest one.
+
+    A pure transport delay (computation, bus, actuator dead time): what the
+    controller asks now reaches the actuator limits `delay_ticks` ticks later.
+    With no line the command passes unchanged.
+    """
+    ticks = (actuator.shape[0] - ACTUATOR_MEMORY) // 3
+    if ticks == 0:
+        return
+    first = ACTUATOR_MEMORY
+    for i in range(3):
+        oldest = actuator[first + i]
+        for k in range(ticks - 1):
+            actuator[first + 3 * k + i] = actuator[first + 3 * (k + 1) + i]
+        actuator[first + 3 * (ticks - 1) + i] = raw[i]
+        raw[i] = oldest

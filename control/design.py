@@ -18,6 +18,7 @@ the actuators, and the region of attraction shrinks from +-2 m/s to
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 import time
 
@@ -25,18 +26,19 @@ import numpy as np
 
 from swerve.vehicle import INPUT_NAMES, VehicleParams
 
-from . import cache
+from . import cache, verify
 from .actuators import ActuatorLimits
 from .tracking import RAN, simulate_tracking
 from .linearize import SLOW, Linearization, linearize, reduce_wheels
 from .polytope import TYPICAL_INPUT, TYPICAL_STATE, build_polytope
 from .reference import ManeuverSpec, Reference, reference_maneuver, straight_reference
 from .synthesis import OBJECTIVES, SynthesisInfeasible, synthesize
+from .verify import PAPER_CASE_ERROR
 
 ERROR_STATE_NAMES = ("dv", "du", "dr", "domega_f", "domega_r", "x_L", "y_L", "dpsi")
 MODELS = ("reduced", "full")
 SECTORS = ("paper", "exact")
-PAPER_CASE_ERROR = np.array([0.3, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])  # dv0 = du0 = 0.3 m/s
+TORQUES = ("net", "independent")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -51,6 +53,18 @@ class DesignOptions:
     sector : "paper" (constant diagonal K_sigma, midpoints of the slopes) or
         "exact" (the time-varying tangent of the saturations) for A~, B~ of the polytope
     stride : linearize every `stride`-th reference sample (10 = every 10 ms)
+    torque : "net" (one net torque split between the axles as their static
+        loads, `torque_split`) or "independent" (the paper: front and rear
+        torques as two inputs)
+    mu_scale, mass_scale, inertia_scale : (low, high)
+        The family of cars the polytope covers besides the reference's time
+        variation: road friction, mass and yaw inertia scaled within these
+        ranges of the design car's (`plant_family`); (1.0, 1.0) for none
+    verify_delay_s : float
+        Transport delay [s] of the nonlinear verification run (`swerve.control.verify`)
+    fixed_left_edge : bool
+        Keep the strip's left edge as given (the paper's designs) instead of
+        moving it past the polytope's fastest open-loop pole (`effective_strip`)
     """
 
     model: str = "reduced"
@@ -58,6 +72,12 @@ class DesignOptions:
     objective: str = "min-gain"
     sector: str = "paper"
     stride: int = 10
+    torque: str = "net"
+    mu_scale: tuple = (0.6, 1.0)
+    mass_scale: tuple = (0.8, 1.2)
+    inertia_scale: tuple = (0.8, 1.2)
+    verify_delay_s: float = 0.05
+    fixed_left_edge: bool = False
 
     def __post_init__(self) -> None:
         if self.model not in MODELS:
@@ -66,14 +86,37 @@ class DesignOptions:
             raise ValueError(f"objective must be one of {', '.join(OBJECTIVES)}, got {self.objective!r}")
         if self.sector not in SECTORS:
             raise ValueError(f"sector must be one of {', '.join(SECTORS)}, got {self.sector!r}")
+        if self.torque not in TORQUES:
+            raise ValueError(f"torque must be one of {', '.join(TORQUES)}, got {self.torque!r}")
         left, right = self.strip
         if not left < right < 0:
             raise ValueError(f"strip must satisfy a < b < 0, got {self.strip!r}")
+        for name in ("mu_scale", "mass_scale", "inertia_scale"):
+            low, high = getattr(self, name)
+            if not 0.0 < low <= 1.0 <= high:
+                raise ValueError(f"{name} must satisfy 0 < low <= 1 <= high, got {(low, high)!r}")
+        if not 0.0 <= self.verify_delay_s <= 0.5:
+            raise ValueError(f"verify_delay_s must lie in [0, 0.5] s, got {self.verify_delay_s!r}")
 
 
-DEFAULT_DESIGN = DesignOptions()
-PAPER_STRIP_REDUCED = DesignOptions(strip=(-40.0, -2.0))
-PAPER_AS_PRINTED = DesignOptions(model="full", strip=(-40.0, -2.0), objective="feasibility")
+CRUISE_VERIFY_S = 6.0  # [s] the straight reference's length: as long as a maneuver, for the same checks
+_NOMINAL_CAR = {"mu_scale": (1.0, 1.0), "mass_scale": (1.0, 1.0), "inertia_scale": (1.0, 1.0)}
+ROBUST_DESIGN = DesignOptions()
+NOMINAL_DESIGN = DesignOptions(**_NOMINAL_CAR)
+INDEPENDENT_TORQUES = DesignOptions(torque="independent", **_NOMINAL_CAR)
+_PAPER = {"torque": "independent", "fixed_left_edge": True, **_NOMINAL_CAR}
+PAPER_STRIP_REDUCED = DesignOptions(strip=(-40.0, -2.0), **_PAPER)
+PAPER_AS_PRINTED = DesignOptions(model="full", strip=(-40.0, -2.0), objective="feasibility", **_PAPER)
+DEFAULT_DESIGN = ROBUST_DESIGN
+
+#: The designs by name (`--design`): what each is is in the README's controller section.
+DESIGNS = {
+    "robust": ROBUST_DESIGN,
+    "nominal": NOMINAL_DESIGN,
+    "independent": INDEPENDENT_TORQUES,
+    "paper-strip": PAPER_STRIP_REDUCED,
+    "paper-as-printed": PAPER_AS_PRINTED,
+}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -96,6 +139,27 @@ class Design:
     report: dict
     arrays: dict
 
+    @property
+    def verified(self) -> bool:
+        """Every check of `swerve.control.verify` passed on every car of the design's family."""
+        return bool(self.report["verification"]["passed"])
+
+
+def torque_split(params: VehicleParams) -> np.ndarray:
+    """(3, 2) map from the design inputs [delta_f, tau_net] to [delta_f, tau_f, tau_r].
+
+    The net torque is shared as the static axle loads, front l_r / L: at
+    gentle braking both axles then use the same fraction of their grip. A drive
+    demand on the brake-only rear axle is moved to the front by the actuator
+    layer (`swerve.control.actuators`), so a driving net torque ends up all on
+    the front. Designing on the net torque removes the front-minus-rear
+    direction, which barely moves the car (the two torques reach it through
+    the same longitudinal force) and which a gain-norm objective leaves large
+    (docs/model-notes.md M20).
+    """
+    front = params.lr / params.wheelbase
+    return np.array([[1.0, 0.0], [0.0, front], [0.0, 1.0 - front]])
+
 
 def _design_model(lin: Linearization, options: DesignOptions):
     k_sigma = lin.paper_slopes() if options.sector == "paper" else lin.sigma_jacobian
@@ -108,46 +172,158 @@ def _design_model(lin: Linearization, options: DesignOptions):
     return a, b, index
 
 
-def _eigen_checks(polytope, design_gain, lin, gain, options, index):
-    vertex_poles = np.linalg.eigvals(polytope.A + polytope.B @ design_gain)
-    a_exact, b_exact = lin.exact()
-    traj_real = np.linalg.eigvals(a_exact + b_exact @ gain).real.max(axis=1)
-    left, right = options.strip
-    checks = {
-        "linear_tv_log10_growth": _linear_time_varying_growth(lin.t, a_exact + b_exact @ gain),
-        "vertex_real_min": float(vertex_poles.real.min()),
-        "vertex_real_max": float(vertex_poles.real.max()),
-        "vertices_in_strip": bool(np.all((vertex_poles.real > left) & (vertex_poles.real < right))),
-        "trajectory_worst_real": float(traj_real.max()),
-        "trajectory_worst_time_s": float(lin.t[np.argmax(traj_real)]),
-    }
-    if options.model == "reduced":
-        slow_a, slow_b = reduce_wheels(a_exact, b_exact)
-        checks["trajectory_worst_real_slow"] = float(
-            np.linalg.eigvals(slow_a + slow_b @ gain[:, index]).real.max()
-        )
-    return checks, traj_real
+def plant_family(params: VehicleParams, options: DesignOptions) -> list[tuple[str, VehicleParams]]:
+    """The cars a design must hold: the nominal `params` first, then every corner of the uncertainty box.
 
-
-def _linear_time_varying_growth(t, closed_loop) -> float:
-    """log10 of |dx(T)| / |dx(0)| for the time-varying linear closed loop dx' = (A~(t) + B~(t) K) dx.
-
-    Frozen-time eigenvalues do not prove a time-varying system stable; this
-    simulates it (exact exponentials over each sample interval) from the
-    paper's initial error, norms taken in the scaled units of the synthesis.
+    The box scales road friction, mass and yaw inertia by `options.mu_scale`,
+    `mass_scale` and `inertia_scale` (each a (low, high) pair); a pair (1, 1)
+    adds no corner. Labels say how each car differs ("mu x0.6, mass x1.2, ...").
     """
-    from scipy.linalg import expm
+    family = [("nominal", params)]
+    axes = [("mu", "mu", options.mu_scale), ("mass", "mass", options.mass_scale), ("Izz", "yaw_inertia", options.inertia_scale)]
+    for corner in itertools.product(*[sorted(set(scale)) for _, _, scale in axes]):
+        if all(factor == 1.0 for factor in corner):
+            continue
+        changes = {field: getattr(params, field) * factor for (_, field, _), factor in zip(axes, corner)}
+        if "mu" in changes:
+            changes["mu"] = min(changes["mu"], 2.0)
+        label = ", ".join(f"{name} x{factor:g}" for (name, _, _), factor in zip(axes, corner) if factor != 1.0)
+        family.append((label, params.replace(**changes)))
+    return family
 
-    dx = PAPER_CASE_ERROR / TYPICAL_STATE
-    start = np.linalg.norm(dx)
-    scaled = closed_loop * TYPICAL_STATE[None, None, :] / TYPICAL_STATE[None, :, None]
-    log_norm = 0.0
-    for k in range(t.size - 1):
-        dx = expm(scaled[k] * (t[k + 1] - t[k])) @ dx
-        size = np.linalg.norm(dx)
-        log_norm += np.log10(size)
-        dx /= size  # renormalised, so that a diverging design does not overflow
-    return float(log_norm - np.log10(start))
+
+def torque_components(gain, params: VehicleParams) -> dict:
+    """Split the torque rows of K (3, n) along the static-load distribution (`torque_split`) and across it.
+
+    The net part moves the car; the opposed part (front against rear, same
+    net torque) barely does (docs/model-notes.md M20). Returns the 2-norms of both.
+    """
+    direction = torque_split(params)[1:, 1]
+    direction = direction / np.linalg.norm(direction)
+    rows = gain[1:3]
+    net = np.outer(direction, direction) @ rows
+    return {"net_gain_norm": float(np.linalg.norm(net, 2)), "opposed_gain_norm": float(np.linalg.norm(rows - net, 2))}
+
+
+def _verify(reference, family, linearizations, gain, options) -> dict:
+    """The checks of `swerve.control.verify` on every car of the family; JSON-ready, with `passed` and `failed`."""
+    limits = ActuatorLimits()
+    cars, failed, frozen_traces = [], [], []
+    for (label, plant), lin in zip(family, linearizations):
+        a_exact, b_exact = lin.exact()
+        linear = verify.linear_checks(lin.t, a_exact, b_exact, gain, options.strip)
+        frozen_traces.append(linear.pop("_frozen_worst_real_t"))
+        nonlinear = verify.nonlinear_check(reference, gain, plant, limits)
+        failed += [f"{label}: {name}" for name in verify.verdict(linear, nonlinear)]
+        cars.append({"plant": label, "linear": linear, "nonlinear": nonlinear})
+    delayed = verify.nonlinear_check(reference, gain, family[0][1], limits, options.verify_delay_s)
+    if not delayed["converged"]:
+        failed.append(f"nominal with a {options.verify_delay_s * 1e3:g} ms delay: nonlinear_paper_case")
+    thresholds = {
+        "worst_direction_max_log10": cars[0]["linear"]["worst_direction_max_log10"],
+        "transient_peak_max": verify.TRANSIENT_PEAK_MAX,
+        "frozen_max_real": verify.FROZEN_FRACTION * options.strip[1],
+    }
+    report = {
+        "passed": not failed,
+        "failed": failed,
+        "thresholds": thresholds,
+        "cars": cars,
+        "delayed": {"delay_s": options.verify_delay_s, **delayed},
+    }
+    return report, np.array(frozen_traces)
+
+
+OPEN_LOOP_MARGIN = 1.2
+
+
+def effective_strip(strip, vertices_a) -> tuple[float, float]:
+    """The LMI strip for the polytope `vertices_a` (N, n, n): the left edge kept OPEN_LOOP_MARGIN beyond its fastest pole.
+
+    The open-loop lateral poles of a bicycle, about -2 (C_f + C_r) / (m v),
+    move left as the car slows (down to -55 1/s at 5 m/s for the family's
+    lightest car): a left edge that suits 70 km/h (the paper's -40) would make
+    the LMIs pull fast, well-damped physical modes to the right, which no
+    gain of bounded norm does, and they become infeasible at walking pace.
+    Where the open-loop poles are inside the paper's edge the strip is as asked
+    (docs/model-notes.md M21).
+    """
+    left, right = strip
+    fastest = float(np.linalg.eigvals(vertices_a).real.min())
+    return (min(left, OPEN_LOOP_MARGIN * fastest), right)
+
+
+def _synthesize_fresh(reference, params, options):
+    started = time.perf_counter()
+    family = plant_family(params, options)
+    linearizations = [linearize(reference, plant, stride=options.stride) for _, plant in family]
+    models = [_design_model(lin, options) for lin in linearizations]
+    index = models[0][2]
+    a = np.concatenate([model[0] for model in models])  # the family's samples, one after the other in "time"
+    b = np.concatenate([model[1] for model in models])
+    names = [ERROR_STATE_NAMES[i] for i in index]
+    y_row, dv_col, dpsi_col = names.index("y_L"), names.index("dv"), names.index("dpsi")
+    if options.torque == "net":
+        split = torque_split(params)
+        b = b @ split
+        input_names, input_scale = ("delta_f", "tau_net"), TYPICAL_INPUT[:2]
+    else:
+        split = np.eye(3)
+        input_names, input_scale = INPUT_NAMES, TYPICAL_INPUT
+    typical = np.concatenate([TYPICAL_STATE[index], input_scale])
+    polytope = build_polytope(a, b, names, input_names, typical, [(y_row, dv_col), (y_row, dpsi_col)])
+    strip = options.strip if options.fixed_left_edge else effective_strip(options.strip, polytope.A)
+    synthesis = synthesize(polytope.A, polytope.B, strip, TYPICAL_STATE[index], input_scale, options.objective)
+    gain = np.zeros((3, len(ERROR_STATE_NAMES)))
+    gain[:, index] = split @ synthesis.K
+    vertex_poles = np.linalg.eigvals(polytope.A + polytope.B @ synthesis.K)
+    left, right = strip
+    vertices_in_strip = bool(np.all((vertex_poles.real > left) & (vertex_poles.real < right)))
+    if not vertices_in_strip:
+        raise SynthesisInfeasible(
+            f"the {synthesis.status} solution leaves some vertex poles outside the strip "
+            f"[{left:g}, {right:g}] (Re in [{vertex_poles.real.min():.3g}, {vertex_poles.real.max():.3g}])"
+        )
+    verification, frozen_traces = _verify(reference, family, linearizations, gain, options)
+    a_exact, b_exact = linearizations[0].exact()
+    report = {
+        "maneuver": dataclasses.asdict(reference.spec),
+        "design": dataclasses.asdict(options),
+        "strip": list(strip),
+        "design_states": names,
+        "design_inputs": list(input_names),
+        "plants": [label for label, _ in family],
+        "vertices": polytope.vertex_count,
+        "parameters": [
+            {"entry": label, "lower": float(lo), "upper": float(hi), "score": None if np.isnan(s) else float(s)}
+            for label, lo, hi, s in zip(polytope.labels, polytope.lower, polytope.upper, polytope.scores)
+        ],
+        "solver": synthesis.solver,
+        "status": synthesis.status,
+        "solve_time_s": synthesis.solve_time_s,
+        "design_time_s": time.perf_counter() - started,
+        "gain_bound_scaled": synthesis.gain_bound,
+        "gain_norm": float(np.linalg.norm(gain, 2)),
+        "torque": {"front_share": float(split[1, 1]) if options.torque == "net" else None,
+                   **torque_components(gain, params)},
+        "vertex_poles": {"real_min": float(vertex_poles.real.min()), "real_max": float(vertex_poles.real.max()),
+                         "in_strip": vertices_in_strip},
+        "verification": verification,
+    }  # fmt: skip
+    arrays = {
+        "K": gain,
+        "K_design": synthesis.K,
+        "A_vertices": polytope.A,
+        "B_vertices": polytope.B,
+        "t": linearizations[0].t,
+        "A_traj": a_exact,
+        "B_traj": b_exact,
+        "trajectory_worst_real": frozen_traces[0],
+        "family_worst_real": frozen_traces,
+        "slopes": linearizations[0].slopes,
+        "paper_slopes": linearizations[0].paper_slopes(),
+    }
+    return gain, report, arrays
 
 
 def _paper_case(reference, gain, params, limits):
@@ -161,57 +337,6 @@ def _paper_case(reference, gain, params, limits):
         "peak_abs_steer_rad": float(np.nanmax(np.abs(run.commands[:, 0]))),
         "peak_abs_torque_nm": float(np.nanmax(np.abs(run.commands[:, 1:]))),
     }
-
-
-def _synthesize_fresh(reference, params, options):
-    started = time.perf_counter()
-    lin = linearize(reference, params, stride=options.stride)
-    a, b, index = _design_model(lin, options)
-    names = [ERROR_STATE_NAMES[i] for i in index]
-    y_row, dv_col, dpsi_col = names.index("y_L"), names.index("dv"), names.index("dpsi")
-    typical = np.concatenate([TYPICAL_STATE[index], TYPICAL_INPUT])
-    polytope = build_polytope(a, b, names, INPUT_NAMES, typical, [(y_row, dv_col), (y_row, dpsi_col)])
-    synthesis = synthesize(polytope.A, polytope.B, options.strip, TYPICAL_STATE[index], TYPICAL_INPUT, options.objective)
-    gain = np.zeros((3, len(ERROR_STATE_NAMES)))
-    gain[:, index] = synthesis.K
-    checks, traj_real = _eigen_checks(polytope, synthesis.K, lin, gain, options, index)
-    if not checks["vertices_in_strip"]:
-        raise SynthesisInfeasible(
-            f"the {synthesis.status} solution leaves some vertex poles outside the strip "
-            f"[{options.strip[0]:g}, {options.strip[1]:g}] (Re in [{checks['vertex_real_min']:.3g}, "
-            f"{checks['vertex_real_max']:.3g}])"
-        )
-    a_exact, b_exact = lin.exact()
-    report = {
-        "maneuver": dataclasses.asdict(reference.spec),
-        "design": dataclasses.asdict(options),
-        "design_states": names,
-        "vertices": polytope.vertex_count,
-        "parameters": [
-            {"entry": label, "lower": float(lo), "upper": float(hi), "score": None if np.isnan(s) else float(s)}
-            for label, lo, hi, s in zip(polytope.labels, polytope.lower, polytope.upper, polytope.scores)
-        ],
-        "solver": synthesis.solver,
-        "status": synthesis.status,
-        "solve_time_s": synthesis.solve_time_s,
-        "design_time_s": time.perf_counter() - started,
-        "gain_bound_scaled": synthesis.gain_bound,
-        "gain_norm": float(np.linalg.norm(gain, 2)),
-        "eigenvalues": checks,
-    }
-    arrays = {
-        "K": gain,
-        "K_design": synthesis.K,
-        "A_vertices": polytope.A,
-        "B_vertices": polytope.B,
-        "t": lin.t,
-        "A_traj": a_exact,
-        "B_traj": b_exact,
-        "trajectory_worst_real": traj_real,
-        "slopes": lin.slopes,
-        "paper_slopes": lin.paper_slopes(),
-    }
-    return gain, report, arrays
 
 
 def design_controller(
@@ -270,7 +395,7 @@ def design_for_cruise(
     reads and writes the disk cache. No paper's-case run is made.
     """
     params = params or VehicleParams()
-    reference = straight_reference(speed_mps, params, duration_s=2.0, dt_s=dt_s)
+    reference = straight_reference(speed_mps, params, duration_s=CRUISE_VERIFY_S, dt_s=dt_s)
     return design_on_reference(reference, params, options, None, use_cache, check_paper_case=False)
 
 

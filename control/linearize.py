@@ -119,10 +119,17 @@ def _central(function, base, steps, width):
 
 
 def linearize(reference: Reference, params: VehicleParams, stride: int = 10) -> Linearization:
-    """The LFT linearization (eq. 14) at every `stride`-th sample of `reference`."""
+    """The LFT linearization (eq. 14) of the car `params` at every `stride`-th sample of `reference`.
+
+    The car need not be the one the reference was computed for (a robust
+    design linearizes a family of cars along one reference): the loads,
+    forces and derivatives at the reference's states and inputs are those of
+    `params`.
+    """
     index = np.arange(0, reference.t.size, stride)
     x0, u0 = reference.states[index], reference.inputs[index]
-    xdot0, sigma0 = reference.xdot[index], reference.sigma[index]
+    at_reference = lft_terms(x0, u0, params)
+    xdot0, sigma0, h0 = at_reference["xdot"], at_reference["sigma"], at_reference["h"]
     n = index.size
 
     def g_plus_b_sigma0(x, u, sigma):
@@ -133,7 +140,7 @@ def linearize(reference: Reference, params: VehicleParams, stride: int = 10) -> 
     rep_u = lambda arr: np.repeat(arr, N_INPUTS, axis=0)  # noqa: E731
     a = _central(lambda x: g_plus_b_sigma0(x, rep_x(u0), rep_x(sigma0)), x0, STATE_STEPS, N_STATES)
     b = _central(lambda u: g_plus_b_sigma0(rep_u(x0), u, rep_u(sigma0)), u0, INPUT_STEPS, N_STATES)
-    b_sigma = lft_terms(x0, u0, params)["b_sigma"]
+    b_sigma = at_reference["b_sigma"]
 
     def h_of(xdot, x, u, sigma):
         return saturation_inputs(xdot, x, u, sigma, params)
@@ -144,7 +151,7 @@ def linearize(reference: Reference, params: VehicleParams, stride: int = 10) -> 
     rep_s = lambda arr: np.repeat(arr, N_SATURATIONS, axis=0)  # noqa: E731
     force_steps = np.full(N_SATURATIONS, FORCE_STEP)
     h_sigma = _central(lambda s: h_of(rep_s(xdot0), rep_s(x0), rep_s(u0), s), sigma0, force_steps, N_SATURATIONS)
-    jacobian = _central(lambda h: saturations(h, params), reference.h[index], force_steps, N_SATURATIONS)
+    jacobian = _central(lambda h: saturations(h, params), h0, force_steps, N_SATURATIONS)
 
     c = h_xdot @ a + h_x
     d = h_xdot @ b + h_u

@@ -19,7 +19,7 @@ import numpy as np
 from swerve.vehicle import VehicleParams
 
 from .actuators import ActuatorLimits
-from .tracking import DIVERGED, LOST, RAN, _ticks, track_batch
+from .tracking import DIVERGED, LOST, RAN, _ticks, delay_ticks, track_batch
 
 #: |error| bounds at the end of the horizon: dv, du (m/s), dr (rad/s), x_L, y_L (m), d psi (rad).
 CONVERGENCE_BOX = {"v": 0.05, "u": 0.05, "r": 0.01, "x_L": 0.2, "y_L": 0.05, "psi": 0.01}
@@ -88,7 +88,15 @@ def converged_mask(final_error, status):
 
 
 def region_of_attraction(
-    reference, gain, params: VehicleParams, grid=33, range_mps=3.0, limits=None, control_dt=None, progress=None
+    reference,
+    gain,
+    params: VehicleParams,
+    grid=33,
+    range_mps=3.0,
+    limits=None,
+    control_dt=None,
+    progress=None,
+    delay_s=0.0,
 ) -> RegionOfAttraction:
     """Run the grid study on a `grid` x `grid` lattice spanning [-range_mps, range_mps]^2.
 
@@ -109,6 +117,9 @@ def region_of_attraction(
         Control period [s], a whole multiple of the reference step; default that step.
     progress : callable, optional
         `progress(done, total)` is called after each chunk of grid points.
+    delay_s : float
+        Transport delay between the gain and the actuators [s]
+        (`swerve.control.tracking.simulate_tracking`).
 
     Returns
     -------
@@ -121,6 +132,7 @@ def region_of_attraction(
     limits = limits or ActuatorLimits()
     dt = reference.spec.dt_s
     per_tick = _ticks(control_dt or dt, dt)
+    ticks = delay_ticks(delay_s, per_tick * dt)
     axis = np.linspace(-range_mps, range_mps, grid)
     dv0, du0 = (a.ravel() for a in np.meshgrid(axis, axis, indexing="ij"))
     starts = np.repeat(reference.states[:1], dv0.size, axis=0)
@@ -144,6 +156,7 @@ def region_of_attraction(
                 per_tick,
                 dt,
                 params.kernel_array,
+                ticks,
                 status[part],
                 limit_hit[part],
                 final_error[part],
@@ -164,9 +177,18 @@ def region_of_attraction(
     )
 
 
-def write_csv(roa: RegionOfAttraction, path) -> None:
-    """Write `roa` to the CSV file `path`: one row per grid point, initial errors, outcome, final errors."""
-    header = "dv0_mps,du0_mps,converged,diverged,lost,limit_hit,final_dv_mps,final_du_mps,final_y_L_m,final_dpsi_rad"
+def write_csv(roa: RegionOfAttraction, path, conditions: dict | None = None) -> None:
+    """Write `roa` to the CSV file `path`: one row per grid point, initial errors, outcome, final errors.
+
+    `conditions` (column name -> number, e.g. the plant's friction and the
+    delay) are appended as constant columns, so that every row says under
+    which conditions it was run.
+    """
+    conditions = conditions or {}
+    header = ",".join(
+        ["dv0_mps", "du0_mps", "converged", "diverged", "lost", "limit_hit"]
+        + ["final_dv_mps", "final_du_mps", "final_y_L_m", "final_dpsi_rad", *conditions]
+    )
     rows = np.column_stack(
         [
             roa.dv0,
@@ -179,7 +201,8 @@ def write_csv(roa: RegionOfAttraction, path) -> None:
             roa.final_error[:, 1],
             roa.final_error[:, 6],
             roa.final_error[:, 7],
+            *[np.full(roa.dv0.size, float(value)) for value in conditions.values()],
         ]
     )
-    fmt = ["%.6g", "%.6g", "%d", "%d", "%d", "%d", "%.6g", "%.6g", "%.6g", "%.6g"]
+    fmt = ["%.6g", "%.6g", "%d", "%d", "%d", "%d", "%.6g", "%.6g", "%.6g", "%.6g"] + ["%.6g"] * len(conditions)
     np.savetxt(path, rows, delimiter=",", header=header, comments="", fmt=fmt)

@@ -20,12 +20,16 @@ from __future__ import annotations
 
 import dataclasses
 import time
+import warnings
 
 import cvxpy as cp
 import numpy as np
 
 STRICTNESS = 1e-4  # LMIs "< 0" are imposed as "<= -STRICTNESS I" in scaled units
 OBJECTIVES = ("min-gain", "feasibility")
+#: Solver settings tried in turn while the solver reports an inaccurate solution (refused: a gain from
+#: an inaccurate LMI solution can destabilise, docs/model-notes.md M16): the defaults, then more iterations.
+RETRY_SETTINGS = {"CLARABEL": [{}, {"max_iter": 1000, "tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9}]}
 
 
 class SynthesisInfeasible(RuntimeError):
@@ -72,7 +76,8 @@ def synthesize(vertices_a, vertices_b, strip, state_scale, input_scale, objectiv
     Raises
     ------
     SynthesisInfeasible
-        The solver proves the problem infeasible or fails to solve it.
+        The solver proves the problem infeasible, fails, or reaches only an
+        inaccurate solution (after the retries of `RETRY_SETTINGS`).
     ValueError
         Bad arguments (strip not ordered, unknown objective).
     """
@@ -106,13 +111,20 @@ def synthesize(vertices_a, vertices_b, strip, state_scale, input_scale, objectiv
     else:
         problem = cp.Problem(cp.Minimize(0), constraints)
     region = f"strip [{left:g}, {right:g}] 1/s over {count} vertices"
-    try:
-        problem.solve(solver=solver)
-    except cp.error.SolverError as error:
-        raise SynthesisInfeasible(f"LMI solver {solver} failed on the {region}: {error}") from None
-    if problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or q.value is None:
+    status = None
+    for settings in RETRY_SETTINGS.get(solver, [{}]):
+        try:
+            with warnings.catch_warnings():  # an inaccurate status is handled below, not only warned about
+                warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+                problem.solve(solver=solver, **settings)
+        except cp.error.SolverError as error:
+            raise SynthesisInfeasible(f"LMI solver {solver} failed on the {region}: {error}") from None
+        status = problem.status if status is None else f"{problem.status} (re-solved)"
+        if problem.status != cp.OPTIMAL_INACCURATE:
+            break
+    if problem.status != cp.OPTIMAL or q.value is None:
         raise SynthesisInfeasible(f"LMI problem is {problem.status} for the {region}")
     k_scaled = r.value @ np.linalg.inv(q.value)
     gain = k_scaled * su[:, None] / sx[None, :]
     bound_value = float(np.linalg.norm(r.value, 2)) if objective == "feasibility" else float(bound.value)
-    return Synthesis(gain, (left, right), solver, problem.status, time.perf_counter() - started, bound_value)
+    return Synthesis(gain, (left, right), solver, status, time.perf_counter() - started, bound_value)

@@ -20,7 +20,7 @@ from swerve.vehicle import N_INPUTS, N_SATURATIONS, N_STATES, VehicleParams
 from swerve.vehicle.integrate import rk4_step_inplace
 from swerve.vehicle.state import PSI, Y
 
-from .actuators import ActuatorLimits, actuate, init_actuator
+from .actuators import ActuatorLimits, actuate, delay_command, init_actuator
 from .laws import Law, StaticGainLaw
 
 
@@ -64,10 +64,12 @@ def track(x_init, ref_states, ref_inputs, gain, limits, per_tick, dt, p, states,
     states, commands : ndarray, shape (T + 1, 8), (T, 3)
         Receive the run when they have those lengths; pass (1, 8) and (1, 3)
         arrays to record nothing.
-    actuator : ndarray, shape (4,)
+    actuator : ndarray, shape (4 + 3 d,)
         The actuator memory, [applied delta, tau_f, tau_r, previous steering
-        command], read at the start and written at the end, so that a long run
-        can be cut into blocks (`init_actuator`).
+        command, then a delay line of d commands], read at the start and
+        written as the run goes, so that a long run can be cut into blocks
+        (`init_actuator`). Each raw command goes through the delay line before
+        the actuator limits.
 
     Returns
     -------
@@ -96,6 +98,7 @@ def track(x_init, ref_states, ref_inputs, gain, limits, per_tick, dt, p, states,
                 for j in range(N_STATES):
                     acc += gain[i, j] * (x[j] - ref_states[k, j])
                 raw[i] = acc
+            delay_command(raw, actuator)
             if actuate(raw, x, previous_steer, per_tick * dt, limits, p, applied):
                 limit_hit = True
             previous_steer = applied[0]
@@ -119,11 +122,14 @@ def track(x_init, ref_states, ref_inputs, gain, limits, per_tick, dt, p, states,
 
 
 @numba.njit(cache=True, parallel=True)
-def track_batch(x_inits, ref_states, ref_inputs, gain, limits, per_tick, dt, p, status, limit_hit, final_error):
+def track_batch(
+    x_inits, ref_states, ref_inputs, gain, limits, per_tick, dt, p, delay_ticks, status, limit_hit, final_error
+):
     """`track` for many initial states in parallel, recording only the outcome.
 
     `x_inits` (N, 8) are the initial states; `ref_states`, `ref_inputs`, `gain`,
-    `limits`, `per_tick`, `dt` and `p` are as in `track`. The outcome of run n is
+    `limits`, `per_tick`, `dt` and `p` are as in `track`; every run has a
+    transport delay of `delay_ticks` control ticks. The outcome of run n is
     written to `status[n]`, `limit_hit[n]` and `final_error[n]` (arrays of N,
     N and (N, 8)).
     """
@@ -132,7 +138,7 @@ def track_batch(x_inits, ref_states, ref_inputs, gain, limits, per_tick, dt, p, 
         no_commands = np.empty((1, N_INPUTS))
         status[n], _, limit_hit[n], final_error[n] = track(
             x_inits[n], ref_states, ref_inputs, gain, limits, per_tick, dt, p, no_states, no_commands,
-            init_actuator(ref_inputs[0]),
+            init_actuator(ref_inputs[0], delay_ticks),
         )
 
 
@@ -245,12 +251,26 @@ def _ticks(control_dt, dt):
     return per_tick
 
 
+MAX_DELAY_S = 0.5
+
+
+def delay_ticks(delay_s, control_dt):
+    """The transport delay `delay_s` [s] in control ticks of `control_dt` [s]; it must be a whole number of them."""
+    delay_s = float(delay_s)
+    if not 0.0 <= delay_s <= MAX_DELAY_S:
+        raise ValueError(f"the actuator delay must lie in [0, {MAX_DELAY_S * 1e3:g}] ms, got {delay_s * 1e3:g} ms")
+    ticks = int(round(delay_s / control_dt))
+    if abs(ticks * control_dt - delay_s) > 1e-9:
+        raise ValueError(f"the delay {delay_s * 1e3:g} ms must be a whole number of control periods ({control_dt * 1e3:g} ms)")
+    return ticks
+
+
 def as_law(law_or_gain) -> Law:
     """`law_or_gain` as a `Law`: a `Law` as it is, a (3, 8) array K as the static gain law u = u0 + K dx."""
     return law_or_gain if isinstance(law_or_gain, Law) else StaticGainLaw(law_or_gain)
 
 
-def simulate_tracking(reference, law, initial_error, params: VehicleParams, limits=None, control_dt=None):
+def simulate_tracking(reference, law, initial_error, params: VehicleParams, limits=None, control_dt=None, delay_s=0.0):
     """One closed-loop run from x0(0) + initial_error (8,), recorded.
 
     Parameters
@@ -263,6 +283,9 @@ def simulate_tracking(reference, law, initial_error, params: VehicleParams, limi
         The plant (it may differ from the car the law was designed for).
     limits : ActuatorLimits, default ActuatorLimits(); ActuatorLimits.unlimited() for none
     control_dt : float, default the reference step [s]
+    delay_s : float
+        Transport delay between the law and the actuators [s], a whole number of
+        control periods, at most `MAX_DELAY_S`.
 
     Returns
     -------
@@ -271,13 +294,14 @@ def simulate_tracking(reference, law, initial_error, params: VehicleParams, limi
     limits = limits or ActuatorLimits()
     dt = reference.spec.dt_s
     per_tick = _ticks(control_dt or dt, dt)
+    ticks = delay_ticks(delay_s, per_tick * dt)
     initial = reference.states[0] + np.asarray(initial_error, dtype=np.float64)
     steps = reference.inputs.shape[0] - 1
     states = np.empty((steps + 1, N_STATES))
     commands = np.empty((steps, N_INPUTS))
     status, stop, hit, _ = run_law(
         initial, reference.states, reference.inputs, as_law(law), float(reference.t[0]), limits.as_array(),
-        per_tick, dt, params.kernel_array, states, commands, init_actuator(reference.inputs[0]),
+        per_tick, dt, params.kernel_array, states, commands, init_actuator(reference.inputs[0], ticks),
     )  # fmt: skip
     status = Status(int(status))
     stopped_at = stop * dt if status != Status.RAN else math.nan

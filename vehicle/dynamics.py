@@ -93,7 +93,7 @@ def _unsaturated(ax, x, u, p, sigma_nf, sigma_nr, use_sigma, h):
 
 @numba.njit(cache=True)
 def _saturate(h, p, sigma):
-    """sigma(h) of eq. 12: logistic loads, friction-circle forces."""
+    """sigma(h) of eq. 12: smoothly clamped loads, friction-circle forces."""
     bound = 0.5 * p[_M] * p[_G]
     sigma[0] = saturated_load(h[0], bound)
     sigma[1] = saturated_load(h[1], bound)
@@ -125,22 +125,36 @@ def _assemble(x, u, sigma, p, xdot):
 
 
 @numba.njit(cache=True)
-def _evaluate(x, u, p, ax_guess, xdot, h, sigma):
-    """Solve the algebraic loop and write x', h, sigma. Returns (a_x, iterations).
+def _body_acceleration(ax, x, u, p, xdot, h, sigma):
+    """One pass of the loop: the loads at `ax`, the forces, x'; returns the a_x that x' implies."""
+    sigma[0], sigma[1] = _unsaturated(ax, x, u, p, 0.0, 0.0, False, h)
+    # sigma(h) of eq. 12 with the loads just saturated (as `_saturate`, without redoing them)
+    sigma[2], sigma[4] = friction_circle(h[2], h[4], p[_MU] * sigma[0])
+    sigma[3], sigma[5] = friction_circle(h[3], h[5], p[_MU] * sigma[1])
+    _assemble(x, u, sigma, p, xdot)
+    return xdot[0] - x[2] * x[1]
 
+
+@numba.njit(cache=True)
+def _evaluate(x, u, p, ax_guess, xdot, h, sigma):
+    """Solve the algebraic loop a_x = F(a_x) and write x', h, sigma. Returns (a_x, iterations).
+
+    A plain fixed-point pass, then secant steps on F(a) - a: the plain
+    iteration contracts by about (h / L)|dF_xr/dN - dF_xf/dN|, close to 1 with
+    mu near 2 and both wheels at their grip (one spinning, one locked), where
+    the secant still converges in a few passes (docs/model-notes.md M6).
     iterations == AX_MAX_ITERATIONS + 1 flags a loop that did not converge.
     """
     ax = ax_guess
+    previous, previous_residual = 0.0, 0.0
     for iteration in range(1, AX_MAX_ITERATIONS + 1):
-        sigma[0], sigma[1] = _unsaturated(ax, x, u, p, 0.0, 0.0, False, h)
-        # sigma(h) of eq. 12 with the loads just saturated (as `_saturate`, without redoing them)
-        sigma[2], sigma[4] = friction_circle(h[2], h[4], p[_MU] * sigma[0])
-        sigma[3], sigma[5] = friction_circle(h[3], h[5], p[_MU] * sigma[1])
-        _assemble(x, u, sigma, p, xdot)
-        ax_new = xdot[0] - x[2] * x[1]
-        if abs(ax_new - ax) < AX_TOLERANCE:
-            return ax_new, iteration
-        ax = ax_new
+        implied = _body_acceleration(ax, x, u, p, xdot, h, sigma)
+        residual = implied - ax
+        if abs(residual) < AX_TOLERANCE:
+            return implied, iteration
+        slope = (residual - previous_residual) / (ax - previous) if iteration > 1 and ax != previous else 0.0
+        previous, previous_residual = ax, residual
+        ax = ax - residual / slope if abs(slope) > 1e-6 else implied
     return ax, AX_MAX_ITERATIONS + 1
 
 

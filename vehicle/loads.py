@@ -16,8 +16,8 @@ f_r N per tire, so the balance is linear in the loads and
     N_r = m g / 2 - N_f
 
 with s = tanh(v / v_s) the rolling-resistance switch. These are the saturation
-inputs h_1, h_2 of eq. 13; the loads the tires feel are their logistic
-saturations in [0, m g / 2] (docs/model-notes.md M4).
+inputs h_1, h_2 of eq. 13; the loads the tires feel are their smooth
+saturations in [0, m g / 2] (`saturated_load`, docs/model-notes.md M4).
 """
 
 from __future__ import annotations
@@ -26,7 +26,6 @@ import math
 
 import numba
 
-from .tire import logistic
 
 
 @numba.njit(cache=True)
@@ -62,7 +61,27 @@ def unsaturated_loads(ax, f_aero, delta, rolling_switch, mass, g, lf, lr, cg_hei
     return n_front, 0.5 * mass * g - n_front
 
 
+#: Width of the load saturation's corners, as a fraction of its bound (docs/model-notes.md M4).
+LOAD_CORNER_FRACTION = 0.01
+
+
+@numba.njit(cache=True)
+def _softplus(z):
+    """log(1 + e^z), without overflow."""
+    return max(z, 0.0) + math.log1p(math.exp(-abs(z)))
+
+
 @numba.njit(cache=True)
 def saturated_load(n_hat, load_bound):
-    """The tire's load [N]: `n_hat` = N^ [N] through the logistic between 0 and `load_bound` = m g / 2 [N] (eq. 8)."""
-    return logistic(n_hat, load_bound, 0.0)
+    """The tire's load [N]: `n_hat` = N^ [N] bounded smoothly to [0, `load_bound` = m g / 2] [N] (eq. 8).
+
+    The paper's logistic is not the identity inside its range (+0.33 % on the
+    static rear load, +17 % at -1 g, 819 N on a lifted tire). This smooth
+    clamp, w softplus(N^/w) - w softplus((N^ - B)/w) with w = 1 % of B, is the
+    identity to within w e^(-d/w) at a distance d from either bound (below
+    1e-6 N for any load more than 19 w = 0.19 B from them), monotone, C-infinity
+    and bounded by (0, B): the same static saturation of h in the LFT form,
+    with slope 1 inside (docs/model-notes.md M4).
+    """
+    width = LOAD_CORNER_FRACTION * load_bound
+    return width * (_softplus(n_hat / width) - _softplus((n_hat - load_bound) / width))

@@ -8,7 +8,17 @@ import sys
 import time
 from pathlib import Path
 
-from .common import EXIT_OK, add_maneuver_options, design_from_args, fresh_folder, output_file, positive
+from .common import (
+    EXIT_INTERNAL,
+    EXIT_OK,
+    add_maneuver_options,
+    add_plant_options,
+    design_from_args,
+    fresh_folder,
+    output_file,
+    plant_from_args,
+    positive,
+)
 
 
 def add_commands(commands) -> None:
@@ -20,6 +30,7 @@ def add_commands(commands) -> None:
     maneuver.add_argument("--du0", type=float, default=0.3, help="initial lateral speed error [m/s] (0.3)")
     maneuver.add_argument("--controller", choices=("lpv", "open-loop"), default="lpv", help="lpv or open-loop (lpv)")
     maneuver.add_argument("--out", type=Path, help="output folder (a fresh one under ./runs/)")
+    add_plant_options(maneuver)
     maneuver.set_defaults(handler=run_maneuver)
 
     synth = commands.add_parser("synth", help="synthesize the LPV gain and print the verification report")
@@ -34,6 +45,7 @@ def add_commands(commands) -> None:
     roa.add_argument("--range", type=positive(float), default=4.0, help="grid spans [-M, M] m/s (4)")
     roa.add_argument("--out", type=Path, help="output folder for roa.csv and roa.png (a fresh one under ./runs/)")
     roa.add_argument("--json", type=output_file, help="write the summary as JSON")
+    add_plant_options(roa)
     roa.set_defaults(handler=run_roa)
 
     figures = commands.add_parser("figures", help="the paper's result figures as PNG")
@@ -45,34 +57,54 @@ def add_commands(commands) -> None:
 
 
 def print_synth(report):
-    eig = report["eigenvalues"]
     case = report["paper_case"]
     m = report["maneuver"]
     d = report["design"]
+    torque = report["torque"]
     lines = [
         f"maneuver     {m['speed_kmh']:g} km/h, {m['offset_m']:g} m {m['side']}",
         f"design       {d['model']} model, strip [{d['strip'][0]:g}, {d['strip'][1]:g}] 1/s, {d['objective']}, "
-        f"K_sigma {d['sector']}",
+        f"K_sigma {d['sector']}, inputs {', '.join(report['design_inputs'])}",
+        f"cars         {len(report['plants'])}: {'; '.join(report['plants'])}",
         f"polytope     {report['vertices']} vertices over {len(report['parameters'])} parameters:",
     ]
     for p in report["parameters"]:
         score = "mandated" if p["score"] is None else f"score {p['score']:.3f}"
         lines.append(f"               {p['entry']:<20} [{p['lower']:+.4g}, {p['upper']:+.4g}]  {score}")
+    poles = report["vertex_poles"]
     lines += [
         f"solver       {report['solver']} ({report['status']}), {report['solve_time_s']:.2f} s"
         + (" [from cache]" if report["from_cache"] else ""),
-        f"vertices     closed-loop Re in [{eig['vertex_real_min']:.3f}, {eig['vertex_real_max']:.3f}]"
-        f" -> {'inside' if eig['vertices_in_strip'] else 'OUTSIDE'} the strip",
-        f"trajectory   worst Re of A~(t)+B~(t)K on the full model: {eig['trajectory_worst_real']:+.3f} 1/s"
-        f" at t = {eig['trajectory_worst_time_s']:.2f} s",
+        f"vertices     closed-loop Re in [{poles['real_min']:.3f}, {poles['real_max']:.3f}]"
+        f" -> {'inside' if poles['in_strip'] else 'OUTSIDE'} the strip",
+        f"gain         ||K||_2 = {report['gain_norm']:.4g} (mixed units), scaled bound {report['gain_bound_scaled']:.4g}",
+        f"torque       net part {torque['net_gain_norm']:.4g}, opposed (front against rear) {torque['opposed_gain_norm']:.3g}"
+        + (f"; split {torque['front_share']:.2f} front" if torque["front_share"] is not None else "; independent axles"),
     ]
+    verification = report["verification"]
+    limits = verification["thresholds"]
     lines.append(
-        f"             time-varying linear closed loop from the paper's error: |dx(T)|/|dx(0)| = "
-        f"10^{eig['linear_tv_log10_growth']:+.1f}"
+        f"verification {'PASSED' if verification['passed'] else 'FAILED'}: per car, the worst-direction growth "
+        f"of the time-varying linear loop (<= 10^{limits['worst_direction_max_log10']:g}, peak <= "
+        f"{limits['transient_peak_max']:g}), the frozen-time worst Re (<= {limits['frozen_max_real']:g} 1/s), the paper case"
     )
-    if "trajectory_worst_real_slow" in eig:
-        lines.append(f"             (slow dynamics, wheel spin eliminated: {eig['trajectory_worst_real_slow']:+.3f} 1/s)")
-    lines.append(f"gain         ||K||_2 = {report['gain_norm']:.4g} (mixed units), scaled bound {report['gain_bound_scaled']:.4g}")
+    for car in verification["cars"]:
+        lin, run = car["linear"], car["nonlinear"]
+        after = run["max_lateral_error_after_2s_m"]
+        lines.append(
+            f"  {car['plant']:<30} 10^{lin['worst_log10']:+.2f} (peak 10^{lin['peak_log10']:+.2f}), "
+            f"Re {lin['frozen_worst_real']:+.3f}, paper case {run['status']}"
+            + (f" {after * 100:.2f} cm" if after is not None else "")
+        )
+    delayed = verification["delayed"]
+    after = delayed["max_lateral_error_after_2s_m"]
+    lines.append(
+        f"  {'nominal, ' + format(delayed['delay_s'] * 1e3, 'g') + ' ms delay':<30} paper case {delayed['status']}"
+        + (f" {after * 100:.2f} cm" if after is not None else "")
+        + ("" if delayed["converged"] else " (not converged)")
+    )
+    for failure in verification["failed"]:
+        lines.append(f"  FAILED: {failure}")
     if case["status"] == "ran":
         lines.append(
             f"paper case   dv0 = du0 = 0.3 m/s: max |y_L| after 2 s = {case['max_lateral_error_after_2s_m'] * 100:.2f} cm,"
@@ -94,7 +126,7 @@ def run_synth(args):
     if args.export:
         np.savez(args.export, **design.arrays)
         print(f"wrote {args.export}")
-    return EXIT_OK
+    return EXIT_OK if design.verified else EXIT_INTERNAL
 
 
 def run_roa(args):
@@ -106,17 +138,19 @@ def run_roa(args):
 
     folder = fresh_folder(args.out, "roa")
     design = design_from_args(args)
+    plant, delay_s, plant_record = plant_from_args(args, VehicleParams())
     with tqdm(total=args.grid**2, unit="run", desc="region of attraction", file=sys.stderr) as bar:
         roa = region_of_attraction(
             design.reference,
             design.K,
-            VehicleParams(),
+            plant,
             grid=args.grid,
             range_mps=args.range,
             progress=lambda done, total: bar.update(done - bar.n),
+            delay_s=delay_s,
         )
-    summary = {"design": args.design, **roa.summary()}
-    write_csv(roa, folder / "roa.csv")
+    summary = {"design": args.design, **plant_record, **roa.summary()}
+    write_csv(roa, folder / "roa.csv", plant_record)
     roa_figure(roa, folder / "roa.png")
     print(
         f"region of attraction: {summary['converged_fraction']:.1%} of {summary['grid_points']} converged, "
@@ -149,7 +183,7 @@ def run_figures(args):
     ]
     poles = np.linalg.eigvals(design.arrays["A_vertices"] + design.arrays["B_vertices"] @ design.arrays["K_design"])
     worst = (design.arrays["t"], design.arrays["trajectory_worst_real"])
-    written.append(figures.lmi_region_figure(poles, design.options.strip, worst, folder / "lmi_region.png"))
+    written.append(figures.lmi_region_figure(poles, design.report["strip"], worst, folder / "lmi_region.png"))
     roa = region_of_attraction(reference, design.K, params, grid=args.grid, range_mps=args.range)
     written.append(figures.roa_figure(roa, folder / "roa.png"))
     run = simulate_tracking(reference, design.K, PAPER_CASE_ERROR, params)
@@ -170,15 +204,16 @@ def run_maneuver(args):
     folder = fresh_folder(args.out, "maneuver")
     started = time.perf_counter()
     design = design_from_args(args)
-    params = VehicleParams()
+    plant, delay_s, plant_record = plant_from_args(args, VehicleParams())
     gain = design.K if args.controller == "lpv" else np.zeros_like(design.K)
     initial = np.zeros(8)
     initial[:2] = args.dv0, args.du0
-    run = simulate_tracking(design.reference, gain, initial, params)
+    run = simulate_tracking(design.reference, gain, initial, plant, delay_s=delay_s)
     summary = {
         "scenario": "paper-maneuver (vehicle model only, no traffic engine)",
         "controller": args.controller,
         "design": args.design,
+        **plant_record,
         "maneuver": design.report["maneuver"],
         "initial_error": {"dv0_mps": args.dv0, "du0_mps": args.du0},
         **run.summary(settle_s=2.0),

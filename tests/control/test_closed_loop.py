@@ -1,6 +1,7 @@
 """The LPV feedback on the nonlinear model: the paper's case, invariance, negative controls, limits."""
 
 import numpy as np
+import pytest
 
 from swerve.control.design import PAPER_CASE_ERROR
 from swerve.control.actuators import ActuatorLimits
@@ -16,15 +17,39 @@ def _within_limits(commands, limits, tick_s):
 
 
 def test_time_varying_closed_loop_is_stable_along_the_reference(default_design):
-    from swerve.control.design import _linear_time_varying_growth
+    from swerve.control.verify import transition_growth
 
-    eig = default_design.report["eigenvalues"]
-    assert eig["trajectory_worst_real"] < default_design.options.strip[1] * 0.9
-    # Simulated, not only frozen-time: the error decays by at least e^-1 per second over 6 s.
-    assert eig["linear_tv_log10_growth"] < -6 * np.log10(np.e) * 0.9
+    nominal = default_design.report["verification"]["cars"][0]["linear"]
+    assert nominal["frozen_worst_real"] < default_design.options.strip[1] * 0.9
+    # Simulated, not only frozen-time, and in the worst initial direction: every error
+    # decays by at least e^-0.9 per second over the 6 s reference.
+    assert nominal["worst_log10"] < -6 * np.log10(np.e) * 0.9
+    assert nominal["paper_direction_log10"] <= nominal["worst_log10"] + 1e-9
     # Negative control: without feedback the position errors do not decay at all.
     arrays = default_design.arrays
-    assert _linear_time_varying_growth(arrays["t"], arrays["A_traj"]) > -0.1
+    assert transition_growth(arrays["t"], arrays["A_traj"])["worst_log10"] > -0.1
+
+
+def test_transition_growth_of_a_known_non_normal_system():
+    # In the scaled units M_s = [[-1, k], [0, -1]] (states 0, 1) has Phi = e^-t [[1, k t], [0, 1]],
+    # whose largest singular value is e^-t (k t / 2 + sqrt(1 + (k t / 2)^2)); other states decay at -3.
+    from swerve.control.polytope import TYPICAL_STATE
+    from swerve.control.verify import transition_growth
+
+    k, t = 8.0, np.linspace(0.0, 6.0, 601)
+    scaled = np.diag([-1.0, -1.0, -3.0, -3.0, -3.0, -3.0, -3.0, -3.0])
+    scaled[0, 1] = k
+    physical = TYPICAL_STATE[:, None] * scaled / TYPICAL_STATE[None, :]
+    growth = transition_growth(t, np.repeat(physical[None], t.size, axis=0))
+
+    def sigma(time):
+        half = k * time / 2
+        return np.exp(-time) * (half + np.sqrt(1 + half**2))
+
+    assert growth["worst_log10"] == pytest.approx(np.log10(sigma(6.0)), abs=1e-9)
+    peak = t[np.argmax(sigma(t))]
+    assert growth["peak_time_s"] == pytest.approx(peak, abs=0.011)
+    assert growth["peak_log10"] == pytest.approx(np.log10(sigma(t).max()), abs=1e-9)
 
 
 def test_zero_initial_error_stays_exactly_on_the_reference(default_design, params):

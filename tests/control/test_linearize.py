@@ -51,11 +51,13 @@ def test_slopes_are_those_of_the_saturations(linearization, paper_reference, par
     slopes = linearization.slopes
     assert np.all(slopes > 0.0) and np.all(slopes <= 1.0 + 1e-9)
     index = np.round(linearization.t / paper_reference.spec.dt_s).astype(int)
-    # Loads: the logistic between 0 and B = mg/2 is B / (1 + e) with e = exp(-4 (N - B/2) / B),
-    # whose derivative is 4 e / (1 + e)^2.
+    # Loads: the smooth clamp w softplus(N/w) - w softplus((N - B)/w), B = mg/2, w = B/100, has
+    # the slope s(N/w) - s((N - B)/w) with s the standard logistic 1 / (1 + e^-z).
     bound = params.mass * params.g / 2
-    e = np.exp(-4.0 * (paper_reference.h[index, :2] - bound / 2) / bound)
-    np.testing.assert_allclose(slopes[:, :2], 4 * e / (1 + e) ** 2, rtol=1e-6)
+    width = bound / 100
+    loads = paper_reference.h[index, :2]
+    expected = 1 / (1 + np.exp(-loads / width)) - 1 / (1 + np.exp(-(loads - bound) / width))
+    np.testing.assert_allclose(slopes[:, :2], expected, rtol=1e-6)
     # Lateral forces (longitudinal ones are ~0 on the reference): the radial saturation
     # b tanh(|F|/b) has slope 1 - tanh^2(|F^|/b) along the force, b = mu N.
     grip = params.mu * paper_reference.sigma[index, :2]
