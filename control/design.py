@@ -193,7 +193,7 @@ def plant_family(params: VehicleParams, options: DesignOptions) -> list[tuple[st
 
 
 def torque_components(gain, params: VehicleParams) -> dict:
-    """Split the torque rows of K (3, n) along the static-load distribution (`torque_split`) and across it.
+    """Split the torque rows of `gain` K (3, n) along the static-load distribution (`torque_split`) and across it.
 
     The net part moves the car; the opposed part (front against rear, same
     net torque) barely does (docs/model-notes.md M20). Returns the 2-norms of both.

@@ -44,9 +44,19 @@ def test_synth_exports_what_is_needed_to_check_the_claims(tmp_path, capsys):
         assert data["A_vertices"].shape[0] == 256
         assert data["A_traj"].shape[1:] == (8, 8) and data["B_traj"].shape[1:] == (8, 3)
         worst = np.linalg.eigvals(data["A_traj"] + data["B_traj"] @ data["K"]).real.max()
+        torques = data["K"][1:]
     stored = json.loads(report.read_text())
-    assert worst == pytest.approx(stored["eigenvalues"]["trajectory_worst_real"], rel=1e-9)
-    assert "inside the strip" in capsys.readouterr().out
+    assert worst == pytest.approx(stored["verification"]["cars"][0]["linear"]["frozen_worst_real"], rel=1e-9)
+    # The net-torque design has no front-against-rear component: the torque rows are proportional.
+    assert np.linalg.matrix_rank(torques, tol=1e-9 * np.abs(torques).max()) == 1
+    assert stored["verification"]["passed"]
+    out = capsys.readouterr().out
+    assert "inside the strip" in out and "verification PASSED" in out
+
+
+def test_synth_of_the_paper_as_printed_reports_its_infeasibility(capsys):
+    assert main(["synth", "--design", "paper-as-printed"]) == 3
+    assert "infeasible" in capsys.readouterr().err
 
 
 def test_roa_writes_csv_png_and_json(tmp_path):
