@@ -99,7 +99,7 @@ class DesignOptions:
             raise ValueError(f"verify_delay_s must lie in [0, 0.5] s, got {self.verify_delay_s!r}")
 
 
-CRUISE_VERIFY_S = 6.0  # [s] the straight reference's length: as long as a maneuver, for the same checks
+CRUISE_REFERENCE_S = 6.0  # [s] the straight reference's length: as long as a maneuver, for the same checks
 _NOMINAL_CAR = {"mu_scale": (1.0, 1.0), "mass_scale": (1.0, 1.0), "inertia_scale": (1.0, 1.0)}
 ROBUST_DESIGN = DesignOptions()
 NOMINAL_DESIGN = DesignOptions(**_NOMINAL_CAR)
@@ -395,7 +395,7 @@ def design_for_cruise(
     reads and writes the disk cache. No paper's-case run is made.
     """
     params = params or VehicleParams()
-    reference = straight_reference(speed_mps, params, duration_s=CRUISE_VERIFY_S, dt_s=dt_s)
+    reference = straight_reference(speed_mps, params, duration_s=CRUISE_REFERENCE_S, dt_s=dt_s)
     return design_on_reference(reference, params, options, None, use_cache, check_paper_case=False)
 
 

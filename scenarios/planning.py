@@ -25,6 +25,7 @@ import numpy as np
 from swerve.control.actuators import ActuatorLimits
 from swerve.control.controllers import Controller
 from swerve.control.controllers.lpv import LpvController
+from swerve.control.design import CRUISE_REFERENCE_S
 from swerve.control.laws import StaticGainLaw
 from swerve.control.reference import ManeuverSpec, cruise_inputs, reference_maneuver, straight_reference
 from swerve.vehicle import VehicleParams
@@ -35,7 +36,6 @@ from .geometry import Body, front_x, lane_centre, lane_of
 from .spec import EGO_START_X_M, ScenarioSpec
 
 CRUISE_HORIZON_S = 3.0  # a cruise plan is renewed before it runs out
-CRUISE_DESIGN_S = 2.0  # length of the straight reference a cruise gain is designed on
 SLOWEST_CRUISE_DESIGN_MPS = 5.0  # below this the cruise gain of 5 m/s is used (a stopped car)
 SIDES = {"left": 1, "right": -1}
 
@@ -145,7 +145,7 @@ class Planner:
         key = self._cruise_key(speed_mps)
         if key not in self._cruise_laws:
             design_speed = max(key, SLOWEST_CRUISE_DESIGN_MPS)
-            reference = straight_reference(design_speed, self.params, duration_s=CRUISE_DESIGN_S, dt_s=self.dt_s)
+            reference = straight_reference(design_speed, self.params, duration_s=CRUISE_REFERENCE_S, dt_s=self.dt_s)
             self._cruise_laws[key] = self.nominal.design(reference, self.params)
 
     def new_ego(self) -> EgoModel:

@@ -5,6 +5,7 @@ from __future__ import annotations
 from swerve.vehicle import VehicleParams
 
 from ..design import DEFAULT_DESIGN, DesignOptions, design_on_reference
+from ..synthesis import SynthesisInfeasible
 from ..laws import StaticGainLaw
 from ..reference import Reference
 from .base import Controller
@@ -19,4 +20,18 @@ class LpvController(Controller):
         self.options = options
 
     def design(self, reference: Reference, params: VehicleParams) -> StaticGainLaw:
-        return StaticGainLaw(design_on_reference(reference, params, self.options, check_paper_case=False).K)
+        """The verified gain along `reference` for the car `params`.
+
+        Raises
+        ------
+        SynthesisInfeasible
+            No gain, or one that fails a check of `swerve.control.verify`:
+            it never drives a car.
+        """
+        design = design_on_reference(reference, params, self.options, check_paper_case=False)
+        if not design.verified:
+            failed = "; ".join(design.report["verification"]["failed"])
+            raise SynthesisInfeasible(
+                f"the LPV gain for the {reference.kind} reference at {reference.spec.speed_kmh:.1f} km/h fails verification: {failed}"
+            )
+        return StaticGainLaw(design.K)

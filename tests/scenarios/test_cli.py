@@ -19,10 +19,19 @@ from swerve.cli import main
         (["roa", "--grid", "0"], "--grid"),
         (["synth", "--json", "/no/such/folder/report.json"], "does not exist"),
         (["fly"], "invalid choice"),
+        (["roa", "--plant-mu", "0"], "--plant-mu"),
+        (["roa", "--plant-mu", "2.5"], "--plant-mu"),
+        (["maneuver", "--plant-mu", "nan"], "--plant-mu"),
+        (["roa", "--plant-mass-scale", "-1"], "--plant-mass-scale"),
+        (["maneuver", "--plant-mass-scale", "inf"], "--plant-mass-scale"),
+        (["roa", "--delay-ms", "600"], "--delay-ms"),
+        (["roa", "--delay-ms", "-5"], "--delay-ms"),
+        (["maneuver", "--delay-ms", "nan"], "--delay-ms"),
+        (["maneuver", "--delay-ms", "0.5", "--out", "{tmp}"], "whole number of control periods"),
     ],
 )
-def test_bad_input_exits_2_with_one_line(argv, fragment, capsys):
-    assert main(argv) == 2
+def test_bad_input_exits_2_with_one_line(argv, fragment, capsys, tmp_path):
+    assert main([arg.replace("{tmp}", str(tmp_path)) for arg in argv]) == 2
     err = capsys.readouterr().err.strip()
     assert fragment in err
     assert len(err.splitlines()) == 1

@@ -121,3 +121,38 @@ def test_rolling_resistance_at_the_hub_enters_the_balance_about_the_rear_contact
     # Small (0.2 % of the static front load in force), but the balance could tell if it were missing.
     rolling_moment = 2 * params.wheel_radius * rolling * (front * math.cos(steer) + rear)
     assert rolling_moment > 1e6 * _moment_tolerance(params)
+
+
+def test_the_load_saturation_is_the_identity_inside_its_range(params):
+    # Inside [0, B] (B = m g / 2) the tire must feel the load the balances give: at rest and under a
+    # full-grip stop (a_x = -mu g, the rear tire at N_r = m (g l_f + mu g h) / (2 L) - not near a
+    # bound for this car), to a millinewton.
+    from swerve.vehicle.loads import saturated_load
+
+    bound = params.load_bound
+    front, rear = _static_split(params)
+    hard_stop_rear = params.mass * params.g * (params.lf - params.mu * params.cg_height) / (2 * params.wheelbase)
+    assert 0.1 * bound < hard_stop_rear < bound
+    for load in (front, rear, hard_stop_rear, bound - hard_stop_rear):
+        assert saturated_load(load, bound) == pytest.approx(load, abs=1e-3)
+    # Outside it saturates: a lifted tire carries almost nothing, none carries more than B.
+    assert 0.0 < saturated_load(0.0, bound) < 0.01 * bound
+    assert saturated_load(-0.3 * bound, bound) < 1e-6 * bound
+    assert bound - 0.01 * bound < saturated_load(bound, bound) < bound
+    assert saturated_load(2.0 * bound, bound) == pytest.approx(bound, rel=1e-12)
+
+
+def test_load_transfer_converges_at_mu_2_with_a_spinning_front_and_a_locked_rear():
+    # The plain fixed point contracts by about 2 mu h / L = 0.83 here and needed more than 60 passes;
+    # whatever the iteration, the result must satisfy the balance about the rear contact (above).
+    p = VehicleParams(mu=2.0, rolling_coeff=0.0)
+    state = free_rolling_state(25.0, p)
+    state[3] *= 1.5  # front wheel spinning
+    state[4] = 0.0  # rear wheel locked
+    terms = lft_terms(state, np.array([0.02, 2000.0, -2000.0]), p)
+    ax = terms["xdot"][0] - state[2] * state[1]
+    moment = 2 * terms["h"][0] * p.wheelbase - p.mass * p.g * p.lr + p.cg_height * (p.mass * ax + _drag(p, state[0]))
+    assert abs(moment) < _moment_tolerance(p)
+    # Both tires at their grip, in opposite directions: front pulls, rear drags.
+    assert terms["sigma"][2] > 0.9 * p.mu * terms["sigma"][0]
+    assert terms["sigma"][3] < -0.9 * p.mu * terms["sigma"][1]
