@@ -17,12 +17,12 @@ rolling-resistance switch tanh(v / v_s), equal to 1 above walking pace. A brakin
 (negative) torque acts against the wheel's spin (`wheel_torque`), identical to the
 paper's signed torque while the wheel rolls.
 
-The loop is closed by a scalar fixed point on the body acceleration a_x = v' - r u
+The loop is closed by a scalar equation in the body acceleration a_x = v' - r u
 (docs/model-notes.md M6): given a_x the loads follow in closed form (vehicle.loads), then
-the forces, then a new a_x. Its contraction factor is about (h / L)|dF_xr/dN - dF_xf/dN|,
-below 0.5 for mu <= 1, so the iteration stops when |a_x change| < 1e-10 m/s^2,
-along a smooth reference after 1-3 iterations warm-started and 2-4 cold (more
-in hard closed-loop transients, docs/model-notes.md M6); at most 60 are made.
+the forces, then a new a_x. The fixed point contracts by about (h / L)|dF_xr/dN - dF_xf/dN|,
+below 0.5 for mu <= 1 but up to 0.83 at mu = 2; the loop takes plain passes, then secant
+steps, and stops when |a_x change| < 1e-10 m/s^2, along a smooth reference after 1-3
+passes warm-started and 2-4 cold (more in hard closed-loop transients); at most 60 are made.
 """
 
 from __future__ import annotations
@@ -44,6 +44,7 @@ _M, _IZZ, _LF, _LR, _H, _RE, _IW, _CK, _CA, _MU, _FR, _CDA, _RHO, _G, _VFLOOR, _
 
 AX_TOLERANCE = 1e-10  # [m/s^2]
 AX_MAX_ITERATIONS = 60
+PLAIN_PASSES = 8  # fixed-point passes before the loop turns to secant steps (`_evaluate`)
 
 
 @numba.njit(cache=True)
@@ -125,7 +126,7 @@ def _assemble(x, u, sigma, p, xdot):
 
 
 @numba.njit(cache=True)
-def _body_acceleration(ax, x, u, p, xdot, h, sigma):
+def _pass(ax, x, u, p, xdot, h, sigma):
     """One pass of the loop: the loads at `ax`, the forces, x'; returns the a_x that x' implies."""
     sigma[0], sigma[1] = _unsaturated(ax, x, u, p, 0.0, 0.0, False, h)
     # sigma(h) of eq. 12 with the loads just saturated (as `_saturate`, without redoing them)
@@ -136,25 +137,42 @@ def _body_acceleration(ax, x, u, p, xdot, h, sigma):
 
 
 @numba.njit(cache=True)
-def _evaluate(x, u, p, ax_guess, xdot, h, sigma):
-    """Solve the algebraic loop a_x = F(a_x) and write x', h, sigma. Returns (a_x, iterations).
-
-    A plain fixed-point pass, then secant steps on F(a) - a: the plain
-    iteration contracts by about (h / L)|dF_xr/dN - dF_xf/dN|, close to 1 with
-    mu near 2 and both wheels at their grip (one spinning, one locked), where
-    the secant still converges in a few passes (docs/model-notes.md M6).
-    iterations == AX_MAX_ITERATIONS + 1 flags a loop that did not converge.
-    """
-    ax = ax_guess
-    previous, previous_residual = 0.0, 0.0
-    for iteration in range(1, AX_MAX_ITERATIONS + 1):
-        implied = _body_acceleration(ax, x, u, p, xdot, h, sigma)
+def _secant(x, u, p, ax, previous, previous_residual, passes, xdot, h, sigma):
+    """Secant steps on F(a) - a from two points, after `passes` plain passes (`_evaluate`)."""
+    for iteration in range(passes + 1, AX_MAX_ITERATIONS + 1):
+        implied = _pass(ax, x, u, p, xdot, h, sigma)
         residual = implied - ax
         if abs(residual) < AX_TOLERANCE:
             return implied, iteration
-        slope = (residual - previous_residual) / (ax - previous) if iteration > 1 and ax != previous else 0.0
+        slope = (residual - previous_residual) / (ax - previous) if ax != previous else 0.0
         previous, previous_residual = ax, residual
         ax = ax - residual / slope if abs(slope) > 1e-6 else implied
+    return ax, AX_MAX_ITERATIONS + 1
+
+
+@numba.njit(cache=True)
+def _evaluate(x, u, p, ax_guess, xdot, h, sigma):
+    """Solve the algebraic loop a_x = F(a_x) and write x', h, sigma. Returns (a_x, iterations).
+
+    Up to PLAIN_PASSES fixed-point passes, then secant steps on F(a) - a: the
+    plain iteration contracts by about (h / L)|dF_xr/dN - dF_xf/dN|, tiny on a
+    smooth run (1-3 passes) but close to 1 with mu near 2 and both wheels at
+    their grip (one spinning, one locked), where the secant still converges in
+    a few steps (docs/model-notes.md M6). iterations == AX_MAX_ITERATIONS + 1
+    flags a loop that did not converge.
+    """
+    ax = ax_guess
+    for iteration in range(1, PLAIN_PASSES + 1):
+        sigma[0], sigma[1] = _unsaturated(ax, x, u, p, 0.0, 0.0, False, h)
+        sigma[2], sigma[4] = friction_circle(h[2], h[4], p[_MU] * sigma[0])
+        sigma[3], sigma[5] = friction_circle(h[3], h[5], p[_MU] * sigma[1])
+        _assemble(x, u, sigma, p, xdot)
+        ax_new = xdot[0] - x[2] * x[1]
+        if abs(ax_new - ax) < AX_TOLERANCE:
+            return ax_new, iteration
+        if iteration == PLAIN_PASSES:
+            return _secant(x, u, p, ax_new, ax, ax_new - ax, PLAIN_PASSES, xdot, h, sigma)
+        ax = ax_new
     return ax, AX_MAX_ITERATIONS + 1
 
 

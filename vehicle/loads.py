@@ -62,7 +62,8 @@ def unsaturated_loads(ax, f_aero, delta, rolling_switch, mass, g, lf, lr, cg_hei
 
 
 #: Width of the load saturation's corners, as a fraction of its bound (docs/model-notes.md M4).
-LOAD_CORNER_FRACTION = 0.01
+LOAD_CORNER_FRACTION = 0.005
+_IDENTITY_DEPTH = 40.0  # [corner widths] e^-40 = 4e-18
 
 
 @numba.njit(cache=True)
@@ -77,11 +78,14 @@ def saturated_load(n_hat, load_bound):
 
     The paper's logistic is not the identity inside its range (+0.33 % on the
     static rear load, +17 % at -1 g, 819 N on a lifted tire). This smooth
-    clamp, w softplus(N^/w) - w softplus((N^ - B)/w) with w = 1 % of B, is the
-    identity to within w e^(-d/w) at a distance d from either bound (below
-    1e-6 N for any load more than 19 w = 0.19 B from them), monotone, C-infinity
-    and bounded by (0, B): the same static saturation of h in the LFT form,
-    with slope 1 inside (docs/model-notes.md M4).
+    clamp, w softplus(N^/w) - w softplus((N^ - B)/w) with w = 0.5 % of B, is
+    the identity to within w e^(-d/w) at a distance d from either bound (below
+    a millinewton from d = 0.05 B, below the last bit from d = 40 w = 0.2 B,
+    where N^ is returned as it is), monotone, C-infinity and bounded by (0, B):
+    the same static saturation of h in the LFT form, with slope 1 inside
+    (docs/model-notes.md M4).
     """
     width = LOAD_CORNER_FRACTION * load_bound
+    if _IDENTITY_DEPTH * width < n_hat < load_bound - _IDENTITY_DEPTH * width:
+        return n_hat  # the two corrections, w e^(-d/w) < 1e-16 w, are below the load's last bit
     return width * (_softplus(n_hat / width) - _softplus((n_hat - load_bound) / width))

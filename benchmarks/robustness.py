@@ -1,0 +1,67 @@
+"""The README's robustness table (run by hand): each design on cars it was not designed for.
+
+    python benchmarks/robustness.py [--grid 33] [--range 4]
+
+For every named design (`swerve.control.design.DESIGNS`, the paper's case
+maneuver: 70 km/h, 6 m left) and every plant (the design car, road friction
+0.6, mass +20 %, a 50 ms transport delay), the paper's initial error
+dv0 = du0 = 0.3 m/s (max |y_L| after 2 s) and the region of attraction on the
+grid (all-converged square, converged fraction), exactly as
+`swerve maneuver` and `swerve roa --design D --plant-mu ... --delay-ms ...`
+compute them. Prints a Markdown table.
+"""
+
+import argparse
+import time
+
+import numpy as np
+
+from swerve.control.design import DESIGNS, design_controller
+from swerve.control.roa import region_of_attraction
+from swerve.control.synthesis import SynthesisInfeasible
+from swerve.control.tracking import simulate_tracking
+from swerve.control.verify import PAPER_CASE_ERROR
+from swerve.vehicle import VehicleParams
+
+PLANTS = {
+    "design car": ({}, 0.0),
+    "mu 0.6": ({"mu": 0.6}, 0.0),
+    "mass +20 %": ({"mass": 1.2 * VehicleParams().mass}, 0.0),
+    "50 ms delay": ({}, 0.05),
+}
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--grid", type=int, default=33)
+    parser.add_argument("--range", type=float, default=4.0)
+    args = parser.parse_args()
+    params = VehicleParams()
+    print(f"| design | plant | paper case: max \\|y_L\\| after 2 s | all-converged square | converged on +-{args.range:g} m/s |")
+    print("|---|---|---|---|---|")
+    started = time.perf_counter()
+    for name, options in DESIGNS.items():
+        try:
+            design = design_controller(params=params, options=options, check_paper_case=False)
+        except SynthesisInfeasible as error:
+            print(f"| `{name}` | | {error} | | |")
+            continue
+        for plant_name, (change, delay_s) in PLANTS.items():
+            plant = params.replace(**change)
+            run = simulate_tracking(design.reference, design.K, PAPER_CASE_ERROR, plant, delay_s=delay_s)
+            after = np.abs(run.errors[design.reference.t >= 2.0, 6])
+            case = f"{after.max() * 100:.2f} cm" if run.status == 0 else run.status.name.lower()
+            roa = region_of_attraction(
+                design.reference, design.K, plant, grid=args.grid, range_mps=args.range, delay_s=delay_s
+            )
+            verified = "" if design.verified else " (fails verification)"
+            print(
+                f"| `{name}`{verified} | {plant_name} | {case} | +-{roa.largest_converged_square_mps:g} m/s "
+                f"| {roa.converged_fraction:.1%} |",
+                flush=True,
+            )
+    print(f"\n{time.perf_counter() - started:.0f} s")
+
+
+if __name__ == "__main__":
+    main()
