@@ -5,8 +5,10 @@
 Baselines measured in the same run: the cached synthesis against the fresh
 one, and the batched, parallel RoA grid against the same grid run point by
 point through the single-run API (on a sample of the grid, extrapolated).
-Targets (2-core machine): fresh 256-vertex synthesis <= 5 s, cached <= 0.2 s,
-1089-point grid with a 6 s horizon <= 15 s.
+The grid is also run on one core (numba.set_num_threads(1)) for the ratio.
+Targets (2-core machine): fresh synthesis of the default (robust) design,
+256 vertices over 9 cars with its verification, <= 5 s; cached <= 0.2 s;
+1089-point grid with a 6 s horizon <= 8 s.
 """
 
 import os
@@ -14,6 +16,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numba
 import numpy as np
 
 os.environ["SWERVE_CACHE_DIR"] = tempfile.mkdtemp(prefix="swerve-bench-")
@@ -35,13 +38,17 @@ def main():
     design_controller(params=params)  # warm up compilation and the reference cache
     _, fresh = timed(lambda: design_controller(params=params, use_cache=False))
     design, cached = timed(lambda: design_controller(params=params))
-    print(f"synthesis, 256 vertices, fresh     {fresh:7.2f} s  (target <= 5 s; solver {design.report['solve_time_s']:.2f} s)")
+    print(f"synthesis, 256 vertices, fresh     {fresh:7.2f} s  (target <= 5 s; LMIs {design.report['solve_time_s']:.2f} s)")
     print(f"synthesis, from cache              {cached:7.3f} s  (target <= 0.2 s; {fresh / cached:.0f}x faster)")
     simulate_tracking(design.reference, design.K, PAPER_CASE_ERROR, params)
     _, closed = timed(lambda: simulate_tracking(design.reference, design.K, PAPER_CASE_ERROR, params))
     print(f"closed loop, 6 s at 1 ms, recorded {closed:7.3f} s  ({6.0 / closed:.0f}x real time)")
     region_of_attraction(design.reference, design.K, params, grid=2)  # compile
     roa, grid_time = timed(lambda: region_of_attraction(design.reference, design.K, params, grid=33, range_mps=4.0))
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    _, one_core = timed(lambda: region_of_attraction(design.reference, design.K, params, grid=33, range_mps=4.0))
+    numba.set_num_threads(threads)
     sample = np.random.default_rng(0).choice(roa.dv0.size, 40, replace=False)
     started = time.perf_counter()
     for i in sample:
@@ -49,7 +56,8 @@ def main():
         error[:2] = roa.dv0[i], roa.du0[i]
         simulate_tracking(design.reference, design.K, error, params)
     sequential = (time.perf_counter() - started) / sample.size * roa.dv0.size
-    print(f"RoA 33 x 33, 6 s horizon, batched  {grid_time:7.2f} s  (target <= 15 s)")
+    print(f"RoA 33 x 33, 6 s horizon, batched  {grid_time:7.2f} s  (target <= 8 s; {threads} threads)")
+    print(f"RoA 33 x 33, on one core           {one_core:7.2f} s  (ratio {one_core / grid_time:.2f})")
     print(f"RoA 33 x 33, point by point        {sequential:7.2f} s  (extrapolated from 40; batch is {sequential / grid_time:.1f}x faster)")
     print(f"RoA result: {roa.converged_fraction:.1%} converged, all within +-{roa.largest_converged_square_mps:g} m/s")
 

@@ -4,7 +4,8 @@
 
 The baseline, measured in the same run, is the very same code interpreted by
 Python (NUMBA_DISABLE_JIT=1 in a child process), on a shorter run extrapolated
-per step. Targets (2-core machine): single 6 s run <= 0.1 s, 1000 runs <= 20 s.
+per step; the batch is also run on one core (numba.set_num_threads(1)) for the
+ratio. Targets (2-core machine): single 6 s run <= 0.1 s, 1000 runs <= 6 s.
 """
 
 import json
@@ -14,6 +15,7 @@ import sys
 import time
 from pathlib import Path
 
+import numba
 import numpy as np
 
 from swerve.control.reference import steering_profile
@@ -66,6 +68,10 @@ def main():
     single_run = best_of(5, lambda: simulate(x0, inputs, DT, params))
     per_eval = single_run / (4 * steps)
     batch_run = best_of(1, lambda: simulate(batch_states, inputs, DT, params))
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    batch_one_core = best_of(1, lambda: simulate(batch_states, inputs, DT, params))
+    numba.set_num_threads(threads)
     baseline_step = interpreted_step_cost(300)
     results = {
         "derivatives_call_single_us": call_single * 1e6,
@@ -74,6 +80,8 @@ def main():
         "single_6s_run_s": single_run,
         "single_real_time_factor": DURATION / single_run,
         "batch1000_6s_runs_s": batch_run,
+        "batch1000_one_core_s": batch_one_core,
+        "batch_threads": threads,
         "interpreted_baseline_6s_run_s": baseline_step * steps,
         "speedup_vs_interpreted": baseline_step * steps / single_run,
     }
@@ -81,7 +89,8 @@ def main():
     print(f"derivatives(), batch of 1000, per state       {results['derivatives_call_batch1000_us_per_state']:8.3f} us")
     print(f"one RK4 stage inside the compiled loop        {results['rk4_stage_in_loop_us']:8.3f} us")
     print(f"6 s steering run at 1 ms, single              {single_run:8.4f} s  (target <= 0.1 s; {DURATION / single_run:.0f}x real time)")
-    print(f"6 s steering run at 1 ms, batch of 1000       {batch_run:8.2f} s  (target <= 20 s)")
+    print(f"6 s steering run at 1 ms, batch of 1000       {batch_run:8.2f} s  (target <= 6 s; {threads} threads)")
+    print(f"same batch on one core                        {batch_one_core:8.2f} s  (ratio {batch_one_core / batch_run:.2f})")
     print(f"same run interpreted (NUMBA_DISABLE_JIT=1)    {baseline_step * steps:8.2f} s  (extrapolated from 300 steps)")
     print(f"ratio interpreted / compiled                  {results['speedup_vs_interpreted']:8.0f}x")
     if "--json" in sys.argv:

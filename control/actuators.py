@@ -81,7 +81,7 @@ class ActuatorLimits:
         return cls(big, big, (-big, big), (-big, big), False, False)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _anti_lock(x, out, limits, p):
     """Release a brake whose wheel slips past ABS_SLIP_START, fully at ABS_SLIP_FULL (braking slips < 0)."""
     if limits[7] <= 0.0:
@@ -102,7 +102,7 @@ def _anti_lock(x, out, limits, p):
     return released
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _apply_limits(command, previous_steer, tick_s, limits, out):
     """Limit a raw command into `out`; returns True if any limit was active."""
     if limits[6] > 0.0 and command[TAU_R] > limits[5]:
@@ -117,7 +117,7 @@ def _apply_limits(command, previous_steer, tick_s, limits, out):
     return out[STEER] != command[STEER] or out[TAU_F] != command[TAU_F] or out[TAU_R] != command[TAU_R]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def actuate(raw, x, previous_steer, tick_s, limits, p, out):
     """What reaches the car from a raw command (3,) at state x: written to `out`.
 
@@ -152,7 +152,7 @@ def actuate(raw, x, previous_steer, tick_s, limits, p, out):
 ACTUATOR_MEMORY = 4  # applied [delta_f, tau_f, tau_r], previous steering command; then the delay line
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def init_actuator(command, delay_ticks=0):
     """Actuator memory at rest on `command` (3,), with a transport delay of `delay_ticks` control ticks.
 
@@ -168,7 +168,7 @@ def init_actuator(command, delay_ticks=0):
     return actuator
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def delay_command(raw, actuator):
     """Push the fresh command `raw` (3,) into the delay line of `actuator`; `raw` becomes the oldest one.
 

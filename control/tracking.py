@@ -38,7 +38,7 @@ LOST_HEADING_RAD = 1.0
 LOST_LATERAL_M = 10.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def track(x_init, ref_states, ref_inputs, gain, limits, per_tick, dt, p, states, commands, actuator):
     """Closed loop along a reference sampled at every integration step.
 
@@ -121,7 +121,7 @@ def track(x_init, ref_states, ref_inputs, gain, limits, per_tick, dt, p, states,
     return RAN, steps, limit_hit, x - ref_states[steps]
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, error_model="numpy", parallel=True)
 def track_batch(
     x_inits, ref_states, ref_inputs, gain, limits, per_tick, dt, p, delay_ticks, status, limit_hit, final_error
 ):

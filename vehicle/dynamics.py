@@ -47,17 +47,17 @@ AX_MAX_ITERATIONS = 60
 PLAIN_PASSES = 8  # fixed-point passes before the loop turns to secant steps (`_evaluate`)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _aero_drag(v, p):
     return 0.5 * p[_RHO] * p[_CDA] * v * abs(v)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _rolling_switch(v, p):
     return math.tanh(v / p[_VROLL])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def wheel_torque(tau, omega, p):
     """The torque reaching the wheel [N m]: drive as commanded, braking only against the spin.
 
@@ -70,7 +70,7 @@ def wheel_torque(tau, omega, p):
     return tau * math.tanh(omega / p[_WLOCK])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _unsaturated(ax, x, u, p, sigma_nf, sigma_nr, use_sigma, h):
     """h of eq. 13 given the body acceleration; tire forces use the saturated loads.
 
@@ -92,7 +92,7 @@ def _unsaturated(ax, x, u, p, sigma_nf, sigma_nr, use_sigma, h):
     return sigma_nf, sigma_nr
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _saturate(h, p, sigma):
     """sigma(h) of eq. 12: smoothly clamped loads, friction-circle forces."""
     bound = 0.5 * p[_M] * p[_G]
@@ -102,7 +102,7 @@ def _saturate(h, p, sigma):
     sigma[3], sigma[5] = friction_circle(h[3], h[5], p[_MU] * sigma[1])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _assemble(x, u, sigma, p, xdot):
     """x' = g(x, u) + B_sigma(x, u) sigma: eq. 1 (per tire, hence the 2s) and eq. 2."""
     v, lat, r, psi = x[0], x[1], x[2], x[7]
@@ -125,7 +125,7 @@ def _assemble(x, u, sigma, p, xdot):
     xdot[7] = r
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _pass(ax, x, u, p, xdot, h, sigma):
     """One pass of the loop: the loads at `ax`, the forces, x'; returns the a_x that x' implies."""
     sigma[0], sigma[1] = _unsaturated(ax, x, u, p, 0.0, 0.0, False, h)
@@ -136,7 +136,7 @@ def _pass(ax, x, u, p, xdot, h, sigma):
     return xdot[0] - x[2] * x[1]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _secant(x, u, p, ax, previous, previous_residual, passes, xdot, h, sigma):
     """Secant steps on F(a) - a from two points, after `passes` plain passes (`_evaluate`)."""
     for iteration in range(passes + 1, AX_MAX_ITERATIONS + 1):
@@ -150,7 +150,7 @@ def _secant(x, u, p, ax, previous, previous_residual, passes, xdot, h, sigma):
     return ax, AX_MAX_ITERATIONS + 1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _evaluate(x, u, p, ax_guess, xdot, h, sigma):
     """Solve the algebraic loop a_x = F(a_x) and write x', h, sigma. Returns (a_x, iterations).
 
@@ -176,7 +176,7 @@ def _evaluate(x, u, p, ax_guess, xdot, h, sigma):
     return ax, AX_MAX_ITERATIONS + 1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _derivatives_batch(states, inputs, p, out, ax_out, iterations_out):
     h = np.empty(N_SATURATIONS)
     sigma = np.empty(N_SATURATIONS)
@@ -184,7 +184,7 @@ def _derivatives_batch(states, inputs, p, out, ax_out, iterations_out):
         ax_out[i], iterations_out[i] = _evaluate(states[i], inputs[i], p, 0.0, out[i], h, sigma)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _lft_batch(states, inputs, p, xdot, h, sigma, g, b_sigma):
     unit = np.zeros(N_SATURATIONS)
     for i in range(states.shape[0]):
@@ -301,14 +301,14 @@ def lft_terms(state, inputs, params):
     return {k: v[0] for k, v in result.items()} if single else result
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _h_explicit_batch(xdot, states, inputs, sigma, p, h):
     for i in range(states.shape[0]):
         ax = xdot[i, 0] - states[i, 2] * states[i, 1]
         _unsaturated(ax, states[i], inputs[i], p, sigma[i, 0], sigma[i, 1], True, h[i])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _sigma_batch(h, p, sigma):
     for i in range(h.shape[0]):
         _saturate(h[i], p, sigma[i])

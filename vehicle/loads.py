@@ -28,7 +28,7 @@ import numba
 
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def unsaturated_loads(ax, f_aero, delta, rolling_switch, mass, g, lf, lr, cg_height, wheel_radius, rolling_coeff):
     """(N^_f, N^_r) per tire [N] for body acceleration `ax` [m/s^2]; see the module docstring.
 
@@ -66,13 +66,13 @@ LOAD_CORNER_FRACTION = 0.005
 _IDENTITY_DEPTH = 40.0  # [corner widths] e^-40 = 4e-18
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _softplus(z):
     """log(1 + e^z), without overflow."""
     return max(z, 0.0) + math.log1p(math.exp(-abs(z)))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def saturated_load(n_hat, load_bound):
     """The tire's load [N]: `n_hat` = N^ [N] bounded smoothly to [0, `load_bound` = m g / 2] [N] (eq. 8).
 

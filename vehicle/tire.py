@@ -15,7 +15,7 @@ import numpy as np
 _TINY_FORCE = 1e-9  # [N] below this a force vector has no direction
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def logistic(x, upper, lower):
     """Logistic saturation between `lower` and `upper` (eq. 8, centre corrected).
 
@@ -30,7 +30,7 @@ def logistic(x, upper, lower):
     return span / (1.0 + math.exp(z)) + lower
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def logistic_slope(x, upper, lower):
     """d logistic(x, upper, lower) / dx: the tangent slope of the saturation (docs/model-notes.md M12)."""
     span = upper - lower
@@ -41,7 +41,7 @@ def logistic_slope(x, upper, lower):
     return 4.0 * e / (1.0 + e) ** 2
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def slips(v, u, r, omega_f, omega_r, delta, lf, lr, wheel_radius, speed_floor):
     """Longitudinal slips and slip angles of eq. 4: (kappa_f, kappa_r, alpha_f, alpha_r).
 
@@ -82,7 +82,7 @@ def slips(v, u, r, omega_f, omega_r, delta, lf, lr, wheel_radius, speed_floor):
     return kappa_f, kappa_r, alpha_f, alpha_r
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def kissai_stiffnesses(kappa, alpha, load, mu, c_kappa, c_alpha):
     """Combined-slip stiffnesses (c*_kappa, c*_alpha) of eq. 5 with kappa*, alpha* of eq. 6.
 
@@ -115,7 +115,7 @@ def kissai_stiffnesses(kappa, alpha, load, mu, c_kappa, c_alpha):
     return c_kappa_star, c_alpha_star
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def unsaturated_forces(kappa, alpha, load, mu, c_kappa, c_alpha):
     """Forces before saturation, eq. 3: (F^_x, F^_y) = (c*_kappa kappa, c*_alpha alpha) [N].
 
@@ -127,7 +127,7 @@ def unsaturated_forces(kappa, alpha, load, mu, c_kappa, c_alpha):
     return ck * kappa, ca * alpha
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def friction_circle(fx_hat, fy_hat, bound):
     """Saturate (F^_x, F^_y) = (`fx_hat`, `fy_hat`) [N] into the circle of radius `bound` = mu N [N] (eq. 7).
 
@@ -146,7 +146,7 @@ def friction_circle(fx_hat, fy_hat, bound):
     return fx_hat * scale, fy_hat * scale
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _tire_forces_kernel(kappa, alpha, load, mu, c_kappa, c_alpha, fx, fy):
     for i in range(kappa.shape[0]):
         fxh, fyh = unsaturated_forces(kappa[i], alpha[i], load[i], mu, c_kappa, c_alpha)
