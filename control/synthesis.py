@@ -22,7 +22,6 @@ import dataclasses
 import time
 import warnings
 
-import cvxpy as cp
 import numpy as np
 
 STRICTNESS = 1e-4  # LMIs "< 0" are imposed as "<= -STRICTNESS I" in scaled units
@@ -81,6 +80,8 @@ def synthesize(vertices_a, vertices_b, strip, state_scale, input_scale, objectiv
     ValueError
         Bad arguments (strip not ordered, unknown objective).
     """
+    import cvxpy as cp  # here, not at the top: a design loaded from the cache never pays its import (0.4 s)
+
     left, right = float(strip[0]), float(strip[1])
     if not left < right < 0.0:
         raise ValueError(f"the strip must satisfy a < b < 0, got [{left}, {right}]")
