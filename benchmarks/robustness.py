@@ -1,6 +1,6 @@
 """The README's robustness table (run by hand): each design on cars it was not designed for.
 
-    python benchmarks/robustness.py [--grid 33] [--range 4]
+    python benchmarks/robustness.py [--grid 33] [--range 4] [--designs robust,nominal,...] [--right-edges -1.5 -2]
 
 For every named design (`swerve.control.design.DESIGNS`, the paper's case
 maneuver: 70 km/h, 6 m left) and every plant (the design car, road friction
@@ -8,10 +8,13 @@ maneuver: 70 km/h, 6 m left) and every plant (the design car, road friction
 dv0 = du0 = 0.3 m/s (max |y_L| after 2 s) and the region of attraction on the
 grid (all-converged square, converged fraction), exactly as
 `swerve maneuver` and `swerve roa --design D --plant-mu ... --delay-ms ...`
-compute them. Prints a Markdown table.
+compute them. `--right-edges` adds the robust design with the strip's right
+edge moved (the trade-off between tracking and region of the README).
+Prints a Markdown table.
 """
 
 import argparse
+import dataclasses
 import time
 
 import numpy as np
@@ -35,12 +38,17 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--grid", type=int, default=33)
     parser.add_argument("--range", type=float, default=4.0)
+    parser.add_argument("--designs", default=",".join(DESIGNS), help="comma-separated names of DESIGNS")
+    parser.add_argument("--right-edges", type=float, nargs="*", default=[], help="robust design, strip right edge [1/s]")
     args = parser.parse_args()
+    designs = {name: DESIGNS[name] for name in args.designs.split(",") if name}
+    for edge in args.right_edges:
+        designs[f"robust, right edge {edge:g}"] = dataclasses.replace(DESIGNS["robust"], strip=(-40.0, edge))
     params = VehicleParams()
     print(f"| design | plant | paper case: max \\|y_L\\| after 2 s | all-converged square | converged on +-{args.range:g} m/s |")
     print("|---|---|---|---|---|")
     started = time.perf_counter()
-    for name, options in DESIGNS.items():
+    for name, options in designs.items():
         try:
             design = design_controller(params=params, options=options, check_paper_case=False)
         except SynthesisInfeasible as error:

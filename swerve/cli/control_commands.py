@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 from .common import (
-    EXIT_INTERNAL,
+    EXIT_NUMERICAL,
     EXIT_OK,
     add_maneuver_options,
     add_plant_options,
@@ -126,7 +126,7 @@ def run_synth(args):
     if args.export:
         np.savez(args.export, **design.arrays)
         print(f"wrote {args.export}")
-    return EXIT_OK if design.verified else EXIT_INTERNAL
+    return EXIT_OK if design.verified else EXIT_NUMERICAL
 
 
 def run_roa(args):
