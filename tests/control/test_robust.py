@@ -85,3 +85,39 @@ def test_every_car_of_the_family_passes_the_stated_checks(default_design):
     assert len(verification["cars"]) == 9  # the nominal car and the 8 corners of mu x mass x Izz
     for car in verification["cars"]:
         assert car["linear"]["worst_log10"] <= verification["thresholds"]["worst_direction_max_log10"]
+
+
+def test_a_gain_that_fails_a_check_is_reported_and_never_drives(params, default_design):
+    # Verified with a 400 ms transport delay the paper's case no longer settles: the report says
+    # which check failed and the controller refuses the gain.
+    import dataclasses
+
+    from swerve.control.controllers.lpv import LpvController
+    from swerve.control.design import design_on_reference
+    from swerve.control.synthesis import SynthesisInfeasible
+
+    options = dataclasses.replace(default_design.options, verify_delay_s=0.4)
+    design = design_on_reference(default_design.reference, params, options, check_paper_case=False)
+    assert not design.verified
+    assert any("400 ms delay" in failure for failure in design.report["verification"]["failed"])
+    with pytest.raises(SynthesisInfeasible, match="fails verification"):
+        LpvController(options).design(default_design.reference, params)
+
+
+def test_an_inaccurate_lmi_solution_is_re_solved_then_refused(monkeypatch):
+    import cvxpy as cp
+
+    from swerve.control.synthesis import RETRY_SETTINGS, SynthesisInfeasible, synthesize
+
+    calls = []
+
+    def inaccurate(self, *args, **kwargs):
+        calls.append(kwargs)
+        self._status = cp.OPTIMAL_INACCURATE
+
+    monkeypatch.setattr(cp.Problem, "solve", inaccurate)
+    a = np.array([[[-1.0, 1.0], [0.0, -2.0]]])
+    b = np.array([[[0.0], [1.0]]])
+    with pytest.raises(SynthesisInfeasible, match="optimal_inaccurate"):
+        synthesize(a, b, (-40.0, -1.0), np.ones(2), np.ones(1))
+    assert len(calls) == len(RETRY_SETTINGS["CLARABEL"])
