@@ -3,18 +3,19 @@
 Design choice (README, "Controller design"). The paper's set-up as printed (full
 model with wheel spin, strip [-40, -2]) has no solution: the wheel modes (about
 -2 c_kappa r_e^2 / (I_wy v), -400 1/s at 70 km/h) would have to be pulled inside
-the strip over the whole polytope. (With the Dugoff slip sign of eq. 5b as
-printed it was feasible at every vertex and unstable along the reference.)
-`PAPER_AS_PRINTED` keeps that set-up as a negative control. The default, `DEFAULT_DESIGN`, designs on the
-reduced model (wheel spin eliminated by singular perturbation: it is 40 times
-faster than anything the controller moves) and minimises the gain norm in the
-strip [-40, -1]. The right edge -1 instead of the paper's -2 was chosen on
-measurement: at -2 the gain is several times larger, saturates the tires and
-the actuators, and the region of attraction shrinks from +-2 m/s to
-+-0.5 m/s (`swerve roa`, README table); at -1 the paper's case is still within
-3 mm of the reference after 2 s.
+the strip over the whole polytope. `PAPER_AS_PRINTED` keeps that set-up as a
+negative control. The default, `DEFAULT_DESIGN` (= `ROBUST_DESIGN`), designs on
+the reduced model (wheel spin eliminated by singular perturbation: it is 40
+times faster than anything the controller moves), on steering and one net
+torque (`torque_split`, docs/model-notes.md M20), over the reference and a
+family of cars (`plant_family`: road friction, mass and yaw inertia, M22), and
+minimises the gain norm in the strip [-40, -1]. The right edge -1 instead of
+the paper's -2 was chosen on measurement: a faster edge tracks a mismatched car
+more closely but its larger gain saturates the tires from large errors, and
+the region of attraction shrinks from +-4 m/s to +-1.25 m/s at -2
+(`benchmarks/robustness.py`, README "Robustness"). Every design is checked by
+`swerve.control.verify` on each car of its family before it is cached.
 """
-
 from __future__ import annotations
 
 import dataclasses
@@ -205,8 +206,12 @@ def torque_components(gain, params: VehicleParams) -> dict:
     return {"net_gain_norm": float(np.linalg.norm(net, 2)), "opposed_gain_norm": float(np.linalg.norm(rows - net, 2))}
 
 
-def _verify(reference, family, linearizations, gain, options) -> dict:
-    """The checks of `swerve.control.verify` on every car of the family; JSON-ready, with `passed` and `failed`."""
+def _verify(reference, family, linearizations, gain, options) -> tuple[dict, np.ndarray]:
+    """The checks of `swerve.control.verify` on every car of the family.
+
+    Returns the JSON-ready report (with `passed` and `failed`) and the
+    frozen-time worst real part along the reference of each car (cars, T).
+    """
     limits = ActuatorLimits()
     cars, failed, frozen_traces = [], [], []
     for (label, plant), lin in zip(family, linearizations):
