@@ -24,9 +24,13 @@ class Law(abc.ABC):
     ----------
     static_gain : ndarray (3, 8) or None
         K of u = u0 + K (x - x0) when the law is exactly that; None otherwise.
+    identity : dict
+        JSON-ready: what designed it (the controller's name and, for a cached
+        design, its cache key), recorded in every episode summary that uses it.
     """
 
     static_gain: np.ndarray | None = None
+    identity: dict = {}
 
     @abc.abstractmethod
     def command(self, time_s: float, state, reference_state, reference_input) -> np.ndarray:
@@ -36,7 +40,8 @@ class Law(abc.ABC):
 class StaticGainLaw(Law):
     """u = u0(t) + K (x - x0(t)): the paper's law (eq. 19), and open loop with K = 0."""
 
-    def __init__(self, gain):
+    def __init__(self, gain, identity: dict | None = None):
+        self.identity = dict(identity or {})
         gain = np.array(gain, dtype=np.float64)  # a copy: the caller's array stays writable
         if gain.shape != (N_INPUTS, N_STATES) or not np.all(np.isfinite(gain)):
             raise ValueError(f"a static gain must be a finite ({N_INPUTS}, {N_STATES}) array, got shape {gain.shape}")

@@ -68,6 +68,7 @@ class EgoModel:
         self.limit_hit = False
         self.renew = None  # renew(plan, time_s) -> the plan that continues `plan` from time_s
         self._log: list[tuple] = []
+        self.plans: list[dict] = []  # each plan followed: its start time, kind and law identity (JSON-ready)
 
     def set_plan(self, plan: Plan) -> None:
         """Follow `plan` from now on; the actuators keep their current position."""
@@ -76,6 +77,9 @@ class EgoModel:
         if self.plan is None:
             self.actuator = init_actuator(plan.inputs[0])
         self.plan = plan
+        entry = {"kind": plan.kind, **plan.law.identity}
+        if not self.plans or {k: v for k, v in self.plans[-1].items() if k != "t_s"} != entry:  # not a renewal
+            self.plans.append({"t_s": round(self.time_s, 9), **entry})
 
     def plan_row(self) -> int:
         return int(round((self.time_s - self.plan.start_s) / self.dt_s))

@@ -95,9 +95,16 @@ def library_names() -> list[str]:
 def _read_document(name_or_path: str) -> dict:
     path = Path(name_or_path)
     if path.suffix == ".toml" or path.exists():
+        if path.is_dir():
+            raise SpecError(f"scenario {name_or_path} is a folder, expected a TOML file or a library name")
         if not path.is_file():
             raise SpecError(f"scenario file {name_or_path} does not exist")
-        text = path.read_text()
+        try:
+            text = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError as error:
+            raise SpecError(f"{name_or_path}: not UTF-8 text (byte {error.start}); TOML files are UTF-8") from None
+        except OSError as error:
+            raise SpecError(f"{name_or_path}: cannot be read ({error.strerror})") from None
     else:
         if name_or_path not in library_names():
             raise SpecError(f"unknown scenario {name_or_path!r} (library: {', '.join(library_names())})")

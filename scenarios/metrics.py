@@ -94,6 +94,22 @@ def episode_summary(spec, engine_name, seed, record, params, decision, collided_
         "peak_lateral_accel_mps2": float(np.max(np.abs(lateral_accel))),
         "final_lane": lane_of(states[-1, Y], spec.road.lane_width_m, spec.road.lanes),
         "final_speed_kmh": float(states[-1, V] * 3.6),
-        "duration_s": float(record["t"][-1] + 1.0 / spec.rates.control_hz),
+        "duration_s": round(float(record["t"][-1] + 1.0 / spec.rates.control_hz), 9),
         "min_clearance_traffic_m": _finite_or_none(monitor.min_clearance_traffic),
     }
+
+
+def episode_verdict(summary: dict) -> tuple[bool, str]:
+    """(passed, reason) of a summary: no collision, on the road, in control, not interrupted, no engine error."""
+    if summary.get("interrupted"):
+        return False, f"interrupted ({summary['interrupted']})"
+    if summary.get("backend_error"):
+        return False, f"stopped by the engine: {summary['backend_error']}"
+    if summary["collided"]:
+        return False, f"collision with the {summary['collided_with']}"
+    if summary["diverged"] or summary["lost_control"]:
+        return False, f"ego {summary['ego_status']}"
+    if summary["offroad"]:
+        return False, "a body corner left the road"
+    return True, "no collision, on the road, in control"
+

@@ -157,6 +157,11 @@ class Planner:
         ego.renew = self.continuation
         return ego
 
+    def designs(self) -> list[dict]:
+        """What designed each prepared law (`Law.identity`), with the use it was prepared for; JSON-ready."""
+        cruise = [{"use": f"cruise at {key:g} m/s", **law.identity} for key, law in sorted(self._cruise_laws.items())]
+        return cruise + [{"use": f"avoid {side}", **law.identity} for side, (_, law) in sorted(self._maneuvers.items())]
+
     # -- during the episode: look-ups only ----------------------------------------------------
     def _cruise_law(self, speed_mps: float):
         try:
@@ -236,9 +241,11 @@ class Planner:
         inputs = np.zeros((rows, 3))
         inputs[:, 1] = np.where(speed > 0, front * total, 0.0)
         inputs[:, 2] = np.where(speed > 0, (1 - front) * total, 0.0)
-        gain = self._cruise_law(speed_mps).static_gain.copy()
+        cruise_law = self._cruise_law(speed_mps)
+        gain = cruise_law.static_gain.copy()
         gain[:, X] = 0.0
-        return Plan("brake", start_s, self.dt_s, states, inputs, StaticGainLaw(gain))
+        identity = {**cruise_law.identity, "modified": "position-along-lane column zeroed"}
+        return Plan("brake", start_s, self.dt_s, states, inputs, StaticGainLaw(gain, identity))
 
 
 class AvoidanceDecision:

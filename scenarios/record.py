@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import imageio.v2 as imageio
 import numpy as np
+
+from swerve import jsonio
 
 VIDEO_FPS = 30
 
@@ -52,8 +53,8 @@ class VideoRecorder:
 
 
 
-def write_episode(out_dir: Path, record: dict, events: list, summary: dict) -> None:
-    """episode.npz (time series at the control rate, events as a JSON string) and summary.json."""
+def write_episode(out_dir: Path, record: dict, events: list, summary: dict, identity: dict | None = None) -> None:
+    """episode.npz (time series at the control rate; events and identity as JSON strings) and summary.json."""
     np.savez(
         out_dir / "episode.npz",
         t=record["t"],
@@ -61,6 +62,7 @@ def write_episode(out_dir: Path, record: dict, events: list, summary: dict) -> N
         commands=record["commands"],
         reference=record["reference"],
         plan=record["plan"].astype(str),
-        events=np.array(json.dumps(events)),
+        events=np.array(jsonio.dumps(events, indent=None)),
+        identity=np.array(jsonio.dumps(identity or {}, indent=None)),
     )
-    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+    (out_dir / "summary.json").write_text(jsonio.dumps(summary))

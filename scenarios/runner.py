@@ -16,13 +16,14 @@ import time
 from pathlib import Path
 
 from swerve.control.controllers import CONTROLLERS
+from swerve.provenance import software_identity
 from swerve.control.tracking import Status
 from swerve.vehicle import VehicleParams
 
 from .actors import ACTORS
 from .engines import ENGINES
 from .engines.base import EngineError
-from .metrics import STATUS_LABELS, TRAFFIC_REACH_M, EpisodeMonitor, episode_summary
+from .metrics import STATUS_LABELS, TRAFFIC_REACH_M, EpisodeMonitor, episode_summary, episode_verdict
 from .overlay import episode_overlay
 from .planning import AvoidanceDecision, Planner
 from .record import VideoRecorder, write_episode
@@ -36,8 +37,24 @@ class EpisodeResult:
     events: list
 
 
-def run_episode(spec: ScenarioSpec, backend_name="highway-env", seed=None, out_dir: Path | None = None, video=True):
-    """Run `spec` once on the engine `backend_name`; write episode.npz, summary.json (and episode.mp4) to `out_dir`."""
+def run_episode(
+    spec: ScenarioSpec,
+    backend_name="highway-env",
+    seed=None,
+    out_dir: Path | None = None,
+    video=True,
+    overrides=(),
+    should_stop=None,
+    progress=None,
+):
+    """Run `spec` once on the engine `backend_name`; write episode.npz, summary.json (and episode.mp4) to `out_dir`.
+
+    `overrides` (the `--set` strings the spec was loaded with) are recorded
+    in the summary. `should_stop()`, asked once per traffic step, ends the
+    episode early when it returns a reason (a string): the record so far is
+    kept and the summary says `interrupted`. `progress(time_s, duration_s)` is
+    called once per traffic step.
+    """
     started = time.perf_counter()
     seed = spec.traffic.seed if seed is None else int(seed)
     params = VehicleParams(mu=spec.road.mu)
@@ -53,6 +70,7 @@ def run_episode(spec: ScenarioSpec, backend_name="highway-env", seed=None, out_d
     traffic_dt = 1.0 / spec.rates.traffic_hz
     collided_with = None
     engine_error = None
+    interrupted = None
     loop_started = None
     try:
         engine.reset(spec, seed, ego)
@@ -61,6 +79,11 @@ def run_episode(spec: ScenarioSpec, backend_name="highway-env", seed=None, out_d
         loop_started = time.perf_counter()
         for step in range(int(round(spec.duration_s * spec.rates.traffic_hz))):
             now = step * traffic_dt
+            if should_stop is not None and (interrupted := should_stop()):
+                events.append({"t_s": now, "event": "interrupted", "reason": interrupted})
+                break
+            if progress is not None:
+                progress(now, spec.duration_s)
             for actor in actors:
                 if actor.due(now):
                     body = actor.appear(engine, ego.state, params)
@@ -98,9 +121,19 @@ def run_episode(spec: ScenarioSpec, backend_name="highway-env", seed=None, out_d
     record = ego.record()
     summary = episode_summary(spec, backend_name, seed, record, params, decision, collided_with, monitor, ego)
     summary["backend_error"] = engine_error
+    summary["interrupted"] = interrupted
+    summary["passed"], summary["verdict"] = episode_verdict(summary)
     summary["wall_time_s"] = time.perf_counter() - started
     summary["loop_time_s"] = None if loop_started is None else time.perf_counter() - loop_started
-    summary["video"] = str(out_dir / "episode.mp4") if recorder is not None else None
+    summary["video"] = "episode.mp4" if recorder is not None else None  # beside summary.json
+    identity = {
+        "software": software_identity(),
+        "spec": dataclasses.asdict(spec),
+        "overrides": list(overrides),
+        "designs": planner.designs(),
+        "plans": ego.plans,
+    }
+    summary.update(identity)
     if out_dir is not None:
-        write_episode(out_dir, record, events, summary)
+        write_episode(out_dir, record, events, summary, identity)
     return EpisodeResult(summary, record, events)

@@ -130,6 +130,7 @@ SECTIONS = {
     "rates": RatesSpec,
 }
 TOP_LEVEL = {"name": str, "description": str, "duration_s": float}
+DURATION_RANGE_S = (1.0, 600.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -224,8 +225,6 @@ def _cross_checks(spec: ScenarioSpec) -> None:
             f"rates.integration_hz a multiple of rates.control_hz, got {rates.traffic_hz}, "
             f"{rates.control_hz}, {rates.integration_hz}"
         )
-    if not 1.0 <= spec.duration_s <= 600.0:
-        raise SpecError(f"duration_s must lie in [1, 600], got {spec.duration_s!r}")
     needed = EGO_START_X_M + (spec.ego.speed_kmh / 3.6 + abs(spec.ego.dv0_mps)) * spec.duration_s + ROAD_END_MARGIN_M
     if needed > spec.road.length_m:
         raise SpecError(
@@ -270,7 +269,7 @@ def spec_from_dict(data: dict) -> ScenarioSpec:
         elif key in TOP_LEVEL:
             kind = TOP_LEVEL[key]
             if kind is float:
-                values[key] = _check_value(key, value, _number(0.0, 1e9))
+                values[key] = _check_value(key, value, _number(*DURATION_RANGE_S))
             elif not isinstance(value, str):
                 raise SpecError(f"{key} must be a string, got {value!r}")
             else:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 from swerve.vehicle import VehicleParams
 
 from ..design import DEFAULT_DESIGN, DesignOptions, design_on_reference
@@ -34,4 +36,9 @@ class LpvController(Controller):
             raise SynthesisInfeasible(
                 f"the LPV gain for the {reference.kind} reference at {reference.spec.speed_kmh:.1f} km/h fails verification: {failed}"
             )
-        return StaticGainLaw(design.K)
+        identity = {
+            "controller": self.name,
+            "design_key": design.report["cache_key"],
+            "reference": {"kind": reference.kind, **dataclasses.asdict(reference.spec)},
+        }
+        return StaticGainLaw(design.K, identity)

@@ -17,7 +17,7 @@ class OpenLoopController(Controller):
     name = "open-loop"
 
     def design(self, reference: Reference, params: VehicleParams) -> StaticGainLaw:
-        return StaticGainLaw(np.zeros((N_INPUTS, N_STATES)))
+        return StaticGainLaw(np.zeros((N_INPUTS, N_STATES)), {"controller": self.name})
 
 
 class NoAvoidance(OpenLoopController):

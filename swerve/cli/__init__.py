@@ -9,6 +9,7 @@ of commands lives in its own module and adds its sub-parsers with `add_commands`
 from __future__ import annotations
 
 import os
+import signal
 import sys
 import traceback
 
@@ -17,7 +18,13 @@ from .common import EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_NUMERICAL, Parser, Usage
 
 
 def build_parser() -> Parser:
+    from swerve import __version__
+    from swerve.provenance import software_identity
+
     parser = Parser(prog="swerve", description="Emergency collision-avoidance control in simulated traffic.")
+    parser.add_argument(
+        "--version", action="version", version=f"swerve {__version__} (source {software_identity()['source_sha256']})"
+    )
     commands = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     scenario_commands.add_commands(commands)
     control_commands.add_commands(commands)
@@ -37,17 +44,21 @@ def main(argv=None) -> int:
         print(f"swerve: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except SynthesisInfeasible as error:
-        print(f"swerve: synthesis failed: {error}", file=sys.stderr)
+        print(f"swerve: error: synthesis failed: {error}", file=sys.stderr)
         return EXIT_NUMERICAL
     except RuntimeError as error:
-        print(f"swerve: numerical failure: {error}", file=sys.stderr)
+        print(f"swerve: error: numerical failure: {error}", file=sys.stderr)
         return EXIT_NUMERICAL
-    except KeyboardInterrupt:
-        print("swerve: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as error:
+        name = str(error) if str(error) in ("SIGINT", "SIGTERM") else "SIGINT"
+        print(f"swerve: interrupted by {name}; nothing was written", file=sys.stderr)
+        return 128 + int(getattr(signal, name))
     except Exception as error:  # noqa: BLE001 - the last line of defence: one line, exit 1
         if os.environ.get("SWERVE_DEBUG"):
             traceback.print_exc()
-        print(f"swerve: internal error: {type(error).__name__}: {error} (SWERVE_DEBUG=1 shows the traceback)", file=sys.stderr)
+        print(
+            f"swerve: error: internal: {type(error).__name__}: {error} (SWERVE_DEBUG=1 shows the traceback)",
+            file=sys.stderr,
+        )
         return EXIT_INTERNAL
 

@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import os
+import re
+import shutil
+import signal
 import time
 from pathlib import Path
 
@@ -14,8 +18,9 @@ class UsageError(Exception):
 
 
 class Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, no usage dump
-        raise UsageError(f"{self.prog}: {message}")
+    def error(self, message):  # one line, no usage dump, the same prefix as every other error
+        command = self.prog.removeprefix("swerve").strip()
+        raise UsageError(f"swerve: error: {message}" + (f" (swerve {command})" if command else ""))
 
 
 def positive(kind):
@@ -89,28 +94,166 @@ def add_maneuver_options(parser):
     parser.add_argument("--no-cache", action="store_true", help="recompute instead of loading from the cache")
 
 
+def bounded_int(low, high):
+    """An argument type: an integer in [low, high]."""
+
+    def parse(text):
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer in [{low}, {high}], got {text!r}") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"expected an integer in [{low}, {high}], got {text!r}")
+        return value
+
+    return parse
+
+
+def _writable_folder(folder: Path, what: str) -> None:
+    if not folder.exists():
+        raise argparse.ArgumentTypeError(f"folder {folder} of {what} does not exist")
+    if not folder.is_dir():
+        raise argparse.ArgumentTypeError(f"{folder} of {what} is not a folder")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise argparse.ArgumentTypeError(f"folder {folder} of {what} is not writable")
+
+
 def output_file(text):
+    """An argument type: a file path whose folder exists and is writable (checked before any computation)."""
+    if not text:
+        raise argparse.ArgumentTypeError("expected a file path, got an empty string")
     path = Path(text)
     if path.is_dir():
         raise argparse.ArgumentTypeError(f"{text} is a folder, expected a file path")
-    if not path.parent.exists():
-        raise argparse.ArgumentTypeError(f"folder {path.parent} does not exist")
+    _writable_folder(path.parent if str(path.parent) else Path("."), text)
+    if path.exists() and not os.access(path, os.W_OK):
+        raise argparse.ArgumentTypeError(f"{text} exists and is not writable")
     return path
 
 
-def fresh_folder(given: Path | None, stem: str) -> Path:
-    if given is not None:
-        if given.exists() and not given.is_dir():
-            raise UsageError(f"swerve: --out {given} exists and is not a folder")
-        given.mkdir(parents=True, exist_ok=True)
-        return given
-    folder = Path("runs") / f"{stem}-{time.strftime('%Y%m%d-%H%M%S')}"
-    suffix = 1
-    while folder.exists():
-        folder = folder.with_name(f"{stem}-{time.strftime('%Y%m%d-%H%M%S')}-{suffix}")
-        suffix += 1
-    folder.mkdir(parents=True)
+def output_folder(text):
+    """An argument type for --out: a non-empty path."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a folder path, got an empty string")
+    return Path(text)
+
+
+def safe_stem(name: str) -> str:
+    """`name` as one harmless path component: letters, digits, '.', '_' and '-' only, no leading dot."""
+    stem = re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._")
+    return stem[:80] or "run"
+
+
+def add_out_options(parser, what: str) -> None:
+    parser.add_argument("--out", type=output_folder, help=f"output folder for {what} (a fresh one under ./runs/)")
+    parser.add_argument("--force", action="store_true", help="replace a non-empty --out folder")
+
+
+def target_folder(given: Path | None, stem: str, force: bool) -> Path:
+    """Where a command's outputs go, checked before any computation (the folder is not created yet).
+
+    Refused with a one-line UsageError: a path that is a file, a folder whose
+    parent does not exist or is not writable, a non-empty folder without
+    `force`. Without `given`: runs/<stem>-<date>-<time>, stem made safe.
+    """
+    if given is None:
+        base = Path("runs")
+        folder = base / f"{safe_stem(stem)}-{time.strftime('%Y%m%d-%H%M%S')}"
+        suffix = 1
+        while folder.exists():
+            folder = base / f"{safe_stem(stem)}-{time.strftime('%Y%m%d-%H%M%S')}-{suffix}"
+            suffix += 1
+        parent = base if base.exists() else Path(".")
+    else:
+        folder = given
+        if folder.exists() and not folder.is_dir():
+            raise UsageError(f"swerve: error: --out {given} exists and is not a folder")
+        if folder.is_dir() and any(folder.iterdir()) and not force:
+            raise UsageError(f"swerve: error: --out {given} is not empty (add --force to replace it)")
+        parent = folder.parent if str(folder.parent) else Path(".")
+    try:
+        _writable_folder(parent, f"--out {folder}")
+    except argparse.ArgumentTypeError as error:
+        raise UsageError(f"swerve: error: {error}") from None
     return folder
+
+
+class OutputFolder:
+    """Outputs written into a hidden sibling folder and renamed into place only when complete.
+
+    `with OutputFolder(target) as work:` writes into `work`; on a normal exit
+    `work` replaces `target` (an old `target`, allowed by --force, is removed
+    only then, so a failed or killed run leaves the old results whole); on an
+    exception `work` is removed. A process killed outright leaves only
+    `.NAME.partial-PID`, which never looks like a result. `written` lists the
+    final files.
+    """
+
+    def __init__(self, target: Path):
+        self.target = Path(target)
+        self.work = self.target.parent / f".{self.target.name}.partial-{os.getpid()}"
+        self.written: list[Path] = []
+
+    def __enter__(self) -> Path:
+        self.target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.rmtree(self.work, ignore_errors=True)
+        self.work.mkdir()
+        return self.work
+
+    def __exit__(self, kind, error, trace) -> None:
+        if kind is not None:
+            shutil.rmtree(self.work, ignore_errors=True)
+            return
+        old = self.target.parent / f".{self.target.name}.old-{os.getpid()}"
+        if self.target.exists():
+            os.replace(self.target, old)
+        os.replace(self.work, self.target)
+        shutil.rmtree(old, ignore_errors=True)
+        self.written = sorted(self.target.iterdir())
+
+
+def write_json(path: Path, data) -> None:
+    """`data` as strict JSON (no NaN or Infinity: `swerve.jsonio`)."""
+    from swerve import jsonio
+
+    Path(path).write_text(jsonio.dumps(data))
+
+
+class StopRequest:
+    """SIGINT and SIGTERM as a polite request: the episode loop asks `reason()` every traffic step.
+
+    Before the loop has started (designs loading) nothing is written yet, so
+    the signal interrupts at once (KeyboardInterrupt). Once `looping` is set,
+    the first signal only sets the reason and the loop ends the episode
+    cleanly; a second one interrupts at once.
+    """
+
+    def __init__(self):
+        self.signal_name: str | None = None
+        self.looping = False
+        self._previous = {}
+
+    def __enter__(self) -> "StopRequest":
+        for number in (signal.SIGINT, signal.SIGTERM):
+            self._previous[number] = signal.signal(number, self._handle)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for number, handler in self._previous.items():
+            signal.signal(number, handler)
+
+    def _handle(self, number, frame) -> None:
+        first = self.signal_name is None
+        self.signal_name = signal.Signals(number).name
+        if not self.looping or not first:
+            raise KeyboardInterrupt(self.signal_name)
+
+    def reason(self) -> str | None:
+        return self.signal_name and f"{self.signal_name} received"
+
+    @property
+    def exit_status(self) -> int:
+        return 128 + int(getattr(signal, self.signal_name)) if self.signal_name else 0
 
 
 def design_from_args(args):

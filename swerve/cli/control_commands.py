@@ -2,23 +2,29 @@
 
 from __future__ import annotations
 
-import json
 import sys
 
 import time
-from pathlib import Path
 
 from .common import (
     EXIT_NUMERICAL,
     EXIT_OK,
+    OutputFolder,
     add_maneuver_options,
+    add_out_options,
     add_plant_options,
+    bounded,
+    bounded_int,
     design_from_args,
-    fresh_folder,
     output_file,
     plant_from_args,
-    positive,
+    target_folder,
+    write_json,
 )
+
+GRID_POINTS = bounded_int(2, 201)  # 201^2 runs take about five minutes and little memory
+GRID_RANGE = bounded(0.0, 10.0, low_inclusive=False, unit=" m/s")
+INITIAL_ERROR = bounded(-10.0, 10.0, unit=" m/s")
 
 
 def add_commands(commands) -> None:
@@ -26,10 +32,10 @@ def add_commands(commands) -> None:
         "maneuver", help="the paper's maneuver in closed loop on the vehicle model alone; summary and plots"
     )
     add_maneuver_options(maneuver)
-    maneuver.add_argument("--dv0", type=float, default=0.3, help="initial longitudinal speed error [m/s] (0.3)")
-    maneuver.add_argument("--du0", type=float, default=0.3, help="initial lateral speed error [m/s] (0.3)")
+    maneuver.add_argument("--dv0", type=INITIAL_ERROR, default=0.3, help="initial longitudinal speed error [m/s] (0.3)")
+    maneuver.add_argument("--du0", type=INITIAL_ERROR, default=0.3, help="initial lateral speed error [m/s] (0.3)")
     maneuver.add_argument("--controller", choices=("lpv", "open-loop"), default="lpv", help="lpv or open-loop (lpv)")
-    maneuver.add_argument("--out", type=Path, help="output folder (a fresh one under ./runs/)")
+    add_out_options(maneuver, "summary.json and the plots")
     add_plant_options(maneuver)
     maneuver.set_defaults(handler=run_maneuver)
 
@@ -41,18 +47,18 @@ def add_commands(commands) -> None:
 
     roa = commands.add_parser("roa", help="empirical region of attraction on a grid of (dv0, du0)")
     add_maneuver_options(roa)
-    roa.add_argument("--grid", type=positive(int), default=33, help="points per axis (33)")
-    roa.add_argument("--range", type=positive(float), default=4.0, help="grid spans [-M, M] m/s (4)")
-    roa.add_argument("--out", type=Path, help="output folder for roa.csv and roa.png (a fresh one under ./runs/)")
+    roa.add_argument("--grid", type=GRID_POINTS, default=33, help="points per axis, 2 to 201 (33)")
+    roa.add_argument("--range", type=GRID_RANGE, default=4.0, help="grid spans [-M, M] m/s, M in (0, 10] (4)")
+    add_out_options(roa, "roa.csv and roa.png")
     roa.add_argument("--json", type=output_file, help="write the summary as JSON")
     add_plant_options(roa)
     roa.set_defaults(handler=run_roa)
 
     figures = commands.add_parser("figures", help="the paper's result figures as PNG")
     add_maneuver_options(figures)
-    figures.add_argument("--out", type=Path, help="output folder (a fresh one under ./runs/)")
-    figures.add_argument("--grid", type=positive(int), default=21, help="RoA grid points per axis (21)")
-    figures.add_argument("--range", type=positive(float), default=4.0, help="RoA grid half-width [m/s] (4)")
+    add_out_options(figures, "the figures")
+    figures.add_argument("--grid", type=GRID_POINTS, default=21, help="RoA grid points per axis, 2 to 201 (21)")
+    figures.add_argument("--range", type=GRID_RANGE, default=4.0, help="RoA grid half-width [m/s], in (0, 10] (4)")
     figures.set_defaults(handler=run_figures)
 
 
@@ -121,7 +127,7 @@ def run_synth(args):
     design = design_from_args(args)
     print_synth(design.report)
     if args.json:
-        args.json.write_text(json.dumps(design.report, indent=2))
+        write_json(args.json, design.report)
         print(f"wrote {args.json}")
     if args.export:
         np.savez(args.export, **design.arrays)
@@ -136,7 +142,7 @@ def run_roa(args):
     from swerve.control.roa import region_of_attraction, write_csv
     from swerve.vehicle import VehicleParams
 
-    folder = fresh_folder(args.out, "roa")
+    outputs = OutputFolder(target_folder(args.out, "roa", args.force))
     design = design_from_args(args)
     plant, delay_s, plant_record = plant_from_args(args, VehicleParams())
     with tqdm(total=args.grid**2, unit="run", desc="region of attraction", file=sys.stderr) as bar:
@@ -150,16 +156,17 @@ def run_roa(args):
             delay_s=delay_s,
         )
     summary = {"design": args.design, **plant_record, **roa.summary()}
-    write_csv(roa, folder / "roa.csv", plant_record)
-    roa_figure(roa, folder / "roa.png")
+    with outputs as work:
+        write_csv(roa, work / "roa.csv", plant_record)
+        roa_figure(roa, work / "roa.png")
     print(
         f"region of attraction: {summary['converged_fraction']:.1%} of {summary['grid_points']} converged, "
         f"all converged within +-{summary['largest_converged_square_mps']:g} m/s "
         f"({summary['lost_points']} lost, {summary['diverged_points']} diverged), {summary['wall_time_s']:.1f} s"
     )
-    print(f"wrote {folder / 'roa.csv'}, {folder / 'roa.png'}")
+    print(f"wrote {', '.join(str(path) for path in outputs.written)}")
     if args.json:
-        args.json.write_text(json.dumps(summary, indent=2))
+        write_json(args.json, summary)
         print(f"wrote {args.json}")
     return EXIT_OK
 
@@ -173,22 +180,21 @@ def run_figures(args):
     from swerve.control.roa import region_of_attraction
     from swerve.vehicle import VehicleParams
 
-    folder = fresh_folder(args.out, "figures")
+    outputs = OutputFolder(target_folder(args.out, "figures", args.force))
     design = design_from_args(args)
     params = VehicleParams()
     reference = design.reference
-    written = [
-        figures.reference_figure(reference, folder / "reference.png"),
-        figures.sector_figure(reference, design.arrays["slopes"], design.arrays["paper_slopes"], folder / "sectors.png"),
-    ]
     poles = np.linalg.eigvals(design.arrays["A_vertices"] + design.arrays["B_vertices"] @ design.arrays["K_design"])
     worst = (design.arrays["t"], design.arrays["trajectory_worst_real"])
-    written.append(figures.lmi_region_figure(poles, design.report["strip"], worst, folder / "lmi_region.png"))
     roa = region_of_attraction(reference, design.K, params, grid=args.grid, range_mps=args.range)
-    written.append(figures.roa_figure(roa, folder / "roa.png"))
     run = simulate_tracking(reference, design.K, PAPER_CASE_ERROR, params)
-    written += figures.case_figures(run, folder, "case_0.3_0.3")
-    for path in written:
+    with outputs as work:
+        figures.reference_figure(reference, work / "reference.png")
+        figures.sector_figure(reference, design.arrays["slopes"], design.arrays["paper_slopes"], work / "sectors.png")
+        figures.lmi_region_figure(poles, design.report["strip"], worst, work / "lmi_region.png")
+        figures.roa_figure(roa, work / "roa.png")
+        figures.case_figures(run, work, "case_0.3_0.3")
+    for path in outputs.written:
         print(f"wrote {path}")
     return EXIT_OK
 
@@ -199,9 +205,10 @@ def run_maneuver(args):
     from swerve.control import figures
     from swerve.control.actuators import ActuatorLimits
     from swerve.control.tracking import simulate_tracking
+    from swerve.provenance import software_identity
     from swerve.vehicle import VehicleParams
 
-    folder = fresh_folder(args.out, "maneuver")
+    outputs = OutputFolder(target_folder(args.out, "maneuver", args.force))
     started = time.perf_counter()
     design = design_from_args(args)
     plant, delay_s, plant_record = plant_from_args(args, VehicleParams())
@@ -213,18 +220,20 @@ def run_maneuver(args):
         "scenario": "paper-maneuver (vehicle model only, no traffic engine)",
         "controller": args.controller,
         "design": args.design,
+        "design_key": design.report["cache_key"],
         **plant_record,
         "maneuver": design.report["maneuver"],
         "initial_error": {"dv0_mps": args.dv0, "du0_mps": args.du0},
         **run.summary(settle_s=2.0),
         "steer_limit_rad": ActuatorLimits().steer_max_rad,
+        "software": software_identity(),
         "wall_time_s": time.perf_counter() - started,
     }
-    written = figures.case_figures(run, folder, "run")
-    written.append(figures.reference_figure(design.reference, folder / "reference.png"))
-    written.insert(0, folder / "summary.json")
-    summary["outputs"] = [str(p) for p in written]
-    written[0].write_text(json.dumps(summary, indent=2))
+    with outputs as work:
+        names = [path.name for path in figures.case_figures(run, work, "run")]
+        names.append(figures.reference_figure(design.reference, work / "reference.png").name)
+        summary["outputs"] = ["summary.json", *names]  # beside summary.json
+        write_json(work / "summary.json", summary)
     print(
         f"{summary['scenario']}: {summary['controller']} controller, {summary['status']}; "
         f"max |y_L| {summary['max_lateral_error_m'] * 100:.1f} cm"
@@ -234,8 +243,6 @@ def run_maneuver(args):
             else ""
         )
     )
-    for path in written:
+    for path in outputs.written:
         print(f"wrote {path}")
     return EXIT_OK
-
-

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from swerve.control.controllers import CONTROLLERS
 from swerve.scenarios.engines import ENGINES
 
-from .common import EXIT_OK, fresh_folder, seed
+import sys
+
+from .common import EXIT_OK, OutputFolder, StopRequest, add_out_options, seed, target_folder
 
 
 def add_commands(commands) -> None:
@@ -17,7 +17,7 @@ def add_commands(commands) -> None:
     run.add_argument("--seed", type=seed, help="traffic seed (the spec's traffic.seed)")
     run.add_argument("--controller", choices=CONTROLLERS.names(), help="override controller.kind")
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a spec key (repeatable)")
-    run.add_argument("--out", type=Path, help="output folder (a fresh one under ./runs/)")
+    add_out_options(run, "summary.json, episode.npz, episode.mp4")
     run.add_argument("--no-video", action="store_true", help="do not record episode.mp4")
     run.set_defaults(handler=run_scenario)
 
@@ -27,16 +27,12 @@ def add_commands(commands) -> None:
 
 def verdict(summary: dict) -> str:
     """One phrase for the outcome of an episode."""
-    if summary["backend_error"]:
-        return f"STOPPED by the engine: {summary['backend_error']}"
-    if summary["collided"]:
-        return f"COLLISION with the {summary['collided_with']}"
-    if summary["diverged"] or summary["lost_control"]:
-        return f"ego {summary['ego_status'].upper()}"
-    return "no collision"
+    return ("PASSED: " if summary["passed"] else "FAILED: ") + summary["verdict"]
 
 
 def run_scenario(args):
+    from tqdm import tqdm
+
     from swerve.scenarios.loader import load_scenario
     from swerve.scenarios.runner import run_episode
 
@@ -44,13 +40,24 @@ def run_scenario(args):
     if args.controller:
         overrides.append(f"controller.kind={args.controller}")
     spec = load_scenario(args.scenario, overrides)
-    folder = fresh_folder(args.out, spec.name)
-    result = run_episode(spec, args.backend, args.seed, folder, video=not args.no_video)
+    outputs = OutputFolder(target_folder(args.out, spec.name, args.force))
+    with StopRequest() as stop, outputs as work:
+        # the bar shows only for runs longer than a few seconds (tqdm's delay)
+        with tqdm(total=round(spec.duration_s, 3), unit="s", desc="episode", file=sys.stderr, delay=3.0,
+                  bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s simulated [{elapsed}]") as bar:  # fmt: skip
+
+            def progress(now, duration):
+                stop.looping = True
+                bar.update(round(now, 3) - bar.n)
+
+            result = run_episode(
+                spec, args.backend, args.seed, work, video=not args.no_video, overrides=overrides,
+                should_stop=stop.reason, progress=progress,
+            )  # fmt: skip
     s = result.summary
-    verdict_text = verdict(s)
     clearance = s["min_clearance_obstacle_m"]
     lines = [
-        f"{s['scenario']} on {s['backend']}, seed {s['seed']}, controller {s['controller']}: {verdict_text}",
+        f"{s['scenario']} on {s['backend']}, seed {s['seed']}, controller {s['controller']}: {verdict(s)}",
         "  trigger    "
         + (
             f"at {s['trigger_time_s']:.2f} s, TTC {s['ttc_at_trigger_s']:.2f} s, side {s['side']}"
@@ -65,9 +72,11 @@ def run_scenario(args):
         f"{s['final_speed_kmh']:.1f} km/h" + ("; left the road" if s["offroad"] else ""),
     ]
     print("\n".join(lines))
-    for name in ("summary.json", "episode.npz", "episode.mp4"):
-        if (folder / name).exists():
-            print(f"wrote {folder / name}")
+    for path in outputs.written:
+        print(f"wrote {path}")
+    if s["interrupted"]:
+        print(f"swerve: run interrupted ({s['interrupted']}) at {s['duration_s']:.2f} s; the partial record is marked so", file=sys.stderr)
+        return stop.exit_status
     return EXIT_OK
 
 
