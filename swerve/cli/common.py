@@ -23,19 +23,6 @@ class Parser(argparse.ArgumentParser):
         raise UsageError(f"swerve: error: {message}" + (f" (swerve {command})" if command else ""))
 
 
-def positive(kind):
-    def parse(text):
-        try:
-            value = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a positive {kind.__name__}, got {text!r}") from None
-        if not value > 0:
-            raise argparse.ArgumentTypeError(f"expected a positive {kind.__name__}, got {text!r}")
-        return value
-
-    return parse
-
-
 def seed(text):
     try:
         value = int(text)
@@ -80,8 +67,8 @@ def plant_from_args(args, params):
 
 
 def add_maneuver_options(parser):
-    parser.add_argument("--speed-kmh", type=positive(float), default=70.0, help="entry speed [km/h] (70)")
-    parser.add_argument("--offset-m", type=positive(float), default=6.0, help="lateral offset [m] (6)")
+    parser.add_argument("--speed-kmh", type=bounded(10.0, 200.0), default=70.0, help="entry speed [km/h], 10 to 200 (70)")
+    parser.add_argument("--offset-m", type=bounded(0.0, 12.0), default=6.0, help="lateral offset [m], 0 (straight) to 12 (6)")
     parser.add_argument("--side", choices=("left", "right"), default="left", help="avoidance side (left)")
     parser.add_argument(
         "--design",

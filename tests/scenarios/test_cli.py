@@ -14,7 +14,8 @@ from swerve.cli import main
     "argv, fragment",
     [
         (["synth", "--speed-kmh", "fast"], "--speed-kmh"),
-        (["synth", "--speed-kmh", "400"], "speed_kmh must lie in"),
+        (["synth", "--speed-kmh", "400"], "--speed-kmh"),
+        (["synth", "--offset-m", "12.5"], "--offset-m"),
         (["synth", "--side", "up"], "--side"),
         (["roa", "--grid", "0"], "--grid"),
         (["synth", "--json", "/no/such/folder/report.json"], "does not exist"),
