@@ -39,6 +39,7 @@ from .render import Overlay, draw_road, visible_reach_m
 EGO_ID, ACTOR_PREFIX = "ego", "actor"
 CAR_LENGTH_M, CAR_WIDTH_M = 5.0, 2.0
 LATERAL_RESOLUTION_M = 0.8
+EDGE_SPEED_MPS = 40.0  # the speed limit of the edge that build_network writes
 
 
 class SumoError(EngineError):
@@ -71,7 +72,7 @@ def build_network(spec: ScenarioSpec) -> Path:
     _write_atomic(
         edges,
         f'<edges>\n  <edge id="road" from="start" to="end" numLanes="{road.lanes}" width="{road.lane_width_m}" '
-        f'speed="40" spreadType="center"/>\n</edges>\n',
+        f'speed="{EDGE_SPEED_MPS:g}" spreadType="center"/>\n</edges>\n',
     )
     partial = folder / f"road-{key}.{os.getpid()}.net.xml"
     command = [
@@ -86,13 +87,19 @@ def build_network(spec: ScenarioSpec) -> Path:
     return network
 
 
-def _routes_file(spec: ScenarioSpec, seed: int, ego_x: float) -> tuple[Path, dict]:
-    """Vehicle types and the traffic of `scenarios.traffic.layout`, all departing at t = 0.
+def _step_length(spec: ScenarioSpec) -> str:
+    """SUMO's step length [s] as written on its command line (and as the traffic's depart time)."""
+    return f"{1.0 / spec.rates.traffic_hz:.10g}"
 
-    Each car departs at its place with the largest speed SUMO deems safe there
-    ("max"), so that none waits for insertion; its desired speed is the layout's.
-    SUMO's "max" ignores that desired speed (docs/engine-notes.md E15).
-    Returns the file and {vehicle id: desired speed [m/s]}.
+
+def _routes_file(spec: ScenarioSpec, seed: int, ego_x: float) -> tuple[Path, dict]:
+    """Vehicle types and the traffic of `scenarios.traffic.layout`, all departing one step after the ego.
+
+    Each car's desired speed is the layout's, given to SUMO as its speedFactor
+    on the edge's limit, and it departs at its place with "max": that desired
+    speed, or less where SUMO's car-following needs less behind its leader
+    (another car or the ego, already on the road). None waits for insertion
+    (docs/engine-notes.md E15). Returns the file and {vehicle id: desired speed [m/s]}.
     """
     spawns = sorted(layout(spec, seed, ego_x), key=lambda s: -s.x)  # downstream first: none blocks the next
     lines = [
@@ -100,10 +107,12 @@ def _routes_file(spec: ScenarioSpec, seed: int, ego_x: float) -> tuple[Path, dic
         f'  <vType id="car" length="{CAR_LENGTH_M}" width="{CAR_WIDTH_M}" minGap="2.5" latAlignment="center"/>',
         '  <route id="along" edges="road"/>',
     ]
+    depart = _step_length(spec)
     for i, spawn in enumerate(spawns):
         lines.append(
-            f'  <vehicle id="car{i}" type="car" route="along" depart="0" departLane="{spawn.lane}" '
-            f'departPos="{spawn.x + CAR_LENGTH_M / 2:.3f}" departSpeed="max"/>'
+            f'  <vehicle id="car{i}" type="car" route="along" depart="{depart}" departLane="{spawn.lane}" '
+            f'departPos="{spawn.x + CAR_LENGTH_M / 2:.3f}" departSpeed="max" '
+            f'speedFactor="{spawn.speed / EDGE_SPEED_MPS:.12g}"/>'
         )
     lines.append("</routes>")
     text = "\n".join(lines) + "\n"
@@ -132,10 +141,9 @@ class SumoEngine:
         self.offset_y = spec.road.lanes * spec.road.lane_width_m / 2
         network = build_network(spec)
         routes, desired = _routes_file(spec, seed, float(ego.state[X]))
-        step = 1.0 / spec.rates.traffic_hz
         options = [
             "-n", str(network), "-r", str(routes),
-            "--step-length", f"{step:.10g}", "--lateral-resolution", str(LATERAL_RESOLUTION_M),
+            "--step-length", _step_length(spec), "--lateral-resolution", str(LATERAL_RESOLUTION_M),
             "--collision.action", "warn", "--collision.mingap-factor", "0", "--collision.check-junctions", "true",
             "--seed", str(seed), "--eager-insert", "true", "--no-step-log", "true", "--no-warnings", "true", "--duration-log.disable", "true",
         ]  # fmt: skip
@@ -159,10 +167,17 @@ class SumoEngine:
         libsumo.vehicle.setSpeedMode(EGO_ID, 0)
         libsumo.vehicle.setLaneChangeMode(EGO_ID, 0)
         self._place_ego()
-        libsumo.simulationStep()  # inserts the traffic and the ego
+        libsumo.simulationStep()  # puts the ego on the road, so that the traffic's insertion sees it
+        self._place_ego()
+        libsumo.simulationStep()  # inserts the traffic (depart = one step), which does not move in this step
         missing = set(desired) - set(libsumo.vehicle.getIDList())
         if missing:
             raise SumoError(f"SUMO could not insert {len(missing)} of {len(desired)} traffic vehicles")
+        if desired and libsumo.lane.getMaxSpeed("road_0") != EDGE_SPEED_MPS:
+            raise SumoError("the edge's speed limit is not EDGE_SPEED_MPS: the traffic's speed factors are wrong")
+        too_fast = [vehicle for vehicle, speed in desired.items() if libsumo.vehicle.getSpeed(vehicle) > speed + 1e-6]
+        if too_fast:
+            raise SumoError(f"SUMO inserted {len(too_fast)} traffic vehicles above their desired speed")
         for vehicle, speed in desired.items():
             libsumo.vehicle.setMaxSpeed(vehicle, speed)
         self._place_ego()
