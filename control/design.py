@@ -422,7 +422,9 @@ def design_on_reference(
     limits = limits or ActuatorLimits()
     started = time.perf_counter()
     key = cache.cache_key("design", reference_kind=reference.kind, spec=reference.spec, params=params, options=options)
-    stored = cache.load(key) if use_cache else None
+    report_keys = ("verification", "strip", "torque")
+    needed = {"K": (3, len(ERROR_STATE_NAMES)), "report_json": cache.Field((), kind="json", json_keys=report_keys)}
+    stored = cache.load(key, needed) if use_cache else None
     if stored is not None:
         report = json.loads(str(stored.pop("report_json")))
         arrays = stored

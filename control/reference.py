@@ -143,7 +143,11 @@ def _shoot(spec: ManeuverSpec, params: VehicleParams) -> np.ndarray:
     solution = root(miss, [guess, guess], method="hybr", options={"xtol": 1e-12})
     residual = miss(solution.x)
     if not (solution.success or np.max(np.abs(residual)) < 1e-6):
-        raise RuntimeError(f"reference shooting did not converge: {solution.message} (miss {residual})")
+        raise RuntimeError(
+            f"no two-lobe steering reaches {spec.offset_m:g} m in {spec.period_s:g} s at {spec.speed_kmh:g} km/h "
+            f"(the closest ends {residual[0]:+.2f} m and {residual[1] / 10:+.3f} rad off; a slower car needs "
+            "a longer period or a smaller offset)"
+        )
     if np.max(np.abs(residual)) > 1e-5:
         raise RuntimeError(f"reference shooting ended {residual[0]:.3g} m / {residual[1] / 10:.3g} rad off target")
     return solution.x
@@ -164,7 +168,7 @@ def reference_maneuver(spec: ManeuverSpec | None = None, params: VehicleParams |
     if use_cache and memo in _BUILT:
         return _BUILT[memo]
     key = cache.cache_key("reference", spec=spec, params=params)
-    stored = cache.load(key) if use_cache else None
+    stored = cache.load(key, {"amplitudes_rad": (2,)}) if use_cache else None
     if stored is not None:
         amplitudes = stored["amplitudes_rad"]
     else:

@@ -1,7 +1,41 @@
-import numpy as np
-import pytest
+"""Shared fixtures, and where a test session writes: nowhere but the repository's .test-cache/.
 
-from swerve.vehicle import VehicleParams, free_rolling_state
+Set before swerve is imported, and inherited by every subprocess the tests start:
+
+- NUMBA_CACHE_DIR = .test-cache: the compiled kernels of the tests
+  (.test-cache/numba-<digest>, see vehicle/_jit_cache.py), kept between
+  sessions so that a second run does not compile again; other versions' folders
+  are removed after a day.
+- TMPDIR = .test-cache/tmp: pytest's `tmp_path` folders (kept only for the
+  failed tests of the last session, see [tool.pytest.ini_options]) and
+  anything else that asks `tempfile` for a place.
+- XDG_CACHE_HOME = .test-cache/xdg: the caches of libraries (matplotlib's
+  font list, Mesa's shaders, ...), which would otherwise go to ~/.cache.
+- SWERVE_CACHE_DIR: a fresh folder per session in .test-cache/tmp, removed at
+  its end (`pytest_unconfigure`), so the tests never read or write the user's cache.
+"""
+
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+TEST_CACHE = Path(__file__).resolve().parents[1] / ".test-cache"
+TEST_TMP = TEST_CACHE / "tmp"
+#: [s] Folders of other kernel versions, and session caches left by killed sessions, older than this are removed.
+STALE_AGE_S = 24 * 3600.0
+
+TEST_TMP.mkdir(parents=True, exist_ok=True)
+os.environ["NUMBA_CACHE_DIR"] = str(TEST_CACHE)
+os.environ["TMPDIR"] = str(TEST_TMP)
+os.environ["XDG_CACHE_HOME"] = str(TEST_CACHE / "xdg")
+tempfile.tempdir = None  # `tempfile.gettempdir()` reads TMPDIR again
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from swerve.vehicle import VehicleParams, free_rolling_state  # noqa: E402
 
 
 @pytest.fixture(scope="session")
@@ -15,12 +49,33 @@ def cruise(params):
     return free_rolling_state(70.0 / 3.6, params)
 
 
+_SESSION_CACHE = pytest.StashKey[str]()
+
+
 def pytest_configure(config):
     # Tests never read or write the user's cache; one fresh folder per test session.
-    import os
-    import tempfile
+    config.stash[_SESSION_CACHE] = tempfile.mkdtemp(prefix="swerve-test-cache-", dir=TEST_TMP)
+    os.environ["SWERVE_CACHE_DIR"] = config.stash[_SESSION_CACHE]
+    _remove_stale_folders()
 
-    os.environ["SWERVE_CACHE_DIR"] = tempfile.mkdtemp(prefix="swerve-test-cache-")
+
+def pytest_unconfigure(config):
+    if _SESSION_CACHE in config.stash:
+        shutil.rmtree(config.stash[_SESSION_CACHE], ignore_errors=True)
+
+
+def _remove_stale_folders():
+    """Kernels of other code versions and caches of killed sessions, untouched for `STALE_AGE_S`."""
+    from swerve.vehicle._jit_cache import code_digest
+
+    current = TEST_CACHE / f"numba-{code_digest()}"
+    stale = [*TEST_CACHE.glob("numba-*"), *TEST_TMP.glob("swerve-test-cache-*")]
+    for folder in stale:
+        try:
+            if folder != current and folder.is_dir() and time.time() - folder.stat().st_mtime > STALE_AGE_S:
+                shutil.rmtree(folder, ignore_errors=True)
+        except OSError:  # removed meanwhile by another session
+            pass
 
 
 @pytest.fixture(scope="session")

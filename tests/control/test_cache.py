@@ -1,0 +1,165 @@
+"""The disk cache: entries are checked on load (a bad one is named, deleted, recomputed); orphans are swept."""
+
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+
+from swerve.control import cache
+from swerve.control.reference import ManeuverSpec
+
+LOGGER = "swerve.control.cache"
+
+
+@pytest.fixture(scope="module")
+def pristine_entries(default_design, params, tmp_path_factory):
+    """Copies of the cache files of the default design and of its reference (from the session's cache)."""
+    reference = cache.cache_key("reference", spec=ManeuverSpec(), params=params)
+    copies = tmp_path_factory.mktemp("pristine")
+    for name in (default_design.report["cache_key"], reference):
+        shutil.copy(cache.cache_dir() / f"{name}.npz", copies)
+    return [copies / f"{default_design.report['cache_key']}.npz", copies / f"{reference}.npz"]
+
+
+def _tampered(arrays, change):
+    arrays = dict(arrays)
+    if change == "no report":
+        del arrays["report_json"]
+    elif change == "K of the wrong shape":
+        arrays["K"] = arrays["K"][:, :7]
+    elif change == "K all NaN":
+        arrays["K"] = np.full_like(arrays["K"], np.nan)
+    return arrays
+
+
+@pytest.mark.parametrize(
+    "change, problem",
+    [
+        ("none", None),
+        ("no report", "lacks report_json"),
+        ("K of the wrong shape", "K has shape (3, 7), expected (3, 8)"),
+        ("K all NaN", "K has 24 non-finite values of 24"),
+    ],
+)
+def test_a_tampered_design_entry_is_named_discarded_and_recomputed(
+    change, problem, pristine_entries, params, tmp_path, monkeypatch, caplog
+):
+    from swerve.control.design import design_controller
+
+    monkeypatch.setenv("SWERVE_CACHE_DIR", str(tmp_path))
+    for entry in pristine_entries:
+        shutil.copy(entry, tmp_path)
+    entry = tmp_path / pristine_entries[0].name
+    with np.load(entry, allow_pickle=False) as data:
+        arrays = _tampered({name: data[name] for name in data.files}, change)
+    entry.unlink()
+    np.savez(entry, **arrays)
+
+    with caplog.at_level("WARNING", logger=LOGGER):
+        design = design_controller(params=params, check_paper_case=False)
+    named = [record.getMessage() for record in caplog.records if record.name == LOGGER]
+    assert design.report["from_cache"] is (problem is None)
+    assert np.all(np.isfinite(design.K)) and design.K.shape == (3, 8) and design.verified
+    if problem is None:
+        assert named == []
+        return
+    (line,) = named
+    assert str(entry) in line and problem in line and "\n" not in line
+    # The recomputed design replaced the bad entry: the next run takes it from the cache, silently.
+    caplog.clear()
+    again = design_controller(params=params, check_paper_case=False)
+    assert again.report["from_cache"] and not [r for r in caplog.records if r.name == LOGGER]
+    np.testing.assert_array_equal(again.K, design.K)
+    assert list(tmp_path.glob("*.npz.tmp")) == []
+
+
+def _npy(array) -> bytes:
+    import io
+
+    buffer = io.BytesIO()
+    np.save(buffer, array)
+    return buffer.getvalue()
+
+
+def test_unreadable_and_misshapen_entries_are_named_and_deleted(tmp_path, monkeypatch, caplog):
+    monkeypatch.setenv("SWERVE_CACHE_DIR", str(tmp_path))
+    cache.store("good", {"x": np.arange(3.0), "note": np.array('{"a": 1}')})
+    schema = {"x": (3,), "note": cache.Field((), kind="json")}
+    assert cache.load("good", schema)["x"].tolist() == [0.0, 1.0, 2.0]
+    assert cache.load("absent", schema) is None and caplog.records == []
+    cases = {
+        "garbage": (lambda path: path.write_bytes(b"not a zip file"), "unreadable"),
+        "npy": (lambda path: path.write_bytes(_npy(np.zeros(3))), "unreadable"),
+        "words": (lambda path: np.savez(path, x=np.array(["a", "b", "c"]), note=np.array("t")), "x holds <U1"),
+        "inf": (lambda path: np.savez(path, x=np.array([0, np.inf, 1]), note=np.array("t")), "x has 1 non-finite"),
+        "number": (lambda path: np.savez(path, x=np.zeros(3), note=np.array(1.0)), "note holds float64"),
+        "json": (lambda path: np.savez(path, x=np.zeros(3), note=np.array('{"a": ')), "note is not JSON"),
+    }
+    for key, (write, problem) in cases.items():
+        path = tmp_path / f"{key}.npz"
+        write(path)
+        caplog.clear()
+        with caplog.at_level("WARNING", logger=LOGGER):
+            assert cache.load(key, schema) is None
+        (record,) = caplog.records
+        assert str(path) in record.getMessage() and problem in record.getMessage(), key
+        assert not path.exists()
+    # What the schema does not constrain is not checked; an axis given as None takes any length.
+    cache.store("free", {"x": np.full((2, 5), np.nan)})
+    assert cache.load("free", {"x": cache.Field((2, None), finite=False)}) is not None
+    with pytest.raises(ValueError, match="kind must be one of"):
+        cache.Field(kind="pickle")
+
+
+def _age(path, seconds):
+    then = time.time() - seconds
+    os.utime(path, (then, then))
+
+
+def test_orphan_temporaries_are_removed_but_not_a_live_writers(tmp_path, monkeypatch):
+    """Two processes write one entry; one is killed mid-write and leaves its temporary behind."""
+    monkeypatch.setenv("SWERVE_CACHE_DIR", str(tmp_path))
+    writer = textwrap.dedent(
+        """
+        import time
+        import numpy as np
+        from swerve.control import cache
+
+        savez = np.savez
+
+        def savez_then_hang(stream, **arrays):
+            savez(stream, **arrays)
+            print("writing", flush=True)
+            time.sleep(600)
+
+        np.savez = savez_then_hang
+        cache.store("design-shared", {"K": np.ones((3, 8))})
+        """
+    )
+    process = subprocess.Popen([sys.executable, "-c", writer], stdout=subprocess.PIPE, text=True)
+    try:
+        assert process.stdout.readline().strip() == "writing"
+        (live,) = tmp_path.glob("*.npz.tmp")
+        # Paused far longer than an orphan's age, but alive: it holds its temporary's lock.
+        _age(live, 2 * cache.ORPHAN_AGE_S)
+        # A writer that has just created its temporary (not yet locked) is told by its age.
+        young = tmp_path / "design-other-just-created.npz.tmp"
+        young.write_bytes(b"")
+        cache.store("design-shared", {"K": np.zeros((3, 8))})  # the second writer of the same entry
+        assert live.exists() and young.exists()
+        np.testing.assert_array_equal(cache.load("design-shared", {"K": (3, 8)})["K"], 0.0)
+        assert process.poll() is None
+    finally:
+        process.kill()
+        process.wait()
+    # Killed mid-write: its temporary is now an orphan, removed by the next store.
+    cache.store("design-next", {"K": np.zeros((3, 8))})
+    assert not live.exists() and young.exists()
+    _age(young, 2 * cache.ORPHAN_AGE_S)
+    assert cache.remove_orphans() == [young]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["design-next.npz", "design-shared.npz"]
