@@ -11,7 +11,9 @@ Targets (2-core machine): fresh synthesis of the default (robust) design,
 1089-point grid with a 6 s horizon <= 8 s.
 """
 
+import atexit
 import os
+import shutil
 import tempfile
 import time
 from pathlib import Path
@@ -20,6 +22,7 @@ import numba
 import numpy as np
 
 os.environ["SWERVE_CACHE_DIR"] = tempfile.mkdtemp(prefix="swerve-bench-")
+atexit.register(shutil.rmtree, os.environ["SWERVE_CACHE_DIR"], ignore_errors=True)  # a benchmark leaves nothing
 
 from swerve.control.design import PAPER_CASE_ERROR, design_controller  # noqa: E402
 from swerve.control.tracking import simulate_tracking  # noqa: E402

@@ -10,7 +10,8 @@ Set before swerve is imported, and inherited by every subprocess the tests start
   failed tests of the last session, see [tool.pytest.ini_options]) and
   anything else that asks `tempfile` for a place.
 - XDG_CACHE_HOME = .test-cache/xdg: the caches of libraries (matplotlib's
-  font list, Mesa's shaders, ...), which would otherwise go to ~/.cache.
+  font list, Mesa's shaders, ...), which would otherwise go to ~/.cache;
+  MPLCONFIGDIR = .test-cache/matplotlib, which would otherwise be ~/.config.
 - SWERVE_CACHE_DIR: a fresh folder per session in .test-cache/tmp, removed at
   its end (`pytest_unconfigure`), so the tests never read or write the user's cache.
 """
@@ -30,6 +31,7 @@ TEST_TMP.mkdir(parents=True, exist_ok=True)
 os.environ["NUMBA_CACHE_DIR"] = str(TEST_CACHE)
 os.environ["TMPDIR"] = str(TEST_TMP)
 os.environ["XDG_CACHE_HOME"] = str(TEST_CACHE / "xdg")
+os.environ["MPLCONFIGDIR"] = str(TEST_CACHE / "matplotlib")  # else matplotlib creates ~/.config/matplotlib
 tempfile.tempdir = None  # `tempfile.gettempdir()` reads TMPDIR again
 
 import numpy as np  # noqa: E402
