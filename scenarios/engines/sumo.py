@@ -47,10 +47,15 @@ class SumoError(EngineError):
 
 
 def _write_atomic(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
     handle, temporary = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    with os.fdopen(handle, "w") as stream:
-        stream.write(text)
-    os.replace(temporary, path)
+    try:
+        with os.fdopen(handle, "w") as stream:
+            stream.write(text)
+        os.replace(temporary, path)
+    except BaseException:  # a failed or interrupted write leaves no temporary behind
+        Path(temporary).unlink(missing_ok=True)
+        raise
 
 
 def build_network(spec: ScenarioSpec) -> Path:
