@@ -16,7 +16,6 @@ import os
 import shutil
 import tempfile
 import time
-from pathlib import Path
 
 import numba
 import numpy as np

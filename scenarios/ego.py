@@ -129,6 +129,18 @@ class EgoModel:
         self.step_index += done
         self.status = status
 
+    def log_since(self, first: int) -> list[tuple]:
+        """The log entries from number `first` on: (time [s], state (8,), command (3,), reference (8,), plan kind).
+
+        One per control tick; a renderer reads only what is new since its last frame.
+        """
+        return self._log[first:]
+
+    @property
+    def log_length(self) -> int:
+        """How many control ticks the log holds."""
+        return len(self._log)
+
     def driven_path(self) -> np.ndarray:
         """(J, 2) positions (x, y) of the centre of gravity so far, one per control tick."""
         return np.array([entry[1][[X, Y]] for entry in self._log] + [self.state[[X, Y]]])

@@ -28,6 +28,7 @@ from .overlay import episode_overlay
 from .planning import AvoidanceDecision, Planner
 from .record import VideoRecorder, write_episode
 from .spec import ScenarioSpec
+from .summary_plot import plot_episode
 
 
 @dataclasses.dataclass
@@ -47,7 +48,7 @@ def run_episode(
     should_stop=None,
     progress=None,
 ):
-    """Run `spec` once on the engine `backend_name`; write episode.npz, summary.json (and episode.mp4) to `out_dir`.
+    """Run `spec` once on the engine `backend_name`; write episode.npz, summary.json, summary.png (and episode.mp4) to `out_dir`.
 
     `overrides` (the `--set` strings the spec was loaded with) are recorded
     in the summary. `should_stop()`, asked once per traffic step, ends the
@@ -136,4 +137,5 @@ def run_episode(
     summary.update(identity)
     if out_dir is not None:
         write_episode(out_dir, record, events, summary, identity)
+        plot_episode(record, summary, out_dir / "summary.png")
     return EpisodeResult(summary, record, events)

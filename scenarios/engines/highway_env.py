@@ -13,7 +13,6 @@ from __future__ import annotations
 import os
 
 import numpy as np
-import pygame
 from highway_env.envs.highway_env import HighwayEnv
 from highway_env.road.lane import LineType, StraightLane
 from highway_env.road.road import Road, RoadNetwork
@@ -31,7 +30,7 @@ from ..loader import load_scenario
 from ..planning import cruising_ego
 from ..spec import ScenarioSpec
 from ..traffic import layout
-from .render import ACTOR_COLOR, Overlay, draw_overlay
+from .render import ACTOR_COLOR, Overlay
 
 
 class RoadFrame:
@@ -275,18 +274,16 @@ class HighwayEnvEngine:
         return False  # highway-env's collision handling is off for our ego (NonlinearEgoVehicle.collidable)
 
     def render(self, overlay: Overlay) -> np.ndarray:
+        """Our renderer (the one SUMO's frames use) from the bodies in the road frame, not highway-env's viewer."""
+        from ..geometry import body_corners
+        from .render import draw_road, visible_reach_m
+
         env = self.env
-        if env.viewer is None:
-            env.render()
-        viewer = env.viewer
-        viewer.display()
-        surface = viewer.sim_surface
-        frame = env.frame
-        for thing in env.actors.values():
-            centre = surface.pos2pix(*thing.position)
-            pygame.draw.circle(surface, ACTOR_COLOR, centre, int(surface.pix(max(thing.LENGTH, 2.0))), 2)
-        draw_overlay(surface, lambda x, y: surface.pos2pix(*frame.to_engine(x, y)), overlay)
-        return viewer.get_image()
+        road = env.scenario.road
+        actors = [env.body_of(thing) for thing in env.actors.values()]
+        ego_corners = body_corners(env.ego_model.state, env.params)
+        traffic = self.traffic(within_m=visible_reach_m())
+        return draw_road(road.lanes, road.lane_width_m, ego_corners, traffic, actors, overlay)
 
     def close(self) -> None:
         if self.env is not None:

@@ -53,7 +53,7 @@ def test_a_non_empty_out_is_refused_and_force_replaces_it_whole(tmp_path, capsys
     assert (out / "old-result.txt").exists()
     assert main(["run", "--out", str(out), "--force", *SHORT]) == 0
     printed = capsys.readouterr().out
-    assert sorted(p.name for p in out.iterdir()) == ["episode.npz", "summary.json"]
+    assert sorted(p.name for p in out.iterdir()) == ["episode.npz", "summary.json", "summary.png"]
     assert "episode.mp4" not in printed  # it prints what this run wrote, and only that
     assert sorted(p.name for p in tmp_path.iterdir()) == ["reuse"]  # no partial or old folder left
 
@@ -95,7 +95,7 @@ def test_kill_9_leaves_the_previous_result_whole_and_nothing_that_looks_complete
     process.kill()
     process.communicate(timeout=30)
     assert (out / "summary.json").read_text() == before
-    assert sorted(p.name for p in out.iterdir()) == ["episode.npz", "summary.json"]
+    assert sorted(p.name for p in out.iterdir()) == ["episode.npz", "summary.json", "summary.png"]
     leftovers = [p.name for p in tmp_path.iterdir() if p.name != "kept"]
     assert all(name.startswith(".kept.partial-") for name in leftovers)
 
