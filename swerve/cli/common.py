@@ -140,8 +140,9 @@ def target_folder(given: Path | None, stem: str, force: bool) -> Path:
     """Where a command's outputs go, checked before any computation (the folder is not created yet).
 
     Refused with a one-line UsageError: a path that is a file, a folder whose
-    parent does not exist or is not writable, a non-empty folder without
-    `force`. Without `given`: runs/<stem>-<date>-<time>, stem made safe.
+    nearest existing ancestor is a file or not writable (missing folders are
+    made), a non-empty folder without `force`. Without `given`:
+    runs/<stem>-<date>-<time>, stem made safe.
     """
     if given is None:
         base = Path("runs")
@@ -158,6 +159,8 @@ def target_folder(given: Path | None, stem: str, force: bool) -> Path:
         if folder.is_dir() and any(folder.iterdir()) and not force:
             raise UsageError(f"swerve: error: --out {given} is not empty (add --force to replace it)")
         parent = folder.parent if str(folder.parent) else Path(".")
+        while not parent.exists() and parent != parent.parent:  # missing folders are made: check where they start
+            parent = parent.parent
     try:
         _writable_folder(parent, f"--out {folder}")
     except argparse.ArgumentTypeError as error:

@@ -112,7 +112,7 @@ def test_scenario_names_never_escape_the_runs_folder(tmp_path, monkeypatch):
     "argv, fragment",
     [
         (["run", "--out", ""], "empty"),
-        (["run", "--out", "/no/such/folder/out"], "does not exist"),
+        (["run", "--out", "/etc/hostname/out"], "not a folder"),
         (["maneuver", "--dv0", "nan"], "--dv0"),
         (["maneuver", "--du0", "1e9"], "--du0"),
         (["roa", "--range", "1e9"], "--range"),
