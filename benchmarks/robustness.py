@@ -17,13 +17,11 @@ import argparse
 import dataclasses
 import time
 
-import numpy as np
-
+from swerve.control.actuators import ActuatorLimits
 from swerve.control.design import DESIGNS, design_controller
 from swerve.control.roa import region_of_attraction
 from swerve.control.synthesis import SynthesisInfeasible
-from swerve.control.tracking import simulate_tracking
-from swerve.control.verify import PAPER_CASE_ERROR
+from swerve.control.verify import nonlinear_check
 from swerve.vehicle import VehicleParams
 
 PLANTS = {
@@ -56,9 +54,9 @@ def main():
             continue
         for plant_name, (change, delay_s) in PLANTS.items():
             plant = params.replace(**change)
-            run = simulate_tracking(design.reference, design.K, PAPER_CASE_ERROR, plant, delay_s=delay_s)
-            after = np.abs(run.errors[design.reference.t >= 2.0, 6])
-            case = f"{after.max() * 100:.2f} cm" if run.status == 0 else run.status.name.lower()
+            run = nonlinear_check(design.reference, design.K, plant, ActuatorLimits(), delay_s)
+            after = run["max_lateral_error_after_2s_m"]
+            case = f"{after * 100:.2f} cm" if after is not None else run["status"]
             roa = region_of_attraction(
                 design.reference, design.K, plant, grid=args.grid, range_mps=args.range, delay_s=delay_s
             )

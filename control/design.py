@@ -29,12 +29,11 @@ from swerve.vehicle import INPUT_NAMES, VehicleParams
 
 from . import cache, verify
 from .actuators import ActuatorLimits
-from .tracking import RAN, simulate_tracking
 from .linearize import SLOW, Linearization, linearize, reduce_wheels
 from .polytope import TYPICAL_INPUT, TYPICAL_STATE, build_polytope
 from .reference import ManeuverSpec, Reference, reference_maneuver, straight_reference
 from .synthesis import OBJECTIVES, SynthesisInfeasible, synthesize
-from .verify import PAPER_CASE_ERROR
+from .verify import PAPER_CASE_ERROR  # noqa: F401 (re-exported: the paper's initial error)
 
 ERROR_STATE_NAMES = ("dv", "du", "dr", "domega_f", "domega_r", "x_L", "y_L", "dpsi")
 MODELS = ("reduced", "full")
@@ -332,16 +331,7 @@ def _synthesize_fresh(reference, params, options):
 
 
 def _paper_case(reference, gain, params, limits):
-    run = simulate_tracking(reference, gain, PAPER_CASE_ERROR, params, limits)
-    after_2s = reference.t >= 2.0
-    lateral = np.abs(run.errors[after_2s, 6])
-    return {
-        "initial_error": {"dv0_mps": 0.3, "du0_mps": 0.3},
-        "status": run.status.name.lower(),
-        "max_lateral_error_after_2s_m": float(np.nanmax(lateral)) if run.status == RAN else None,
-        "peak_abs_steer_rad": float(np.nanmax(np.abs(run.commands[:, 0]))),
-        "peak_abs_torque_nm": float(np.nanmax(np.abs(run.commands[:, 1:]))),
-    }
+    return {"initial_error": {"dv0_mps": 0.3, "du0_mps": 0.3}, **verify.nonlinear_check(reference, gain, params, limits)}
 
 
 def design_controller(

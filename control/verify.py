@@ -103,6 +103,7 @@ def nonlinear_check(reference, gain, plant, limits, delay_s=0.0) -> dict:
     return {
         "status": run.status.name.lower(),
         "max_lateral_error_after_2s_m": float(np.max(np.abs(run.errors[settled, Y]))) if run.status == RAN else None,
+        "peak_abs_steer_rad": float(np.nanmax(np.abs(run.commands[:, 0]))),
         "peak_abs_torque_nm": float(np.nanmax(np.abs(run.commands[:, 1:]))),
         "converged": ok,
     }

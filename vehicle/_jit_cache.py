@@ -17,11 +17,11 @@ ROOT = Path(__file__).resolve().parents[1]
 KERNEL_PACKAGES = ("vehicle", "control")
 
 
-def source_digest(root: Path) -> str:
-    """A hash of the names and contents of every .py file of `KERNEL_PACKAGES` below `root`."""
+def source_digest(root: Path, folders=KERNEL_PACKAGES, suffixes=(".py",)) -> str:
+    """A hash of the names and contents of every file ending in one of `suffixes` in `folders` below `root`."""
     digest = hashlib.sha256()
-    for package in KERNEL_PACKAGES:
-        for path in sorted((root / package).rglob("*.py")):
+    for package in folders:
+        for path in sorted(p for p in (root / package).rglob("*") if p.suffix in suffixes):
             digest.update(str(path.relative_to(root)).encode())
             digest.update(path.read_bytes())
     return digest.hexdigest()[:16]

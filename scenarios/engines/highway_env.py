@@ -10,8 +10,6 @@ highway-env draws and checks for collisions) is the wheelbase midpoint,
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 from highway_env.envs.highway_env import HighwayEnv
 from highway_env.road.lane import LineType, StraightLane
@@ -238,17 +236,9 @@ class HighwayEnvEngine:
         self.env = None
 
     def reset(self, spec: ScenarioSpec, seed: int, ego: EgoModel) -> None:
-        if self.render_enabled and os.environ.get("SDL_VIDEODRIVER") == "dummy":
-            # highway-env's viewer draws nothing under SDL's dummy driver (docs/engine-notes.md E5); offscreen works
-            os.environ["SDL_VIDEODRIVER"] = "offscreen"
-        self.env = SwerveHighwayEnv(
-            config={"scenario": spec},
-            render_mode="rgb_array" if self.render_enabled else None,
-            ego_model=ego,
-            traffic_seed=seed,
-        )
+        # frames come from our renderer (`render`), not highway-env's viewer: no render mode
+        self.env = SwerveHighwayEnv(config={"scenario": spec}, ego_model=ego, traffic_seed=seed)
         self.env.reset(seed=seed)
-        self.env.unwrapped.enable_auto_render = False
         self._no_action = np.zeros(self.env.action_space.shape, dtype=np.float32)
 
     def add_actor(self, name: str, kind: str, body: Body) -> None:
