@@ -174,7 +174,7 @@ def reference_maneuver(spec: ManeuverSpec | None = None, params: VehicleParams |
     else:
         amplitudes = _shoot(spec, params)
         cache.store(key, {"amplitudes_rad": amplitudes})
-    reference = _build(spec, params, amplitudes)
+    reference = build_reference(spec, params, amplitudes)
     _BUILT[memo] = reference
     return reference
 
@@ -225,7 +225,8 @@ def straight_reference(speed_mps: float, params: VehicleParams, duration_s: floa
     return Reference(spec, np.zeros(2), t, states, held, terms["sigma"], terms["h"], terms["xdot"], kind="straight")
 
 
-def _build(spec: ManeuverSpec, params: VehicleParams, amplitudes) -> Reference:
+def build_reference(spec: ManeuverSpec, params: VehicleParams, amplitudes) -> Reference:
+    """The reference of `spec` on the car `params` for the steering `amplitudes` (2,) [rad] (one open-loop run)."""
     inputs = _inputs(spec, amplitudes)
     x0 = free_rolling_state(spec.speed_kmh / 3.6, params)
     run = simulate(x0, inputs, spec.dt_s, params)

@@ -95,9 +95,13 @@ def linear_checks(t, a_exact, b_exact, gain, strip) -> dict:
     }
 
 
-def nonlinear_check(reference, gain, plant, limits, delay_s=0.0) -> dict:
-    """The paper's initial error on the nonlinear car `plant` with `limits`, optionally delayed by `delay_s` [s]."""
-    run = simulate_tracking(reference, gain, PAPER_CASE_ERROR, plant, limits, delay_s=delay_s)
+def nonlinear_check(reference, gain, plant, limits, delay_s=0.0, initial_error=PAPER_CASE_ERROR) -> dict:
+    """A closed-loop run of the nonlinear car `plant` with `limits`, optionally delayed by `delay_s` [s].
+
+    From `initial_error` (8,), the paper's by default; `converged` says whether
+    it ends inside the region-of-attraction study's convergence box.
+    """
+    run = simulate_tracking(reference, gain, initial_error, plant, limits, delay_s=delay_s)
     settled = reference.t >= 2.0
     ok = run.status == RAN and bool(converged_mask(run.errors[-1:], np.array([run.status.value]))[0])
     return {

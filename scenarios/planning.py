@@ -1,24 +1,39 @@
-"""Avoidance planning: when to trigger, which side, and the plans handed to the ego.
+"""Avoidance planning: when to trigger, which side and which maneuver, and the plans handed to the ego.
 
-Every law the episode can need is designed before it starts (`Planner.prepare`):
-the cruise gain at the ego's speed, the lane change to each side the road
-allows with the law the scenario's controller designs for it, the cruise gains
-at the speeds a maneuver ends with, and the one that holds a stopped car. The
-episode only looks them up.
+Every law comes from the maneuver library (`swerve.control.library`):
+lane changes at the grid's speeds, offsets and periods with their verified
+LPV gains, and the lane-keeping gains. The planner takes what it needs from
+there, and no LMI is solved during an episode. A car, road or design the
+library does not serve (`ManeuverLibrary.serves`) has its laws designed
+before the episode instead (`Planner.prepare`), as the library build would,
+at the spec's speed; the summary's `library` field says which of the two
+happened and why.
 
 Trigger: only an actor in the ego's path (ahead of its front, overlapping its
 width) counts. Side choice ("auto"): the lane `lanes` over is free when, over
-the maneuver's duration T (steering period plus settling), no vehicle in it or
+the longest maneuver (gentlest period plus settling), no vehicle in it or
 in a lane crossed on the way, the actors included, comes closer to the ego than
 `min_gap_m` bumper to bumper, both moving at their current speeds (the smallest
-|x_o(t) - x_e(t)| over t in [0, T] of two uniform motions). Of the free lanes
-the one whose closest approach is largest wins; left wins a tie (the overtaking
-side). No free lane: brake in lane at `brake_mps2`, reported as side "brake".
+|x_o(t) - x_e(t)| over t in [0, T] of two uniform motions). Free lanes are
+ranked by that closest approach, largest first; left wins a tie (the
+overtaking side).
+
+Period ("auto", sized to the danger): on the best free side, the gentlest
+period of the library whose lane change, placed at the trigger, keeps the
+actors at least `clearance_m` away (`prediction.predicted_clearance`) and
+whose peak lateral acceleration the road's friction allows; if none clears
+there, the next free side. A fixed `period_s` takes that period without the
+clearance check (the first version's behaviour). Nothing clears, or no lane
+is free: brake in lane at `brake_mps2`, reported as side "brake".
 """
 
 from __future__ import annotations
 
+import dataclasses
+import logging
 import math
+import time
+from functools import lru_cache
 
 import numpy as np
 
@@ -27,17 +42,30 @@ from swerve.control.controllers import Controller
 from swerve.control.controllers.lpv import LpvController
 from swerve.control.design import CRUISE_REFERENCE_S
 from swerve.control.laws import StaticGainLaw
+from swerve.control.library import LibraryError, LibraryGrid, ManeuverLibrary
 from swerve.control.reference import ManeuverSpec, cruise_inputs, reference_maneuver, straight_reference
 from swerve.vehicle import VehicleParams
 from swerve.vehicle.state import OMEGA_F, OMEGA_R, U, V, X, Y
 
 from .ego import EgoModel, Plan
 from .geometry import Body, front_x, lane_centre, lane_of
+from .prediction import predicted_clearance
 from .spec import EGO_START_X_M, ScenarioSpec
 
 CRUISE_HORIZON_S = 3.0  # a cruise plan is renewed before it runs out
 SLOWEST_CRUISE_DESIGN_MPS = 5.0  # below this the cruise gain of 5 m/s is used (a stopped car)
 SIDES = {"left": 1, "right": -1}
+log = logging.getLogger("swerve.scenarios.planning")
+
+
+@lru_cache(maxsize=1)
+def default_library() -> ManeuverLibrary | None:
+    """The library shipped with the package, or None (with one warning) when it cannot be read."""
+    try:
+        return ManeuverLibrary.load()
+    except LibraryError as error:
+        log.warning("no maneuver library: %s; laws are designed before each episode", error)
+        return None
 
 
 def in_path(state, params, body: Body, margin_m=0.3) -> bool:
@@ -71,8 +99,8 @@ def target_lane(spec: ScenarioSpec, lane: int, side: str) -> int | None:
     return target if 0 <= target < spec.road.lanes else None
 
 
-def choose_side(spec: ScenarioSpec, ego_x, ego_speed, ego_length, lane, others, maneuver_s) -> str:
-    """'left', 'right' or 'brake' (module docstring); spec.avoidance.side restricts the candidates.
+def free_sides(spec: ScenarioSpec, ego_x, ego_speed, ego_length, lane, others, maneuver_s) -> list[str]:
+    """The sides whose target lane is free (module docstring), best first; spec.avoidance.side restricts them.
 
     `others` includes the actors; every lane the maneuver crosses must be free.
     """
@@ -90,44 +118,70 @@ def choose_side(spec: ScenarioSpec, ego_x, ego_speed, ego_length, lane, others, 
                 worst = min(worst, closest_approach(ego_x, ego_speed, other, maneuver_s) - bodies)
         if worst >= spec.avoidance.min_gap_m:
             clearance[side] = worst
-    if not clearance:
-        return "brake"
-    return max(clearance, key=lambda side: (clearance[side], side == "left"))
+    return sorted(clearance, key=lambda side: (clearance[side], side == "left"), reverse=True)
+
+
+def choose_side(spec: ScenarioSpec, ego_x, ego_speed, ego_length, lane, others, maneuver_s) -> str:
+    """The best of `free_sides`, or 'brake' when there is none."""
+    sides = free_sides(spec, ego_x, ego_speed, ego_length, lane, others, maneuver_s)
+    return sides[0] if sides else "brake"
 
 
 class Planner:
-    """Builds the ego's plans from laws designed before the episode (module docstring).
+    """Builds the ego's plans from laws made before the episode (module docstring).
 
     The scenario's controller tracks the avoidance maneuver; lane keeping and
     braking in lane use the nominal LPV cruise gain, whatever the controller.
+    `library` is the maneuver library to take laws from (default: the shipped
+    one; None: design every law before the episode).
     """
 
-    def __init__(self, spec: ScenarioSpec, params: VehicleParams, controller: Controller):
+    def __init__(self, spec: ScenarioSpec, params: VehicleParams, controller: Controller, library="default"):
         self.spec = spec
         self.params = params
         self.dt_s = spec.integration_dt_s
         self.controller = controller
         self.nominal = LpvController()
+        self.library = default_library() if library == "default" else library
+        reason = "no library" if self.library is None else self.library.serves(params, self.nominal.options)
+        self.use_library = reason is None
+        self.library_use = {
+            "identity": None if self.library is None else self.library.identity,
+            "used": self.use_library,
+            "reason": reason,
+        }
+        self._library_gains = self.use_library and isinstance(controller, LpvController) and (
+            self.library.serves(params, controller.options) is None
+        )
         self._cruise_laws: dict[float, object] = {}
         self._cruise_trims: dict[float, tuple] = {}
-        self._maneuvers: dict[str, tuple] = {}  # side -> (reference, law)
+        self._maneuvers: dict[tuple, tuple | None] = {}  # (speed key, period, side) -> (reference, law) or None
+        self._prepared = False
 
     # -- before the episode -------------------------------------------------------------------
     def prepare(self) -> None:
-        """Design every law the episode may need (module docstring); the episode only looks them up."""
+        """Make every law the episode can be expected to need (module docstring); the episode looks them up."""
         speed = self.spec.ego.speed_kmh / 3.6
         self._prepare_cruise(speed)
-        if not self.controller.avoids:
-            return
-        self._prepare_cruise(0.0)  # holding the car after a stop
-        steps_per_traffic_step = self.spec.rates.integration_hz // self.spec.rates.traffic_hz
-        for side in self._possible_sides():
-            maneuver = self.maneuver_spec(speed, side)
-            reference = reference_maneuver(maneuver, self.params)
-            self._maneuvers[side] = (reference, self.controller.design(reference, self.params))
-            # The cruise that follows starts at the reference speed of one of its last rows.
-            for end_speed in reference.states[-steps_per_traffic_step - 2 :, V]:
-                self._prepare_cruise(float(end_speed))
+        if self.controller.avoids:
+            self._prepare_cruise(0.0)  # holding the car after a stop
+            for side in self._possible_sides():
+                for period in self.periods():
+                    made = self.maneuver(speed, side, period)
+                    if made is not None and not self.use_library:
+                        # The cruise that follows starts at the reference speed of one of its last rows.
+                        per_traffic_step = self.spec.rates.integration_hz // self.spec.rates.traffic_hz
+                        for end_speed in made[0].states[-per_traffic_step - 2 :, V]:
+                            self._prepare_cruise(float(end_speed))
+        self._prepared = True
+
+    def periods(self) -> tuple[float, ...]:
+        """The steering periods a trigger may choose from, gentlest first."""
+        fixed = self.spec.avoidance.period_s
+        if fixed != "auto":
+            return (float(fixed),)
+        grid = self.library.grid if self.library is not None else LibraryGrid()
+        return tuple(sorted(grid.periods_s, reverse=True))
 
     def _possible_sides(self) -> list[str]:
         wanted = self.spec.avoidance.side
@@ -137,16 +191,27 @@ class Planner:
             if target_lane(self.spec, self.spec.ego.lane, side) is not None and wanted in ("auto", side)
         ]
 
-    @staticmethod
-    def _cruise_key(speed_mps: float) -> float:
+    def _cruise_key(self, speed_mps: float) -> float:
+        if self.use_library:
+            _, row = self.library.cruise_gain(speed_mps) or (None, {"speed_mps": None})
+            return row["speed_mps"]
         return round(speed_mps, 1)
 
     def _prepare_cruise(self, speed_mps: float) -> None:
         key = self._cruise_key(speed_mps)
-        if key not in self._cruise_laws:
-            design_speed = max(key, SLOWEST_CRUISE_DESIGN_MPS)
-            reference = straight_reference(design_speed, self.params, duration_s=CRUISE_REFERENCE_S, dt_s=self.dt_s)
-            self._cruise_laws[key] = self.nominal.design(reference, self.params)
+        if key in self._cruise_laws:
+            return
+        if self.use_library:
+            if key is None:
+                raise RuntimeError(f"the maneuver library has no lane-keeping gain for {speed_mps:.2f} m/s")
+            gain, row = self.library.cruise_gain(speed_mps)
+            identity = {"controller": self.nominal.name, "library": self.library.identity,
+                        "cruise_speed_mps": row["speed_mps"], "design_key": row["design_key"]}  # fmt: skip
+            self._cruise_laws[key] = StaticGainLaw(gain, identity)
+            return
+        design_speed = max(key, SLOWEST_CRUISE_DESIGN_MPS)
+        reference = straight_reference(design_speed, self.params, duration_s=CRUISE_REFERENCE_S, dt_s=self.dt_s)
+        self._cruise_laws[key] = self.nominal.design(reference, self.params)
 
     def new_ego(self) -> EgoModel:
         """The ego of the spec cruising in its lane at its speed from x = EGO_START_X_M."""
@@ -158,12 +223,68 @@ class Planner:
         return ego
 
     def designs(self) -> list[dict]:
-        """What designed each prepared law (`Law.identity`), with the use it was prepared for; JSON-ready."""
+        """What made each law prepared or used (`Law.identity`), with the use it was made for; JSON-ready."""
         cruise = [{"use": f"cruise at {key:g} m/s", **law.identity} for key, law in sorted(self._cruise_laws.items())]
-        return cruise + [{"use": f"avoid {side}", **law.identity} for side, (_, law) in sorted(self._maneuvers.items())]
+        maneuvers = [
+            {"use": f"avoid {side} at {speed:g} km/h in {period:g} s", **made[1].identity}
+            for (speed, period, side), made in sorted(self._maneuvers.items())
+            if made is not None
+        ]
+        return cruise + maneuvers
+
+    # -- laws: from the library, or designed before the episode -------------------------------
+    def _offset_m(self) -> float:
+        return self.spec.avoidance.lanes * self.spec.road.lane_width_m
+
+    def maneuver(self, speed_mps, side, period_s):
+        """(reference, law) of the lane change to `side` at `speed_mps` in `period_s`, None when there is none.
+
+        From the library: the entry nearest in speed (None when the library
+        has no usable one for this road). Without it: designed at the speed
+        rounded to 1 km/h, before the episode only; during it an unprepared
+        one is None.
+        """
+        if self.use_library:
+            entry = self.library.entry(speed_mps, self._offset_m(), period_s, self.params.mu)
+            key = (None if entry is None else entry.speed_kmh, period_s, side)
+            if entry is None or key in self._maneuvers:
+                return None if entry is None else self._maneuvers[key]
+            reference = self.library.reference(entry, side, self.dt_s)
+            if self._library_gains:
+                identity = {"controller": self.controller.name, "library": self.library.identity,
+                            "entry": {"speed_kmh": entry.speed_kmh, "offset_m": entry.offset_m,
+                                      "period_s": entry.period_s, "side": side},
+                            "design_key": entry.design_key}  # fmt: skip
+                law = StaticGainLaw(self.library.gain(entry, side), identity)
+            else:
+                law = self.controller.design(reference, self.params)
+            self._maneuvers[key] = (reference, law)
+            return self._maneuvers[key]
+        key = (float(round(speed_mps * 3.6)), period_s, side)
+        if key not in self._maneuvers:
+            if self._prepared:
+                return None
+            reference = reference_maneuver(self.maneuver_spec(speed_mps, side, period_s), self.params)
+            self._maneuvers[key] = (reference, self.controller.design(reference, self.params))
+        return self._maneuvers[key]
+
+    def maneuver_spec(self, speed_mps, side, period_s) -> ManeuverSpec:
+        """The lane change the spec asks for at `speed_mps` (designed at the speed rounded to 1 km/h)."""
+        a = self.spec.avoidance
+        return ManeuverSpec(
+            speed_kmh=round(speed_mps * 3.6),
+            offset_m=self._offset_m(),
+            side=side,
+            start_s=0.0,
+            period_s=period_s,
+            duration_s=period_s + a.settle_s,
+            dt_s=self.dt_s,
+        )
 
     # -- during the episode: look-ups only ----------------------------------------------------
     def _cruise_law(self, speed_mps: float):
+        if self.use_library:
+            self._prepare_cruise(speed_mps)  # a look-up in the library
         try:
             return self._cruise_laws[self._cruise_key(speed_mps)]
         except KeyError:
@@ -182,25 +303,9 @@ class Planner:
         law = self._cruise_law(speed_mps)
         return Plan("cruise", start_s, self.dt_s, states, np.repeat(inputs[None], rows, axis=0), law)
 
-    def maneuver_spec(self, speed_mps, side) -> ManeuverSpec:
-        """The lane change the spec asks for at `speed_mps` (designed at the speed rounded to 1 km/h)."""
-        a = self.spec.avoidance
-        return ManeuverSpec(
-            speed_kmh=round(speed_mps * 3.6),
-            offset_m=a.lanes * self.spec.road.lane_width_m,
-            side=side,
-            start_s=0.0,
-            period_s=a.period_s,
-            duration_s=a.period_s + a.settle_s,
-            dt_s=self.dt_s,
-        )
-
-    def avoid(self, start_s, x_ref, lane, side) -> Plan:
-        """The prepared lane change to `side`, placed at (x_ref, centre of `lane`) at `start_s`."""
-        try:
-            reference, law = self._maneuvers[side]
-        except KeyError:
-            raise RuntimeError(f"no {side} lane change was prepared before the episode") from None
+    def avoid(self, start_s, x_ref, lane, maneuver) -> Plan:
+        """The lane change `maneuver` (reference, law) placed at (x_ref, centre of `lane`) at `start_s`."""
+        reference, law = maneuver
         states = reference.states.copy()
         states[:, X] += x_ref
         states[:, Y] += lane_centre(lane, self.spec.road.lane_width_m)
@@ -257,7 +362,8 @@ class AvoidanceDecision:
         self.planner = planner
         self.rule_since: float | None = None  # when the rule first held; the maneuver starts reaction_s later
         self.triggered = False
-        self.outcome = {"side": None, "trigger_time_s": None, "ttc_at_trigger_s": None}
+        self.outcome = {"side": None, "period_s": None, "trigger_time_s": None, "ttc_at_trigger_s": None,
+                        "decision_time_ms": None, "candidates": []}  # fmt: skip
 
     def _rule_holds(self, now, ego: EgoModel, hazards: list[Body]) -> bool:
         a = self.spec.avoidance
@@ -285,31 +391,52 @@ class AvoidanceDecision:
         self.outcome = self._trigger(now, ego, hazards, traffic())
         return self.outcome
 
+    def _sides(self, ego, lane, others) -> list[str]:
+        spec = self.spec
+        if spec.avoidance.side != "auto":  # a forced side is taken as long as the road has the lane
+            return [spec.avoidance.side] if target_lane(spec, lane, spec.avoidance.side) is not None else []
+        longest = max(self.planner.periods()) + spec.avoidance.settle_s
+        return free_sides(spec, ego.state[X], ego.state[V], self.params.length, lane, others, longest)
+
     def _trigger(self, now, ego: EgoModel, hazards, traffic) -> dict:
-        spec, params = self.spec, self.params
+        started = time.perf_counter()
+        spec, planner = self.spec, self.planner
         reference = ego.plan.state_at(now)
         lane = lane_of(reference[Y], spec.road.lane_width_m, spec.road.lanes)
         speed = float(reference[V])
-        ttcs = [time_to_collision(ego.state, params, body) for body in hazards]
+        ttcs = [time_to_collision(ego.state, self.params, body) for body in hazards]
         ttc = min(ttcs) if ttcs else None
-        horizon = spec.avoidance.period_s + spec.avoidance.settle_s
-        if spec.avoidance.side == "auto":
-            side = choose_side(spec, ego.state[X], ego.state[V], params.length, lane, traffic + hazards, horizon)
-        else:  # a forced side is taken as long as the road has the lane (the spec checked it at the start)
-            side = spec.avoidance.side if target_lane(spec, lane, spec.avoidance.side) is not None else "brake"
-        if side == "brake":
-            plan = self.planner.brake(now, reference[X], lane, speed)
-        else:
-            plan = self.planner.avoid(now, reference[X], lane, side)
+        fixed = spec.avoidance.period_s != "auto"
+        plan, side, period, candidates = None, "brake", None, []
+        for candidate_side in self._sides(ego, lane, traffic + hazards):
+            for candidate_period in planner.periods():
+                made = planner.maneuver(speed, candidate_side, candidate_period)
+                tried = {"side": candidate_side, "period_s": candidate_period}
+                if made is None:
+                    candidates.append({**tried, "result": "not in the library for this speed and road"})
+                    continue
+                placed = planner.avoid(now, reference[X], lane, made)
+                if not fixed:
+                    gap = predicted_clearance(placed.states, self.planner.dt_s, ego.state[V] - speed, self.params, hazards)
+                    candidates.append({**tried, "predicted_clearance_m": None if math.isinf(gap) else gap})
+                    if gap < spec.avoidance.clearance_m:
+                        continue
+                plan, side, period = placed, candidate_side, candidate_period
+                break
+            if plan is not None:
+                break
+        if plan is None:
+            plan = planner.brake(now, reference[X], lane, speed)
         ego.state[V] += spec.ego.dv0_mps
         ego.state[U] += spec.ego.du0_mps
         ego.set_plan(plan)
         ttc = None if ttc is None or math.isinf(ttc) else ttc
-        return {"side": side, "trigger_time_s": now, "ttc_at_trigger_s": ttc}
+        return {"side": side, "period_s": period, "trigger_time_s": now, "ttc_at_trigger_s": ttc,
+                "decision_time_ms": (time.perf_counter() - started) * 1e3, "candidates": candidates}  # fmt: skip
 
 
-def cruising_ego(spec: ScenarioSpec, params: VehicleParams, controller: Controller | None = None):
-    """A prepared planner for `spec` (every law designed) and a fresh ego cruising in its lane."""
-    planner = Planner(spec, params, controller or LpvController())
+def cruising_ego(spec: ScenarioSpec, params: VehicleParams, controller: Controller | None = None, library="default"):
+    """A prepared planner for `spec` (every law made) and a fresh ego cruising in its lane."""
+    planner = Planner(spec, params, controller or LpvController(), library)
     planner.prepare()
     return planner.new_ego(), planner

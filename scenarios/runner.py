@@ -1,6 +1,7 @@
 """The scenario runner: one episode on an engine, from a spec to its record, summary and video.
 
-Before the episode every law it may need is designed (`planning.Planner.prepare`).
+Before the episode every law it may need is taken from the maneuver library
+or, for a car the library does not serve, designed (`planning.Planner.prepare`).
 Then, each traffic step: actors appear when their spec says and act; the
 avoidance decision checks its rule and, at the trigger, hands the ego its new
 plan; the engine advances the world, the ego inside it; the actors are read
@@ -31,6 +32,10 @@ from .spec import ScenarioSpec
 from .summary_plot import plot_episode
 
 
+#: Summary fields that are measured times: they differ between two runs of the same episode.
+TIMING_FIELDS = ("wall_time_s", "loop_time_s", "decision_time_ms")
+
+
 @dataclasses.dataclass
 class EpisodeResult:
     summary: dict
@@ -47,6 +52,7 @@ def run_episode(
     overrides=(),
     should_stop=None,
     progress=None,
+    library="default",
 ):
     """Run `spec` once on the engine `backend_name`; write episode.npz, summary.json, summary.png (and episode.mp4) to `out_dir`.
 
@@ -54,12 +60,13 @@ def run_episode(
     in the summary. `should_stop()`, asked once per traffic step, ends the
     episode early when it returns a reason (a string): the record so far is
     kept and the summary says `interrupted`. `progress(time_s, duration_s)` is
-    called once per traffic step.
+    called once per traffic step. `library` is the maneuver library the laws
+    come from (`planning.Planner`; "default": the shipped one).
     """
     started = time.perf_counter()
     seed = spec.traffic.seed if seed is None else int(seed)
     params = VehicleParams(mu=spec.road.mu)
-    planner = Planner(spec, params, CONTROLLERS.get(spec.controller.kind)())
+    planner = Planner(spec, params, CONTROLLERS.get(spec.controller.kind)(), library)
     planner.prepare()
     ego = planner.new_ego()
     decision = AvoidanceDecision(spec, params, planner)
@@ -121,6 +128,9 @@ def run_episode(
             recorder.close()
     record = ego.record()
     summary = episode_summary(spec, backend_name, seed, record, params, decision, collided_with, monitor, ego)
+    summary["period_s"] = decision.outcome["period_s"]
+    summary["decision_time_ms"] = decision.outcome["decision_time_ms"]
+    summary["library"] = planner.library_use
     summary["backend_error"] = engine_error
     summary["interrupted"] = interrupted
     summary["passed"], summary["verdict"] = episode_verdict(summary)

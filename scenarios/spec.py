@@ -99,7 +99,14 @@ class AvoidanceSpec:
     reaction_s: float = _spec_field(0.0, _number(0.0, 2.0), "delay from the trigger rule first holding to the maneuver [s]")
     side: str = _spec_field("auto", _choice("auto", "left", "right"), "avoidance side")
     min_gap_m: float = _spec_field(15.0, _number(0.0, 200.0), "free gap a target lane needs behind and ahead [m]")
-    period_s: float = _spec_field(3.0, _number(1.5, 6.0), "steering period of the lane change [s]")
+    period_s: float | str = _spec_field(
+        "auto",
+        {"kind": "period", "low": 1.5, "high": 6.0},
+        "steering period of the lane change [s], or 'auto': the gentlest of the maneuver library's that clears",
+    )
+    clearance_m: float = _spec_field(
+        0.5, _number(0.0, 5.0), "gap an 'auto' lane change must keep from the actors' predicted bodies [m]"
+    )
     settle_s: float = _spec_field(2.0, _number(0.5, 10.0), "reference length after the steering ends [s]")
     brake_mps2: float = _spec_field(6.0, _number(1.0, 9.0), "deceleration when no lane is free [m/s^2]")
 
@@ -171,6 +178,12 @@ class ScenarioSpec:
 
 def _check_value(key, value, rule):
     kind = rule["kind"]
+    if kind == "period":
+        if value == "auto":
+            return value
+        if isinstance(value, str):
+            raise SpecError(f"{key} must be 'auto' or a number of seconds, got {value!r}")
+        return _check_value(key, value, _number(rule["low"], rule["high"]))
     if kind == "lane":
         if value == "ego" or (isinstance(value, int) and not isinstance(value, bool) and 0 <= value <= 5):
             return value

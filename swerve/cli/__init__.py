@@ -13,8 +13,8 @@ import signal
 import sys
 import traceback
 
-from . import control_commands, scenario_commands
-from .common import EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_NUMERICAL, Parser, UsageError
+from . import control_commands, library_commands, scenario_commands
+from .common import EXIT_BAD_INPUT, EXIT_OK, EXIT_INTERNAL, EXIT_NUMERICAL, Parser, UsageError
 
 
 def build_parser() -> Parser:
@@ -28,12 +28,16 @@ def build_parser() -> Parser:
     commands = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     scenario_commands.add_commands(commands)
     control_commands.add_commands(commands)
+    library_commands.add_commands(commands)
     return parser
 
 
 def main(argv=None) -> int:
+    from threadpoolctl import threadpool_limits
+
     from swerve.control.synthesis import SynthesisInfeasible
 
+    threadpool_limits(1)  # every matrix here is small: BLAS threads only contend (README, "Performance")
     try:
         args = build_parser().parse_args(argv)
         return args.handler(args)
@@ -49,6 +53,9 @@ def main(argv=None) -> int:
     except RuntimeError as error:
         print(f"swerve: error: numerical failure: {error}", file=sys.stderr)
         return EXIT_NUMERICAL
+    except BrokenPipeError:  # the reader of our output left (swerve library | head): nothing of ours failed
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # so that the exit's flush stays quiet
+        return EXIT_OK
     except KeyboardInterrupt as error:
         name = str(error) if str(error) in ("SIGINT", "SIGTERM") else "SIGINT"
         print(f"swerve: interrupted by {name}; nothing was written", file=sys.stderr)

@@ -19,6 +19,7 @@ def add_commands(commands) -> None:
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a spec key (repeatable)")
     add_out_options(run, "summary.json, episode.npz, episode.mp4")
     run.add_argument("--no-video", action="store_true", help="do not record episode.mp4")
+    run.add_argument("--library", help="maneuver library file to take the laws from (the shipped one)")
     run.set_defaults(handler=run_scenario)
 
     listing = commands.add_parser("list", help="the scenario library, one line each")
@@ -40,6 +41,11 @@ def run_scenario(args):
     if args.controller:
         overrides.append(f"controller.kind={args.controller}")
     spec = load_scenario(args.scenario, overrides)
+    library = "default"
+    if args.library:
+        from swerve.control.library import ManeuverLibrary
+
+        library = ManeuverLibrary.load(args.library)
     outputs = OutputFolder(target_folder(args.out, spec.name, args.force))
     with StopRequest() as stop, outputs as work:
         # the bar shows only for runs longer than a few seconds (tqdm's delay)
@@ -52,17 +58,18 @@ def run_scenario(args):
 
             result = run_episode(
                 spec, args.backend, args.seed, work, video=not args.no_video, overrides=overrides,
-                should_stop=stop.reason, progress=progress,
+                should_stop=stop.reason, progress=progress, library=library,
             )  # fmt: skip
     s = result.summary
     clearance = s["min_clearance_obstacle_m"]
+    period = f", period {s['period_s']:g} s" if s["period_s"] is not None else ""
     lines = [
         f"{s['scenario']} on {s['backend']}, seed {s['seed']}, controller {s['controller']}: {verdict(s)}",
         "  trigger    "
         + (
-            f"at {s['trigger_time_s']:.2f} s, TTC {s['ttc_at_trigger_s']:.2f} s, side {s['side']}"
+            f"at {s['trigger_time_s']:.2f} s, TTC {s['ttc_at_trigger_s']:.2f} s, side {s['side']}{period}"
             if s["triggered"] and s["ttc_at_trigger_s"] is not None
-            else (f"at {s['trigger_time_s']:.2f} s, side {s['side']}" if s["triggered"] else "none")
+            else (f"at {s['trigger_time_s']:.2f} s, side {s['side']}{period}" if s["triggered"] else "none")
         ),
         "  obstacle   " + (f"closest {clearance:.2f} m" if clearance is not None else "none"),
         f"  tracking   max |lateral error| {s['max_lateral_error_m'] * 100:.1f} cm, rms {s['rms_lateral_error_m'] * 100:.1f} cm",

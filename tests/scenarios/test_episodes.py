@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from swerve.cli import main
-from swerve.scenarios.runner import run_episode
+from swerve.scenarios.runner import TIMING_FIELDS, run_episode
 from swerve.scenarios import load_scenario
 
 
@@ -54,7 +54,7 @@ def test_paper_maneuver_tracks_the_reference():
 
 def test_same_seed_same_summary():
     first, second = _run("highway-obstacle", seed=3), _run("highway-obstacle", seed=3)
-    [d.pop(k) for d in (first, second) for k in ("wall_time_s", "loop_time_s")]
+    [d.pop(k) for d in (first, second) for k in TIMING_FIELDS]
     assert first == second
     other = _run("highway-obstacle", seed=4)
     other.pop("seed"), first.pop("seed")

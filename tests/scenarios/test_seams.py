@@ -70,9 +70,17 @@ def test_every_actor_is_placed_tracked_and_avoided():
 
 
 def test_forcing_the_side_of_the_second_actor_hits_it():
-    # Negative control: the side choice saw actor 1; forced into its lane, the car hits it.
-    summary = _two_actors(["avoidance.side=left"]).summary
+    # Negative control: the side choice saw actor 1; forced into its lane with a fixed period
+    # (no clearance check), the car hits it.
+    summary = _two_actors(["avoidance.side=left", "avoidance.period_s=3"]).summary
     assert summary["side"] == "left" and summary["collided"] and summary["collided_with"] == "obstacle"
+
+
+def test_a_sized_maneuver_into_the_second_actor_is_refused_for_braking():
+    summary = _two_actors(["avoidance.side=left"]).summary
+    assert summary["side"] == "brake"
+    trigger = next(event for event in _two_actors(["avoidance.side=left"]).events if event["event"] == "trigger")
+    assert all(c["predicted_clearance_m"] < 0.5 for c in trigger["candidates"])
 
 
 class PythonStaticGain(Law):

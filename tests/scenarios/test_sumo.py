@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from swerve.scenarios.planning import cruising_ego
-from swerve.scenarios.runner import run_episode
+from swerve.scenarios.runner import TIMING_FIELDS, run_episode
 from swerve.scenarios import load_scenario
 from swerve.scenarios.geometry import front_x
 from swerve.scenarios.metrics import EpisodeMonitor
@@ -31,7 +31,7 @@ def test_without_avoidance_the_car_hits_the_obstacle_in_sumo():
 
 def test_same_seed_same_summary_in_sumo():
     first, second = _run("highway-obstacle", seed=5).summary, _run("highway-obstacle", seed=5).summary
-    [d.pop(k) for d in (first, second) for k in ("wall_time_s", "loop_time_s")]
+    [d.pop(k) for d in (first, second) for k in TIMING_FIELDS]
     assert first == second
 
 

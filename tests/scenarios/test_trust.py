@@ -25,6 +25,7 @@ def _strict(text):
 
 def test_the_summary_says_what_produced_it(tmp_path):
     from swerve.control import cache
+    from swerve.control.library import ManeuverLibrary
 
     out = tmp_path / "run"
     assert main(["run", "--out", str(out), "--set", "ego.speed_kmh=90", *SHORT]) == 0
@@ -34,10 +35,21 @@ def test_the_summary_says_what_produced_it(tmp_path):
     software = summary["software"]
     assert software["package"] == "swerve" and len(software["source_sha256"]) == 16 and software["version"]
     assert summary["passed"] is True and summary["verdict"]
-    # Every design named is an entry of the cache the run used: it can be loaded and checked.
+    # Every law named comes from the maneuver library the summary names, where its gain can be
+    # looked up, or from an entry of the cache the run used: it can be loaded and checked.
+    library = ManeuverLibrary.load()
+    assert summary["library"] == {"identity": library.identity, "used": True, "reason": None}
+    for design in summary["designs"]:
+        if "library" not in design:
+            assert (cache.cache_dir() / f"{design['design_key']}.npz").exists()
+            continue
+        assert design["library"] == library.identity
+        if "entry" in design:
+            entry = design["entry"]
+            found = library.at(entry["speed_kmh"], entry["offset_m"], entry["period_s"])
+            assert found.usable and found.design_key == design["design_key"]
     keys = {design["design_key"] for design in summary["designs"]}
-    assert keys and all((cache.cache_dir() / f"{key}.npz").exists() for key in keys)
-    assert {plan["design_key"] for plan in summary["plans"]} <= keys
+    assert keys and {plan["design_key"] for plan in summary["plans"]} <= keys
     with np.load(out / "episode.npz", allow_pickle=False) as record:
         identity = json.loads(str(record["identity"]))
     assert identity["software"] == software and identity["designs"] == summary["designs"]

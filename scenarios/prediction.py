@@ -1,0 +1,77 @@
+"""Predicted clearance of a planned maneuver: the ego along its plan, the others at their current speeds.
+
+Used at the trigger to size the maneuver (`planning.AvoidanceDecision`): a
+lane change clears when the ego's body, placed on the plan's reference at
+each instant, keeps at least the spec's margin from every actor's body.
+
+The ego's position is predicted conservatively for a speed error at the
+trigger. Take a car faster than its reference by dv. The tracking pulls the
+error to zero, so the car leads its reference by at most dv t: the
+prediction puts it that far ahead, where it has moved less to the side for
+its x. A slower car lags: it reaches an obstacle later, when the reference
+has moved further aside. Ignoring that lag underestimates the clearance.
+
+Separation is measured on the separating axes of the two rectangles (the
+largest gap between their projections on the four edge normals). Projection
+does not lengthen distances, so this gap is a lower bound of the Euclidean
+distance: a plan that keeps it above the margin keeps the bodies at least
+that far apart.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from swerve.vehicle import VehicleParams
+from swerve.vehicle.state import PSI, X, Y
+
+from .geometry import Body, body_centre_offset
+
+PREDICTION_STEP_S = 0.02  # [s] the ego moves at most 0.8 m between checks at 40 m/s; the margin covers it
+_HALF = np.array([[1.0, 1.0], [1.0, -1.0], [-1.0, -1.0], [-1.0, 1.0]])
+
+
+def rectangles(cx, cy, heading, length, width) -> np.ndarray:
+    """(T, 4, 2) corners of rectangles of `length` x `width` [m] centred at (cx, cy) (T,), turned by `heading` (T,)."""
+    c, s = np.cos(heading)[:, None], np.sin(heading)[:, None]
+    hx, hy = _HALF[:, 0] * length / 2, _HALF[:, 1] * width / 2
+    return np.stack([cx[:, None] + hx * c - hy * s, cy[:, None] + hx * s + hy * c], axis=-1)
+
+
+def _axes(heading) -> np.ndarray:
+    c, s = np.cos(heading), np.sin(heading)
+    return np.stack([np.stack([c, s], -1), np.stack([-s, c], -1)], axis=1)  # (T, 2, 2)
+
+
+def separation(a: np.ndarray, a_heading, b: np.ndarray, b_heading) -> np.ndarray:
+    """(T,) largest gap [m] between rectangles a, b (T, 4, 2) over their four edge normals (< 0: they overlap)."""
+    axes = np.concatenate([_axes(a_heading), _axes(b_heading)], axis=1)  # (T, 4, 2)
+    pa = np.einsum("tkd,tad->tka", a, axes)
+    pb = np.einsum("tkd,tad->tka", b, axes)
+    gaps = np.maximum(pb.min(axis=1) - pa.max(axis=1), pa.min(axis=1) - pb.max(axis=1))
+    return gaps.max(axis=1)
+
+
+def predicted_clearance(states, dt_s, speed_error_mps, params: VehicleParams, bodies: list[Body]) -> float:
+    """Smallest predicted gap [m] between the ego following the reference `states` (M, 8) and `bodies`.
+
+    Row k of `states` is k dt_s [s] from now; the ego leads its reference by
+    max(speed_error_mps, 0) t (module docstring); each body keeps its speed
+    along x and its heading. inf when there are no bodies.
+    """
+    if not bodies:
+        return float("inf")
+    stride = max(1, int(round(PREDICTION_STEP_S / dt_s)))
+    rows = np.asarray(states)[::stride]
+    t = dt_s * stride * np.arange(rows.shape[0])
+    psi = rows[:, PSI]
+    offset = body_centre_offset(params)
+    lead = max(float(speed_error_mps), 0.0) * t
+    ego = rectangles(rows[:, X] + lead - offset * np.cos(psi), rows[:, Y] - offset * np.sin(psi), psi,
+                     params.length, params.width)  # fmt: skip
+    smallest = np.inf
+    for body in bodies:
+        heading = np.full_like(t, body.heading)
+        other = rectangles(body.x + body.speed * t, np.full_like(t, body.y), heading, body.length, body.width)
+        smallest = min(smallest, float(separation(ego, psi, other, heading).min()))
+    return smallest

@@ -1,0 +1,100 @@
+"""The maneuver-library commands: precompute (build one) and library (describe one)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from .common import EXIT_OK, bounded, bounded_int, output_file
+
+WORKERS = bounded_int(1, 64)
+
+
+def number_list(text: str) -> tuple[float, ...]:
+    """An argument type: numbers separated by commas, each a value or a range START:STOP:STEP (STOP included)."""
+    values = []
+    for item in text.split(","):
+        parts = item.strip().split(":")
+        try:
+            numbers = [float(part) for part in parts]
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected numbers or START:STOP:STEP ranges, got {item.strip()!r}") from None
+        if len(numbers) == 1:
+            values.append(numbers[0])
+        elif len(numbers) == 3 and numbers[2] > 0 and numbers[0] <= numbers[1]:
+            start, stop, step = numbers
+            count = int(round((stop - start) / step))
+            if count > 1000 or abs(start + count * step - stop) > 1e-9 * max(1.0, abs(stop)):
+                raise argparse.ArgumentTypeError(f"range {item.strip()!r} must step from START to STOP exactly")
+            values.extend(start + k * step for k in range(count + 1))
+        else:
+            raise argparse.ArgumentTypeError(f"a range is START:STOP:STEP with START <= STOP and STEP > 0, got {item.strip()!r}")
+    return tuple(values)
+
+
+def whole_list(text: str) -> tuple[int, ...]:
+    values = number_list(text)
+    if any(v != int(v) for v in values):
+        raise argparse.ArgumentTypeError(f"expected whole numbers, got {text!r}")
+    return tuple(int(v) for v in values)
+
+
+def add_commands(commands) -> None:
+    from swerve.control.library import LibraryGrid
+
+    default = LibraryGrid()
+    show = lambda values: ",".join(f"{v:g}" for v in values)  # noqa: E731
+    build = commands.add_parser(
+        "precompute", help="build a maneuver library: lane-change references and verified gains over a grid"
+    )
+    build.add_argument("--out", type=output_file, default="maneuver-library.npz",
+                       help="the library file to write (maneuver-library.npz)")  # fmt: skip
+    build.add_argument("--force", action="store_true", help="replace --out if it exists")
+    build.add_argument("--speeds-kmh", type=number_list, default=default.speeds_kmh,
+                       help=f"entry speeds, values or START:STOP:STEP ({show(default.speeds_kmh)})")  # fmt: skip
+    build.add_argument("--lane-widths-m", type=number_list, default=default.lane_widths_m,
+                       help=f"lane widths; offsets are every lanes x width ({show(default.lane_widths_m)})")  # fmt: skip
+    build.add_argument("--lanes", type=whole_list, default=default.lanes, help=f"lanes moved over ({show(default.lanes)})")
+    build.add_argument("--periods-s", type=number_list, default=default.periods_s,
+                       help=f"steering periods ({show(default.periods_s)})")  # fmt: skip
+    build.add_argument("--cruise-speeds-mps", type=number_list, default=default.cruise_speeds_mps,
+                       help="lane-keeping gain speeds (5:42:1)")  # fmt: skip
+    build.add_argument("--settle-s", type=bounded(0.5, 10.0), default=default.settle_s,
+                       help=f"straight driving after the steering ({default.settle_s:g})")  # fmt: skip
+    build.add_argument("--workers", type=WORKERS, default=min(2, os.cpu_count() or 1), help="processes (2)")
+    build.set_defaults(handler=run_precompute)
+
+    describe = commands.add_parser("library", help="what a maneuver library holds and whether it is current")
+    describe.add_argument("path", nargs="?", help="a library file (the one shipped with swerve)")
+    describe.set_defaults(handler=run_describe)
+
+
+def run_precompute(args):
+    from tqdm import tqdm
+
+    from swerve.control.library import LibraryGrid, build_library
+
+    grid = LibraryGrid(
+        speeds_kmh=args.speeds_kmh, lane_widths_m=args.lane_widths_m, lanes=args.lanes, periods_s=args.periods_s,
+        settle_s=args.settle_s, cruise_speeds_mps=args.cruise_speeds_mps,
+    )  # fmt: skip
+    if args.out.exists() and not args.force:
+        raise ValueError(f"{args.out} exists (--force replaces it)")
+    total = len(grid.speeds_kmh) * len(grid.offsets_m) * len(grid.periods_s) + len(grid.cruise_speeds_mps)
+    with tqdm(total=total, unit="design", desc="precompute", file=sys.stderr, delay=3.0) as bar:
+        library = build_library(grid, workers=args.workers, progress=lambda done, _: bar.update(done - bar.n))
+    library.save(args.out)
+    print("\n".join(library.describe()))
+    print(f"wrote {args.out}")
+    return EXIT_OK
+
+
+def run_describe(args):
+    from swerve.control.library import ManeuverLibrary
+
+    library = ManeuverLibrary.load(args.path)
+    print("\n".join(library.describe()))
+    stale = library.stale_reason()
+    print(f"  current: {'no, ' + stale if stale else 'yes, the vehicle model gives the probe recorded at its build'}")
+    return EXIT_OK

@@ -1,0 +1,159 @@
+"""The maneuver library: the shipped file is current and covers the scenarios, mirror symmetry, look-ups, storage."""
+
+import math
+
+import numpy as np
+import pytest
+
+from swerve.control.library import (
+    FRICTION_USE,
+    LibraryError,
+    LibraryGrid,
+    ManeuverLibrary,
+    build_entry,
+    mirror_gain,
+    mirror_states,
+)
+from swerve.control.reference import reference_maneuver
+from swerve.scenarios import load_scenario
+from swerve.scenarios.loader import library_names
+from swerve.scenarios.planning import Planner
+from swerve.control.controllers.lpv import LpvController
+from swerve.vehicle import VehicleParams
+
+
+@pytest.fixture(scope="module")
+def shipped():
+    return ManeuverLibrary.load()
+
+
+def test_the_shipped_library_was_built_for_this_model(shipped):
+    # A changed vehicle model must come with a rebuilt library (swerve precompute): else this fails.
+    assert shipped.stale_reason() is None
+
+
+def test_the_shipped_library_lists_what_it_could_not_make(shipped):
+    counts = shipped.counts()
+    assert sum(counts.values()) == len(shipped.grid.speeds_kmh) * len(shipped.grid.offsets_m) * len(shipped.grid.periods_s)
+    for entry in shipped.entries:
+        assert entry.usable == (entry.status == "ok")
+        if entry.usable:
+            assert np.all(np.isfinite(entry.gain)) and np.all(np.isfinite(entry.amplitudes_rad))
+        else:
+            assert entry.reason  # never a silent gap
+
+
+def test_a_lane_change_beyond_the_friction_budget_is_refused_not_designed(shipped):
+    # 8 m in 2 s: a sine of lateral acceleration with amplitude 2 pi D / T^2 = 12.6 m/s^2 > 0.8 g.
+    entry = shipped.at(70.0, 8.0, 2.0)
+    assert entry.status in ("out-of-friction", "no-reference")
+    allowed = FRICTION_USE * 1.0 * 9.81
+    for e in shipped.entries:
+        if e.usable:
+            assert e.peak_lateral_accel_mps2 <= allowed + 0.01
+
+
+@pytest.mark.parametrize("name", library_names())
+def test_the_library_serves_every_library_scenario(shipped, name):
+    spec = load_scenario(name)
+    params = VehicleParams(mu=spec.road.mu)
+    planner = Planner(spec, params, LpvController(), shipped)
+    assert planner.use_library, planner.library_use["reason"]
+    speed = spec.ego.speed_kmh / 3.6
+    for side in planner._possible_sides():
+        made = [planner.maneuver(speed, side, period) for period in planner.periods()]
+        assert any(m is not None for m in made), f"{name}: no {side} lane change at {spec.ego.speed_kmh} km/h"
+
+
+def test_an_entry_rebuilds_from_its_two_amplitudes(shipped):
+    entry = shipped.at(70.0, 4.0, 3.0)
+    rebuilt = shipped.reference(entry, "left", 1 / 960)
+    # the shooting's targets, reached again from the stored amplitudes alone
+    assert rebuilt.states[-1, 6] == pytest.approx(4.0, abs=1e-5)
+    assert rebuilt.states[-1, 7] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_rebuilding_an_entry_reproduces_the_shipped_one(shipped):
+    fresh = build_entry(shipped.grid, shipped.params, 70.0, 4.0, 3.0)
+    stored = shipped.at(70.0, 4.0, 3.0)
+    assert fresh["status"] == stored.status == "ok"
+    np.testing.assert_allclose(fresh["amplitudes_rad"], stored.amplitudes_rad, rtol=1e-8)
+    np.testing.assert_allclose(fresh["gain"], stored.gain, rtol=1e-4, atol=1e-6 * np.abs(stored.gain).max())
+
+
+def test_the_right_lane_change_is_the_mirror_of_the_left(params):
+    grid = LibraryGrid()
+    left = reference_maneuver(grid.maneuver(90.0, 3.5, 2.5, "left"), params)
+    right = reference_maneuver(grid.maneuver(90.0, 3.5, 2.5, "right"), params)
+    np.testing.assert_allclose(right.states, mirror_states(left.states), atol=1e-7)
+    np.testing.assert_allclose(right.inputs[:, 0], -left.inputs[:, 0], atol=1e-9)
+
+
+def test_mirroring_a_gain_twice_gives_it_back():
+    gain = np.random.default_rng(1).normal(size=(3, 8))
+    np.testing.assert_array_equal(mirror_gain(mirror_gain(gain)), gain)
+    # steering on lateral states keeps its sign; steering on speed flips
+    assert mirror_gain(gain)[0, 6] == gain[0, 6] and mirror_gain(gain)[0, 0] == -gain[0, 0]
+
+
+def test_look_up_takes_the_nearest_speed_within_half_a_step(shipped):
+    assert shipped.entry(73.0 / 3.6, 4.0, 3.0, 1.0).speed_kmh == 70.0
+    assert shipped.entry(76.0 / 3.6, 4.0, 3.0, 1.0).speed_kmh == 80.0
+    assert shipped.entry(32.0 / 3.6, 3.0, 3.0, 1.0).speed_kmh == 30.0
+    assert shipped.entry(20.0 / 3.6, 4.0, 3.0, 1.0) is None  # below the grid by more than half a step
+    assert shipped.entry(70.0 / 3.6, 4.4, 3.0, 1.0) is None  # not an offset of the grid
+    below, above = shipped.grid.speed_margins_kmh(50.0)
+    assert (below, above) == (2.5, 5.0)
+
+
+def test_a_wet_road_only_gets_maneuvers_within_its_friction(shipped):
+    mu = 0.6
+    for entry in shipped.entries:
+        found = shipped.entry(entry.speed_kmh / 3.6, entry.offset_m, entry.period_s, mu)
+        if found is not None:
+            assert found.peak_lateral_accel_mps2 <= FRICTION_USE * mu * 9.81
+            assert found.mu_low <= mu
+
+
+def test_a_library_survives_a_save_and_load(shipped, tmp_path):
+    path = tmp_path / "copy.npz"
+    shipped.save(path)
+    copy = ManeuverLibrary.load(path)
+    assert copy.identity == shipped.identity
+    for a, b in zip(copy.entries, shipped.entries):
+        assert (a.speed_kmh, a.offset_m, a.period_s, a.status) == (b.speed_kmh, b.offset_m, b.period_s, b.status)
+        np.testing.assert_array_equal(a.gain, b.gain)
+
+
+def test_a_damaged_library_file_is_named_in_one_line(tmp_path):
+    path = tmp_path / "broken.npz"
+    path.write_bytes(b"not a library")
+    with pytest.raises(LibraryError, match="is not a maneuver library"):
+        ManeuverLibrary.load(path)
+    with pytest.raises(LibraryError, match="no maneuver library at"):
+        ManeuverLibrary.load(tmp_path / "missing.npz")
+
+
+def test_a_changed_model_makes_the_library_stale(shipped):
+    library = ManeuverLibrary(shipped.meta, shipped.entries, shipped.cruise, shipped.probe * (1 + 1e-6))
+    assert "changed" in library.stale_reason()
+
+
+@pytest.mark.parametrize(
+    "field, value, message",
+    [
+        ("speeds_kmh", (5.0,), "speeds_kmh must lie in"),
+        ("periods_s", (0.5,), "periods_s must lie in"),
+        ("lanes", (4,), "lanes must be whole numbers"),
+        ("lane_widths_m", (4.0, 4.0), "repeated"),
+        ("speeds_kmh", (math.nan,), "speeds_kmh must lie in"),
+        ("lane_widths_m", (5.0,), None),  # allowed alone; with 3 lanes it exceeds 12 m
+    ],
+)
+def test_bad_grids_are_refused_with_the_field_named(field, value, message):
+    if message is None:
+        with pytest.raises(LibraryError, match="within 12 m"):
+            LibraryGrid(**{field: value}, lanes=(3,))
+        return
+    with pytest.raises(LibraryError, match=message):
+        LibraryGrid(**{field: value})

@@ -1,0 +1,108 @@
+"""Maneuvers sized to the danger, from the precomputed library: no design during an episode, periods, braking."""
+
+import numpy as np
+import pytest
+
+import swerve.control.reference as reference_module
+import swerve.control.synthesis as synthesis_module
+from swerve.cli import main
+from swerve.scenarios import load_scenario
+from swerve.scenarios.geometry import Body, polygon_distance, rectangle
+from swerve.scenarios.prediction import predicted_clearance, rectangles, separation
+from swerve.scenarios.runner import run_episode
+
+
+def _run(overrides=(), backend="highway-env", seed=3, name="highway-obstacle"):
+    return run_episode(load_scenario(name, list(overrides)), backend, seed=seed, video=False).summary
+
+
+@pytest.fixture
+def no_design(monkeypatch):
+    """Any LMI solve or reference shooting fails the test."""
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("a design was made during the episode")
+
+    monkeypatch.setattr(synthesis_module, "synthesize", refuse)
+    monkeypatch.setattr(reference_module, "_shoot", refuse)
+
+
+@pytest.mark.parametrize("backend", ["highway-env", "sumo"])
+def test_a_trigger_between_grid_speeds_avoids_without_designing(no_design, backend):
+    summary = _run(["ego.speed_kmh=73", "obstacle.distance_m=60"], backend)
+    assert summary["library"]["used"], summary["library"]
+    assert summary["triggered"] and summary["side"] in ("left", "right")
+    assert summary["passed"], summary["verdict"]
+    entries = [d for d in summary["designs"] if "entry" in d]
+    assert entries and {d["entry"]["speed_kmh"] for d in entries} == {70.0}  # the nearest grid speed
+    assert summary["decision_time_ms"] < 50.0
+
+
+def test_the_period_shortens_as_the_obstacle_gets_closer():
+    periods = {}
+    for distance in (60, 35, 26):
+        summary = _run([f"obstacle.distance_m={distance}"])
+        assert summary["passed"], (distance, summary["verdict"])
+        periods[distance] = summary["period_s"]
+    assert periods[60] >= periods[35] >= periods[26]
+    assert periods[26] < periods[60]
+    assert periods[60] == 3.0  # with room to spare the gentlest
+
+
+def test_a_case_no_maneuver_clears_brakes_and_a_fixed_period_does_not():
+    sized = _run(["obstacle.distance_m=12"])
+    assert sized["side"] == "brake"
+    fixed = _run(["obstacle.distance_m=12", "avoidance.period_s=3"])
+    # negative control: the first version's fixed 3 s lane change swerves into the obstacle
+    assert fixed["side"] in ("left", "right") and fixed["collided"]
+
+
+def test_a_car_the_library_does_not_serve_is_designed_before_the_episode():
+    summary = _run(["road.mu=1.2"])
+    assert not summary["library"]["used"] and "friction" in summary["library"]["reason"]
+    assert summary["passed"]
+
+
+def test_separation_is_a_lower_bound_of_the_distance():
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        a_heading, b_heading = rng.uniform(-0.5, 0.5, 2)
+        a = rectangle(*rng.uniform(-3, 3, 2), a_heading, 4.4, 1.8)
+        b = rectangle(*rng.uniform(-6, 6, 2), b_heading, 4.0, 1.8)
+        gap = separation(a[None], np.array([a_heading]), b[None], np.array([b_heading]))[0]
+        distance = polygon_distance(a, b)
+        assert gap <= distance + 1e-9
+        if distance == 0.0:
+            assert gap <= 1e-9
+
+
+def test_separation_of_parallel_rectangles_is_their_gap():
+    a = rectangles(np.array([0.0]), np.array([0.0]), np.array([0.0]), 4.0, 2.0)
+    b = rectangles(np.array([0.0]), np.array([3.5]), np.array([0.0]), 4.0, 2.0)
+    assert separation(a, np.array([0.0]), b, np.array([0.0]))[0] == pytest.approx(1.5)
+
+
+def test_a_straight_plan_into_a_stopped_car_does_not_clear(params):
+    states = np.zeros((2881, 8))  # 3 s at 20 m/s: through x = 30
+    states[:, 5] = 20.0 * np.arange(2881) / 960
+    stopped = Body(30.0, 0.0, 0.0, 4.0, 1.8)
+    assert predicted_clearance(states, 1 / 960, 0.0, params, [stopped]) < 0.0
+    beside = Body(30.0, 4.0, 0.0, 4.0, 1.8)
+    assert predicted_clearance(states, 1 / 960, 0.0, params, [beside]) == pytest.approx(4.0 - 1.8, abs=1e-6)
+
+
+@pytest.mark.parametrize(
+    "arguments, message",
+    [
+        (["--speeds-kmh", "abc"], "expected numbers"),
+        (["--speeds-kmh", "300"], "speeds_kmh must lie in"),
+        (["--periods-s", "1:3:0"], "START:STOP:STEP"),
+        (["--lanes", "1.5"], "whole numbers"),
+        (["--workers", "0"], "--workers"),
+    ],
+)
+def test_bad_grid_options_to_precompute_get_one_line_and_exit_2(arguments, message, capsys, tmp_path):
+    status = main(["precompute", "--out", str(tmp_path / "lib.npz"), *arguments])
+    error = capsys.readouterr().err.strip()
+    assert status == 2 and len(error.splitlines()) == 1 and message in error
+    assert not (tmp_path / "lib.npz").exists()
