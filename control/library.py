@@ -464,11 +464,17 @@ class ManeuverLibrary:
 
     # -- validity -----------------------------------------------------------------------------
     def stale_reason(self) -> str | None:
-        """None when the model code gives the probe recorded at the build; else why the library is stale."""
-        now = model_probe(self.params)
-        if now.shape != self.probe.shape or not np.allclose(now, self.probe, rtol=1e-9, atol=1e-12):
-            return "the vehicle model's code has changed since the library was built (rebuild: swerve precompute)"
-        return None
+        """None when the model code gives the probe recorded at the build; else why the library is stale.
+
+        Probed once per library object: the code does not change within a process.
+        """
+        if not hasattr(self, "_stale"):
+            now = model_probe(self.params)
+            same = now.shape == self.probe.shape and np.allclose(now, self.probe, rtol=1e-9, atol=1e-12)
+            self._stale = None if same else (
+                "the vehicle model's code has changed since the library was built (rebuild: swerve precompute)"
+            )
+        return self._stale
 
     def serves(self, params: VehicleParams, options: DesignOptions = DEFAULT_DESIGN) -> str | None:
         """None when the library's gains hold the car `params` designed with `options`; else why not."""

@@ -1,6 +1,6 @@
 """Predicted clearance of a planned maneuver: the ego along its plan, the others at their current speeds.
 
-Used at the trigger to size the maneuver (`planning.AvoidanceDecision`): a
+Used at the trigger to size the maneuver (`decision.AvoidanceDecision`): a
 lane change clears when the ego's body, placed on the plan's reference at
 each instant, keeps at least the spec's margin from every actor's body.
 

@@ -21,12 +21,14 @@ from swerve.provenance import software_identity
 from swerve.control.tracking import Status
 from swerve.vehicle import VehicleParams
 
+from . import warmup
 from .actors import ACTORS
 from .engines import ENGINES
 from .engines.base import EngineError
 from .metrics import STATUS_LABELS, TRAFFIC_REACH_M, EpisodeMonitor, episode_summary, episode_verdict
 from .overlay import episode_overlay
-from .planning import AvoidanceDecision, Planner
+from .decision import AvoidanceDecision
+from .planning import Planner
 from .record import VideoRecorder, write_episode
 from .spec import ScenarioSpec
 from .summary_plot import plot_episode
@@ -64,10 +66,12 @@ def run_episode(
     come from (`planning.Planner`; "default": the shipped one).
     """
     started = time.perf_counter()
+    compiling = warmup.start()  # a fresh machine compiles the closed loop on the other core meanwhile
     seed = spec.traffic.seed if seed is None else int(seed)
     params = VehicleParams(mu=spec.road.mu)
     planner = Planner(spec, params, CONTROLLERS.get(spec.controller.kind)(), library)
     planner.prepare()
+    warmup.finish(compiling)
     ego = planner.new_ego()
     decision = AvoidanceDecision(spec, params, planner)
     monitor = EpisodeMonitor(params)

@@ -200,7 +200,10 @@ def simulate(x0, inputs, dt, params: VehicleParams) -> SimulationResult:
     inputs = np.ascontiguousarray(inputs)
     states = np.empty((n, steps + 1, N_STATES))
     failed = np.empty(n, dtype=np.int64)
-    _integrate_batch(states0, inputs, dt, params.kernel_array, states, failed)
+    if n == 1:  # the parallel kernel would cost a thread launch per call and seconds of compilation on a fresh machine
+        failed[0] = _integrate_one(states0[0], inputs[0], dt, params.kernel_array, states[0])
+    else:
+        _integrate_batch(states0, inputs, dt, params.kernel_array, states, failed)
     t = dt * np.arange(steps + 1)
     diverged_at = np.where(failed >= 0, failed * dt, np.nan)
     if single:

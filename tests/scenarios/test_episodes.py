@@ -87,7 +87,7 @@ def test_the_obstacle_lane_is_never_the_target():
     # Obstacles in the ego's lane and, 60 m on, beside it on the left: the maneuver must go right.
     summary = _run("highway-obstacle", ["traffic.vehicles=0", "traffic.free_lane=none"])
     assert summary["side"] == "left"  # baseline: left is preferred on a tie
-    from swerve.scenarios.planning import choose_side
+    from swerve.scenarios.decision import choose_side
     from swerve.scenarios.geometry import Body as Other
 
     spec = load_scenario("highway-obstacle", ["traffic.vehicles=0"])

@@ -1,0 +1,171 @@
+"""The avoidance decision: when to trigger, which side, which maneuver (sized to the danger).
+
+Trigger: only an actor in the ego's path (ahead of its front, overlapping its
+width) counts. Side choice ("auto"): the lane `lanes` over is free when, over
+the longest maneuver (gentlest period plus settling), no vehicle in it or
+in a lane crossed on the way, the actors included, comes closer to the ego than
+`min_gap_m` bumper to bumper, both moving at their current speeds (the smallest
+|x_o(t) - x_e(t)| over t in [0, T] of two uniform motions). Free lanes are
+ranked by that closest approach, largest first; left wins a tie (the
+overtaking side).
+
+Period ("auto", sized to the danger, docs/model-notes.md M25): on the best
+free side, the gentlest period of the library whose lane change, placed at
+the trigger, keeps the actors at least `clearance_m` away
+(`prediction.predicted_clearance`) and whose peak lateral acceleration the
+road's friction allows; if none clears there, the next free side. A fixed
+`period_s` takes that period without the clearance check (the first
+version's behaviour). Nothing clears, or no lane is free: brake in lane at
+`brake_mps2`, reported as side "brake".
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from swerve.vehicle import VehicleParams
+from swerve.vehicle.state import U, V, X, Y
+
+from .ego import EgoModel
+from .geometry import Body, front_x, lane_of
+from .planning import SIDES, Planner, target_lane
+from .prediction import predicted_clearance
+from .spec import ScenarioSpec
+
+
+def in_path(state, params, body: Body, margin_m=0.3) -> bool:
+    """The body is ahead of the ego's front and overlaps its width (plus a margin)."""
+    ahead = body.x + body.length / 2 > front_x(state, params)
+    return ahead and abs(body.y - state[Y]) < (params.width + body.width) / 2 + margin_m
+
+
+def time_to_collision(state, params, body: Body) -> float:
+    """Gap from the ego's front to the body's rear over the closing speed [s] (inf if opening)."""
+    gap = body.x - body.length / 2 - front_x(state, params)
+    closing = state[V] - body.speed
+    if gap <= 0.0:
+        return 0.0
+    return gap / closing if closing > 1e-9 else float("inf")
+
+
+def closest_approach(ego_x, ego_speed, other: Body, horizon_s: float) -> float:
+    """Smallest centre distance along x between the ego and `other` over [0, horizon_s]."""
+    gap0 = other.x - ego_x
+    rate = other.speed - ego_speed
+    gap_end = gap0 + rate * horizon_s
+    if gap0 * gap_end <= 0.0:
+        return 0.0
+    return min(abs(gap0), abs(gap_end))
+
+
+def free_sides(spec: ScenarioSpec, ego_x, ego_speed, ego_length, lane, others, maneuver_s) -> list[str]:
+    """The sides whose target lane is free (module docstring), best first; spec.avoidance.side restricts them.
+
+    `others` includes the actors; every lane the maneuver crosses must be free.
+    """
+    wanted = spec.avoidance.side
+    width, lanes = spec.road.lane_width_m, spec.road.lanes
+    clearance = {}
+    for side, sign in SIDES.items():
+        if target_lane(spec, lane, side) is None or (wanted != "auto" and side != wanted):
+            continue
+        crossed = {lane + sign * k for k in range(1, spec.avoidance.lanes + 1)}
+        worst = np.inf
+        for other in others:
+            if lane_of(other.y, width, lanes) in crossed:
+                bodies = (ego_length + other.length) / 2
+                worst = min(worst, closest_approach(ego_x, ego_speed, other, maneuver_s) - bodies)
+        if worst >= spec.avoidance.min_gap_m:
+            clearance[side] = worst
+    return sorted(clearance, key=lambda side: (clearance[side], side == "left"), reverse=True)
+
+
+def choose_side(spec: ScenarioSpec, ego_x, ego_speed, ego_length, lane, others, maneuver_s) -> str:
+    """The best of `free_sides`, or 'brake' when there is none."""
+    sides = free_sides(spec, ego_x, ego_speed, ego_length, lane, others, maneuver_s)
+    return sides[0] if sides else "brake"
+
+
+class AvoidanceDecision:
+    """The trigger rule and the choice of plan at the trigger, over the episode."""
+
+    def __init__(self, spec: ScenarioSpec, params: VehicleParams, planner: Planner):
+        self.spec = spec
+        self.params = params
+        self.planner = planner
+        self.rule_since: float | None = None  # when the rule first held; the maneuver starts reaction_s later
+        self.triggered = False
+        self.outcome = {"side": None, "period_s": None, "trigger_time_s": None, "ttc_at_trigger_s": None,
+                        "decision_time_ms": None, "candidates": []}  # fmt: skip
+
+    def _rule_holds(self, now, ego: EgoModel, hazards: list[Body]) -> bool:
+        a = self.spec.avoidance
+        if a.trigger == "time":
+            return now >= a.at_s - 1e-9
+        in_the_way = [body for body in hazards if in_path(ego.state, self.params, body)]
+        if not in_the_way:
+            return False
+        return a.trigger == "immediate" or min(
+            time_to_collision(ego.state, self.params, body) for body in in_the_way
+        ) <= a.ttc_s
+
+    def update(self, now, ego: EgoModel, hazards: list[Body], traffic) -> dict | None:
+        """Check the rule at `now`; at the trigger, give the ego its new plan and return the outcome.
+
+        `hazards` are the actors' bodies, `traffic()` the engine's traffic bodies (asked for at the trigger only).
+        """
+        if self.triggered or not self.planner.controller.avoids:
+            return None
+        if self.rule_since is None and self._rule_holds(now, ego, hazards):
+            self.rule_since = now
+        if self.rule_since is None or now < self.rule_since + self.spec.avoidance.reaction_s - 1e-9:
+            return None
+        self.triggered = True
+        self.outcome = self._trigger(now, ego, hazards, traffic())
+        return self.outcome
+
+    def _sides(self, ego, lane, others) -> list[str]:
+        spec = self.spec
+        if spec.avoidance.side != "auto":  # a forced side is taken as long as the road has the lane
+            return [spec.avoidance.side] if target_lane(spec, lane, spec.avoidance.side) is not None else []
+        longest = max(self.planner.periods()) + spec.avoidance.settle_s
+        return free_sides(spec, ego.state[X], ego.state[V], self.params.length, lane, others, longest)
+
+    def _trigger(self, now, ego: EgoModel, hazards, traffic) -> dict:
+        started = time.perf_counter()
+        spec, planner = self.spec, self.planner
+        reference = ego.plan.state_at(now)
+        lane = lane_of(reference[Y], spec.road.lane_width_m, spec.road.lanes)
+        speed = float(reference[V])
+        ttcs = [time_to_collision(ego.state, self.params, body) for body in hazards]
+        ttc = min(ttcs) if ttcs else None
+        fixed = spec.avoidance.period_s != "auto"
+        plan, side, period, candidates = None, "brake", None, []
+        for candidate_side in self._sides(ego, lane, traffic + hazards):
+            for candidate_period in planner.periods():
+                made = planner.maneuver(speed, candidate_side, candidate_period)
+                tried = {"side": candidate_side, "period_s": candidate_period}
+                if made is None:
+                    candidates.append({**tried, "result": "not in the library for this speed and road"})
+                    continue
+                placed = planner.avoid(now, reference[X], lane, made)
+                if not fixed:
+                    gap = predicted_clearance(placed.states, self.planner.dt_s, ego.state[V] - speed, self.params, hazards)
+                    candidates.append({**tried, "predicted_clearance_m": None if math.isinf(gap) else gap})
+                    if gap < spec.avoidance.clearance_m:
+                        continue
+                plan, side, period = placed, candidate_side, candidate_period
+                break
+            if plan is not None:
+                break
+        if plan is None:
+            plan = planner.brake(now, reference[X], lane, speed)
+        ego.state[V] += spec.ego.dv0_mps
+        ego.state[U] += spec.ego.du0_mps
+        ego.set_plan(plan)
+        ttc = None if ttc is None or math.isinf(ttc) else ttc
+        return {"side": side, "period_s": period, "trigger_time_s": now, "ttc_at_trigger_s": ttc,
+                "decision_time_ms": (time.perf_counter() - started) * 1e3, "candidates": candidates}  # fmt: skip
