@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+import swerve.control.design as design_module
 import swerve.control.reference as reference_module
 import swerve.control.synthesis as synthesis_module
 from swerve.cli import main
@@ -24,6 +25,7 @@ def no_design(monkeypatch):
         raise AssertionError("a design was made during the episode")
 
     monkeypatch.setattr(synthesis_module, "synthesize", refuse)
+    monkeypatch.setattr(design_module, "synthesize", refuse)  # design.py holds its own name for it
     monkeypatch.setattr(reference_module, "_shoot", refuse)
 
 
@@ -36,6 +38,12 @@ def test_a_trigger_between_grid_speeds_avoids_without_designing(no_design, backe
     entries = [d for d in summary["designs"] if "entry" in d]
     assert entries and {d["entry"]["speed_kmh"] for d in entries} == {70.0}  # the nearest grid speed
     assert summary["decision_time_ms"] < 50.0
+
+
+def test_the_guard_catches_a_design(no_design):
+    # the fixture above must fail an episode that does design: a friction the library does not serve
+    with pytest.raises(AssertionError, match="a design was made"):
+        _run(["road.mu=1.23"])
 
 
 def test_the_period_shortens_as_the_obstacle_gets_closer():
@@ -106,3 +114,10 @@ def test_bad_grid_options_to_precompute_get_one_line_and_exit_2(arguments, messa
     error = capsys.readouterr().err.strip()
     assert status == 2 and len(error.splitlines()) == 1 and message in error
     assert not (tmp_path / "lib.npz").exists()
+
+
+def test_a_library_that_cannot_be_read_is_one_line_and_exit_2(capsys, tmp_path):
+    status = main(["run", "--library", str(tmp_path / "missing.npz"), "--out", str(tmp_path / "out"), "--no-video"])
+    error = capsys.readouterr().err.strip()
+    assert status == 2 and len(error.splitlines()) == 1 and "no maneuver library at" in error
+    assert not (tmp_path / "out").exists()
