@@ -5,11 +5,24 @@
 highway-env, 50 vehicles: our nonlinear ego through the full runner
 (avoidance, metrics), without and with video; the baseline, in the same run, is
 the same road, traffic and obstacle with highway-env's stock kinematic ego
-stepped by env.step. Target: at most 15 % over the stock ego without video.
+stepped by env.step. Target: at most 5 % over the stock ego without video.
 
 SUMO, 60 vehicles: the same rows on the SUMO backend; the baseline is SUMO
 alone on the same network and routes, the ego replaced by an ordinary SUMO
-car. Targets: at most 10 % over SUMO alone, at least 20x real time without video.
+car. Targets: the stepping loop at most 15 % over SUMO alone's, at least 20x
+real time without video. Both loops are timed over `SUMO_ROUNDS` rounds of the
+same seeds, in turns, best of each (a SUMO episode is short and this machine
+noisy). Where the loop's time goes is shown per traffic step: SUMO's own step
+inside our loop, the ego's integration, the traffic read, the monitor, the
+rest (actors, trigger rule, placing the ego, the runner); each timer adds
+about 1 us.
+
+Start-up: the default `swerve run --no-video` (12 s highway-obstacle) as a
+fresh machine's first run, in a subprocess with empty numba and design caches
+(the kernels compile, the laws come from the shipped maneuver library), then
+the same command warm. Target: at most 15 s for the first run. The trigger's
+decision time (look-ups, clearance predictions, plan) is read from the
+summary. Target: a few milliseconds.
 
 Video, on both engines: the same seeds with and without video (best of
 `repeats` each, run in turns), the ratio of the two, and the video's cost
@@ -110,6 +123,9 @@ def sumo_alone(spec, seed):
     return elapsed
 
 
+SUMO_ROUNDS = 3
+
+
 def ours(spec, seed, video, backend="highway-env", part="wall_time_s"):
     """Wall time of the whole episode, or ("loop_time_s") of its stepping loop alone."""
     with tempfile.TemporaryDirectory() as folder:
@@ -134,6 +150,33 @@ def timed(owner, name, totals):
         yield totals
     finally:
         setattr(owner, name, original)
+
+
+def sumo_loop_parts(spec, repeats):
+    """Per traffic step of the best of `repeats` SUMO episodes [s]: the loop and its parts (module docstring)."""
+    import libsumo
+
+    from swerve.scenarios.ego import EgoModel
+    from swerve.scenarios.engines.sumo import SumoEngine
+    from swerve.scenarios.metrics import EpisodeMonitor
+
+    steps = round(spec.duration_s * spec.rates.traffic_hz)
+    best = None
+    for seed in range(repeats):
+        totals = {}
+        with (
+            timed(libsumo, "simulationStep", totals),  # SumoEngine looks it up on the module at each call
+            timed(EgoModel, "advance", totals),
+            timed(SumoEngine, "traffic", totals),
+            timed(EpisodeMonitor, "observe", totals),
+        ):
+            loop = ours(spec, seed, False, "sumo", "loop_time_s")
+        if best is None or loop < best["loop"]:
+            best = {"loop": loop, **totals}
+    # The two steps of SumoEngine.reset (placing the ego, then inserting the traffic) are not the loop's.
+    best["simulationStep"] *= steps / (steps + 2)
+    best["rest"] = best["loop"] - sum(best[name] for name in ("simulationStep", "advance", "traffic", "observe"))
+    return {name: value / steps for name, value in best.items()}
 
 
 def video_rows(spec, backend, repeats):
@@ -166,7 +209,33 @@ def print_video_rows(name, rows):
           f"  (close alone {parts.get('close', 0.0) * 1e3:.0f} ms)")  # fmt: skip
 
 
+def start_up() -> tuple[float, float, float]:
+    """(first run [s], warm run [s], decision time [ms]) of the default `swerve run --no-video`, fresh caches."""
+    import json
+    import subprocess
+    import sys
+
+    folder = Path(tempfile.mkdtemp(prefix="swerve-bench-start-"))
+    environment = {**os.environ, "NUMBA_CACHE_DIR": str(folder / "numba"), "SWERVE_CACHE_DIR": str(folder / "cache")}
+    command = [sys.executable, "-m", "swerve", "run", "--no-video", "--out", str(folder / "run"), "--force"]
+    times = []
+    try:
+        for _ in range(2):
+            started = time.perf_counter()
+            subprocess.run(command, env=environment, check=True, capture_output=True)
+            times.append(time.perf_counter() - started)
+        decision_ms = json.loads((folder / "run" / "summary.json").read_text())["decision_time_ms"]
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+    return times[0], times[1], decision_ms
+
+
 def main():
+    first, warm, decision_ms = start_up()
+    print(f"first swerve run --no-video, fresh caches {first:6.2f} s  (target <= 15)")
+    print(f"the same, warm                          {warm:6.2f} s")
+    print(f"trigger decision (look-ups, predictions) {decision_ms:6.2f} ms")
+    print()
     spec = load_scenario("highway-obstacle", OVERRIDES)
     ours(spec, 0, False)  # compile and fill the design cache
     stock_episode(spec, 0)
@@ -180,20 +249,35 @@ def main():
     print(f"stock kinematic ego, env.step          {stock:6.2f} s  ({duration / stock:5.1f}x real time)")
     print(f"nonlinear ego + runner, no video       {no_video:6.2f} s  ({duration / no_video:5.1f}x real time)")
     print(f"nonlinear ego + runner, with video     {with_video:6.2f} s  ({duration / with_video:5.1f}x real time)")
-    print(f"ratio ours / stock without video       {no_video / stock:6.3f}  (target <= 1.15)")
+    print(f"ratio ours / stock without video       {no_video / stock:6.3f}  (target <= 1.05)")
 
     spec = load_scenario("highway-obstacle", ["traffic.vehicles=60", "duration_s=10"])
     ours(spec, 0, False, "sumo")
-    alone = min(sumo_alone(spec, s) for s in range(repeats))
+    alone = sumo_loop = math.inf
+    for _ in range(SUMO_ROUNDS):  # in turns, so that both see the same spells of a busy machine
+        for s in range(repeats):
+            alone = min(alone, sumo_alone(spec, s))
+            sumo_loop = min(sumo_loop, ours(spec, s, False, "sumo", "loop_time_s"))
     sumo_no_video = min(ours(spec, s, False, "sumo") for s in range(repeats))
-    sumo_loop = min(ours(spec, s, False, "sumo", "loop_time_s") for s in range(repeats))
+    parts = sumo_loop_parts(spec, repeats)
     sumo_rows = video_rows(spec, "sumo", repeats)
     sumo_video = sumo_rows[1]
     print(f"SUMO alone, ordinary car as ego        {alone:6.2f} s  ({duration / alone:5.1f}x real time)")
     print(f"SUMO + nonlinear ego + runner          {sumo_no_video:6.2f} s  ({duration / sumo_no_video:5.1f}x real time; target >= 20x)")
     print(f"  of which the stepping loop           {sumo_loop:6.2f} s  (the rest: start-up, designs from cache)")
     print(f"SUMO + nonlinear ego, with video       {sumo_video:6.2f} s  ({duration / sumo_video:5.1f}x real time)")
-    print(f"ratio ours / SUMO alone, loops only    {sumo_loop / alone:6.3f}  (target <= 1.10)")
+    print(f"ratio ours / SUMO alone, loops only    {sumo_loop / alone:6.3f}  (target <= 1.15)")
+    steps = round(spec.duration_s * spec.rates.traffic_hz)
+    print(f"  per traffic step: SUMO alone {alone / steps * 1e3:.3f} ms, our loop {parts['loop'] * 1e3:.3f} ms"
+          " (the best timed episode):")
+    for name, label in (
+        ("simulationStep", "SUMO's step inside our loop"),
+        ("advance", f"ego integration ({spec.rates.integration_hz // spec.rates.traffic_hz} RK4 steps)"),
+        ("traffic", "traffic read (context subscription)"),
+        ("observe", "monitor (collision, clearances)"),
+        ("rest", "the rest (actors, trigger, ego placing, runner)"),
+    ):
+        print(f"    {label:48s} {parts[name] * 1e3:6.3f} ms")
     print()
     print_video_rows("video on highway-env", highway_video)
     print_video_rows("video on SUMO", sumo_rows)

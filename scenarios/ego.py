@@ -67,7 +67,9 @@ class EgoModel:
         self.status = Status.RAN
         self.limit_hit = False
         self.renew = None  # renew(plan, time_s) -> the plan that continues `plan` from time_s
-        self._log: list[tuple] = []
+        self._log: list[tuple] = []  # one entry per control tick, unpacked from _pending on demand
+        self._pending: list[tuple] = []  # one per `advance`: (start time, ticks, states, commands, reference, kind)
+        self._log_length = 0
         self.plans: list[dict] = []  # each plan followed: its start time, kind and law identity (JSON-ready)
 
     def set_plan(self, plan: Plan) -> None:
@@ -115,10 +117,11 @@ class EgoModel:
         self.limit_hit |= bool(hit)
         status = Status(int(status))
         done = steps if status == Status.RAN else stop
-        for k in range(0, done, self.per_tick):
-            self._log.append(
-                (self.time_s + k * self.dt_s, states[k], commands[k], ref_x[k], self.plan.kind)
-            )
+        # The log keeps this call's arrays; its per-tick entries are written out only when read (`_unpack`):
+        # appending them here, eight tuples of three views a traffic step, cost 4 us (0.2 us now).
+        ticks = range(0, done, self.per_tick)
+        self._pending.append((self.time_s, ticks, states, commands, ref_x, self.plan.kind))
+        self._log_length += len(ticks)
         if status == Status.DIVERGED:  # keep the last finite state
             self.status = status
             finite = np.all(np.isfinite(states), axis=1)
@@ -129,25 +132,32 @@ class EgoModel:
         self.step_index += done
         self.status = status
 
+    def _unpack(self) -> list[tuple]:
+        """The log with every entry written out: (time, state, command, reference, kind) per control tick."""
+        for start_s, ticks, states, commands, reference, kind in self._pending:
+            self._log.extend((start_s + k * self.dt_s, states[k], commands[k], reference[k], kind) for k in ticks)
+        self._pending.clear()
+        return self._log
+
     def log_since(self, first: int) -> list[tuple]:
         """The log entries from number `first` on: (time [s], state (8,), command (3,), reference (8,), plan kind).
 
         One per control tick; a renderer reads only what is new since its last frame.
         """
-        return self._log[first:]
+        return self._unpack()[first:]
 
     @property
     def log_length(self) -> int:
         """How many control ticks the log holds."""
-        return len(self._log)
+        return self._log_length
 
     def driven_path(self) -> np.ndarray:
         """(J, 2) positions (x, y) of the centre of gravity so far, one per control tick."""
-        return np.array([entry[1][[X, Y]] for entry in self._log] + [self.state[[X, Y]]])
+        return np.array([entry[1][[X, Y]] for entry in self._unpack()] + [self.state[[X, Y]]])
 
     def record(self) -> dict[str, np.ndarray]:
         """The time series so far: t, states, commands, reference states, plan kind per row."""
-        if not self._log:
+        if not self._unpack():
             return {"t": np.zeros(0)}
         t, states, commands, refs, kinds = zip(*self._log)
         return {

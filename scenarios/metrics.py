@@ -16,20 +16,27 @@ from swerve.vehicle import VehicleParams, derivatives
 from swerve.vehicle.state import PSI, R, STEER, V, X, Y
 
 from .ego import EgoModel
-from .geometry import Body, body_corners, ego_body, ego_reach, first_overlap, lane_of, polygon_distance
+from .geometry import Body, body_distance, ego_body, ego_reach, first_overlap, lane_of, load_kernels
 
 STATUS_LABELS = {Status.RAN: "ok", Status.DIVERGED: "diverged", Status.LOST: "lost control"}
 TRAFFIC_REACH_M = 30.0  # traffic farther than this along x is neither near-missed nor hit this step
 
 
 class EpisodeMonitor:
-    """Collision and closest approaches, checked after every traffic step on our polygons."""
+    """Collision and closest approaches, checked after every traffic step on our polygons.
+
+    Each step costs a few bounding-circle tests and, for the bodies that pass
+    them, a compiled rectangle test (`geometry.body_distance`): a body whose
+    bounding circle is farther than the closest approach so far cannot beat it,
+    and its exact distance is not computed.
+    """
 
     def __init__(self, params: VehicleParams):
         self.params = params
         self.reach = ego_reach(params)
         self.min_clearance_actors = math.inf
         self.min_clearance_traffic = math.inf
+        load_kernels()  # before the episode: the first step would otherwise load them from numba's cache
 
     def observe(self, ego: EgoModel, traffic: list[Body], actors: list[Body]) -> str | None:
         """Update the clearances; return what the ego touches now ("vehicle", "obstacle") or None."""
@@ -40,18 +47,16 @@ class EpisodeMonitor:
             hit = "vehicle"
         elif first_overlap(me, actors) is not None:
             hit = "obstacle"
-        mine = None
+        ego_x, ego_y = float(state[X]), float(state[Y])
         for body in actors:
             # only near enough to beat the closest approach so far is the exact distance needed
-            if abs(body.x - state[X]) - (body.length + self.params.length) < self.min_clearance_actors:
-                mine = body_corners(state, self.params) if mine is None else mine
-                self.min_clearance_actors = min(self.min_clearance_actors, polygon_distance(mine, body.corners()))
+            if abs(body.x - ego_x) - (body.length + self.params.length) < self.min_clearance_actors:
+                self.min_clearance_actors = min(self.min_clearance_actors, body_distance(me, body))
         for body in traffic:
-            lower = math.hypot(body.x - state[X], body.y - state[Y]) - self.reach - body.radius
+            lower = math.hypot(body.x - ego_x, body.y - ego_y) - self.reach - body.radius
             if lower >= self.min_clearance_traffic:
                 continue
-            mine = body_corners(state, self.params) if mine is None else mine
-            self.min_clearance_traffic = min(self.min_clearance_traffic, polygon_distance(mine, body.corners()))
+            self.min_clearance_traffic = min(self.min_clearance_traffic, body_distance(me, body))
         return hit
 
 

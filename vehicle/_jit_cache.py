@@ -2,8 +2,11 @@
 
 numba's `cache=True` notices when a function's own file changes, not when a
 kernel it calls from another file does; a stale cache then silently mixes old
-and new code. Every cached kernel of swerve lives in `vehicle/` or `control/`
-(sub-folders included), so the cache folder is keyed by a hash of those files' source.
+and new code. Every cached kernel of swerve that calls another file's kernels
+lives in `vehicle/` or `control/` (sub-folders included), so the cache folder is
+keyed by a hash of those files' source. The rectangle kernels of
+`scenarios/geometry.py` call nothing outside their own file, which numba's own
+check covers.
 """
 
 from __future__ import annotations

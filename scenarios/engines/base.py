@@ -45,7 +45,12 @@ class Engine(Protocol):
         """Advance the world one traffic step; the ego advances by its own fine steps within it."""
 
     def traffic(self, within_m: float = float("inf")) -> list[Body]:
-        """The engine's traffic (not the actors), those within `within_m` of the ego along x if given."""
+        """The engine's traffic (not the actors) now, those within `within_m` of the ego along x if given.
+
+        "Now" is as the last step left it. The runner asks for it after every
+        step with the monitor's reach (`metrics.TRAFFIC_REACH_M`): that call is
+        part of every step's cost (the SUMO engine answers it from one subscription).
+        """
 
     def reports_ego_collision(self) -> bool:
         """The engine's own collision detection saw the ego collide this step (a cross-check)."""

@@ -10,6 +10,8 @@ highway-env draws and checks for collisions) is the wheelbase midpoint,
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from highway_env.envs.highway_env import HighwayEnv
 from highway_env.road.lane import LineType, StraightLane
@@ -212,10 +214,12 @@ class SwerveHighwayEnv(HighwayEnv):
     def crashed(self) -> bool:
         """The ego's body overlaps another body now (our polygons; highway-env's own check is off for it)."""
         ego = self.vehicle
-        near = [  # bounding circles in the engine's frame first: only these are converted
+        ego_x, ego_y = float(ego.position[0]), float(ego.position[1])
+        near = [  # bounding circles in the engine's frame first (scalar arithmetic: numpy's costs 3 us a car)
             self.body_of(thing)
             for thing in self.road.vehicles + self.road.objects
-            if thing is not ego and np.linalg.norm(thing.position - ego.position) <= (thing.diagonal + ego.diagonal) / 2
+            if thing is not ego
+            and math.hypot(thing.position[0] - ego_x, thing.position[1] - ego_y) <= (thing.diagonal + ego.diagonal) / 2
         ]
         return first_overlap(ego_body(self.ego_model.state, self.params), near) is not None
 
@@ -252,12 +256,12 @@ class HighwayEnvEngine:
 
     def traffic(self, within_m: float = float("inf")) -> list[Body]:
         env = self.env
-        actors = list(env.actors.values())
-        ego_x = env.vehicle.position[0]
+        not_traffic = {id(env.vehicle), *(id(actor) for actor in env.actors.values())}  # by identity, as `is`
+        ego_x = float(env.vehicle.position[0])
         return [
             env.body_of(car)
             for car in env.road.vehicles
-            if car is not env.vehicle and not any(car is a for a in actors) and abs(car.position[0] - ego_x) <= within_m
+            if id(car) not in not_traffic and abs(car.position[0] - ego_x) <= within_m
         ]
 
     def reports_ego_collision(self) -> bool:

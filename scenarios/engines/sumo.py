@@ -13,6 +13,20 @@ so that SUMO cars keep clear of an ego straddling two lanes, and
 `--collision.action warn`, without which collisions with a vehicle moved by
 moveToXY are never reported. libsumo runs one simulation per process: `reset`
 closes any previous one first (E14).
+
+The traffic near the ego is read from one context subscription around the
+ego, which SUMO fills at the end of each step, instead of asking every vehicle
+for its position: one call instead of one per vehicle, about 5 us a step
+against 25 us with 60 vehicles, for no measurable cost in SUMO's step.
+Subscribing to every vehicle instead would cost more than the getters (47 us
+to read the results, and SUMO's step 50 us longer: libsumo has no messages to
+save, as SUMO issue 14101 found). For vehicles, SUMO's context is every
+vehicle on a lane whose position (front bumper) lies within the range of the
+ego's position, the ego included, as a map sorted by id, the order of
+`getIDList` (libsumo's `Helper::collectObjectsInRange` and
+`LaneStoringVisitor`); `_near_traffic` says when that holds all the traffic
+asked for, and tests/scenarios/test_sumo_traffic_subscription.py compares the
+two ways at every step of an episode.
 """
 
 from __future__ import annotations
@@ -25,6 +39,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+from traci import constants as tc  # the TraCI protocol's numbers, which libsumo shares
 
 from swerve.control.cache import cache_dir
 from swerve.vehicle.state import PSI, V, X
@@ -40,6 +55,10 @@ EGO_ID, ACTOR_PREFIX = "ego", "actor"
 CAR_LENGTH_M, CAR_WIDTH_M = 5.0, 2.0
 LATERAL_RESOLUTION_M = 0.8
 EDGE_SPEED_MPS = 40.0  # the speed limit of the edge that build_network writes
+NEAR_RANGE_M = 40.0  # radius of the context subscription around the ego's SUMO position (its front bumper)
+ROAD_SIDE_MARGIN_M = 1.0  # how far beyond the road's edge a SUMO vehicle's position is allowed for, to be safe
+# What the context subscription returns for each vehicle: the values of the very getters `_body` calls.
+_SPEED, _POSITION, _ANGLE, _LENGTH, _WIDTH = tc.VAR_SPEED, tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_LENGTH, tc.VAR_WIDTH
 
 
 class SumoError(EngineError):
@@ -173,6 +192,9 @@ class SumoEngine:
         libsumo.vehicle.setLaneChangeMode(EGO_ID, 0)
         self._place_ego()
         libsumo.simulationStep()  # puts the ego on the road, so that the traffic's insertion sees it
+        libsumo.vehicle.subscribeContext(
+            EGO_ID, tc.CMD_GET_VEHICLE_VARIABLE, NEAR_RANGE_M, [_SPEED, _POSITION, _ANGLE, _LENGTH, _WIDTH]
+        )  # read by `traffic`, filled by SUMO at the end of every step from now on
         self._place_ego()
         libsumo.simulationStep()  # inserts the traffic (depart = one step), which does not move in this step
         missing = set(desired) - set(libsumo.vehicle.getIDList())
@@ -236,9 +258,26 @@ class SumoEngine:
         y = front_y - length / 2 * math.sin(psi) + self.offset_y
         return Body(x, y, libsumo.vehicle.getSpeed(vehicle), length, width, psi)
 
+    def _subscribed_body(self, values: dict) -> Body:
+        """`_body` from the values of the context subscription (the same getters, read by SUMO)."""
+        front_x, front_y = values[_POSITION]
+        psi = math.radians(90.0 - values[_ANGLE])
+        length, width = values[_LENGTH], values[_WIDTH]
+        x = front_x - length / 2 * math.cos(psi)
+        y = front_y - length / 2 * math.sin(psi) + self.offset_y
+        return Body(x, y, values[_SPEED], length, width, psi)
+
     def traffic(self, within_m: float = math.inf) -> list[Body]:
-        """SUMO's vehicles but the ego and the actors whose front is within `within_m` of the ego's x."""
+        """SUMO's vehicles but the ego and the actors whose front is within `within_m` of the ego's x.
+
+        As of SUMO's last step (nothing moves the traffic between steps).
+        """
         ego_x = self.ego.state[X]
+        near = self._near_traffic(ego_x, within_m)
+        return near if near is not None else self._traffic_by_getters(ego_x, within_m)
+
+    def _traffic_by_getters(self, ego_x: float, within_m: float) -> list[Body]:
+        """`traffic(within_m)` asking every vehicle for its position: any reach, one call per vehicle."""
         bodies = []
         for vehicle in self.traci.vehicle.getIDList():
             if vehicle == EGO_ID or vehicle.startswith(ACTOR_PREFIX):
@@ -247,6 +286,36 @@ class SumoEngine:
                 continue
             bodies.append(self._body(vehicle))
         return bodies
+
+    def _near_traffic(self, ego_x: float, within_m: float) -> list[Body] | None:
+        """`traffic(within_m)` from the context subscription, or None when it may not hold them all.
+
+        SUMO puts a vehicle in the ego's context when its position (front
+        bumper) is within NEAR_RANGE_M of the ego's SUMO position (module
+        docstring). A vehicle whose front is within `within_m` of `ego_x` (the
+        model's x) along the road is on the road across it (SUMO keeps its
+        vehicles on the edge's lanes), so it is at most hypot(within_m +
+        |x_ego_sumo - ego_x|, road half width + ROAD_SIDE_MARGIN_M +
+        |y_ego_sumo|) from the ego's SUMO position. When that exceeds the range
+        (a wide `within_m`, an ego far off the road) or the ego is not in SUMO,
+        this returns None and `traffic` asks every vehicle. Same bodies in the
+        same order as `_traffic_by_getters` (both sorted by id).
+        """
+        context = self.traci.vehicle.getContextSubscriptionResults(EGO_ID)
+        mine = context.get(EGO_ID)
+        if mine is None:
+            return None
+        ego_front_x, ego_front_y = mine[_POSITION]
+        across = self.offset_y + ROAD_SIDE_MARGIN_M + abs(ego_front_y)
+        if math.hypot(within_m + abs(ego_front_x - ego_x), across) > NEAR_RANGE_M:
+            return None
+        return [
+            self._subscribed_body(values)
+            for vehicle, values in context.items()
+            if vehicle != EGO_ID
+            and not vehicle.startswith(ACTOR_PREFIX)
+            and abs(values[_POSITION][0] - ego_x) <= within_m
+        ]
 
     def reports_ego_collision(self) -> bool:
         return EGO_ID in self.traci.simulation.getCollidingVehiclesIDList()
