@@ -154,10 +154,12 @@ class LibraryGrid:
 
     @property
     def cruise_tolerance_mps(self) -> float:
+        """How far from its grid speed a lane-keeping gain serves: half the widest gap [m/s]."""
         gaps = np.diff(self.cruise_speeds_mps)
         return float(gaps.max() / 2) if gaps.size else 0.0
 
     def maneuver(self, speed_kmh, offset_m, period_s, side="left") -> ManeuverSpec:
+        """The `ManeuverSpec` of a grid point: steering from t = 0, `settle_s` of straight driving after it."""
         return ManeuverSpec(
             speed_kmh=speed_kmh, offset_m=offset_m, side=side, start_s=0.0, period_s=period_s,
             duration_s=period_s + self.settle_s, dt_s=self.dt_s,
@@ -166,7 +168,7 @@ class LibraryGrid:
 
 @dataclasses.dataclass(frozen=True)
 class Entry:
-    """One lane change of the library (to the left; `ManeuverLibrary.plan_parts` mirrors it).
+    """One lane change of the library (to the left; `ManeuverLibrary.reference` and `gain` mirror it).
 
     status is one of STATUSES; only "ok" entries have finite amplitudes and gain.
     mu_low is the lowest road friction the entry's design family holds.
