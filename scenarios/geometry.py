@@ -32,7 +32,11 @@ from swerve.vehicle.state import PSI, V, X, Y
 
 @dataclasses.dataclass(frozen=True)
 class Body:
-    """A road user as seen at one instant: centre x, y [m], speed along x [m/s], size [m], heading [rad]."""
+    """A road user as seen at one instant: centre x, y [m], speed along x [m/s], size [m], heading [rad].
+
+    `accel` [m/s^2] is its acceleration along x where it is known (a scripted
+    actor's), 0 otherwise; predictions use it.
+    """
 
     x: float
     y: float
@@ -40,6 +44,7 @@ class Body:
     length: float
     width: float
     heading: float = 0.0
+    accel: float = 0.0
 
     def corners(self) -> np.ndarray:
         """(4, 2) corners of the body's rectangle."""

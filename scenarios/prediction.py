@@ -1,4 +1,4 @@
-"""Predicted clearance of a planned maneuver: the ego along its plan, the others at their current speeds.
+"""Predicted clearance of a planned maneuver: the ego along its plan, the others at their speeds and accelerations.
 
 Used at the trigger to size the maneuver (`decision.AvoidanceDecision`): a
 lane change clears when the ego's body, placed on the plan's reference at
@@ -52,12 +52,22 @@ def separation(a: np.ndarray, a_heading, b: np.ndarray, b_heading) -> np.ndarray
     return gaps.max(axis=1)
 
 
+def travelled(body: Body, t) -> np.ndarray:
+    """How far [m] `body` moves along x in times `t` [s] at its speed and acceleration (standing once stopped)."""
+    t = np.asarray(t, dtype=np.float64)
+    if body.accel >= 0.0 or body.speed <= 0.0:
+        return body.speed * t + 0.5 * body.accel * t**2
+    moving = np.minimum(t, body.speed / -body.accel)
+    return body.speed * moving + 0.5 * body.accel * moving**2
+
+
 def predicted_clearance(states, dt_s, speed_error_mps, params: VehicleParams, bodies: list[Body]) -> float:
     """Smallest predicted gap [m] between the ego following the reference `states` (M, 8) and `bodies`.
 
     Row k of `states` is k dt_s [s] from now; the ego leads its reference by
-    max(speed_error_mps, 0) t (module docstring); each body keeps its speed
-    along x and its heading. inf when there are no bodies.
+    max(speed_error_mps, 0) t (module docstring); each body keeps its
+    acceleration along x (`Body.accel`; a braking one until it stops) and its
+    heading. inf when there are no bodies.
     """
     if not bodies:
         return float("inf")
@@ -72,6 +82,6 @@ def predicted_clearance(states, dt_s, speed_error_mps, params: VehicleParams, bo
     smallest = np.inf
     for body in bodies:
         heading = np.full_like(t, body.heading)
-        other = rectangles(body.x + body.speed * t, np.full_like(t, body.y), heading, body.length, body.width)
+        other = rectangles(body.x + travelled(body, t), np.full_like(t, body.y), heading, body.length, body.width)
         smallest = min(smallest, float(separation(ego, psi, other, heading).min()))
     return smallest

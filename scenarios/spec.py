@@ -84,6 +84,11 @@ class ActorSpec:
     ttc_s: float = _spec_field(
         0.0, _number(0.0, 30.0), "if > 0, place it at this time-to-collision instead of distance_m [s]"
     )
+    speed_kmh: float = _spec_field(
+        0.0, _number(0.0, 200.0), "speed when it appears [km/h] (slow-lead, braking-lead; 0 for standing kinds)"
+    )
+    decel_mps2: float = _spec_field(6.0, _number(0.5, 10.0), "braking-lead: its deceleration [m/s^2]")
+    brake_after_s: float = _spec_field(2.0, _number(0.0, 600.0), "braking-lead: braking starts this long after it appears [s]")
 
 
 @dataclasses.dataclass(frozen=True)

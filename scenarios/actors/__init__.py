@@ -10,3 +10,5 @@ from swerve.registry import Registry
 ACTORS = Registry("actor kind")
 ACTORS.register("stopped-car", "swerve.scenarios.actors.static:StoppedCar")
 ACTORS.register("debris", "swerve.scenarios.actors.static:Debris")
+ACTORS.register("slow-lead", "swerve.scenarios.actors.moving:SlowLead")
+ACTORS.register("braking-lead", "swerve.scenarios.actors.moving:BrakingLead")

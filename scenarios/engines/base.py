@@ -36,7 +36,10 @@ class Engine(Protocol):
         """Build road and traffic for `spec`, seeded, and place `ego` (its state is in the road frame)."""
 
     def add_actor(self, name: str, kind: str, body: Body) -> None:
-        """Put actor `name` of `kind` (an `ACTORS` name) standing at `body`; the traffic respects it."""
+        """Put actor `name` of `kind` (an `ACTORS` name) at `body`, at its speed; the traffic respects it."""
+
+    def move_actor(self, name: str, body: Body) -> None:
+        """Put actor `name` at `body` (pose and speed) for the coming step: it drives as its script says."""
 
     def actor_body(self, name: str) -> Body:
         """Where actor `name` is now."""

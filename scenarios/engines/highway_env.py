@@ -104,6 +104,16 @@ class NonlinearEgoVehicle(Vehicle):
         self.sync()
 
 
+class ScriptedVehicle(Vehicle):
+    """An actor's car: where `move_actor` puts it, nothing else moves it (IDM and the env's actions ignore it)."""
+
+    def act(self, action=None) -> None:
+        """Its script drives it; nothing to do here."""
+
+    def step(self, dt: float) -> None:
+        """Placed before the step by `move_actor`; the road's step leaves it there."""
+
+
 def _straight_road(spec: ScenarioSpec, np_random) -> Road:
     network = RoadNetwork()
     width, lanes = spec.road.lane_width_m, spec.road.lanes
@@ -194,17 +204,25 @@ class SwerveHighwayEnv(HighwayEnv):
         self.road.vehicles.append(car)
 
     def add_actor(self, name: str, kind: str, body: Body) -> None:
-        """A debris `Obstacle` among the road's objects, any other kind a standing `Vehicle` (IDM sees both)."""
+        """A debris `Obstacle` among the road's objects, any other kind a `ScriptedVehicle` (IDM sees both)."""
         position = self.frame.to_engine(body.x, body.y)
         if kind == "debris":
             thing = Obstacle(self.road, position, heading=-body.heading)
         else:
-            thing = Vehicle(self.road, position, heading=-body.heading, speed=body.speed)
+            thing = ScriptedVehicle(self.road, position, heading=-body.heading, speed=body.speed)
         thing.LENGTH, thing.WIDTH = body.length, body.width
         thing.diagonal = float(np.hypot(body.length, body.width))
         thing.color = ACTOR_COLOR
         (self.road.objects if kind == "debris" else self.road.vehicles).append(thing)
         self.actors[name] = thing
+
+    def move_actor(self, name: str, body: Body) -> None:
+        """Place actor `name` at `body` (its pose and speed for the coming step)."""
+        thing = self.actors[name]
+        thing.position = self.frame.to_engine(body.x, body.y)
+        thing.heading = -body.heading
+        thing.speed = body.speed
+        thing.on_state_update()
 
     def body_of(self, thing) -> Body:
         """A highway-env vehicle or object in the road frame."""
@@ -250,6 +268,9 @@ class HighwayEnvEngine:
 
     def actor_body(self, name: str) -> Body:
         return self.env.body_of(self.env.actors[name])
+
+    def move_actor(self, name: str, body: Body) -> None:
+        self.env.move_actor(name, body)
 
     def step(self) -> None:
         self.env.step(self._no_action)

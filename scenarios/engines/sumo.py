@@ -217,13 +217,13 @@ class SumoEngine:
         self.traci.vehicle.setSpeed(EGO_ID, max(float(state[V]), 0.0))
 
     def add_actor(self, name: str, kind: str, body: Body) -> None:
-        """A standing SUMO vehicle of the actor's size in its lane (SUMO's traffic stops or changes lane for it)."""
+        """A SUMO vehicle of the actor's size in its lane at its speed, driven by us (SUMO's traffic reacts to it)."""
         try:
-            self._add_standing(name, kind, body)
+            self._add(name, kind, body)
         except self.traci.TraCIException as error:
             raise SumoError(f"SUMO refused actor {name}: {error}") from None
 
-    def _add_standing(self, name: str, kind: str, body: Body) -> None:
+    def _add(self, name: str, kind: str, body: Body) -> None:
         libsumo = self.traci
         type_id = f"{kind}Type"
         if type_id not in libsumo.vehicletype.getIDList():
@@ -235,8 +235,19 @@ class SumoEngine:
         libsumo.vehicle.setSpeedMode(name, 0)
         libsumo.vehicle.setLaneChangeMode(name, 0)
         libsumo.vehicle.moveTo(name, f"road_{lane}", body.x + body.length / 2)
-        libsumo.vehicle.setSpeed(name, 0.0)
+        libsumo.vehicle.setSpeed(name, body.speed)
         self._actors.append(name)
+
+    def move_actor(self, name: str, body: Body) -> None:
+        """Place actor `name` at `body` as the ego is placed: front bumper, navigational angle, its speed."""
+        front_x = body.x + body.length / 2 * math.cos(body.heading)
+        front_y = body.y + body.length / 2 * math.sin(body.heading)
+        angle = 90.0 - math.degrees(body.heading)
+        try:
+            self.traci.vehicle.moveToXY(name, "", -1, front_x, front_y - self.offset_y, angle, keepRoute=2)
+            self.traci.vehicle.setSpeed(name, body.speed)
+        except self.traci.TraCIException as error:
+            raise SumoError(f"SUMO could not move actor {name}: {error}") from None
 
     def actor_body(self, name: str) -> Body:
         return self._body(name)

@@ -1,0 +1,82 @@
+"""Actors that drive (slow-lead, braking-lead) on both engines: the motion the spec asks for, avoidance, negative controls."""
+
+import numpy as np
+import pytest
+
+from swerve.scenarios import load_scenario
+from swerve.scenarios.actors import ACTORS
+from swerve.scenarios.actors.moving import BRAKE_RAMP_S
+from swerve.scenarios.engines import ENGINES
+from swerve.scenarios.planning import cruising_ego
+from swerve.scenarios.runner import run_episode
+from swerve.vehicle import VehicleParams
+
+ENGINE_NAMES = ["highway-env", "sumo"]
+
+
+def _lead_speeds(engine_name, overrides, steps):
+    """The braking lead's speed and position as its engine reports them, each traffic step, with no avoidance."""
+    spec = load_scenario("braking-lead", ["controller.kind=none", *overrides])
+    params = VehicleParams()
+    ego, _ = cruising_ego(spec, params)
+    engine = ENGINES.get(engine_name)()
+    actor = ACTORS.get(spec.actors[0].kind)(spec.actors[0], 0, spec)
+    speeds, positions = [], []
+    try:
+        engine.reset(spec, 0, ego)
+        actor.appear(engine, ego.state, params)
+        for step in range(steps):
+            actor.act(step / spec.rates.traffic_hz, engine)
+            engine.step()
+            actor.observe(engine)
+            speeds.append(actor.body.speed)
+            positions.append(actor.body.x)
+    finally:
+        engine.close()
+    return np.array(speeds), np.array(positions), 1.0 / spec.rates.traffic_hz
+
+
+@pytest.mark.parametrize("engine_name", ENGINE_NAMES)
+@pytest.mark.parametrize("decel", [2.0, 6.0])
+def test_the_braking_lead_brakes_as_specified(engine_name, decel):
+    # CCRb: 50 km/h, braking after 2 s at decel to a stop; in the lane beside the ego's, so nothing touches it
+    dt = 1.0 / load_scenario("braking-lead").rates.traffic_hz
+    steps = int((2.0 + BRAKE_RAMP_S + 50 / 3.6 / decel + 1.0) / dt)
+    speeds, positions, dt = _lead_speeds(engine_name, [f"actors.0.decel_mps2={decel}", "actors.0.lane=0"], steps)
+    before = speeds[: int(2.0 / dt) - 1]
+    np.testing.assert_allclose(before, 50 / 3.6, rtol=1e-9)
+    steady = (np.arange(speeds.size) * dt > 2.0 + BRAKE_RAMP_S + dt) & (speeds > 0.5)
+    measured = -np.diff(speeds)[steady[1:]] / dt
+    assert measured.size > 5
+    np.testing.assert_allclose(measured, decel, rtol=0.05)
+    assert speeds[-1] == 0.0  # it stops and stays
+    # each step moves it by the mean of its two speeds (the engine reports where we put it)
+    np.testing.assert_allclose(np.diff(positions), 0.5 * (speeds[1:] + speeds[:-1]) * dt, atol=1e-6)
+
+
+@pytest.mark.parametrize("engine_name", ENGINE_NAMES)
+@pytest.mark.parametrize("name", ["slow-lead", "braking-lead"])
+@pytest.mark.parametrize("seed", range(5))
+def test_the_lpv_controller_avoids_the_lead(engine_name, name, seed):
+    summary = run_episode(load_scenario(name), engine_name, seed=seed, video=False).summary
+    assert summary["passed"], summary["verdict"]
+    assert summary["triggered"] and summary["side"] in ("left", "right")
+    assert summary["min_clearance_obstacle_m"] > 0.3
+
+
+@pytest.mark.parametrize("engine_name", ENGINE_NAMES)
+@pytest.mark.parametrize("name", ["slow-lead", "braking-lead"])
+def test_without_avoidance_the_ego_runs_into_the_lead(engine_name, name):
+    summary = run_episode(load_scenario(name, ["controller.kind=none"]), engine_name, video=False).summary
+    assert summary["collided"] and summary["collided_with"] == "obstacle"
+
+
+def test_a_braking_lead_is_predicted_braking():
+    # the clearance prediction uses its deceleration: a standing start position, not a moving one
+    from swerve.scenarios.geometry import Body
+    from swerve.scenarios.prediction import travelled
+
+    braking = Body(0.0, 0.0, 10.0, 4.5, 1.8, accel=-5.0)
+    np.testing.assert_allclose(travelled(braking, [1.0, 2.0, 5.0]), [7.5, 10.0, 10.0])  # stops after 2 s, 10 m
+    steady = Body(0.0, 0.0, 10.0, 4.5, 1.8)
+    np.testing.assert_allclose(travelled(steady, [1.0, 2.0]), [10.0, 20.0])
