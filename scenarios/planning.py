@@ -29,6 +29,7 @@ from swerve.vehicle import VehicleParams
 from swerve.vehicle.state import OMEGA_F, OMEGA_R, V, X, Y
 
 from .ego import EgoModel, Plan
+from .following import following_accel, leader
 from .geometry import lane_centre, lane_of
 from .spec import EGO_START_X_M, ScenarioSpec
 
@@ -217,18 +218,51 @@ class Planner:
         except KeyError:
             raise RuntimeError(f"no cruise law was prepared for {speed_mps:.2f} m/s before the episode") from None
 
-    def cruise(self, start_s, x_ref, lane, speed_mps) -> Plan:
-        """Keep `lane` at `speed_mps` from reference position x_ref at `start_s`."""
-        if speed_mps not in self._cruise_trims:  # renewals reuse the speed: solve its trim once
-            self._cruise_trims[speed_mps] = cruise_inputs(speed_mps, self.params)
-        state, inputs = self._cruise_trims[speed_mps]
+    def cruise(self, start_s, x_ref, lane, speed_mps, accel_mps2=0.0) -> Plan:
+        """Keep `lane` from reference position x_ref at `start_s`, at `speed_mps` changing by `accel_mps2` (to a stop).
+
+        At constant speed the reference is the steady cruise at that speed
+        (`cruise_inputs`). A changing speed takes the steady cruise of the
+        nearest 0.1 m/s (solved once each) and adds the torque m a r_e to it:
+        to the front axle when driving, shared as the static loads when
+        braking, as `brake` does.
+        """
+        trim_speed = speed_mps if accel_mps2 == 0.0 else round(speed_mps, 1)
+        if trim_speed not in self._cruise_trims:  # renewals reuse the speed: solve its trim once
+            self._cruise_trims[trim_speed] = cruise_inputs(max(trim_speed, 0.1), self.params)
+        state, inputs = self._cruise_trims[trim_speed]
         rows = int(round(CRUISE_HORIZON_S / self.dt_s)) + 1
         t = self.dt_s * np.arange(rows)
         states = np.repeat(state[None], rows, axis=0)
-        states[:, X] = x_ref + speed_mps * t
         states[:, Y] = lane_centre(lane, self.spec.road.lane_width_m)
+        held = np.repeat(inputs[None], rows, axis=0)
+        if accel_mps2 == 0.0:
+            states[:, X] = x_ref + speed_mps * t
+        else:
+            moving = np.minimum(t, speed_mps / -accel_mps2) if accel_mps2 < 0 else t
+            speed = speed_mps + accel_mps2 * moving
+            scale = speed / max(trim_speed, 0.1)
+            states[:, V] = speed
+            states[:, OMEGA_F] *= scale
+            states[:, OMEGA_R] *= scale
+            states[:, X] = x_ref + speed_mps * moving + 0.5 * accel_mps2 * moving**2
+            extra = self.params.mass * accel_mps2 * self.params.wheel_radius * (speed > 0)
+            front = 1.0 if accel_mps2 > 0 else self.params.lr / self.params.wheelbase
+            held[:, 1] += front * extra
+            held[:, 2] += (1.0 - front) * extra
         law = self._cruise_law(speed_mps)
-        return Plan("cruise", start_s, self.dt_s, states, np.repeat(inputs[None], rows, axis=0), law)
+        return Plan("cruise", start_s, self.dt_s, states, held, law)
+
+    def follow(self, now_s, ego: EgoModel, bodies) -> None:
+        """Give the cruising ego the plan of the following law for the coming step (`swerve.scenarios.following`)."""
+        ref = ego.plan.state_at(now_s)
+        lane = lane_of(ref[Y], self.spec.road.lane_width_m, self.spec.road.lanes)
+        ahead = leader(ego.state, self.params, self.spec.road.lane_width_m, bodies)
+        speed = float(ref[V])
+        accel = following_accel(speed, self.spec.ego.speed_kmh / 3.6, self.spec.ego.time_gap_s, ahead)
+        if speed <= 0.0 and accel <= 0.0:
+            return
+        ego.set_plan(self.cruise(now_s, ref[X], lane, speed, accel))
 
     def avoid(self, start_s, x_ref, lane, maneuver) -> Plan:
         """The lane change `maneuver` (reference, law) placed at (x_ref, centre of `lane`) at `start_s`."""

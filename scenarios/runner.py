@@ -28,6 +28,7 @@ from .engines.base import EngineError
 from .metrics import STATUS_LABELS, TRAFFIC_REACH_M, EpisodeMonitor, episode_summary, episode_verdict
 from .overlay import episode_overlay
 from .decision import AvoidanceDecision
+from .following import FOLLOW_RANGE_M
 from .planning import Planner
 from .record import VideoRecorder, write_episode
 from .spec import ScenarioSpec
@@ -103,6 +104,8 @@ def run_episode(
                                    "x_m": body.x, "lane": actor.lane})  # fmt: skip
                 actor.act(now, engine)
             hazards = [actor.body for actor in actors if actor.appeared]
+            if spec.ego.follow and ego.plan.kind == "cruise" and not decision.triggered:
+                planner.follow(now, ego, engine.traffic(within_m=FOLLOW_RANGE_M) + hazards)
             fired = decision.update(now, ego, hazards, engine.traffic)
             if fired is not None:
                 events.append({"t_s": now, "event": "trigger", **fired})

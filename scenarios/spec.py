@@ -51,6 +51,8 @@ class EgoSpec:
     speed_kmh: float = _spec_field(70.0, _number(30.0, 130.0), "cruise speed [km/h]")
     dv0_mps: float = _spec_field(0.0, _number(-5.0, 5.0), "longitudinal speed perturbation at the trigger [m/s]")
     du0_mps: float = _spec_field(0.0, _number(-5.0, 5.0), "lateral speed perturbation at the trigger [m/s]")
+    follow: bool = _spec_field(True, {"kind": bool}, "follow the moving car ahead in its lane (IDM-like ACC)")
+    time_gap_s: float = _spec_field(1.5, _number(0.5, 4.0), "the following law's time gap [s]")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -183,6 +185,10 @@ class ScenarioSpec:
 
 def _check_value(key, value, rule):
     kind = rule["kind"]
+    if kind is bool:
+        if not isinstance(value, bool):
+            raise SpecError(f"{key} must be true or false, got {value!r}")
+        return value
     if kind == "period":
         if value == "auto":
             return value

@@ -55,7 +55,7 @@ EGO_ID, ACTOR_PREFIX = "ego", "actor"
 CAR_LENGTH_M, CAR_WIDTH_M = 5.0, 2.0
 LATERAL_RESOLUTION_M = 0.8
 EDGE_SPEED_MPS = 40.0  # the speed limit of the edge that build_network writes
-NEAR_RANGE_M = 40.0  # radius of the context subscription around the ego's SUMO position (its front bumper)
+NEAR_RANGE_M = 160.0  # radius of the context subscription around the ego's SUMO position (its front bumper): the following range
 ROAD_SIDE_MARGIN_M = 1.0  # how far beyond the road's edge a SUMO vehicle's position is allowed for, to be safe
 # What the context subscription returns for each vehicle: the values of the very getters `_body` calls.
 _SPEED, _POSITION, _ANGLE, _LENGTH, _WIDTH = tc.VAR_SPEED, tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_LENGTH, tc.VAR_WIDTH

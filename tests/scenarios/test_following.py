@@ -1,0 +1,61 @@
+"""The ego in traffic follows the car ahead (IDM-like ACC): its steady gap, dense traffic, the negative control."""
+
+import math
+
+import numpy as np
+import pytest
+
+from swerve.scenarios import load_scenario
+from swerve.scenarios.following import STANDSTILL_GAP_M, following_accel, leader
+from swerve.scenarios.geometry import Body
+from swerve.scenarios.runner import run_episode
+from swerve.vehicle import VehicleParams, free_rolling_state
+
+ENGINE_NAMES = ["highway-env", "sumo"]
+
+
+@pytest.mark.parametrize("engine_name", ENGINE_NAMES)
+def test_behind_a_steady_lead_the_ego_settles_at_the_idm_equilibrium_gap(engine_name):
+    # IDM at v = v_lead, dv = 0: 0 = 1 - (v / v0)^4 - (s* / s)^2 with s* = s0 + v T, so s = s* / sqrt(1 - (v / v0)^4)
+    spec = load_scenario("slow-lead", ["ego.follow=true", "duration_s=40", "road.length_m=3000", "traffic.vehicles=0"])
+    summary = run_episode(spec, engine_name, video=False).summary
+    lead, desired, gap_s = 60 / 3.6, spec.ego.speed_kmh / 3.6, spec.ego.time_gap_s
+    equilibrium = (STANDSTILL_GAP_M + lead * gap_s) / math.sqrt(1 - (lead / desired) ** 4)
+    assert summary["passed"] and not summary["triggered"]
+    # the gap closes from 60 m without undershooting, so the closest approach is the final gap
+    assert summary["min_clearance_obstacle_m"] == pytest.approx(equilibrium, rel=0.01)
+    assert summary["final_speed_kmh"] == pytest.approx(60.0, abs=0.2)
+
+
+@pytest.mark.parametrize("engine_name, seeds", [("highway-env", range(3)), ("sumo", range(5))])
+def test_the_following_ego_never_rear_ends_in_60_s_of_dense_traffic(engine_name, seeds):
+    for seed in seeds:
+        summary = run_episode(load_scenario("dense-following"), engine_name, seed=seed, video=False).summary
+        assert summary["passed"], (seed, summary["verdict"])
+        assert summary["duration_s"] == pytest.approx(60.0)
+        assert summary["final_speed_kmh"] < 100.0  # held back by the traffic: it did follow
+
+
+@pytest.mark.parametrize("engine_name", ENGINE_NAMES)
+def test_an_ego_that_holds_its_speed_rear_ends_the_traffic(engine_name):
+    summary = run_episode(load_scenario("dense-following", ["ego.follow=false"]), engine_name, video=False).summary
+    assert summary["collided"] and summary["collided_with"] == "vehicle"
+
+
+def test_a_standing_car_is_an_obstacle_not_a_leader():
+    params = VehicleParams()
+    ego = free_rolling_state(20.0, params, y_m=6.0)
+    standing = Body(40.0, 6.0, 0.0, 5.0, 2.0)
+    moving = Body(60.0, 6.0, 15.0, 4.5, 1.8)
+    beside = Body(30.0, 10.0, 15.0, 4.5, 1.8)
+    found = leader(ego, params, 4.0, [standing, moving, beside])
+    assert found is not None and found[0] is moving
+
+
+def test_the_speed_law_brakes_harder_the_closer_and_faster_the_approach():
+    lead = Body(0.0, 0.0, 10.0, 4.5, 1.8)
+    far, near = following_accel(20.0, 25.0, 1.5, (lead, 60.0)), following_accel(20.0, 25.0, 1.5, (lead, 20.0))
+    assert near < far < 0.0
+    assert following_accel(20.0, 25.0, 1.5, None) > 0.0  # a free road: towards the desired speed
+    assert following_accel(25.0, 25.0, 1.5, None) == 0.0
+    assert np.isfinite(following_accel(20.0, 25.0, 1.5, (lead, 0.0)))  # clipped, even touching
