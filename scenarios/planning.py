@@ -34,6 +34,7 @@ from .geometry import lane_centre, lane_of
 from .spec import EGO_START_X_M, ScenarioSpec
 
 CRUISE_HORIZON_S = 3.0  # a cruise plan is renewed before it runs out
+FOLLOW_PLAN_STEPS = 4  # traffic steps a following plan covers (it is replanned every step)
 SLOWEST_CRUISE_DESIGN_MPS = 5.0  # below this the cruise gain of 5 m/s is used (a stopped car)
 SIDES = {"left": 1, "right": -1}
 log = logging.getLogger("swerve.scenarios.planning")
@@ -218,20 +219,20 @@ class Planner:
         except KeyError:
             raise RuntimeError(f"no cruise law was prepared for {speed_mps:.2f} m/s before the episode") from None
 
-    def cruise(self, start_s, x_ref, lane, speed_mps, accel_mps2=0.0) -> Plan:
+    def cruise(self, start_s, x_ref, lane, speed_mps, accel_mps2=0.0, horizon_s=CRUISE_HORIZON_S) -> Plan:
         """Keep `lane` from reference position x_ref at `start_s`, at `speed_mps` changing by `accel_mps2` (to a stop).
 
         At constant speed the reference is the steady cruise at that speed
         (`cruise_inputs`). A changing speed takes the steady cruise of the
         nearest 0.1 m/s (solved once each) and adds the torque m a r_e to it:
         to the front axle when driving, shared as the static loads when
-        braking, as `brake` does.
+        braking, as `brake` does. The plan covers `horizon_s`.
         """
         trim_speed = speed_mps if accel_mps2 == 0.0 else round(speed_mps, 1)
         if trim_speed not in self._cruise_trims:  # renewals reuse the speed: solve its trim once
             self._cruise_trims[trim_speed] = cruise_inputs(max(trim_speed, 0.1), self.params)
         state, inputs = self._cruise_trims[trim_speed]
-        rows = int(round(CRUISE_HORIZON_S / self.dt_s)) + 1
+        rows = int(round(horizon_s / self.dt_s)) + 1
         t = self.dt_s * np.arange(rows)
         states = np.repeat(state[None], rows, axis=0)
         states[:, Y] = lane_centre(lane, self.spec.road.lane_width_m)
@@ -260,9 +261,11 @@ class Planner:
         ahead = leader(ego.state, self.params, self.spec.road.lane_width_m, bodies)
         speed = float(ref[V])
         accel = following_accel(speed, self.spec.ego.speed_kmh / 3.6, self.spec.ego.time_gap_s, ahead)
-        if speed <= 0.0 and accel <= 0.0:
-            return
-        ego.set_plan(self.cruise(now_s, ref[X], lane, speed, accel))
+        if accel == 0.0 and ego.plan.states[-1, V] == speed or speed <= 0.0 and accel <= 0.0:
+            return  # steady already (a free road at the desired speed), or standing: the plan holds
+        # replanned every traffic step: a few steps of reference are enough
+        horizon = FOLLOW_PLAN_STEPS / self.spec.rates.traffic_hz
+        ego.set_plan(self.cruise(now_s, ref[X], lane, speed, accel, horizon))
 
     def avoid(self, start_s, x_ref, lane, maneuver) -> Plan:
         """The lane change `maneuver` (reference, law) placed at (x_ref, centre of `lane`) at `start_s`."""
