@@ -23,6 +23,7 @@ from swerve.vehicle import VehicleParams
 
 from . import warmup
 from .actors import ACTORS
+from .actors.base import World
 from .engines import ENGINES
 from .engines.base import EngineError
 from .metrics import STATUS_LABELS, TRAFFIC_REACH_M, EpisodeMonitor, episode_summary, episode_verdict
@@ -97,12 +98,13 @@ def run_episode(
                 break
             if progress is not None:
                 progress(now, spec.duration_s)
+            world = World(ego.state, params, {a.name: a.body for a in actors if a.appeared})
             for actor in actors:
                 if actor.due(now):
                     body = actor.appear(engine, ego.state, params)
                     events.append({"t_s": now, "event": "actor", "name": actor.name, "kind": actor.kind,
                                    "x_m": body.x, "lane": actor.lane})  # fmt: skip
-                actor.act(now, engine)
+                actor.act(now, engine, world)
             hazards = [actor.body for actor in actors if actor.appeared]
             if spec.ego.follow and ego.plan.kind == "cruise" and not decision.triggered:
                 planner.follow(now, ego, engine.traffic(within_m=FOLLOW_RANGE_M) + hazards)

@@ -91,6 +91,16 @@ class ActorSpec:
     )
     decel_mps2: float = _spec_field(6.0, _number(0.5, 10.0), "braking-lead: its deceleration [m/s^2]")
     brake_after_s: float = _spec_field(2.0, _number(0.0, 600.0), "braking-lead: braking starts this long after it appears [s]")
+    lateral_speed_mps: float = _spec_field(
+        1.5, _number(0.2, 4.0), "cut-in, cut-out: peak lateral speed of its lane change [m/s] (UN R157: 0.5-3.0)"
+    )
+    change_gap_m: float = _spec_field(
+        20.0,
+        _number(0.0, 300.0),
+        "cut-in: it changes lane when its rear is this far ahead of the ego's front; cut-out: when its front is "
+        "this far behind the next actor ahead in its lane [m]",
+    )
+    to_lane: str = _spec_field("ego", {"kind": "lane"}, "cut-in, cut-out: the lane it changes to ('ego' or a number)")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -236,6 +246,12 @@ def _cross_checks(spec: ScenarioSpec) -> None:
     if spec.ego.lane >= spec.road.lanes:
         raise SpecError(f"ego.lane must be below road.lanes = {spec.road.lanes}, got {spec.ego.lane}")
     for index, actor in enumerate(spec.actors):
+        target = spec.ego.lane if actor.to_lane == "ego" else int(actor.to_lane)
+        if actor.kind in ("cut-in", "cut-out") and (target >= spec.road.lanes or abs(target - spec.actor_lane(actor)) != 1):
+            raise SpecError(
+                f"actors.{index}.to_lane must be a lane next to actors.{index}.lane on a {spec.road.lanes}-lane road, "
+                f"got {actor.to_lane!r} from lane {spec.actor_lane(actor)}"
+            )
         if spec.actor_lane(actor) >= spec.road.lanes:
             raise SpecError(
                 f"actors.{index}.lane must be below road.lanes = {spec.road.lanes}, got {spec.actor_lane(actor)}"

@@ -10,6 +10,7 @@ that trigger, side choice, clearances and collisions see where it really is.
 from __future__ import annotations
 
 import abc
+import dataclasses
 from typing import ClassVar
 
 from swerve.vehicle import VehicleParams
@@ -17,6 +18,15 @@ from swerve.vehicle import VehicleParams
 from swerve.vehicle.state import V
 
 from ..geometry import Body, front_x, lane_centre
+
+
+@dataclasses.dataclass(frozen=True)
+class World:
+    """What an actor may look at when it acts: the ego's state (8,) and the other actors' bodies by name."""
+
+    ego_state: object
+    params: VehicleParams
+    actors: dict
 
 
 class Actor(abc.ABC):
@@ -65,8 +75,8 @@ class Actor(abc.ABC):
         engine.add_actor(self.name, self.kind, self.body)
         return self.body
 
-    def act(self, now_s: float, engine) -> None:
-        """Send this step's commands to the engine (a static actor sends none)."""
+    def act(self, now_s: float, engine, world: "World | None" = None) -> None:
+        """Send this step's commands to the engine (a static actor sends none); `world` is what it may look at."""
 
     def observe(self, engine) -> None:
         """Read its body back from the engine after a step."""

@@ -15,17 +15,30 @@ linear speed profiles here.
   BRAKE_RAMP_S: Euro NCAP CCRb asks for the target deceleration within 1.0 s
   (docs/scenario-sources.md). It brakes to a standstill (CCRb's target
   ends at 2 km/h).
+- `cut-in`: drives in its lane at `speed_kmh`; once its rear is within
+  `change_gap_m` ahead of the ego's front it changes into `to_lane` (the
+  ego's by default).
+- `cut-out`: a lead in the ego's lane; once its front is within
+  `change_gap_m` of the rear of the next actor ahead in its lane (a stopped
+  car, which it reveals), it changes into `to_lane`.
+
+A lane change moves it across by the lane offset dy with the sinusoidal
+lateral speed of OpenSCENARIO's "sinusoidal, rate" lane change, as the UN
+R157 (ALKS) scenarios use it: v_y = (dy / T) (1 - cos 2 pi tau), tau = t / T,
+whose peak 2 dy / T is `lateral_speed_mps`. So T = 2 dy / v_y,peak and
+y = y0 + dy (tau - sin(2 pi tau) / (2 pi)). The heading follows the velocity.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 
 from swerve.vehicle import VehicleParams
 from swerve.vehicle.state import V
 
-from ..geometry import Body, front_x
-from .base import Actor
+from ..geometry import Body, front_x, lane_centre
+from .base import Actor, World
 
 BRAKE_RAMP_S = 0.5  # [s] from no deceleration to the spec's, linear; within CCRb's 1.0 s
 
@@ -40,6 +53,9 @@ class MovingActor(Actor):
         self.step_s = 1.0 / scenario.rates.traffic_hz
         self.appeared_at: float | None = None
         self.scripted: Body | None = None  # where the script has it; `body` is what the engine reports
+        self.lane_width_m = scenario.road.lane_width_m
+        self.target_y = lane_centre(scenario.ego.lane if spec.to_lane == "ego" else int(spec.to_lane), self.lane_width_m)
+        self.change_from: tuple[float, float] | None = None  # (start time [s], start y [m]) of its lane change
 
     def placement(self, ego_state, params: VehicleParams) -> Body:
         gap = self.spec.ttc_s * max(ego_state[V] - self.spec.speed_kmh / 3.6, 0.0) if self.spec.ttc_s > 0 else self.spec.distance_m
@@ -55,7 +71,20 @@ class MovingActor(Actor):
         """Its acceleration [m/s^2] `since_appear_s` after appearing, at `speed_mps`: none for a steady car."""
         return 0.0
 
-    def act(self, now_s: float, engine) -> None:
+    def changes_lane_now(self, world: World | None) -> bool:
+        """Whether its lane change starts this step: never for a car that keeps its lane."""
+        return False
+
+    def _lateral(self, now_s: float) -> tuple[float, float]:
+        """(y [m], lateral speed [m/s]) at `now_s` of the lane change under way (module docstring)."""
+        started, y0 = self.change_from
+        offset = self.target_y - y0
+        duration = 2.0 * abs(offset) / self.spec.lateral_speed_mps
+        tau = min(max((now_s - started) / duration, 0.0), 1.0)
+        y = y0 + offset * (tau - math.sin(2 * math.pi * tau) / (2 * math.pi))
+        return y, offset / duration * (1 - math.cos(2 * math.pi * tau))
+
+    def act(self, now_s: float, engine, world: World | None = None) -> None:
         """Move to where the script has it at the end of this step, and tell the engine."""
         if not self.appeared:
             return
@@ -65,9 +94,16 @@ class MovingActor(Actor):
         start = self.scripted
         accel = self.acceleration(since + self.step_s / 2, start.speed)
         speed = max(start.speed + accel * self.step_s, 0.0)
+        y, heading = start.y, start.heading
+        if self.change_from is None and self.changes_lane_now(world):
+            self.change_from = (now_s, start.y)
+        if self.change_from is not None:
+            y, lateral_speed = self._lateral(now_s + self.step_s)
+            heading = math.atan2(lateral_speed, max(speed, 0.1))
         self.scripted = dataclasses.replace(
-            start, x=start.x + 0.5 * (start.speed + speed) * self.step_s, speed=speed, accel=accel if speed > 0 else 0.0
-        )
+            start, x=start.x + 0.5 * (start.speed + speed) * self.step_s, y=y, heading=heading, speed=speed,
+            accel=accel if speed > 0 else 0.0,
+        )  # fmt: skip
         engine.move_actor(self.name, self.scripted)
 
     def observe(self, engine) -> None:
@@ -91,3 +127,32 @@ class BrakingLead(MovingActor):
         if braking_for <= 0.0 or speed_mps <= 0.0:
             return 0.0
         return -self.spec.decel_mps2 * min(braking_for / BRAKE_RAMP_S, 1.0)
+
+
+class CutIn(MovingActor):
+    """A car from the next lane that cuts in ahead of the ego (module docstring)."""
+
+    kind = "cut-in"
+
+    def changes_lane_now(self, world: World | None) -> bool:
+        if world is None:
+            return False
+        gap = self.scripted.x - self.length_m / 2 - front_x(world.ego_state, world.params)
+        return gap <= self.spec.change_gap_m
+
+
+class CutOut(MovingActor):
+    """A lead that leaves the ego's lane at the last moment and reveals what stands ahead of it."""
+
+    kind = "cut-out"
+
+    def changes_lane_now(self, world: World | None) -> bool:
+        if world is None:
+            return False
+        front = self.scripted.x + self.length_m / 2
+        ahead = [
+            body.x - body.length / 2 - front
+            for name, body in world.actors.items()
+            if name != self.name and body.x > self.scripted.x and abs(body.y - self.scripted.y) < self.lane_width_m / 2
+        ]
+        return bool(ahead) and min(ahead) <= self.spec.change_gap_m

@@ -1,10 +1,11 @@
-"""Actors that drive (slow-lead, braking-lead) on both engines: the motion the spec asks for, avoidance, negative controls."""
+"""Actors that drive (slow-lead, braking-lead, cut-in, cut-out) on both engines: the motion the spec asks for, avoidance, negative controls."""
 
 import numpy as np
 import pytest
 
 from swerve.scenarios import load_scenario
 from swerve.scenarios.actors import ACTORS
+from swerve.scenarios.actors.base import World
 from swerve.scenarios.actors.moving import BRAKE_RAMP_S
 from swerve.scenarios.engines import ENGINES
 from swerve.scenarios.planning import cruising_ego
@@ -14,26 +15,31 @@ from swerve.vehicle import VehicleParams
 ENGINE_NAMES = ["highway-env", "sumo"]
 
 
-def _lead_speeds(engine_name, overrides, steps):
-    """The braking lead's speed and position as its engine reports them, each traffic step, with no avoidance."""
-    spec = load_scenario("braking-lead", ["controller.kind=none", *overrides])
+def _actor_bodies(engine_name, scenario, overrides, steps):
+    """Actor 0's bodies as its engine reports them, each traffic step, the ego cruising without avoidance."""
+    spec = load_scenario(scenario, ["controller.kind=none", *overrides])
     params = VehicleParams()
     ego, _ = cruising_ego(spec, params)
     engine = ENGINES.get(engine_name)()
     actor = ACTORS.get(spec.actors[0].kind)(spec.actors[0], 0, spec)
-    speeds, positions = [], []
+    bodies = []
     try:
         engine.reset(spec, 0, ego)
         actor.appear(engine, ego.state, params)
         for step in range(steps):
-            actor.act(step / spec.rates.traffic_hz, engine)
+            actor.act(step / spec.rates.traffic_hz, engine, World(ego.state, params, {actor.name: actor.body}))
             engine.step()
             actor.observe(engine)
-            speeds.append(actor.body.speed)
-            positions.append(actor.body.x)
+            bodies.append(actor.body)
     finally:
         engine.close()
-    return np.array(speeds), np.array(positions), 1.0 / spec.rates.traffic_hz
+    return bodies, 1.0 / spec.rates.traffic_hz
+
+
+def _lead_speeds(engine_name, overrides, steps):
+    """The braking lead's speed and position as its engine reports them, each traffic step."""
+    bodies, dt = _actor_bodies(engine_name, "braking-lead", overrides, steps)
+    return np.array([b.speed for b in bodies]), np.array([b.x for b in bodies]), dt
 
 
 @pytest.mark.parametrize("engine_name", ENGINE_NAMES)
@@ -55,20 +61,41 @@ def test_the_braking_lead_brakes_as_specified(engine_name, decel):
 
 
 @pytest.mark.parametrize("engine_name", ENGINE_NAMES)
-@pytest.mark.parametrize("name", ["slow-lead", "braking-lead"])
-@pytest.mark.parametrize("seed", range(5))
-def test_the_lpv_controller_avoids_the_lead(engine_name, name, seed):
-    summary = run_episode(load_scenario(name), engine_name, seed=seed, video=False).summary
-    assert summary["passed"], summary["verdict"]
-    assert summary["triggered"] and summary["side"] in ("left", "right")
-    assert summary["min_clearance_obstacle_m"] > 0.3
+@pytest.mark.parametrize("lateral_speed", [0.5, 3.0])
+def test_the_cut_in_changes_lane_at_the_given_lateral_speed(engine_name, lateral_speed):
+    # UN R157's range of peak lateral speeds; a sinusoidal lane change of dy takes T = 2 dy / v_peak
+    spec = load_scenario("cut-in")
+    lane_width, dt = spec.road.lane_width_m, 1.0 / spec.rates.traffic_hz
+    steps = int((4.0 + 2 * lane_width / lateral_speed + 1.0) / dt)  # it starts at about 3.4 s
+    overrides = [f"actors.0.lateral_speed_mps={lateral_speed}", "ego.follow=false"]
+    bodies, dt = _actor_bodies(engine_name, "cut-in", overrides, steps)
+    y = np.array([b.y for b in bodies])
+    assert y[0] == pytest.approx(2.5 * lane_width) and y[-1] == pytest.approx(1.5 * lane_width, abs=1e-9)
+    lateral = np.abs(np.diff(y)) / dt
+    # a step's mean of (1 - cos) near its peak is within 1 % of the peak at these rates
+    assert lateral.max() == pytest.approx(lateral_speed, rel=0.05)
+    moving = np.flatnonzero(lateral > 1e-9)
+    assert (moving[-1] - moving[0] + 1) * dt == pytest.approx(2 * lane_width / lateral_speed, abs=dt)
 
 
 @pytest.mark.parametrize("engine_name", ENGINE_NAMES)
-@pytest.mark.parametrize("name", ["slow-lead", "braking-lead"])
-def test_without_avoidance_the_ego_runs_into_the_lead(engine_name, name):
-    summary = run_episode(load_scenario(name, ["controller.kind=none"]), engine_name, video=False).summary
-    assert summary["collided"] and summary["collided_with"] == "obstacle"
+@pytest.mark.parametrize("name", ["slow-lead", "braking-lead", "cut-in", "cut-out"])
+@pytest.mark.parametrize("seed", range(5))
+def test_the_lpv_controller_avoids_the_actor(engine_name, name, seed):
+    summary = run_episode(load_scenario(name), engine_name, seed=seed, video=False).summary
+    assert summary["passed"], summary["verdict"]
+    assert summary["min_clearance_obstacle_m"] > 0.3
+    if name != "cut-in":  # the following ego lets the cut-in in without an avoidance
+        assert summary["triggered"] and summary["side"] in ("left", "right")
+
+
+@pytest.mark.parametrize("engine_name", ENGINE_NAMES)
+@pytest.mark.parametrize("name", ["slow-lead", "braking-lead", "cut-in", "cut-out"])
+def test_without_avoidance_the_ego_runs_into_the_actor(engine_name, name):
+    # cut-in: an ego that neither follows nor avoids; the others hold their speed already
+    overrides = ["controller.kind=none", "ego.follow=false"]
+    summary = run_episode(load_scenario(name, overrides), engine_name, video=False).summary
+    assert summary["collided"] and summary["collided_with"] in ("obstacle", "vehicle")
 
 
 def test_a_braking_lead_is_predicted_braking():
