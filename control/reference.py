@@ -200,7 +200,8 @@ def cruise_inputs(speed_mps: float, params: VehicleParams) -> tuple[np.ndarray, 
 
     resist = 0.5 * params.air_density * params.drag_area * speed_mps**2 + params.rolling_coeff * params.mass * params.g
     solution = root(residual, [state[3], state[4], resist * params.wheel_radius], method="hybr", tol=1e-12)
-    if not solution.success:
+    # hybr may report "not making good progress" once it is down at rounding noise: judge the residual itself
+    if not (solution.success or np.max(np.abs(residual(solution.x))) < 1e-8):
         raise RuntimeError(f"no steady cruise at {speed_mps:.2f} m/s: {solution.message}")
     state[3], state[4] = solution.x[0], solution.x[1]
     return state, np.array([0.0, solution.x[2], 0.0])

@@ -140,7 +140,7 @@ class AvoidanceDecision:
         reference = ego.plan.state_at(now)
         lane = lane_of(reference[Y], spec.road.lane_width_m, spec.road.lanes)
         speed = float(reference[V])
-        ttcs = [time_to_collision(ego.state, self.params, body) for body in hazards]
+        ttcs = [time_to_collision(ego.state, self.params, body) for body in hazards if in_path(ego.state, self.params, body)]
         ttc = min(ttcs) if ttcs else None
         fixed = spec.avoidance.period_s != "auto"
         plan, side, period, candidates = None, "brake", None, []

@@ -101,6 +101,9 @@ class ActorSpec:
         "this far behind the next actor ahead in its lane [m]",
     )
     to_lane: str = _spec_field("ego", {"kind": "lane"}, "cut-in, cut-out: the lane it changes to ('ego' or a number)")
+    offset_m: float = _spec_field(
+        0.0, _number(-60.0, 60.0), "blocking: where it keeps itself along the road, from the ego's centre to its own [m]"
+    )
 
 
 @dataclasses.dataclass(frozen=True)

@@ -22,6 +22,10 @@ linear speed profiles here.
   `change_gap_m` of the rear of the next actor ahead in its lane (a stopped
   car, which it reveals), it changes into `to_lane`.
 
+- `blocking`: keeps itself beside the ego, `offset_m` ahead of the ego's
+  centre (behind when negative), in its own lane, at the ego's speed: with
+  others it closes that side.
+
 A lane change moves it across by the lane offset dy with the sinusoidal
 lateral speed of OpenSCENARIO's "sinusoidal, rate" lane change, as the UN
 R157 (ALKS) scenarios use it: v_y = (dy / T) (1 - cos 2 pi tau), tau = t / T,
@@ -35,7 +39,7 @@ import dataclasses
 import math
 
 from swerve.vehicle import VehicleParams
-from swerve.vehicle.state import V
+from swerve.vehicle.state import V, X
 
 from ..geometry import Body, front_x, lane_centre
 from .base import Actor, World
@@ -156,3 +160,20 @@ class CutOut(MovingActor):
             if name != self.name and body.x > self.scripted.x and abs(body.y - self.scripted.y) < self.lane_width_m / 2
         ]
         return bool(ahead) and min(ahead) <= self.spec.change_gap_m
+
+
+class Blocking(MovingActor):
+    """A car that stays beside the ego, `offset_m` from its centre along the road (module docstring)."""
+
+    kind = "blocking"
+
+    def placement(self, ego_state, params: VehicleParams) -> Body:
+        return Body(float(ego_state[X]) + self.spec.offset_m, self.lane_y, float(ego_state[V]), self.length_m, self.width_m)
+
+    def act(self, now_s: float, engine, world: World | None = None) -> None:
+        if not self.appeared or world is None:
+            return
+        speed = float(world.ego_state[V])
+        x = float(world.ego_state[X]) + speed * self.step_s + self.spec.offset_m  # where the ego will be, plus its offset
+        self.scripted = dataclasses.replace(self.scripted, x=x, speed=speed, accel=0.0)
+        engine.move_actor(self.name, self.scripted)

@@ -66,3 +66,14 @@ def test_a_damaged_cache_entry_is_recomputed(params, tmp_path, monkeypatch):
 def test_bad_specs_are_rejected(changes, message):
     with pytest.raises(ValueError, match=message):
         ManeuverSpec(**changes)
+
+
+@pytest.mark.parametrize("speed", [5.0, 18.32, 19.44, 27.5, 36.1, 41.7])
+def test_the_steady_cruise_is_found_at_any_speed(speed, params):
+    # 18.32 m/s once stopped the root finder with "not making good progress" at rounding noise
+    from swerve.control.reference import cruise_inputs
+    from swerve.vehicle import derivatives
+
+    state, inputs = cruise_inputs(speed, params)
+    assert state[0] == speed
+    assert np.max(np.abs(derivatives(state, inputs, params)[[0, 3, 4]])) < 1e-6

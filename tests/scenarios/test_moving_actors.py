@@ -79,7 +79,7 @@ def test_the_cut_in_changes_lane_at_the_given_lateral_speed(engine_name, lateral
 
 
 @pytest.mark.parametrize("engine_name", ENGINE_NAMES)
-@pytest.mark.parametrize("name", ["slow-lead", "braking-lead", "cut-in", "cut-out"])
+@pytest.mark.parametrize("name", ["slow-lead", "braking-lead", "cut-in", "cut-out", "blocked-left"])
 @pytest.mark.parametrize("seed", range(5))
 def test_the_lpv_controller_avoids_the_actor(engine_name, name, seed):
     summary = run_episode(load_scenario(name), engine_name, seed=seed, video=False).summary
@@ -87,6 +87,19 @@ def test_the_lpv_controller_avoids_the_actor(engine_name, name, seed):
     assert summary["min_clearance_obstacle_m"] > 0.3
     if name != "cut-in":  # the following ego lets the cut-in in without an avoidance
         assert summary["triggered"] and summary["side"] in ("left", "right")
+    if name == "blocked-left":
+        assert summary["side"] == "right"
+
+
+@pytest.mark.parametrize("engine_name", ENGINE_NAMES)
+def test_blocking_cars_stay_beside_the_ego_and_forcing_their_side_hits_them(engine_name):
+    # negative control: the left side forced, with a fixed period (no clearance check) and no gap asked for
+    overrides = ["avoidance.side=left", "avoidance.period_s=3", "avoidance.min_gap_m=0"]
+    summary = run_episode(load_scenario("blocked-left", overrides), engine_name, video=False).summary
+    assert summary["side"] == "left" and summary["collided"]
+    bodies, dt = _actor_bodies(engine_name, "blocked-left", [], 30)
+    speeds = np.array([b.speed for b in bodies])
+    np.testing.assert_allclose(speeds, 70 / 3.6, rtol=1e-3)  # at the cruising ego's speed
 
 
 @pytest.mark.parametrize("engine_name", ENGINE_NAMES)
