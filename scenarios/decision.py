@@ -17,6 +17,13 @@ road's friction allows; if none clears there, the next free side. A fixed
 `period_s` takes that period without the clearance check (the first
 version's behaviour). Nothing clears, or no lane is free: brake in lane at
 `brake_mps2`, reported as side "brake".
+
+Re-check (`avoidance.recheck`): every traffic step of the lane change, what
+is left of it is predicted again against the actors and the traffic near
+the ego (those ahead of it: the ones behind brake for it). When it would come
+within RECHECK_MARGIN_M of one of them (a car entering the target lane), the
+lane change is aborted: the ego brakes at
+`brake_mps2` in the lane it is in (`aborted_at_s` in the summary).
 """
 
 from __future__ import annotations
@@ -34,6 +41,9 @@ from .geometry import Body, front_x, lane_of
 from .planning import SIDES, Planner, target_lane
 from .prediction import predicted_clearance
 from .spec import ScenarioSpec
+
+RECHECK_REACH_M = 80.0  # traffic farther than this along the road cannot meet the rest of a lane change
+RECHECK_MARGIN_M = 0.1  # [m] abort when the rest of the lane change is predicted to come closer than this
 
 
 def in_path(state, params, body: Body, margin_m=0.3) -> bool:
@@ -99,7 +109,7 @@ class AvoidanceDecision:
         self.rule_since: float | None = None  # when the rule first held; the maneuver starts reaction_s later
         self.triggered = False
         self.outcome = {"side": None, "period_s": None, "trigger_time_s": None, "ttc_at_trigger_s": None,
-                        "decision_time_ms": None, "candidates": []}  # fmt: skip
+                        "decision_time_ms": None, "candidates": [], "aborted_at_s": None}  # fmt: skip
 
     def _rule_holds(self, now, ego: EgoModel, hazards: list[Body]) -> bool:
         a = self.spec.avoidance
@@ -117,8 +127,10 @@ class AvoidanceDecision:
 
         `hazards` are the actors' bodies, `traffic()` the engine's traffic bodies (asked for at the trigger only).
         """
-        if self.triggered or not self.planner.controller.avoids:
+        if not self.planner.controller.avoids:
             return None
+        if self.triggered:
+            return self._recheck(now, ego, hazards, traffic)
         if self.rule_since is None and self._rule_holds(now, ego, hazards):
             self.rule_since = now
         if self.rule_since is None or now < self.rule_since + self.spec.avoidance.reaction_s - 1e-9:
@@ -126,6 +138,22 @@ class AvoidanceDecision:
         self.triggered = True
         self.outcome = self._trigger(now, ego, hazards, traffic())
         return self.outcome
+
+    def _recheck(self, now, ego: EgoModel, hazards, traffic) -> dict | None:
+        """During the lane change: abort to braking when what is left of it no longer keeps clear (module docstring)."""
+        if not self.spec.avoidance.recheck or ego.plan.kind != "avoid":
+            return None
+        row = ego.plan_row()
+        # traffic behind the ego is left out: it is its own driver's to brake for the ego, and IDM or SUMO does
+        others = hazards + [body for body in traffic(within_m=RECHECK_REACH_M) if body.x > ego.state[X]]
+        reference = ego.plan.states[row]
+        gap = predicted_clearance(ego.plan.states[row:], self.planner.dt_s, ego.state[V] - reference[V], self.params, others)
+        if gap >= RECHECK_MARGIN_M:
+            return None
+        lane = lane_of(ego.state[Y], self.spec.road.lane_width_m, self.spec.road.lanes)
+        ego.set_plan(self.planner.brake(now, reference[X], lane, float(reference[V])))
+        self.outcome["aborted_at_s"] = now
+        return {"event": "abort", "predicted_clearance_m": gap, "lane": lane}
 
     def _sides(self, ego, lane, others) -> list[str]:
         spec = self.spec
@@ -168,4 +196,5 @@ class AvoidanceDecision:
         ego.set_plan(plan)
         ttc = None if ttc is None or math.isinf(ttc) else ttc
         return {"side": side, "period_s": period, "trigger_time_s": now, "ttc_at_trigger_s": ttc,
-                "decision_time_ms": (time.perf_counter() - started) * 1e3, "candidates": candidates}  # fmt: skip
+                "decision_time_ms": (time.perf_counter() - started) * 1e3, "candidates": candidates,
+                "aborted_at_s": None}  # fmt: skip

@@ -110,7 +110,7 @@ def run_episode(
                 planner.follow(now, ego, engine.traffic(within_m=FOLLOW_RANGE_M) + hazards)
             fired = decision.update(now, ego, hazards, engine.traffic)
             if fired is not None:
-                events.append({"t_s": now, "event": "trigger", **fired})
+                events.append({"t_s": now, "event": fired.pop("event", "trigger"), **fired})
             engine.step()
             for actor in actors:
                 actor.observe(engine)
@@ -139,6 +139,7 @@ def run_episode(
     summary = episode_summary(spec, backend_name, seed, record, params, decision, collided_with, monitor, ego)
     summary["period_s"] = decision.outcome["period_s"]
     summary["decision_time_ms"] = decision.outcome["decision_time_ms"]
+    summary["aborted_at_s"] = decision.outcome["aborted_at_s"]
     summary["library"] = planner.library_use
     summary["backend_error"] = engine_error
     summary["interrupted"] = interrupted

@@ -129,6 +129,9 @@ class AvoidanceSpec:
     )
     settle_s: float = _spec_field(2.0, _number(0.5, 10.0), "reference length after the steering ends [s]")
     brake_mps2: float = _spec_field(6.0, _number(1.0, 9.0), "deceleration when no lane is free [m/s^2]")
+    recheck: bool = _spec_field(
+        True, {"kind": bool}, "re-check the lane change every step and abort to braking when it would no longer clear"
+    )
 
 
 @dataclasses.dataclass(frozen=True)

@@ -39,9 +39,15 @@ def test_dense_traffic_blocks_the_left_lane():
 
 def test_forced_side_into_the_escort_collides_or_is_refused():
     # Negative control for the side choice: forcing the blocked left lane must not be "safe".
-    summary = _run("highway-obstacle-dense", ["avoidance.side=left", "avoidance.min_gap_m=0"])
+    summary = _run("highway-obstacle-dense", ["avoidance.side=left", "avoidance.min_gap_m=0", "avoidance.recheck=false"])
     assert summary["side"] == "left"
     assert summary["collided"] and summary["collided_with"] == "vehicle"
+
+
+def test_the_recheck_aborts_a_lane_change_into_the_escort():
+    summary = _run("highway-obstacle-dense", ["avoidance.side=left", "avoidance.min_gap_m=0"])
+    assert summary["side"] == "left" and summary["aborted_at_s"] is not None
+    assert summary["collided_with"] != "vehicle"
 
 
 def test_paper_maneuver_tracks_the_reference():

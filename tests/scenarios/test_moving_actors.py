@@ -93,10 +93,13 @@ def test_the_lpv_controller_avoids_the_actor(engine_name, name, seed):
 
 @pytest.mark.parametrize("engine_name", ENGINE_NAMES)
 def test_blocking_cars_stay_beside_the_ego_and_forcing_their_side_hits_them(engine_name):
-    # negative control: the left side forced, with a fixed period (no clearance check) and no gap asked for
+    # negative control: the left side forced, with a fixed period (no clearance check), no gap asked for
+    # and no re-check; with the re-check the same lane change is aborted to braking
     overrides = ["avoidance.side=left", "avoidance.period_s=3", "avoidance.min_gap_m=0"]
-    summary = run_episode(load_scenario("blocked-left", overrides), engine_name, video=False).summary
+    summary = run_episode(load_scenario("blocked-left", [*overrides, "avoidance.recheck=false"]), engine_name, video=False).summary
     assert summary["side"] == "left" and summary["collided"]
+    rechecked = run_episode(load_scenario("blocked-left", overrides), engine_name, video=False).summary
+    assert rechecked["side"] == "left" and rechecked["aborted_at_s"] is not None
     bodies, dt = _actor_bodies(engine_name, "blocked-left", [], 30)
     speeds = np.array([b.speed for b in bodies])
     np.testing.assert_allclose(speeds, 70 / 3.6, rtol=1e-3)  # at the cruising ego's speed
@@ -120,3 +123,22 @@ def test_a_braking_lead_is_predicted_braking():
     np.testing.assert_allclose(travelled(braking, [1.0, 2.0, 5.0]), [7.5, 10.0, 10.0])  # stops after 2 s, 10 m
     steady = Body(0.0, 0.0, 10.0, 4.5, 1.8)
     np.testing.assert_allclose(travelled(steady, [1.0, 2.0]), [10.0, 20.0])
+
+
+ENTERING_CAR = [  # 4 lanes, the left lane forced; a 55 km/h car from lane 3 moves into it beside the ego
+    "road.lanes=4", "traffic.vehicles=0", "avoidance.side=left", "actors.1.kind=cut-in", "actors.1.lane=3",
+    "actors.1.to_lane=2", "actors.1.appear_s=2.6", "actors.1.distance_m=10", "actors.1.speed_kmh=55",
+    "actors.1.change_gap_m=30", "actors.1.lateral_speed_mps=2.0",
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("engine_name", ENGINE_NAMES)
+def test_the_recheck_aborts_to_braking_when_a_car_enters_the_target_lane(engine_name):
+    result = run_episode(load_scenario("highway-obstacle", ENTERING_CAR), engine_name, video=False)
+    summary = result.summary
+    assert summary["side"] == "left" and summary["aborted_at_s"] > summary["trigger_time_s"]
+    assert summary["passed"], summary["verdict"]
+    assert [e["event"] for e in result.events if e["event"] in ("trigger", "abort")] == ["trigger", "abort"]
+    # negative control: the same lane change without the re-check runs into the entering car
+    unchecked = run_episode(load_scenario("highway-obstacle", [*ENTERING_CAR, "avoidance.recheck=false"]), engine_name, video=False)
+    assert unchecked.summary["collided"] and unchecked.summary["aborted_at_s"] is None

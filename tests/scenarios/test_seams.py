@@ -71,8 +71,8 @@ def test_every_actor_is_placed_tracked_and_avoided():
 
 def test_forcing_the_side_of_the_second_actor_hits_it():
     # Negative control: the side choice saw actor 1; forced into its lane with a fixed period
-    # (no clearance check), the car hits it.
-    summary = _two_actors(["avoidance.side=left", "avoidance.period_s=3"]).summary
+    # (no clearance check) and no re-check, the car hits it.
+    summary = _two_actors(["avoidance.side=left", "avoidance.period_s=3", "avoidance.recheck=false"]).summary
     assert summary["side"] == "left" and summary["collided"] and summary["collided_with"] == "obstacle"
 
 
