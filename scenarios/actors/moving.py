@@ -21,7 +21,6 @@ linear speed profiles here.
 - `cut-out`: a lead in the ego's lane; once its front is within
   `change_gap_m` of the rear of the next actor ahead in its lane (a stopped
   car, which it reveals), it changes into `to_lane`.
-
 - `blocking`: keeps itself beside the ego, `offset_m` ahead of the ego's
   centre (behind when negative), in its own lane, at the ego's speed: with
   others it closes that side.
