@@ -20,10 +20,13 @@ version's behaviour). Nothing clears, or no lane is free: brake in lane at
 
 Re-check (`avoidance.recheck`): every traffic step of the lane change, what
 is left of it is predicted again against the actors and the traffic near
-the ego (those ahead of it: the ones behind brake for it). When it would come
+the ego (those ahead of it: the ones behind brake for it), each with its
+acceleration and, for a second, its speed across the road. When it would come
 within RECHECK_MARGIN_M of one of them (a car entering the target lane), the
 lane change is aborted: the ego brakes at
-`brake_mps2` in the lane it is in (`aborted_at_s` in the summary).
+`brake_mps2` in the lane it started from or the one it was heading for,
+whichever braking is predicted to keep clearer (the lane it is in on a tie;
+`aborted_at_s` in the summary).
 """
 
 from __future__ import annotations
@@ -150,10 +153,18 @@ class AvoidanceDecision:
         gap = predicted_clearance(ego.plan.states[row:], self.planner.dt_s, ego.state[V] - reference[V], self.params, others)
         if gap >= RECHECK_MARGIN_M:
             return None
-        lane = lane_of(ego.state[Y], self.spec.road.lane_width_m, self.spec.road.lanes)
-        ego.set_plan(self.planner.brake(now, reference[X], lane, float(reference[V])))
+        width, lanes = self.spec.road.lane_width_m, self.spec.road.lanes
+        here = lane_of(ego.state[Y], width, lanes)
+        ends = {lane_of(ego.plan.states[0, Y], width, lanes), lane_of(ego.plan.states[-1, Y], width, lanes)}
+        braking = {}  # lane -> (plan, predicted clearance): the lane it is in first, on a tie
+        for lane in [here, *sorted(ends - {here})]:
+            plan = self.planner.brake(now, reference[X], lane, float(reference[V]))
+            braking[lane] = (plan, predicted_clearance(plan.states, self.planner.dt_s, 0.0, self.params, others))
+        lane = max(braking, key=lambda k: braking[k][1])
+        ego.set_plan(braking[lane][0])
         self.outcome["aborted_at_s"] = now
-        return {"event": "abort", "predicted_clearance_m": gap, "lane": lane}
+        return {"event": "abort", "predicted_clearance_m": gap, "lane": lane,
+                "braking_clearance_m": {str(k): v[1] for k, v in braking.items()}}  # fmt: skip
 
     def _sides(self, ego, lane, others) -> list[str]:
         spec = self.spec

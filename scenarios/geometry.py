@@ -34,8 +34,9 @@ from swerve.vehicle.state import PSI, V, X, Y
 class Body:
     """A road user as seen at one instant: centre x, y [m], speed along x [m/s], size [m], heading [rad].
 
-    `accel` [m/s^2] is its acceleration along x where it is known (a scripted
-    actor's), 0 otherwise; predictions use it.
+    `accel` [m/s^2] is its acceleration along x and `lateral_speed` [m/s] its
+    speed across the road where they are known (a scripted actor's), 0
+    otherwise; predictions use them.
     """
 
     x: float
@@ -45,6 +46,7 @@ class Body:
     width: float
     heading: float = 0.0
     accel: float = 0.0
+    lateral_speed: float = 0.0
 
     def corners(self) -> np.ndarray:
         """(4, 2) corners of the body's rectangle."""

@@ -27,6 +27,7 @@ from swerve.vehicle.state import PSI, X, Y
 
 from .geometry import Body, body_centre_offset
 
+LATERAL_HORIZON_S = 1.0  # [s] how long a body's speed across the road is extrapolated (a lane change lasts 2-10 s)
 PREDICTION_STEP_S = 0.02  # [s] the ego moves at most 0.8 m between checks at 40 m/s; the margin covers it
 _HALF = np.array([[1.0, 1.0], [1.0, -1.0], [-1.0, -1.0], [-1.0, 1.0]])
 
@@ -66,8 +67,9 @@ def predicted_clearance(states, dt_s, speed_error_mps, params: VehicleParams, bo
 
     Row k of `states` is k dt_s [s] from now; the ego leads its reference by
     max(speed_error_mps, 0) t (module docstring); each body keeps its
-    acceleration along x (`Body.accel`; a braking one until it stops) and its
-    heading. inf when there are no bodies.
+    acceleration along x (`Body.accel`; a braking one until it stops), its
+    speed across the road (`Body.lateral_speed`, for LATERAL_HORIZON_S at
+    most: a lane change ends) and its heading. inf when there are no bodies.
     """
     if not bodies:
         return float("inf")
@@ -82,6 +84,7 @@ def predicted_clearance(states, dt_s, speed_error_mps, params: VehicleParams, bo
     smallest = np.inf
     for body in bodies:
         heading = np.full_like(t, body.heading)
-        other = rectangles(body.x + travelled(body, t), np.full_like(t, body.y), heading, body.length, body.width)
+        across = body.y + body.lateral_speed * np.minimum(t, LATERAL_HORIZON_S)
+        other = rectangles(body.x + travelled(body, t), across, heading, body.length, body.width)
         smallest = min(smallest, float(separation(ego, psi, other, heading).min()))
     return smallest

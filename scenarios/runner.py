@@ -106,7 +106,7 @@ def run_episode(
                                    "x_m": body.x, "lane": actor.lane})  # fmt: skip
                 actor.act(now, engine, world)
             hazards = [actor.body for actor in actors if actor.appeared]
-            if spec.ego.follow and ego.plan.kind == "cruise" and not decision.triggered:
+            if spec.ego.follow and ego.plan.kind == "cruise":  # before an avoidance and after it
                 planner.follow(now, ego, engine.traffic(within_m=FOLLOW_RANGE_M) + hazards)
             fired = decision.update(now, ego, hazards, engine.traffic)
             if fired is not None:

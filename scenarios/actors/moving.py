@@ -97,7 +97,7 @@ class MovingActor(Actor):
         start = self.scripted
         accel = self.acceleration(since + self.step_s / 2, start.speed)
         speed = max(start.speed + accel * self.step_s, 0.0)
-        y, heading = start.y, start.heading
+        y, heading, lateral_speed = start.y, start.heading, 0.0
         if self.change_from is None and self.changes_lane_now(world):
             self.change_from = (now_s, start.y)
         if self.change_from is not None:
@@ -105,13 +105,16 @@ class MovingActor(Actor):
             heading = math.atan2(lateral_speed, max(speed, 0.1))
         self.scripted = dataclasses.replace(
             start, x=start.x + 0.5 * (start.speed + speed) * self.step_s, y=y, heading=heading, speed=speed,
-            accel=accel if speed > 0 else 0.0,
+            accel=accel if speed > 0 else 0.0, lateral_speed=lateral_speed,
         )  # fmt: skip
         engine.move_actor(self.name, self.scripted)
 
     def observe(self, engine) -> None:
         if self.appeared:
-            self.body = dataclasses.replace(engine.actor_body(self.name), accel=self.scripted.accel)
+            scripted = self.scripted
+            self.body = dataclasses.replace(
+                engine.actor_body(self.name), accel=scripted.accel, lateral_speed=scripted.lateral_speed
+            )
 
 
 class SlowLead(MovingActor):

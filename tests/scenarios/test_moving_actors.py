@@ -114,6 +114,20 @@ def test_without_avoidance_the_ego_runs_into_the_actor(engine_name, name):
     assert summary["collided"] and summary["collided_with"] in ("obstacle", "vehicle")
 
 
+def test_a_car_moving_across_is_predicted_to_come_across(params):
+    # a car beside the ego's straight path, drifting towards it at 2 m/s: clear at rest, in the way moving
+    from swerve.scenarios.geometry import Body
+    from swerve.scenarios.prediction import LATERAL_HORIZON_S, predicted_clearance
+
+    states = np.zeros((2881, 8))
+    states[:, 5] = 20.0 * np.arange(2881) / 960
+    beside = Body(0.0, 3.0, 20.0, 4.5, 1.8)  # driving along with the ego, 3 m to its left
+    assert predicted_clearance(states, 1 / 960, 0.0, params, [beside]) == pytest.approx(3.0 - 1.8, abs=1e-6)
+    drifting = Body(0.0, 3.0, 20.0, 4.5, 1.8, lateral_speed=-2.0)
+    assert 2.0 * LATERAL_HORIZON_S > 3.0 - 1.8  # it can cover the gap within the horizon
+    assert predicted_clearance(states, 1 / 960, 0.0, params, [drifting]) < 0.0
+
+
 def test_a_braking_lead_is_predicted_braking():
     # the clearance prediction uses its deceleration: a standing start position, not a moving one
     from swerve.scenarios.geometry import Body
@@ -130,6 +144,14 @@ ENTERING_CAR = [  # 4 lanes, the left lane forced; a 55 km/h car from lane 3 mov
     "actors.1.to_lane=2", "actors.1.appear_s=2.6", "actors.1.distance_m=10", "actors.1.speed_kmh=55",
     "actors.1.change_gap_m=30", "actors.1.lateral_speed_mps=2.0",
 ]  # fmt: skip
+
+
+@pytest.mark.parametrize("engine_name", ENGINE_NAMES)
+@pytest.mark.parametrize("speed_kmh", [58, 62, 66])
+def test_a_car_entering_the_target_lane_is_never_hit(engine_name, speed_kmh):
+    overrides = [*ENTERING_CAR, f"actors.1.speed_kmh={speed_kmh}"]
+    summary = run_episode(load_scenario("highway-obstacle", overrides), engine_name, video=False).summary
+    assert summary["passed"], summary["verdict"]
 
 
 @pytest.mark.parametrize("engine_name", ENGINE_NAMES)
