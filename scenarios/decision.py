@@ -42,7 +42,7 @@ from swerve.vehicle.state import U, V, X, Y
 from .ego import EgoModel
 from .geometry import Body, front_x, lane_of
 from .planning import SIDES, Planner, target_lane
-from .prediction import predicted_clearance
+from .prediction import cannot_come_within, predicted_clearance
 from .spec import ScenarioSpec
 
 RECHECK_REACH_M = 80.0  # traffic farther than this along the road cannot meet the rest of a lane change
@@ -150,7 +150,10 @@ class AvoidanceDecision:
         # traffic behind the ego is left out: it is its own driver's to brake for the ego, and IDM or SUMO does
         others = hazards + [body for body in traffic(within_m=RECHECK_REACH_M) if body.x > ego.state[X]]
         reference = ego.plan.states[row]
-        gap = predicted_clearance(ego.plan.states[row:], self.planner.dt_s, ego.state[V] - reference[V], self.params, others)
+        rest, dt, lead = ego.plan.states[row:], self.planner.dt_s, ego.state[V] - reference[V]
+        # only the bodies that could come within the margin matter here: the others are left out unmeasured
+        near = [b for b in others if not cannot_come_within(rest, dt, lead, self.params, b, RECHECK_MARGIN_M)]
+        gap = predicted_clearance(rest, dt, lead, self.params, near)
         if gap >= RECHECK_MARGIN_M:
             return None
         width, lanes = self.spec.road.lane_width_m, self.spec.road.lanes

@@ -140,15 +140,22 @@ def _points_to_edges_kernel(points, poly) -> float:
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _two_rectangles(ax, ay, a_heading, a_length, a_width, bx, by, b_heading, b_length, b_width):
+    """The corners (4, 2) of rectangles a and b, given as in `rectangles_overlap`."""
+    a, b = np.empty((4, 2)), np.empty((4, 2))
+    _rectangle_into(ax, ay, a_heading, a_length, a_width, a)
+    _rectangle_into(bx, by, b_heading, b_length, b_width, b)
+    return a, b
+
+
+@numba.njit(cache=True, error_model="numpy")
 def rectangles_overlap(ax, ay, a_heading, a_length, a_width, bx, by, b_heading, b_length, b_width) -> bool:
     """`polygons_overlap` of two rectangles given as in `rectangle`, compiled.
 
     Rectangle a is centred at (ax, ay) [m], turned by a_heading [rad], a_length
     x a_width [m]; rectangle b likewise (bx, by, b_heading, b_length, b_width).
     """
-    a, b = np.empty((4, 2)), np.empty((4, 2))
-    _rectangle_into(ax, ay, a_heading, a_length, a_width, a)
-    _rectangle_into(bx, by, b_heading, b_length, b_width, b)
+    a, b = _two_rectangles(ax, ay, a_heading, a_length, a_width, bx, by, b_heading, b_length, b_width)
     return not _separated(a, b)
 
 
@@ -159,9 +166,7 @@ def rectangles_distance(ax, ay, a_heading, a_length, a_width, bx, by, b_heading,
     Rectangle a is centred at (ax, ay) [m], turned by a_heading [rad], a_length
     x a_width [m]; rectangle b likewise (bx, by, b_heading, b_length, b_width).
     """
-    a, b = np.empty((4, 2)), np.empty((4, 2))
-    _rectangle_into(ax, ay, a_heading, a_length, a_width, a)
-    _rectangle_into(bx, by, b_heading, b_length, b_width, b)
+    a, b = _two_rectangles(ax, ay, a_heading, a_length, a_width, bx, by, b_heading, b_length, b_width)
     if not _separated(a, b):
         return 0.0
     return min(_points_to_edges_kernel(a, b), _points_to_edges_kernel(b, a))

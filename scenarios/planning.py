@@ -79,8 +79,9 @@ class Planner:
             "used": self.use_library,
             "reason": reason,
         }
+        # the library's gains are the nominal controller's design: an LPV controller with its options takes them
         self._library_gains = self.use_library and isinstance(controller, LpvController) and (
-            self.library.serves(params, controller.options) is None
+            controller.options == self.nominal.options
         )
         self._cruise_laws: dict[float, object] = {}
         self._cruise_trims: dict[float, tuple] = {}
@@ -120,27 +121,28 @@ class Planner:
             if target_lane(self.spec, self.spec.ego.lane, side) is not None and wanted in ("auto", side)
         ]
 
-    def _cruise_key(self, speed_mps: float) -> float:
-        if self.use_library:
-            _, row = self.library.cruise_gain(speed_mps) or (None, {"speed_mps": None})
-            return row["speed_mps"]
-        return round(speed_mps, 1)
+    def _library_cruise_law(self, speed_mps: float) -> StaticGainLaw:
+        """The library's lane-keeping law for `speed_mps`, made once per grid speed."""
+        found = self.library.cruise_gain(speed_mps)
+        if found is None:
+            raise RuntimeError(f"the maneuver library has no lane-keeping gain for {speed_mps:.2f} m/s")
+        gain, row = found
+        key = row["speed_mps"]
+        if key not in self._cruise_laws:
+            identity = {"controller": self.nominal.name, "library": self.library.identity,
+                        "cruise_speed_mps": key, "design_key": row["design_key"]}  # fmt: skip
+            self._cruise_laws[key] = StaticGainLaw(gain, identity)
+        return self._cruise_laws[key]
 
     def _prepare_cruise(self, speed_mps: float) -> None:
-        key = self._cruise_key(speed_mps)
-        if key in self._cruise_laws:
-            return
         if self.use_library:
-            if key is None:
-                raise RuntimeError(f"the maneuver library has no lane-keeping gain for {speed_mps:.2f} m/s")
-            gain, row = self.library.cruise_gain(speed_mps)
-            identity = {"controller": self.nominal.name, "library": self.library.identity,
-                        "cruise_speed_mps": row["speed_mps"], "design_key": row["design_key"]}  # fmt: skip
-            self._cruise_laws[key] = StaticGainLaw(gain, identity)
+            self._library_cruise_law(speed_mps)
             return
-        design_speed = max(key, SLOWEST_CRUISE_DESIGN_MPS)
-        reference = straight_reference(design_speed, self.params, duration_s=CRUISE_REFERENCE_S, dt_s=self.dt_s)
-        self._cruise_laws[key] = self.nominal.design(reference, self.params)
+        key = round(speed_mps, 1)
+        if key not in self._cruise_laws:
+            design_speed = max(key, SLOWEST_CRUISE_DESIGN_MPS)
+            reference = straight_reference(design_speed, self.params, duration_s=CRUISE_REFERENCE_S, dt_s=self.dt_s)
+            self._cruise_laws[key] = self.nominal.design(reference, self.params)
 
     def new_ego(self) -> EgoModel:
         """The ego of the spec cruising in its lane at its speed from x = EGO_START_X_M."""
@@ -213,9 +215,9 @@ class Planner:
     # -- during the episode: look-ups only ----------------------------------------------------
     def _cruise_law(self, speed_mps: float):
         if self.use_library:
-            self._prepare_cruise(speed_mps)  # a look-up in the library
+            return self._library_cruise_law(speed_mps)
         try:
-            return self._cruise_laws[self._cruise_key(speed_mps)]
+            return self._cruise_laws[round(speed_mps, 1)]
         except KeyError:
             raise RuntimeError(f"no cruise law was prepared for {speed_mps:.2f} m/s before the episode") from None
 
@@ -261,7 +263,7 @@ class Planner:
         ahead = leader(ego.state, self.params, self.spec.road.lane_width_m, bodies)
         speed = float(ref[V])
         accel = following_accel(speed, self.spec.ego.speed_kmh / 3.6, self.spec.ego.time_gap_s, ahead)
-        if accel == 0.0 and ego.plan.states[-1, V] == speed or speed <= 0.0 and accel <= 0.0:
+        if (accel == 0.0 and ego.plan.states[-1, V] == speed) or (speed <= 0.0 and accel <= 0.0):
             return  # steady already (a free road at the desired speed), or standing: the plan holds
         # replanned every traffic step: a few steps of reference are enough
         horizon = FOLLOW_PLAN_STEPS / self.spec.rates.traffic_hz

@@ -20,6 +20,8 @@ that far apart.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from swerve.vehicle import VehicleParams
@@ -60,6 +62,26 @@ def travelled(body: Body, t) -> np.ndarray:
         return body.speed * t + 0.5 * body.accel * t**2
     moving = np.minimum(t, body.speed / -body.accel)
     return body.speed * moving + 0.5 * body.accel * moving**2
+
+
+def cannot_come_within(states, dt_s, speed_error_mps, params: VehicleParams, body: Body, margin_m: float) -> bool:
+    """True when `predicted_clearance` against `body` alone cannot be below `margin_m` (a broad phase).
+
+    Along any of the separating axes the gap is at least |d| / sqrt(2) minus the two
+    bounding radii (d the centres' offset; of the four axes two are orthonormal),
+    and |d| is at least the distance between the boxes that hold the two centres'
+    paths over the horizon.
+    """
+    states = np.asarray(states)
+    horizon = dt_s * (states.shape[0] - 1)
+    ego_reach = 0.5 * math.hypot(params.length, params.width) + abs(body_centre_offset(params))
+    x_low, x_high = states[:, X].min(), states[:, X].max() + max(float(speed_error_mps), 0.0) * horizon
+    y_low, y_high = states[:, Y].min(), states[:, Y].max()
+    along = body.x + travelled(body, np.array([0.0, horizon]))
+    across = body.y + body.lateral_speed * np.array([0.0, min(horizon, LATERAL_HORIZON_S)])
+    dx = max(along.min() - x_high, x_low - along.max(), 0.0)
+    dy = max(across.min() - y_high, y_low - across.max(), 0.0)
+    return math.hypot(dx, dy) >= math.sqrt(2.0) * (ego_reach + body.radius + margin_m)
 
 
 def predicted_clearance(states, dt_s, speed_error_mps, params: VehicleParams, bodies: list[Body]) -> float:

@@ -262,6 +262,7 @@ class HighwayEnvEngine:
         self.env = SwerveHighwayEnv(config={"scenario": spec}, ego_model=ego, traffic_seed=seed)
         self.env.reset(seed=seed)
         self._no_action = np.zeros(self.env.action_space.shape, dtype=np.float32)
+        self._cars = (None, [])  # (env time, the traffic's bodies): made once per step (`traffic`)
 
     def add_actor(self, name: str, kind: str, body: Body) -> None:
         self.env.add_actor(name, kind, body)
@@ -276,14 +277,14 @@ class HighwayEnvEngine:
         self.env.step(self._no_action)
 
     def traffic(self, within_m: float = float("inf")) -> list[Body]:
+        """The traffic's bodies, made once per step: the runner asks after a step and before the next."""
         env = self.env
-        not_traffic = {id(env.vehicle), *(id(actor) for actor in env.actors.values())}  # by identity, as `is`
+        if self._cars[0] != env.time:  # the env's clock advances with each step
+            not_traffic = {id(env.vehicle), *(id(actor) for actor in env.actors.values())}  # by identity, as `is`
+            cars = [(car.position[0], env.body_of(car)) for car in env.road.vehicles if id(car) not in not_traffic]
+            self._cars = (env.time, cars)
         ego_x = float(env.vehicle.position[0])
-        return [
-            env.body_of(car)
-            for car in env.road.vehicles
-            if id(car) not in not_traffic and abs(car.position[0] - ego_x) <= within_m
-        ]
+        return [body for car_x, body in self._cars[1] if abs(car_x - ego_x) <= within_m]
 
     def reports_ego_collision(self) -> bool:
         return False  # highway-env's collision handling is off for our ego (NonlinearEgoVehicle.collidable)

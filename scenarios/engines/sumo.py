@@ -181,6 +181,7 @@ class SumoEngine:
             self._insert(spec, ego, desired)
         except libsumo.TraCIException as error:
             raise SumoError(f"SUMO refused the set-up: {error}") from None
+        self._near = (None, None, [])  # (SUMO time, ego's context entry, traffic): parsed once per step
 
     def _insert(self, spec, ego, desired) -> None:
         libsumo = self.traci
@@ -311,22 +312,28 @@ class SumoEngine:
         (a wide `within_m`, an ego far off the road) or the ego is not in SUMO,
         this returns None and `traffic` asks every vehicle. Same bodies in the
         same order as `_traffic_by_getters` (both sorted by id).
+
+        The results are read and turned into bodies once per SUMO time step:
+        the runner asks after a step (the monitor) and before the next (the
+        following law, the decision), and nothing moves in between.
         """
-        context = self.traci.vehicle.getContextSubscriptionResults(EGO_ID)
-        mine = context.get(EGO_ID)
+        now = self.traci.simulation.getTime()
+        if self._near[0] != now:  # SUMO fills the results at each step
+            context = self.traci.vehicle.getContextSubscriptionResults(EGO_ID)
+            cars = [
+                (values[_POSITION][0], self._subscribed_body(values))
+                for vehicle, values in context.items()
+                if vehicle != EGO_ID and not vehicle.startswith(ACTOR_PREFIX)
+            ]
+            self._near = (now, context.get(EGO_ID), cars)
+        _, mine, cars = self._near
         if mine is None:
             return None
         ego_front_x, ego_front_y = mine[_POSITION]
         across = self.offset_y + ROAD_SIDE_MARGIN_M + abs(ego_front_y)
         if math.hypot(within_m + abs(ego_front_x - ego_x), across) > NEAR_RANGE_M:
             return None
-        return [
-            self._subscribed_body(values)
-            for vehicle, values in context.items()
-            if vehicle != EGO_ID
-            and not vehicle.startswith(ACTOR_PREFIX)
-            and abs(values[_POSITION][0] - ego_x) <= within_m
-        ]
+        return [body for front_x, body in cars if abs(front_x - ego_x) <= within_m]
 
     def reports_ego_collision(self) -> bool:
         return EGO_ID in self.traci.simulation.getCollidingVehiclesIDList()

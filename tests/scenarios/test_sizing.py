@@ -121,3 +121,22 @@ def test_a_library_that_cannot_be_read_is_one_line_and_exit_2(capsys, tmp_path):
     error = capsys.readouterr().err.strip()
     assert status == 2 and len(error.splitlines()) == 1 and "no maneuver library at" in error
     assert not (tmp_path / "out").exists()
+
+
+def test_the_broad_phase_only_leaves_out_bodies_that_stay_clear(params):
+    from swerve.scenarios.prediction import cannot_come_within
+
+    rng = np.random.default_rng(11)
+    states = np.zeros((1921, 8))
+    t = np.arange(1921) / 960
+    states[:, 5] = 200.0 + 20.0 * t
+    states[:, 6] = 6.0 + 2.0 * (1 - np.cos(np.pi * t / 2))  # a lane change of 4 m over 2 s
+    left_out = 0
+    for _ in range(300):
+        body = Body(rng.uniform(180, 300), rng.uniform(0, 16), rng.uniform(0, 30), 4.5, 1.8,
+                    accel=rng.uniform(-6, 1), lateral_speed=rng.uniform(-2, 2))  # fmt: skip
+        lead = rng.uniform(-1, 1)
+        if cannot_come_within(states, 1 / 960, lead, params, body, 0.5):
+            left_out += 1
+            assert predicted_clearance(states, 1 / 960, lead, params, [body]) >= 0.5
+    assert left_out > 50  # the check does leave bodies out
