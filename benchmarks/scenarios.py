@@ -50,10 +50,10 @@ if "SWERVE_CACHE_DIR" not in os.environ:  # a fresh cache, removed at the end: a
 from highway_env.vehicle.kinematics import Vehicle  # noqa: E402
 
 from swerve.scenarios.engines.highway_env import SwerveHighwayEnv  # noqa: E402
-from swerve.scenarios.geometry import Body, lane_centre  # noqa: E402
-from swerve.scenarios.spec import EGO_START_X_M as EGO_X0_M  # noqa: E402
+from swerve.scenarios.world.geometry import Body, lane_centre  # noqa: E402
+from swerve.scenarios.world.spec import EGO_START_X_M as EGO_X0_M  # noqa: E402
 from swerve.scenarios.engines.sumo import LATERAL_RESOLUTION_M, _routes_file, build_network  # noqa: E402
-from swerve.scenarios.runner import run_episode  # noqa: E402
+from swerve.scenarios.episode.runner import run_episode  # noqa: E402
 from swerve.scenarios import load_scenario  # noqa: E402
 
 OVERRIDES = ["traffic.vehicles=50", "duration_s=10"]
@@ -156,9 +156,9 @@ def sumo_loop_parts(spec, repeats):
     """Per traffic step of the best of `repeats` SUMO episodes [s]: the loop and its parts (module docstring)."""
     import libsumo
 
-    from swerve.scenarios.ego import EgoModel
+    from swerve.scenarios.drive.ego import EgoModel
     from swerve.scenarios.engines.sumo import SumoEngine
-    from swerve.scenarios.metrics import EpisodeMonitor
+    from swerve.scenarios.episode.metrics import EpisodeMonitor
 
     steps = round(spec.duration_s * spec.rates.traffic_hz)
     best = None
@@ -181,7 +181,7 @@ def sumo_loop_parts(spec, repeats):
 
 def video_rows(spec, backend, repeats):
     """Best wall times without and with video over the same seeds, the drawing and hand-over times, frame counts."""
-    from swerve.scenarios import runner
+    from swerve.scenarios.episode import runner
     from swerve.scenarios.engines import ENGINES
 
     engine, recorder = ENGINES.get(backend), runner.VideoRecorder

@@ -24,8 +24,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from swerve.scenarios.campaign import load_campaign
-from swerve.scenarios.sweep import replay_command, sweep
+from swerve.scenarios.suite.campaign import load_campaign
+from swerve.scenarios.suite.sweep import replay_command, sweep
 
 
 def campaign_file(folder: Path, speeds: int) -> Path:
@@ -48,7 +48,7 @@ def timed_sweep(campaign, folder: Path, workers: int) -> float:
 
 def cluster_start(workers: int) -> float:
     """Seconds to start and stop a LocalCluster of `workers` processes and its client (no task)."""
-    from swerve.scenarios.sweep import make_client
+    from swerve.scenarios.suite.sweep import make_client
 
     start = time.perf_counter()
     client = make_client(workers, None)
@@ -77,11 +77,11 @@ def sequential(campaign) -> float:
     code = (
         "import sys, time\n"
         "from threadpoolctl import threadpool_limits\n"
-        "from swerve.scenarios.campaign import load_campaign\n"
+        "from swerve.scenarios.suite.campaign import load_campaign\n"
         "threadpool_limits(1)\n"
         "campaign = load_campaign(sys.argv[1])\n"
         "start = time.perf_counter()\n"
-        "from swerve.scenarios.runner import run_episode\n"
+        "from swerve.scenarios.episode.runner import run_episode\n"
         "episodes = campaign.episodes()\n"
         "for e in episodes:\n"
         "    run_episode(e.spec(), e.engine, seed=e.seed, out_dir=None, video=False, overrides=e.overrides)\n"

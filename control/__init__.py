@@ -1,6 +1,6 @@
 """Reference maneuvers, linearization, LPV polytope, LMI synthesis, controllers and their analysis."""
 
-if __name__ != "swerve.control":  # the repository root is on sys.path: see swerve/_toplevel.py
-    from swerve._toplevel import yield_to_installed
+if __name__ != "swerve.control":  # the repository root is on sys.path: see swerve/common/toplevel.py
+    from swerve.common.toplevel import yield_to_installed
 
     yield_to_installed(__name__, __file__)

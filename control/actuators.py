@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import numba
+from swerve.vehicle.jit import numba
 import numpy as np
 
 from swerve.vehicle.dynamics import _LF, _RE, _VFLOOR

@@ -31,7 +31,7 @@ try:
 except ImportError:  # not POSIX: a live writer is told from an orphan by age alone
     fcntl = None
 
-from swerve.vehicle._jit_cache import code_digest
+from swerve.common.digest import kernel_digest
 
 #: Bump to invalidate every entry by hand; the code itself is also hashed into each key.
 CACHE_VERSION = 1
@@ -58,7 +58,7 @@ def _canonical(value):
 def cache_key(kind: str, **parts) -> str:
     """A hex digest of `kind`, the cache version, the code and `parts` (dataclasses, numbers, arrays)."""
     text = json.dumps(
-        {"kind": kind, "version": CACHE_VERSION, "code": code_digest(), "parts": _canonical(parts)}, sort_keys=True
+        {"kind": kind, "version": CACHE_VERSION, "code": kernel_digest(), "parts": _canonical(parts)}, sort_keys=True
     )
     return f"{kind}-{hashlib.sha256(text.encode()).hexdigest()[:20]}"
 

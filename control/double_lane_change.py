@@ -8,7 +8,7 @@ with its heading straight when the way back begins, and back on its start line,
 heading straight, at the end. The wheel torque is constant, `drive_torque_nm`
 on the front axle: 0 coasts (ISO 3888-2 releases the throttle), the steady
 cruise torque of the entry speed holds the throttle (ISO 3888-1). The ISO
-tracks (`swerve.scenarios.tracks`) choose the timings.
+tracks (`swerve.scenarios.drive.track_drive`) choose the timings.
 """
 
 from __future__ import annotations

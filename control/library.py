@@ -428,7 +428,7 @@ def build_library(grid: LibraryGrid | None = None, params: VehicleParams | None 
     cruise = [r for r in results if "speed_mps" in r]
     entries = [r for r in results if "speed_mps" not in r]
     probe = model_probe(params)
-    from swerve.provenance import software_identity
+    from swerve.common.provenance import software_identity
 
     meta = {
         "determinants": determinants(grid, params, probe),

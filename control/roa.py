@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 import time
 
-import numba
+from swerve.vehicle.jit import numba
 import numpy as np
 
 from swerve.vehicle import VehicleParams

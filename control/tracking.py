@@ -13,7 +13,7 @@ import dataclasses
 import enum
 import math
 
-import numba
+from swerve.vehicle.jit import numba
 import numpy as np
 
 from swerve.vehicle import N_INPUTS, N_SATURATIONS, N_STATES, VehicleParams

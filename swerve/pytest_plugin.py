@@ -177,7 +177,7 @@ class SwerveRunner:
         overrides = kwargs.get("overrides", ())
         if isinstance(overrides, str):
             overrides = [overrides]
-        from swerve.scenarios import testing
+        from swerve.scenarios.suite import testing
 
         problem = None
         try:

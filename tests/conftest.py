@@ -3,7 +3,7 @@
 Set before swerve is imported, and inherited by every subprocess the tests start:
 
 - NUMBA_CACHE_DIR = .test-cache: the compiled kernels of the tests
-  (.test-cache/numba-<digest>, see vehicle/_jit_cache.py), kept between
+  (.test-cache/numba-<digest>, see vehicle/jit.py), kept between
   sessions so that a second run does not compile again; other versions' folders
   are removed after a day.
 - TMPDIR = .test-cache/tmp: pytest's `tmp_path` folders (kept only for the
@@ -111,9 +111,9 @@ def pytest_unconfigure(config):
 
 def _remove_stale_folders():
     """Kernels of other code versions and caches of killed sessions, untouched for `STALE_AGE_S`."""
-    from swerve.vehicle._jit_cache import code_digest
+    from swerve.common.digest import kernel_digest
 
-    current = TEST_CACHE / f"numba-{code_digest()}"
+    current = TEST_CACHE / f"numba-{kernel_digest()}"
     stale = [*TEST_CACHE.glob("numba-*"), *TEST_TMP.glob("swerve-test-cache-*")]
     for folder in stale:
         try:

@@ -1,4 +1,10 @@
-"""The layout: one namespace beside python-control, no import circles, layers that point one way, seams."""
+"""The layout: one namespace beside python-control, no import circles, layers that point one way, seams.
+
+The house, bottom up (docs/layout.md): the floor `swerve.common` (and the package's version in
+`swerve/__init__.py`), then `swerve.vehicle`, `swerve.control`, the rooms of `swerve.scenarios` (world,
+drive, engines, episode, suite), and the roof (`swerve.cli`, `swerve.pytest_plugin`, `swerve.__main__`).
+Every module of the package stands in exactly one layer and imports only its own layer and those below.
+"""
 
 import ast
 import graphlib
@@ -14,7 +20,22 @@ import swerve
 
 ROOT = Path(swerve.__file__).resolve().parents[1]
 FOLDERS = {"swerve": "swerve", "vehicle": "swerve.vehicle", "control": "swerve.control", "scenarios": "swerve.scenarios"}
-LAYERS = ["swerve.vehicle", "swerve.control", "swerve.scenarios", "swerve.cli"]  # each imports only those before it
+#: Bottom up; a module belongs to the layer of the longest prefix that names it; each imports only its own layer and
+#: those before it. `swerve` and `swerve.scenarios` are the packages' own __init__ files (the version; the gym
+#: registration and the spec's names).
+LAYERS = [
+    ("swerve", "swerve.common"),
+    ("swerve.vehicle",),
+    ("swerve.control",),
+    ("swerve.scenarios", "swerve.scenarios.world"),
+    ("swerve.scenarios.drive",),
+    ("swerve.scenarios.engines",),
+    ("swerve.scenarios.episode",),
+    ("swerve.scenarios.suite",),
+    ("swerve.cli", "swerve.pytest_plugin", "swerve.__main__"),
+]
+#: No folder holds more modules than this directly (its __init__ not counted).
+MAX_MODULES_PER_FOLDER = 14
 
 
 def project_modules() -> dict[str, Path]:
@@ -73,20 +94,75 @@ def test_no_import_circle_anywhere():
     modules = project_modules()
     assert len(modules) > 40 and "swerve.scenarios.engines.sumo" in modules
     graph = import_graph(modules)
-    assert "swerve.scenarios.geometry" in graph["swerve.scenarios.metrics"]  # the parser sees relative imports
+    assert "swerve.scenarios.world.geometry" in graph["swerve.scenarios.episode.metrics"]  # the parser sees relative imports
     cycle = find_cycle(graph)
     assert cycle is None, f"import circle: {' -> '.join(cycle)}"
 
 
-def test_layers_import_only_downwards():
+def layer_of(name: str) -> int | None:
+    """The index in LAYERS of the longest prefix naming module `name` (itself or a package above it)."""
+    best, index = -1, None
+    for i, prefixes in enumerate(LAYERS):
+        for prefix in prefixes:
+            if (name == prefix or name.startswith(prefix + ".")) and len(prefix) > best:
+                best, index = len(prefix), i
+    return index
+
+
+def upward_imports(graph: dict[str, set[str]]) -> list[str]:
+    """Every import of a module of a higher layer than the importer's, as "importer -> imported"."""
+    return [
+        f"{name} -> {target}"
+        for name, targets in sorted(graph.items())
+        for target in sorted(targets)
+        if layer_of(target) > layer_of(name)
+    ]
+
+
+def private_imports(graph: dict[str, set[str]]) -> list[str]:
+    """Imports of a private module (a name part starting with "_") from outside the package that holds it."""
+    found = []
+    for name, targets in sorted(graph.items()):
+        for target in sorted(targets):
+            parts = target.split(".")
+            private = next((i for i, part in enumerate(parts) if part.startswith("_") and not part.startswith("__")), None)
+            package = ".".join(parts[:private])
+            if private is not None and not (name == package or name.startswith(package + ".")):
+                found.append(f"{name} -> {target}")
+    return found
+
+
+def test_the_layer_checks_find_planted_faults():
+    # Negative controls: the checks below report an import up a layer and a private import across packages.
+    assert upward_imports({"swerve.vehicle.tire": {"swerve.scenarios.suite.sweep"}}) == [
+        "swerve.vehicle.tire -> swerve.scenarios.suite.sweep"
+    ]
+    assert upward_imports({"swerve.scenarios.world.spec": {"swerve.scenarios.drive.ego"}})
+    assert not upward_imports({"swerve.scenarios.suite.sweep": {"swerve.common.jsonio", "swerve.vehicle"}})
+    assert private_imports({"swerve.control.cache": {"swerve.vehicle._jit_cache"}})
+    assert not private_imports({"swerve.vehicle": {"swerve.vehicle._jit_cache"}})
+
+
+def test_every_module_stands_in_one_layer_and_imports_only_downwards():
     graph = import_graph(project_modules())
-    for name, targets in graph.items():
-        layer = next((i for i, top in enumerate(LAYERS) if name == top or name.startswith(top + ".")), None)
-        if layer is None:
-            continue
-        for target in targets:
-            for above in LAYERS[layer + 1 :]:
-                assert not (target == above or target.startswith(above + ".")), f"{name} imports {target}"
+    unplaced = sorted(name for name in graph if layer_of(name) is None)
+    assert not unplaced, f"modules in no layer: {unplaced}"
+    assert {"swerve.common.registry", "swerve.common.provenance", "swerve.scenarios.world.spec"} <= set(graph)
+    assert upward_imports(graph) == []
+
+
+def test_no_module_imports_a_private_module_of_another_package():
+    assert private_imports(import_graph(project_modules())) == []
+
+
+def test_no_folder_holds_more_than_fourteen_modules():
+    counts = {}
+    for path in project_modules().values():
+        if path.name != "__init__.py":
+            counts[path.parent] = counts.get(path.parent, 0) + 1
+    crowded = {str(folder.relative_to(ROOT)): n for folder, n in counts.items() if n > MAX_MODULES_PER_FOLDER}
+    assert crowded == {}
+    assert max(counts.values()) >= 5  # the count sees the folders' modules
 
 
 def test_python_control_and_swerve_resolve_to_their_own_files(tmp_path):
@@ -121,16 +197,16 @@ def test_importing_the_scenarios_registers_the_env_once():
     scenarios = importlib.import_module("swerve.scenarios")
     assert scenarios.ENV_ID in gymnasium.registry
     importlib.reload(scenarios)  # a second registration would warn or fail
-    assert gymnasium.registry[scenarios.ENV_ID].entry_point == "swerve.scenarios.gym_env:SwerveEnv"
+    assert gymnasium.registry[scenarios.ENV_ID].entry_point == "swerve.scenarios.episode.gym_env:SwerveEnv"
 
 
 def test_seams_are_registries_whose_names_reach_spec_and_cli():
     from swerve.cli import build_parser
     from swerve.control.controllers import CONTROLLERS, Controller
-    from swerve.scenarios.actors import ACTORS
-    from swerve.scenarios.actors.base import Actor
+    from swerve.scenarios.world.actors import ACTORS
+    from swerve.scenarios.world.actors.base import Actor
     from swerve.scenarios.engines import ENGINES
-    from swerve.scenarios.spec import ActorSpec, ControllerSpec
+    from swerve.scenarios.world.spec import ActorSpec, ControllerSpec
 
     for name in CONTROLLERS.names():
         assert issubclass(CONTROLLERS.get(name), Controller) and CONTROLLERS.get(name).name == name

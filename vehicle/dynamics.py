@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 
-import numba
+from swerve.vehicle.jit import numba
 import numpy as np
 
 from .loads import saturated_load, unsaturated_loads

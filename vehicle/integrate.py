@@ -22,7 +22,7 @@ import dataclasses
 import math
 from typing import Callable
 
-import numba
+from swerve.vehicle.jit import numba
 import numpy as np
 
 from .dynamics import (

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 
-import numba
+from swerve.vehicle.jit import numba
 
 
 

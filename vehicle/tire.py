@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-import numba
+from swerve.vehicle.jit import numba
 import numpy as np
 
 _TINY_FORCE = 1e-9  # [N] below this a force vector has no direction

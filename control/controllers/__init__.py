@@ -9,9 +9,7 @@ roa` and `swerve maneuver` create theirs inside the containment
 `Controller` subclass (base.py), and one `register` line below.
 """
 
-from swerve.registry import Registry
-
-from .base import Controller
+from swerve.common.registry import Registry
 
 CONTROLLERS = Registry(
     "controller", group="swerve.controllers", base="swerve.control.controllers.base:Controller", paths=True
@@ -24,3 +22,12 @@ CONTROLLERS.register("open-loop", "swerve.control.controllers.open_loop:OpenLoop
 CONTROLLERS.register("none", "swerve.control.controllers.open_loop:NoAvoidance")
 
 __all__ = ["CONTROLLERS", "Controller"]
+
+
+def __getattr__(name: str):
+    # `Controller` on first use: listing the names (a spec's choices, --help) imports no model or solver
+    if name == "Controller":
+        from swerve.control.controllers.base import Controller
+
+        return Controller
+    raise AttributeError(f"module 'swerve.control.controllers' has no attribute {name!r}")

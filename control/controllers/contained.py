@@ -20,7 +20,7 @@ with `time.perf_counter`; `ContainedController.timing` reports the calls
 against the controller's budget (`Controller.budget_s`, one control period by
 default). Exceptions that are not `Exception` (KeyboardInterrupt, SystemExit)
 are not contained: an interrupt still interrupts. The episode turns a fault
-into an error outcome (`swerve.scenarios.episode`); docs/controller-api.md
+into an error outcome (`swerve.scenarios.episode.loop`); docs/controller-api.md
 states the contract.
 """
 
@@ -34,7 +34,7 @@ import traceback
 
 import numpy as np
 
-from swerve import jsonio
+from swerve.common import jsonio
 from swerve.vehicle import VehicleParams
 from swerve.vehicle.state import N_INPUTS, N_STATES
 

@@ -6,7 +6,7 @@ one `register` line below; `--backend` and the tests' engine lists follow.
 
 import os
 
-from swerve.registry import Registry
+from swerve.common.registry import Registry
 
 # Before any engine imports pygame: SDL must not install its own SIGINT/SIGTERM handlers (it turns
 # them into a Quit event that nobody reads, so a run could not be stopped), and pygame's banner is noise.

@@ -1,9 +1,9 @@
 """The engine-neutral interface between the scenario runner and a traffic engine.
 
-Everything crossing it is in the road frame of `swerve.scenarios.geometry`
+Everything crossing it is in the road frame of `swerve.scenarios.world.geometry`
 (x along the road, y to the left from the right edge, lane 0 the rightmost).
 An engine owns the traffic and the actors' bodies; the ego's dynamics stay
-ours (`swerve.scenarios.ego.EgoModel`): an engine only advances them at its
+ours (`swerve.scenarios.drive.ego.EgoModel`): an engine only advances them at its
 traffic step and shows the result to its traffic. Collisions are decided by
 the runner on our polygons, not by the engine.
 """
@@ -14,10 +14,10 @@ from typing import Protocol
 
 import numpy as np
 
-from ..ego import EgoModel
-from ..geometry import Body
-from ..spec import ScenarioSpec
-from .render import Overlay
+from swerve.scenarios.drive.ego import EgoModel
+from swerve.scenarios.world.geometry import Body
+from swerve.scenarios.world.spec import ScenarioSpec
+from swerve.scenarios.engines.render import Overlay
 
 
 class EngineError(RuntimeError):

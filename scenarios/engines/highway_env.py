@@ -24,13 +24,14 @@ from swerve.control.tracking import Status
 from swerve.vehicle import VehicleParams
 from swerve.vehicle.state import PSI, U, V, X, Y
 
-from ..ego import EgoModel
-from ..geometry import Body, body_centre_offset, ego_body, first_overlap, lane_centre
-from ..loader import load_scenario
-from ..planning import cruising_ego
-from ..spec import ScenarioSpec
-from ..traffic import layout
-from .render import ACTOR_COLOR, Overlay
+from swerve.scenarios.drive.ego import EgoModel
+from swerve.scenarios.world.geometry import Body, body_centre_offset, ego_body, lane_centre
+from swerve.scenarios.world.overlap import first_overlap
+from swerve.scenarios.world.loader import load_scenario
+from swerve.scenarios.drive.planning import cruising_ego
+from swerve.scenarios.world.spec import ScenarioSpec
+from swerve.scenarios.world.traffic import layout
+from swerve.scenarios.engines.render import ACTOR_COLOR, Overlay
 
 
 class RoadFrame:
@@ -132,7 +133,7 @@ class SwerveHighwayEnv(HighwayEnv):
     """highway-env's highway with our nonlinear ego, built from a swerve scenario spec: the engine's world.
 
     This is the highway-env engine's internal env; the registered gymnasium env
-    an agent drives is `swerve.scenarios.gym_env.SwerveEnv`. Its own action is
+    an agent drives is `swerve.scenarios.episode.gym_env.SwerveEnv`. Its own action is
     ignored (the ego's plan drives it).
 
     Config: "scenario" (a `ScenarioSpec`, a library name or a TOML path) and
@@ -196,7 +197,7 @@ class SwerveHighwayEnv(HighwayEnv):
         self.controlled_vehicles = [ego]
 
     def _create_traffic(self, spec: ScenarioSpec) -> None:
-        """The shared layout of `scenarios.traffic`, seeded like the episode."""
+        """The shared layout of `scenarios.world.traffic`, seeded like the episode."""
         seed = int(self.np_random.integers(2**31)) if self.pending_seed is None else self.pending_seed
         for spawn in layout(spec, seed, float(self.ego_model.state[X])):
             self._add_traffic(spawn.x, spawn.lane, spawn.speed)
@@ -295,8 +296,8 @@ class HighwayEnvEngine:
 
     def render(self, overlay: Overlay) -> np.ndarray:
         """Our renderer (the one SUMO's frames use) from the bodies in the road frame, not highway-env's viewer."""
-        from ..geometry import body_corners
-        from .render import draw_road, visible_reach_m
+        from swerve.scenarios.world.geometry import body_corners
+        from swerve.scenarios.engines.render import draw_road, visible_reach_m
 
         env = self.env
         road = env.scenario.road

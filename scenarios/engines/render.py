@@ -2,7 +2,7 @@
 
 Both engines hand `draw_road` the same things in the road frame (the ego's
 corners, the traffic's and the actors' bodies, the `Overlay` built by
-`scenarios/overlay.py`), so a frame depends on the world only, not on the
+`scenarios/episode/overlay.py`), so a frame depends on the world only, not on the
 engine. highway-env's own viewer is not used: it drew every lane stripe and
 every car (a rotated sprite) through per-point Python conversions, 4-5 ms a
 frame, and its pixels were read back with `surfarray` (another 3-4 ms).
@@ -33,7 +33,7 @@ import math
 import numpy as np
 import pygame
 
-from ..geometry import Body
+from swerve.scenarios.world.geometry import Body
 
 
 @dataclasses.dataclass(frozen=True)

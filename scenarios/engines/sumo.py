@@ -44,12 +44,12 @@ from traci import constants as tc  # the TraCI protocol's numbers, which libsumo
 from swerve.control.cache import cache_dir
 from swerve.vehicle.state import PSI, V, X
 
-from ..ego import EgoModel
-from ..geometry import Body, body_corners, front_bumper
-from ..spec import ScenarioSpec
-from ..traffic import layout
-from .base import EngineError
-from .render import Overlay, draw_road, visible_reach_m
+from swerve.scenarios.drive.ego import EgoModel
+from swerve.scenarios.world.geometry import Body, body_corners, front_bumper
+from swerve.scenarios.world.spec import ScenarioSpec
+from swerve.scenarios.world.traffic import layout
+from swerve.scenarios.engines.base import EngineError
+from swerve.scenarios.engines.render import Overlay, draw_road, visible_reach_m
 
 EGO_ID, ACTOR_PREFIX = "ego", "actor"
 CAR_LENGTH_M, CAR_WIDTH_M = 5.0, 2.0
@@ -117,7 +117,7 @@ def _step_length(spec: ScenarioSpec) -> str:
 
 
 def _routes_file(spec: ScenarioSpec, seed: int, ego_x: float) -> tuple[Path, dict]:
-    """Vehicle types and the traffic of `scenarios.traffic.layout`, all departing one step after the ego.
+    """Vehicle types and the traffic of `scenarios.world.traffic.layout`, all departing one step after the ego.
 
     Each car's desired speed is the layout's, given to SUMO as its speedFactor
     on the edge's limit, and it departs at its place with "max": that desired

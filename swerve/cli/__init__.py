@@ -13,13 +13,13 @@ import signal
 import sys
 import traceback
 
-from . import compare_commands, control_commands, library_commands, report_commands, scenario_commands, sweep_commands, test_commands
-from .common import EXIT_BAD_INPUT, EXIT_OK, EXIT_INTERNAL, EXIT_NUMERICAL, Parser, UsageError
+from swerve.cli import compare_commands, control_commands, library_commands, report_commands, scenario_commands, sweep_commands, test_commands
+from swerve.cli.common import EXIT_BAD_INPUT, EXIT_OK, EXIT_INTERNAL, EXIT_NUMERICAL, Parser, UsageError
 
 
 def build_parser() -> Parser:
     from swerve import __version__
-    from swerve.provenance import software_identity
+    from swerve.common.provenance import software_identity
 
     parser = Parser(prog="swerve", description="Emergency collision-avoidance control in simulated traffic.")
     parser.add_argument(

@@ -203,8 +203,8 @@ class OutputFolder:
 
 
 def write_json(path: Path, data) -> None:
-    """`data` as strict JSON (no NaN or Infinity: `swerve.jsonio`)."""
-    from swerve import jsonio
+    """`data` as strict JSON (no NaN or Infinity: `swerve.common.jsonio`)."""
+    from swerve.common import jsonio
 
     Path(path).write_text(jsonio.dumps(data))
 

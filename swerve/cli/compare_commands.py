@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .common import EXIT_OK, OutputFolder, add_out_options, bounded_int, output_file, target_folder, write_json
-from .control_commands import controller_choices, controller_failed
-from .library_commands import number_list, whole_list
+from swerve.cli.common import EXIT_OK, OutputFolder, add_out_options, bounded_int, output_file, target_folder, write_json
+from swerve.cli.control_commands import controller_choices, controller_failed
+from swerve.cli.library_commands import number_list, whole_list
 
 
 def name_list(choices, what):
@@ -32,7 +32,7 @@ def controller_list(text):
     Each is loaded now (`control_commands.controller_name`); "none", which
     never avoids, has nothing to compare.
     """
-    from .control_commands import controller_name
+    from swerve.cli.control_commands import controller_name
 
     names = tuple(name.strip() for name in text.split(",") if name.strip())
     if not names:
@@ -59,7 +59,7 @@ def _engines():
 
 
 def add_commands(commands) -> None:
-    from swerve.scenarios.compare import COMPARED, CompareOptions
+    from swerve.scenarios.suite.compare import COMPARED, CompareOptions
 
     default = CompareOptions()
     compare = commands.add_parser("compare", help="the controller shoot-out: a table (Markdown, JSON) and figures")
@@ -81,8 +81,8 @@ def add_commands(commands) -> None:
 
 def run_compare(args):
     from swerve.control.controllers.contained import ControllerFault
-    from swerve.scenarios.compare import CompareOptions, compare
-    from swerve.scenarios.compare_report import figures, markdown
+    from swerve.scenarios.suite.compare import CompareOptions, compare
+    from swerve.scenarios.suite.compare_report import figures, markdown
 
     for speed in args.iso_speeds:
         if not 30.0 <= speed <= 130.0:

@@ -7,7 +7,7 @@ import dataclasses
 import sys
 import time
 
-from .common import (
+from swerve.cli.common import (
     EXIT_INTERNAL,
     EXIT_NUMERICAL,
     EXIT_OK,
@@ -308,7 +308,7 @@ def run_maneuver(args):
     from swerve.control.actuators import ActuatorLimits
     from swerve.control.controllers.contained import ControllerFault, controller_identity
     from swerve.control.tracking import simulate_tracking
-    from swerve.provenance import software_identity
+    from swerve.common.provenance import software_identity
     from swerve.vehicle import VehicleParams
 
     outputs = OutputFolder(target_folder(args.out, "maneuver", args.force))

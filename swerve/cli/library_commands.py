@@ -6,7 +6,7 @@ import argparse
 import os
 import sys
 
-from .common import EXIT_OK, bounded, bounded_int, output_file
+from swerve.cli.common import EXIT_OK, bounded, bounded_int, output_file
 
 WORKERS = bounded_int(1, 64)
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .common import EXIT_OK, UsageError
+from swerve.cli.common import EXIT_OK, UsageError
 
 
 def axis_pair(text):
@@ -27,7 +27,7 @@ def add_commands(commands) -> None:
 
 def run_report(args):
     """Write the report and print the path of its page."""
-    from swerve.scenarios.report import ReportError, write_report
+    from swerve.scenarios.suite.report import ReportError, write_report
 
     try:
         page = write_report(args.folder, axes=args.axes)

@@ -6,8 +6,8 @@ from swerve.scenarios.engines import ENGINES
 
 import sys
 
-from .common import EXIT_OK, OutputFolder, StopRequest, add_out_options, seed, target_folder
-from .control_commands import controller_choices, controller_name
+from swerve.cli.common import EXIT_OK, OutputFolder, StopRequest, add_out_options, seed, target_folder
+from swerve.cli.control_commands import controller_choices, controller_name
 
 
 def add_commands(commands) -> None:
@@ -35,8 +35,8 @@ def verdict(summary: dict) -> str:
 def run_scenario(args):
     from tqdm import tqdm
 
-    from swerve.scenarios.loader import load_scenario
-    from swerve.scenarios.runner import run_episode
+    from swerve.scenarios.world.loader import load_scenario
+    from swerve.scenarios.episode.runner import run_episode
 
     overrides = list(args.set)
     if args.controller:
@@ -98,7 +98,7 @@ def run_scenario(args):
 
 
 def list_scenarios(args):
-    from swerve.scenarios.loader import library_names, load_scenario
+    from swerve.scenarios.world.loader import library_names, load_scenario
 
     for name in library_names():
         print(f"{name:<24} {load_scenario(name).description}")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .common import EXIT_OK, UsageError, bounded_int, output_file, output_folder
+from swerve.cli.common import EXIT_OK, UsageError, bounded_int, output_file, output_folder
 
 
 def scheduler_address(text):
@@ -18,7 +18,7 @@ def scheduler_address(text):
 
 
 def add_commands(commands) -> None:
-    from swerve.scenarios.sweep import DEFAULT_WORKERS, VIDEO_CHOICES
+    from swerve.scenarios.suite.sweep import DEFAULT_WORKERS, VIDEO_CHOICES
 
     sweep = commands.add_parser("sweep", help="run a campaign on Dask workers; results in OUT/results.sqlite (resumable)")
     sweep.add_argument("campaign", help="shipped campaign name or TOML path")
@@ -35,9 +35,9 @@ def add_commands(commands) -> None:
 
 
 def run_sweep(args):
-    from swerve.scenarios import results
-    from swerve.scenarios.campaign import load_campaign
-    from swerve.scenarios.sweep import sweep
+    from swerve.scenarios.suite import results
+    from swerve.scenarios.suite.campaign import load_campaign
+    from swerve.scenarios.suite.sweep import sweep
 
     if args.out.exists() and not args.out.is_dir():
         raise UsageError(f"swerve: error: --out {args.out} exists and is not a folder")

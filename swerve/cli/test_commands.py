@@ -12,7 +12,7 @@ import argparse
 import signal
 import sys
 
-from .common import EXIT_OK, StopRequest, UsageError, bounded_int, output_file, output_folder, target_folder
+from swerve.cli.common import EXIT_OK, StopRequest, UsageError, bounded_int, output_file, output_folder, target_folder
 
 #: Exit status when a run failed or could not run.
 EXIT_FAILED = 1
@@ -34,26 +34,26 @@ def _parsed(parse):
 
 
 def _seeds(text):
-    from swerve.scenarios.testing import parse_seeds
+    from swerve.scenarios.suite.testing import parse_seeds
 
     return parse_seeds(text)
 
 
 def _engines(text):
-    from swerve.scenarios.testing import parse_engines
+    from swerve.scenarios.suite.testing import parse_engines
 
     return parse_engines(text)
 
 
 def _controller(text):
-    from swerve.scenarios.testing import check_controller
+    from swerve.scenarios.suite.testing import check_controller
 
     return check_controller(text)
 
 
 def add_commands(commands) -> None:
     """Add `swerve test` to the sub-parsers `commands`."""
-    from swerve.scenarios.sweep import DEFAULT_WORKERS, VIDEO_CHOICES
+    from swerve.scenarios.suite.sweep import DEFAULT_WORKERS, VIDEO_CHOICES
 
     test = commands.add_parser(
         "test", help="run scenarios as tests: PASS/FAIL per run, JUnit XML; exit 0 when all pass, 1 when any fails"
@@ -79,7 +79,7 @@ def add_commands(commands) -> None:
 
 def _results_folder(given):
     """The results folder, checked before any run: a new or empty folder, or one holding results.sqlite (resumed)."""
-    from swerve.scenarios import results
+    from swerve.scenarios.suite import results
 
     if given is None:
         return target_folder(None, "test", False)
@@ -91,7 +91,7 @@ def _results_folder(given):
 
 
 def _plan(args):
-    from swerve.scenarios import testing
+    from swerve.scenarios.suite import testing
 
     if args.campaign is not None:
         for given, flag in ((args.scenarios, "SCENARIO"), (args.engines, "--engines"), (args.seeds, "--seeds"), (args.set, "--set")):
@@ -104,8 +104,8 @@ def _plan(args):
 
 def run_test(args):
     """`swerve test` with the parsed `args`: build and check the plan, run it, print the table, write the JUnit file."""
-    from swerve.scenarios import testing
-    from swerve.scenarios.junit import write_junit
+    from swerve.scenarios.suite import testing
+    from swerve.scenarios.suite.junit import write_junit
 
     plan = _plan(args)  # SpecError, CampaignError: ValueErrors, one line, exit 2
     plan.episodes()  # every run resolved now: a bad combination is refused before any runs

@@ -16,8 +16,8 @@ from swerve.control.library import (
 )
 from swerve.control.reference import reference_maneuver
 from swerve.scenarios import load_scenario
-from swerve.scenarios.loader import library_names
-from swerve.scenarios.planning import Planner
+from swerve.scenarios.world.loader import library_names
+from swerve.scenarios.drive.planning import Planner
 from swerve.control.controllers.lpv import LpvController
 from swerve.vehicle import VehicleParams
 

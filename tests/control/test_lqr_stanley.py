@@ -156,6 +156,6 @@ def test_stanley_integrator_is_law_state_that_a_new_run_resets(reference, params
 
 
 def test_the_lateral_budget_is_the_default_roads_lane():
-    from swerve.scenarios.spec import RoadSpec
+    from swerve.scenarios.world.spec import RoadSpec
 
     assert RoadSpec().lane_width_m == LANE_WIDTH_M

@@ -342,7 +342,7 @@ def test_the_example_controller_runs_in_maneuver_and_roa(installed, capsys, tmp_
 
 
 def test_a_campaign_with_a_controller_that_cannot_be_loaded_is_refused_in_one_line(installed):
-    from swerve.scenarios.campaign import CampaignError, campaign_from_dict
+    from swerve.scenarios.suite.campaign import CampaignError, campaign_from_dict
 
     with pytest.raises(CampaignError, match=r"^controllers: cannot load controller 'broken_controllers:Nope' from .*AttributeError"):
         campaign_from_dict({"scenarios": ["highway-obstacle"], "controllers": ["lpv", "broken_controllers:Nope"]})

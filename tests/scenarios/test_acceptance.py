@@ -18,10 +18,10 @@ import pytest
 
 from swerve.cli import main
 from swerve.scenarios import SpecError, library_names, load_scenario
-from swerve.scenarios.loader import LIBRARY
-from swerve.scenarios.metrics import CRITERIA, OUTCOME_ERRORS, episode_verdict
-from swerve.scenarios.runner import run_episode
-from swerve.scenarios.spec import AcceptanceSpec
+from swerve.scenarios.world.loader import LIBRARY
+from swerve.scenarios.episode.metrics import CRITERIA, OUTCOME_ERRORS, episode_verdict
+from swerve.scenarios.episode.runner import run_episode
+from swerve.scenarios.world.spec import AcceptanceSpec
 
 G_MPS2 = 9.81  # VehicleParams().g
 TRACK_KEYS = ("max_cone_hits", "gates_passed", "end_reached")

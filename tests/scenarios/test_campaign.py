@@ -5,9 +5,9 @@ import tomllib
 import numpy as np
 import pytest
 
-from swerve import provenance
+from swerve.common import provenance
 from swerve.scenarios import load_scenario
-from swerve.scenarios.campaign import (
+from swerve.scenarios.suite.campaign import (
     CAMPAIGNS,
     Campaign,
     CampaignError,
@@ -16,7 +16,7 @@ from swerve.scenarios.campaign import (
     campaign_names,
     load_campaign,
 )
-from swerve.scenarios.loader import LIBRARY
+from swerve.scenarios.world.loader import LIBRARY
 
 
 def write(tmp_path, text, name="c.toml"):

@@ -5,7 +5,7 @@ import json
 import pytest
 
 from swerve.cli import main
-from swerve.scenarios.compare import COMPARED, PLANTS
+from swerve.scenarios.suite.compare import COMPARED, PLANTS
 
 
 @pytest.mark.parametrize(

@@ -23,8 +23,8 @@ import numpy as np
 import pytest
 
 from swerve.control.controllers import CONTROLLERS
-from swerve.scenarios.loader import load_scenario
-from swerve.scenarios.runner import run_episode
+from swerve.scenarios.world.loader import load_scenario
+from swerve.scenarios.episode.runner import run_episode
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = ROOT / "examples"
@@ -176,8 +176,8 @@ def test_swerve_test_passes_the_example_on_both_engines_and_fails_a_broken_one_w
 def test_a_sweep_records_a_controller_fault_as_a_failed_episode_and_goes_on(installed, tmp_path):
     from distributed import Client, LocalCluster
 
-    from swerve.scenarios import results, sweep as sweep_module
-    from swerve.scenarios.campaign import campaign_from_dict
+    from swerve.scenarios.suite import results, sweep as sweep_module
+    from swerve.scenarios.suite.campaign import campaign_from_dict
 
     campaign = campaign_from_dict({"name": "faults", "scenarios": ["highway-obstacle"],
                                    "controllers": ["broken_controllers:ReturnNan", "lpv"]})  # fmt: skip

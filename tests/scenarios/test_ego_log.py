@@ -3,7 +3,7 @@
 import numpy as np
 
 from swerve.scenarios import load_scenario
-from swerve.scenarios.planning import cruising_ego
+from swerve.scenarios.drive.planning import cruising_ego
 from swerve.vehicle import VehicleParams
 
 

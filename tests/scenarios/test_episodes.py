@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from swerve.cli import main
-from swerve.scenarios.runner import TIMING_FIELDS, run_episode
+from swerve.scenarios.episode.runner import TIMING_FIELDS, run_episode
 from swerve.scenarios import load_scenario
 
 
@@ -93,8 +93,8 @@ def test_the_obstacle_lane_is_never_the_target():
     # Obstacles in the ego's lane and, 60 m on, beside it on the left: the maneuver must go right.
     summary = _run("highway-obstacle", ["traffic.vehicles=0", "traffic.free_lane=none"])
     assert summary["side"] == "left"  # baseline: left is preferred on a tie
-    from swerve.scenarios.decision import choose_side
-    from swerve.scenarios.geometry import Body as Other
+    from swerve.scenarios.drive.decision import choose_side
+    from swerve.scenarios.world.geometry import Body as Other
 
     spec = load_scenario("highway-obstacle", ["traffic.vehicles=0"])
     blocker = Other(x=260.0, y=10.0, speed=0.0, length=5.0, width=2.0)  # lane 2, ahead

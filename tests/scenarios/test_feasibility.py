@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from swerve.scenarios import feasibility as module
+from swerve.scenarios.world import feasibility as module
 from swerve.scenarios import load_scenario
-from swerve.scenarios.feasibility import (
+from swerve.scenarios.world.feasibility import (
     braking_distance_m,
     combined_clear_distance_m,
     feasibility,
@@ -20,7 +20,7 @@ from swerve.scenarios.feasibility import (
     relative_stopping_distance_m,
     stopping_distance_m,
 )
-from swerve.scenarios.spec import spec_from_dict
+from swerve.scenarios.world.spec import spec_from_dict
 from swerve.vehicle import VehicleParams
 
 V70 = 70 / 3.6  # 19.444 m/s

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from swerve.scenarios import load_scenario
-from swerve.scenarios.following import STANDSTILL_GAP_M, following_accel, leader
-from swerve.scenarios.geometry import Body
-from swerve.scenarios.runner import run_episode
+from swerve.scenarios.drive.following import STANDSTILL_GAP_M, following_accel, leader
+from swerve.scenarios.world.geometry import Body
+from swerve.scenarios.episode.runner import run_episode
 from swerve.vehicle import VehicleParams, free_rolling_state
 
 ENGINE_NAMES = ["highway-env", "sumo"]

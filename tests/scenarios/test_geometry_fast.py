@@ -12,18 +12,9 @@ import math
 import numpy as np
 import pytest
 
-from swerve.scenarios.geometry import (
-    Body,
-    bodies_overlap,
-    body_distance,
-    ego_body,
-    ego_reach,
-    first_overlap,
-    polygon_distance,
-    polygons_overlap,
-    rectangle,
-)
-from swerve.scenarios.metrics import EpisodeMonitor
+from swerve.scenarios.world.geometry import Body, ego_body, ego_reach, polygon_distance, polygons_overlap, rectangle
+from swerve.scenarios.world.overlap import bodies_overlap, body_distance, first_overlap
+from swerve.scenarios.episode.metrics import EpisodeMonitor
 from swerve.vehicle import VehicleParams
 from swerve.vehicle.state import PSI, X, Y
 

@@ -8,7 +8,7 @@ from gymnasium.utils.env_checker import check_env
 
 from swerve.scenarios.engines.highway_env import RoadFrame, SwerveHighwayEnv
 from swerve.scenarios import load_scenario
-from swerve.scenarios.geometry import Body
+from swerve.scenarios.world.geometry import Body
 from swerve.vehicle import VehicleParams
 
 

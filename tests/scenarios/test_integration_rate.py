@@ -12,7 +12,7 @@ keep: at 240 Hz the path stays within 1 cm of 960 Hz (measured 4.4 mm; 480 Hz
 import numpy as np
 
 from swerve.scenarios import load_scenario
-from swerve.scenarios.runner import run_episode
+from swerve.scenarios.episode.runner import run_episode
 from swerve.vehicle.state import X, Y
 
 TOLERANCE_M = 0.01

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from swerve.scenarios import load_scenario
-from swerve.scenarios.decision import free_sides, time_to_collision
-from swerve.scenarios.geometry import Body, front_x, lane_centre
-from swerve.scenarios.runner import run_episode
+from swerve.scenarios.drive.decision import free_sides, time_to_collision
+from swerve.scenarios.world.geometry import Body, front_x, lane_centre
+from swerve.scenarios.episode.runner import run_episode
 from swerve.vehicle import VehicleParams
 
 ENGINES = ("highway-env", "sumo")
@@ -64,7 +64,7 @@ def test_a_car_moving_across_closes_the_lane_it_is_moving_into():
 
 
 def test_a_brake_in_lane_brakes_fully_when_the_gentle_one_would_not_stop_in_time():
-    from swerve.scenarios.decision import BRAKE_FRICTION_USE, STOP_MARGIN_M, AvoidanceDecision
+    from swerve.scenarios.drive.decision import BRAKE_FRICTION_USE, STOP_MARGIN_M, AvoidanceDecision
 
     spec, params = load_scenario("blocked-both"), VehicleParams()
     decision = AvoidanceDecision(spec, params, planner=None)
@@ -90,7 +90,7 @@ def test_with_both_sides_closed_at_110_kmh_the_ego_still_stops(engine_name):
 
 
 def test_the_closest_approach_of_an_ego_that_brakes_first():
-    from swerve.scenarios.decision import closest_approach
+    from swerve.scenarios.drive.decision import closest_approach
 
     # a standing car 50 m ahead; the ego at 20 m/s braking at 5 m/s^2 stops after 20^2 / (2 x 5) = 40 m: 10 m short
     standing = Body(50.0, 0.0, 0.0, 4.5, 1.8)

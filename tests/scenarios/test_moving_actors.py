@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 
 from swerve.scenarios import load_scenario
-from swerve.scenarios.actors import ACTORS
-from swerve.scenarios.actors.base import World
-from swerve.scenarios.actors.moving import BRAKE_RAMP_S
+from swerve.scenarios.world.actors import ACTORS
+from swerve.scenarios.world.actors.base import World
+from swerve.scenarios.world.actors.moving import BRAKE_RAMP_S
 from swerve.scenarios.engines import ENGINES
-from swerve.scenarios.planning import cruising_ego
-from swerve.scenarios.runner import run_episode
+from swerve.scenarios.drive.planning import cruising_ego
+from swerve.scenarios.episode.runner import run_episode
 from swerve.vehicle import VehicleParams
 
 ENGINE_NAMES = ["highway-env", "sumo"]
@@ -141,8 +141,8 @@ def test_without_avoidance_the_ego_runs_into_the_actor(engine_name, name):
 
 def test_a_car_moving_across_is_predicted_to_come_across(params):
     # a car beside the ego's straight path, drifting towards it at 2 m/s: clear at rest, in the way moving
-    from swerve.scenarios.geometry import Body
-    from swerve.scenarios.prediction import LATERAL_HORIZON_S, predicted_clearance
+    from swerve.scenarios.world.geometry import Body
+    from swerve.scenarios.drive.prediction import LATERAL_HORIZON_S, predicted_clearance
 
     states = np.zeros((2881, 8))
     states[:, 5] = 20.0 * np.arange(2881) / 960
@@ -155,8 +155,8 @@ def test_a_car_moving_across_is_predicted_to_come_across(params):
 
 def test_a_braking_lead_is_predicted_braking():
     # the clearance prediction uses its deceleration: a standing start position, not a moving one
-    from swerve.scenarios.geometry import Body
-    from swerve.scenarios.prediction import travelled
+    from swerve.scenarios.world.geometry import Body
+    from swerve.scenarios.drive.prediction import travelled
 
     braking = Body(0.0, 0.0, 10.0, 4.5, 1.8, accel=-5.0)
     np.testing.assert_allclose(travelled(braking, [1.0, 2.0, 5.0]), [7.5, 10.0, 10.0])  # stops after 2 s, 10 m

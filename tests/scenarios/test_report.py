@@ -9,7 +9,7 @@ from urllib.parse import unquote
 import pytest
 
 from swerve.cli import main
-from swerve.scenarios.report import boundary_segments, heat_grid, load, success_rate, write_report
+from swerve.scenarios.suite.report import boundary_segments, heat_grid, load, success_rate, write_report
 
 SCHEMA = """
 CREATE TABLE campaign(key TEXT PRIMARY KEY, value TEXT);

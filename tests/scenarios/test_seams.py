@@ -7,12 +7,12 @@ from swerve.control.design import PAPER_CASE_ERROR
 from swerve.control.laws import Law
 from swerve.control.tracking import simulate_tracking
 from swerve.scenarios import SpecError, load_scenario
-from swerve.scenarios.runner import run_episode
+from swerve.scenarios.episode.runner import run_episode
 
 
 def test_no_law_is_designed_once_the_episode_runs(monkeypatch):
     from swerve.control.controllers import lpv
-    from swerve.scenarios.planning import Planner
+    from swerve.scenarios.drive.planning import Planner
 
     prepare, design = Planner.prepare, lpv.design_on_reference
     preparing = []

@@ -8,9 +8,9 @@ import swerve.control.reference as reference_module
 import swerve.control.synthesis as synthesis_module
 from swerve.cli import main
 from swerve.scenarios import load_scenario
-from swerve.scenarios.geometry import Body, polygon_distance, rectangle
-from swerve.scenarios.prediction import predicted_clearance, rectangles, separation
-from swerve.scenarios.runner import run_episode
+from swerve.scenarios.world.geometry import Body, polygon_distance, rectangle
+from swerve.scenarios.drive.prediction import predicted_clearance, rectangles, separation
+from swerve.scenarios.episode.runner import run_episode
 
 
 def _run(overrides=(), backend="highway-env", seed=3, name="highway-obstacle"):
@@ -124,7 +124,7 @@ def test_a_library_that_cannot_be_read_is_one_line_and_exit_2(capsys, tmp_path):
 
 
 def test_the_broad_phase_only_leaves_out_bodies_that_stay_clear(params):
-    from swerve.scenarios.prediction import cannot_come_within
+    from swerve.scenarios.drive.prediction import cannot_come_within
 
     rng = np.random.default_rng(11)
     states = np.zeros((1921, 8))

@@ -84,7 +84,7 @@ def test_unknown_scenario_and_bad_files(tmp_path):
 def test_polygon_distance_on_known_shapes():
     import numpy as np
 
-    from swerve.scenarios.geometry import polygon_distance, rectangle
+    from swerve.scenarios.world.geometry import polygon_distance, rectangle
 
     unit = rectangle(0.0, 0.0, 0.0, 2.0, 2.0)
     assert polygon_distance(unit, rectangle(5.0, 0.0, 0.0, 2.0, 2.0)) == 3.0

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from swerve.scenarios.planning import cruising_ego
-from swerve.scenarios.runner import TIMING_FIELDS, run_episode
+from swerve.scenarios.drive.planning import cruising_ego
+from swerve.scenarios.episode.runner import TIMING_FIELDS, run_episode
 from swerve.scenarios import load_scenario
-from swerve.scenarios.geometry import front_x
-from swerve.scenarios.metrics import EpisodeMonitor
+from swerve.scenarios.world.geometry import front_x
+from swerve.scenarios.episode.metrics import EpisodeMonitor
 from swerve.scenarios.engines.sumo import SumoEngine
 from swerve.vehicle import VehicleParams
 

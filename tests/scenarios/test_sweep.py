@@ -15,8 +15,8 @@ from pathlib import Path
 import pytest
 
 from swerve.cli import main
-from swerve.scenarios import results, sweep as sweep_module
-from swerve.scenarios.campaign import load_campaign
+from swerve.scenarios.suite import results, sweep as sweep_module
+from swerve.scenarios.suite.campaign import load_campaign
 
 DASK = str(Path(sys.executable).parent / "dask")
 
@@ -82,7 +82,7 @@ def test_a_sweep_on_a_dask_scheduler_with_two_worker_processes(tmp_path, dask_cl
     assert captured.out.strip().startswith("sweep: 4 episodes: 4 run, 0 skipped")
 
     # the stored verdict is what the runner says for the same episode
-    from swerve.scenarios.runner import run_episode
+    from swerve.scenarios.episode.runner import run_episode
 
     first = episodes[0]
     direct = run_episode(first.spec(), first.engine, seed=first.seed, out_dir=None, video=False).summary

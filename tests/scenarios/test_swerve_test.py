@@ -19,9 +19,9 @@ import pytest
 
 from swerve.cli import main
 from swerve.control.controllers.contained import controller_package_sha256
-from swerve.scenarios import results, testing
-from swerve.scenarios.junit import junit_document, write_junit
-from swerve.scenarios.runner import TIMING_FIELDS
+from swerve.scenarios.suite import results, testing
+from swerve.scenarios.suite.junit import junit_document, write_junit
+from swerve.scenarios.episode.runner import TIMING_FIELDS
 
 #: Summary fields that are measured, not simulated: they differ between two runs of the same episode.
 MEASURED = (*TIMING_FIELDS, "controller_timing")

@@ -8,9 +8,9 @@ import pytest
 from swerve.control.double_lane_change import DoubleLaneChangeSpec, build, shoot
 from swerve.control.library import MIRROR_INPUTS, MIRROR_STATES
 from swerve.scenarios import SpecError, load_scenario
-from swerve.scenarios.geometry import ego_body, polygon_distance
-from swerve.scenarios.runner import run_episode
-from swerve.scenarios.tracks import CONE_SPACING_M, iso3888_1, iso3888_2, point_to_body_m
+from swerve.scenarios.world.geometry import ego_body, polygon_distance
+from swerve.scenarios.episode.runner import run_episode
+from swerve.scenarios.world.tracks import CONE_SPACING_M, iso3888_1, iso3888_2, point_to_body_m
 from swerve.vehicle import VehicleParams
 
 B = 1.8  # the car's width [m]: the widths below are the standard's formulas at b = 1.8 m, worked by hand

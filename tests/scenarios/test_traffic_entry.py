@@ -4,7 +4,7 @@ The default scenario is run on both engines up to the moment its obstacle
 appears (the episode's duration is set to that time, so the obstacle never
 appears and the avoidance never triggers): whatever happens until then is the
 traffic's doing. Right after the engine's reset every traffic car must be
-where the layout of `swerve.scenarios.traffic` put it, at no more than the
+where the layout of `swerve.scenarios.world.traffic` put it, at no more than the
 layout's desired speed for it (docs/engine-notes.md E15).
 """
 
@@ -14,8 +14,8 @@ import pytest
 
 from swerve.scenarios import load_scenario
 from swerve.scenarios.engines import ENGINES
-from swerve.scenarios.runner import run_episode
-from swerve.scenarios.traffic import layout
+from swerve.scenarios.episode.runner import run_episode
+from swerve.scenarios.world.traffic import layout
 from swerve.vehicle.state import X
 
 SCENARIO = "highway-obstacle"

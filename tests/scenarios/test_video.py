@@ -20,11 +20,11 @@ from swerve.scenarios.engines.render import (
     Overlay,
     frame_size,
 )
-from swerve.scenarios.geometry import rectangle
-from swerve.scenarios.overlay import episode_overlay, signed
-from swerve.scenarios.planning import cruising_ego
-from swerve.scenarios.record import VideoRecorder
-from swerve.scenarios.summary_plot import event_times, plot_episode
+from swerve.scenarios.world.geometry import rectangle
+from swerve.scenarios.episode.overlay import episode_overlay, signed
+from swerve.scenarios.drive.planning import cruising_ego
+from swerve.scenarios.episode.record import VideoRecorder
+from swerve.scenarios.episode.summary_plot import event_times, plot_episode
 from swerve.vehicle import VehicleParams
 
 NEGATIVE_ZERO = re.compile(r"-0(\.0+)?(?![.\d])")  # "-0", "-0.0", ... but not "-0.05"

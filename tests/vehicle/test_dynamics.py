@@ -232,22 +232,22 @@ def test_compiled_kernels_are_cached_per_source_version(tmp_path):
     import numba
 
     import swerve.vehicle
-    from swerve.vehicle._jit_cache import source_digest
+    from swerve.common.digest import KERNEL_PACKAGES, folder_digest, package_folder, source_digest
 
-    root = Path(swerve.vehicle.__file__).resolve().parents[1]
-    for package in ("vehicle", "control"):
-        shutil.copytree(root / package, tmp_path / package, ignore=shutil.ignore_patterns("__pycache__"))
-    original = source_digest(tmp_path)
+    copies = {package: tmp_path / package.rpartition(".")[2] for package in KERNEL_PACKAGES}
+    for package, copy in copies.items():
+        shutil.copytree(package_folder(package), copy, ignore=shutil.ignore_patterns("__pycache__"))
+    original = folder_digest(copies)
     # The key depends on the source, not on where the checkout lives.
-    assert original == source_digest(root)
-    assert numba.config.CACHE_DIR.endswith(f"numba-{source_digest(root)}")
+    assert original == source_digest()
+    assert numba.config.CACHE_DIR.endswith(f"numba-{source_digest()}")
 
     def changed_by(path, text):
         before = path.read_bytes()
         path.write_bytes(before + text.encode())
-        digest = source_digest(tmp_path)
+        digest = folder_digest(copies)
         path.write_bytes(before)
-        assert source_digest(tmp_path) == original  # restored: the key is a function of the content
+        assert folder_digest(copies) == original  # restored: the key is a function of the content
         return digest != original
 
     # A kernel two folders down (numba's own cache misses changes to kernels called from other files).
@@ -257,11 +257,11 @@ def test_compiled_kernels_are_cached_per_source_version(tmp_path):
     assert changed_by(tmp_path / "vehicle" / "tire.py", "\n# edited\n")
     # A new module counts; files that are not Python source do not.
     (controllers / "extra.py").write_text("X = 1\n")
-    assert source_digest(tmp_path) != original
+    assert folder_digest(copies) != original
     (controllers / "extra.py").unlink()
     for other in ("vehicle/notes.txt", "control/controllers/table.json", "control/data.npz"):
         (tmp_path / other).write_text("not code")
-    assert source_digest(tmp_path) == original
+    assert folder_digest(copies) == original
 
 
 def test_a_law_in_the_loop_is_sampled_and_held_at_the_control_rate(params, cruise):

@@ -1,0 +1,348 @@
+"""The avoidance decision: when to trigger, which side, which maneuver (sized to the danger).
+
+Trigger: only an actor in the ego's path (ahead of its front, overlapping its
+width) counts; its time to collision extrapolates its braking (a braking
+lead's), the ego at its speed. Side choice ("auto"): the lane `lanes` over is
+free when, over the longest maneuver (gentlest period plus settling), no
+vehicle in it or in a lane crossed on the way (or moving into one, at its speed
+across the road, within `prediction.LATERAL_HORIZON_S`), the actors included,
+comes closer to the ego than `min_gap_m` bumper to bumper, both moving at their
+current speeds (the smallest |x_o(t) - x_e(t)| over t in [0, T] of two uniform
+motions). Free lanes are
+ranked by that closest approach, largest first; left wins a tie (the
+overtaking side).
+
+Period ("auto", sized to the danger, docs/model-notes.md M25): on the best
+free side, the gentlest period of the library whose lane change, placed at
+the trigger, keeps the actors at least `clearance_m` away
+(`prediction.predicted_clearance`) and whose peak lateral acceleration the
+road's friction allows; if none clears there, the next free side. A fixed
+`period_s` takes that period without the clearance check (the first
+version's behaviour). When no lane change alone clears
+(`avoidance.steer_and_brake`), the library's lane changes that brake during
+the steering are tried the same way, on the sides free for a car that brakes
+(M28): they arrive later and slower, which is what a slower car in the
+target lane, or an obstacle too close for a coasting lane change, needs.
+Nothing clears, or no lane is free: brake in lane at `brake_mps2`, or harder,
+up to 0.9 mu g, when that would not stop in time (`braking_decel`), reported
+as side "brake".
+
+Re-check (`avoidance.recheck`): every traffic step of the lane change, what
+is left of it is predicted again against the actors and the traffic near
+the ego (those ahead of it: the ones behind brake for it), each with its
+acceleration and, for a second, its speed across the road. When it would come
+within RECHECK_MARGIN_M of one of them (a car entering the target lane), the
+lane change is aborted: the ego brakes at
+`brake_mps2` in the lane it started from or the one it was heading for,
+whichever braking is predicted to keep clearer (the lane it is in on a tie;
+`aborted_at_s` in the summary).
+
+An agent that decides itself (`swerve.scenarios.episode.gym_env`) takes the same
+plans through `AvoidanceDecision.take` with the side it chose (and, when no
+period clears, the shortest period there instead of braking) and
+`AvoidanceDecision.brake`; the trigger rule and the re-check are then off.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from swerve.vehicle import VehicleParams
+from swerve.vehicle.state import U, V, X, Y
+
+from swerve.scenarios.drive.ego import EgoModel
+from swerve.scenarios.world.geometry import Body, front_x, lane_of
+from swerve.scenarios.drive.planning import SIDES, Planner, target_lane
+from swerve.scenarios.drive.prediction import LATERAL_HORIZON_S, cannot_come_within, predicted_clearance
+from swerve.scenarios.world.spec import ScenarioSpec
+
+STOP_MARGIN_M = 2.0  # [m] a brake in lane aims to stop this far behind the actor (the following law's s0)
+BRAKE_FRICTION_USE = 0.9  # a brake in lane decelerates at most at this share of mu g
+RECHECK_REACH_M = 80.0  # traffic farther than this along the road cannot meet the rest of a lane change
+RECHECK_MARGIN_M = 0.1  # [m] abort when the rest of the lane change is predicted to come closer than this
+
+
+def in_path(state, params, body: Body, margin_m=0.3) -> bool:
+    """The body is ahead of the ego's front and overlaps its width (plus a margin)."""
+    ahead = body.x + body.length / 2 > front_x(state, params)
+    return ahead and abs(body.y - state[Y]) < (params.width + body.width) / 2 + margin_m
+
+
+def time_to_collision(state, params, body: Body) -> float:
+    """When the ego's front, at its speed, meets the body's rear, the body keeping its acceleration [s] (inf: never).
+
+    The gap g closes as g + (v_o - v_e) t + a_o t^2 / 2, with the body's
+    acceleration a_o (a braking lead's, `Body.accel`) until it stands: the
+    smallest t > 0 where that is 0. With a_o = 0 it is g / (v_e - v_o), the
+    constant-speed time to collision.
+    """
+    gap = body.x - body.length / 2 - front_x(state, params)
+    if gap <= 0.0:
+        return 0.0
+    ego_speed, speed, accel = float(state[V]), body.speed, min(body.accel, 0.0)  # only braking is extrapolated
+    stop_s = speed / -accel if accel < 0.0 and speed > 0.0 else math.inf
+    closing, half = ego_speed - speed, -0.5 * accel  # gap(t) = g - closing t - half t^2
+    if half > 0.0:
+        root = (-closing + math.sqrt(closing**2 + 4.0 * half * gap)) / (2.0 * half)
+        if root <= stop_s:
+            return root
+        gap -= closing * stop_s + half * stop_s**2  # it has stopped: the ego closes at its own speed from there
+        return stop_s + gap / ego_speed if ego_speed > 1e-9 else math.inf
+    return gap / closing if closing > 1e-9 else math.inf
+
+
+def closest_approach(ego_x, ego_speed, other: Body, horizon_s: float, ego_decel_mps2=0.0, braking_s=0.0) -> float:
+    """Smallest centre distance along x between the ego and `other` over [0, horizon_s].
+
+    `other` keeps its speed; the ego keeps its speed, or first brakes at
+    `ego_decel_mps2` for `braking_s` (to a stop at most). The gap is then a
+    quadratic in t, then a line: on each piece its smallest |value| is at an
+    end or at the quadratic's vertex, unless it changes sign there (0).
+    """
+    decel = max(float(ego_decel_mps2), 0.0)
+    braking = min(max(float(braking_s), 0.0), horizon_s, ego_speed / decel if decel > 0.0 else 0.0)
+    gap0, rate = other.x - ego_x, other.speed - ego_speed
+    gap = lambda t: gap0 + rate * t + 0.5 * decel * t**2  # noqa: E731 (while braking)
+    points = [gap(0.0), gap(braking)]
+    if decel > 0.0 and 0.0 < -rate / decel < braking:
+        points.append(gap(-rate / decel))
+    points.append(gap(braking) + (rate + decel * braking) * (horizon_s - braking))  # then at the speed reached
+    if min(points) <= 0.0 <= max(points):
+        return 0.0
+    return min(abs(p) for p in points)
+
+
+def free_sides(spec: ScenarioSpec, ego_x, ego_speed, ego_length, lane, others, maneuver_s, ego_decel_mps2=0.0,
+               braking_s=0.0) -> list[str]:  # fmt: skip
+    """The sides whose target lane is free (module docstring), best first; spec.avoidance.side restricts them.
+
+    `others` includes the actors; every lane the maneuver crosses must be free.
+    `ego_decel_mps2`, `braking_s`: the ego brakes that hard that long first
+    (`closest_approach`), for a lane change that brakes.
+    """
+    wanted = spec.avoidance.side
+    width, lanes = spec.road.lane_width_m, spec.road.lanes
+    clearance = {}
+    for side, sign in SIDES.items():
+        if target_lane(spec, lane, side) is None or (wanted != "auto" and side != wanted):
+            continue
+        crossed = {lane + sign * k for k in range(1, spec.avoidance.lanes + 1)}
+        worst = np.inf
+        for other in others:
+            # in a crossed lane now, or moving into one within the lateral horizon (a car cutting across)
+            drifted = other.y + other.lateral_speed * LATERAL_HORIZON_S
+            if {lane_of(other.y, width, lanes), lane_of(drifted, width, lanes)} & crossed:
+                bodies = (ego_length + other.length) / 2
+                approach = closest_approach(ego_x, ego_speed, other, maneuver_s, ego_decel_mps2, braking_s)
+                worst = min(worst, approach - bodies)
+        if worst >= spec.avoidance.min_gap_m:
+            clearance[side] = worst
+    return sorted(clearance, key=lambda side: (clearance[side], side == "left"), reverse=True)
+
+
+def choose_side(spec: ScenarioSpec, ego_x, ego_speed, ego_length, lane, others, maneuver_s) -> str:
+    """The best of `free_sides`, or 'brake' when there is none."""
+    sides = free_sides(spec, ego_x, ego_speed, ego_length, lane, others, maneuver_s)
+    return sides[0] if sides else "brake"
+
+
+class AvoidanceDecision:
+    """The trigger rule and the choice of plan at the trigger, over the episode."""
+
+    def __init__(self, spec: ScenarioSpec, params: VehicleParams, planner: Planner):
+        self.spec = spec
+        self.params = params
+        self.planner = planner
+        self.rule_since: float | None = None  # when the rule first held; the maneuver starts reaction_s later
+        self.triggered = False
+        self.outcome = {"side": None, "period_s": None, "trigger_time_s": None, "ttc_at_trigger_s": None,
+                        "decision_time_ms": None, "candidates": [], "aborted_at_s": None,
+                        "lane_change_brake_mps2": None}  # fmt: skip
+
+    def _rule_holds(self, now, ego: EgoModel, hazards: list[Body]) -> bool:
+        a = self.spec.avoidance
+        if a.trigger == "time":
+            return now >= a.at_s - 1e-9
+        in_the_way = [body for body in hazards if in_path(ego.state, self.params, body)]
+        if not in_the_way:
+            return False
+        return a.trigger == "immediate" or min(
+            time_to_collision(ego.state, self.params, body) for body in in_the_way
+        ) <= a.ttc_s
+
+    def update(self, now, ego: EgoModel, hazards: list[Body], traffic) -> dict | None:
+        """Check the rule at `now`; at the trigger, give the ego its new plan and return the outcome.
+
+        `hazards` are the actors' bodies, `traffic()` the engine's traffic bodies (asked for at the trigger only).
+        """
+        if not self.planner.controller.avoids:
+            return None
+        if self.triggered:
+            return self._recheck(now, ego, hazards, traffic)
+        if self.rule_since is None and self._rule_holds(now, ego, hazards):
+            self.rule_since = now
+        if self.rule_since is None or now < self.rule_since + self.spec.avoidance.reaction_s - 1e-9:
+            return None
+        return self.take(now, ego, hazards, traffic())
+
+    def _recheck(self, now, ego: EgoModel, hazards, traffic) -> dict | None:
+        """During the lane change: abort to braking when what is left of it no longer keeps clear (module docstring)."""
+        if not self.spec.avoidance.recheck or ego.plan.kind != "avoid":
+            return None
+        row = ego.plan_row()
+        # traffic behind the ego is left out: it is its own driver's to brake for the ego, and IDM or SUMO does
+        others = hazards + [body for body in traffic(within_m=RECHECK_REACH_M) if body.x > ego.state[X]]
+        reference = ego.plan.states[row]
+        rest, dt, lead = ego.plan.states[row:], self.planner.dt_s, ego.state[V] - reference[V]
+        # only the bodies that could come within the margin matter here: the others are left out unmeasured
+        near = [b for b in others if not cannot_come_within(rest, dt, lead, self.params, b, RECHECK_MARGIN_M)]
+        gap = predicted_clearance(rest, dt, lead, self.params, near)
+        if gap >= RECHECK_MARGIN_M:
+            return None
+        width, lanes = self.spec.road.lane_width_m, self.spec.road.lanes
+        here = lane_of(ego.state[Y], width, lanes)
+        ends = {lane_of(ego.plan.states[0, Y], width, lanes), lane_of(ego.plan.states[-1, Y], width, lanes)}
+        braking = {}  # lane -> (plan, predicted clearance): the lane it is in first, on a tie
+        for lane in [here, *sorted(ends - {here})]:
+            plan = self.planner.brake(now, reference[X], lane, float(reference[V]))
+            braking[lane] = (plan, predicted_clearance(plan.states, self.planner.dt_s, 0.0, self.params, others))
+        lane = max(braking, key=lambda k: braking[k][1])
+        ego.set_plan(braking[lane][0])
+        self.outcome["aborted_at_s"] = now
+        return {"event": "abort", "predicted_clearance_m": gap, "lane": lane,
+                "braking_clearance_m": {str(k): v[1] for k, v in braking.items()}}  # fmt: skip
+
+    def _sides(self, ego, lane, others, brake_mps2=0.0) -> list[str]:
+        spec = self.spec
+        if spec.avoidance.side != "auto":  # a forced side is taken as long as the road has the lane
+            return [spec.avoidance.side] if target_lane(spec, lane, spec.avoidance.side) is not None else []
+        longest = max(self.planner.periods()) + spec.avoidance.settle_s
+        # a braking lane change brakes for its period: the shortest one slows the car least
+        braking_s = min(self.planner.periods()) if brake_mps2 else 0.0
+        return free_sides(spec, ego.state[X], ego.state[V], self.params.length, lane, others, longest, brake_mps2,
+                          braking_s)  # fmt: skip
+
+    def take(self, now, ego: EgoModel, hazards: list[Body], traffic: list[Body], sides=None, fallback="brake") -> dict:
+        """Give the ego its avoidance plan from `now` (module docstring) and return the outcome.
+
+        The trigger calls this; so does an agent that decides itself (`swerve.scenarios.episode.gym_env`).
+        `hazards` are the actors' bodies, `traffic` the engine's. `sides`: the sides to try, in
+        order; None chooses them as the trigger does (`free_sides` from traffic and actors, or
+        spec.avoidance.side). A side the road has no lane on is skipped. On each side the
+        library's periods are tried gentlest first; then, when none clears, the same with the
+        lane changes that brake (`Planner.braking_levels`). When none clears, `fallback` "brake" brakes
+        in lane (side "brake"); "shortest" takes the shortest period that exists on the first
+        side that has one, and when no side has one leaves the ego's plan as it was: the
+        outcome's side is None and its `refused` says why.
+        """
+        started = time.perf_counter()
+        spec, planner = self.spec, self.planner
+        reference = ego.plan.state_at(now)
+        lane = lane_of(reference[Y], spec.road.lane_width_m, spec.road.lanes)
+        speed = float(reference[V])
+        ttc = self._ttc(ego, hazards)
+        fixed = spec.avoidance.period_s != "auto"
+        plan, side, period, brake, candidates, shortest = None, "brake", None, None, [], None
+        for level in (0.0, *planner.braking_levels()):  # the sides of a braking stage are found only when it is reached
+            stage_sides = sides if sides is not None else self._sides(ego, lane, traffic + hazards, level)
+            for candidate_side in stage_sides:
+                if target_lane(spec, lane, candidate_side) is None:  # only a forced side can lack its lane
+                    candidates.append({"side": candidate_side, "brake_mps2": level, "result": "no lane on that side"})
+                    continue
+                for candidate_period in planner.periods():
+                    made = planner.maneuver(speed, candidate_side, candidate_period, level)
+                    tried = {"side": candidate_side, "period_s": candidate_period, "brake_mps2": level}
+                    if made is None:
+                        candidates.append({**tried, "result": "not in the library for this speed and road"})
+                        continue
+                    placed = planner.avoid(now, reference[X], lane, made)
+                    # periods come gentlest first; the agent's fallback is a lane change that does not brake
+                    if level == 0.0 and (shortest is None or shortest[1] == candidate_side):
+                        shortest = (placed, candidate_side, candidate_period)
+                    if not fixed:
+                        lead = ego.state[V] - speed
+                        gap = predicted_clearance(placed.states, self.planner.dt_s, lead, self.params, hazards)
+                        candidates.append({**tried, "predicted_clearance_m": None if math.isinf(gap) else gap})
+                        if gap < spec.avoidance.clearance_m:
+                            continue
+                    plan, side, period, brake = placed, candidate_side, candidate_period, level
+                    break
+                if plan is not None:
+                    break
+            if plan is not None or fixed:  # a fixed period is the first version's rule: no braking lane change
+                break
+        if plan is None and fallback == "shortest":
+            if shortest is None:
+                reasons = sorted({candidate["result"] for candidate in candidates}) or ["no side to try"]
+                return {**self._outcome(now, None, None, ttc, candidates, started), "refused": "; ".join(reasons)}
+            plan, side, period = shortest
+            brake = 0.0
+        if plan is None:
+            plan = planner.brake(now, reference[X], lane, speed, self.braking_decel(ego, hazards))
+        ego.state[V] += spec.ego.dv0_mps
+        ego.state[U] += spec.ego.du0_mps
+        ego.set_plan(plan)
+        self.triggered = True
+        self.outcome = {**self._outcome(now, side, period, ttc, candidates, started), "lane_change_brake_mps2": brake}
+        return self.outcome
+
+    def braking_decel(self, ego: EgoModel, hazards: list[Body]) -> float:
+        """The deceleration of a brake in lane [m/s^2]: `brake_mps2`, or full braking when that would not stop in time.
+
+        For each actor in the ego's path, the deceleration that keeps
+        STOP_MARGIN_M of its gap: to a standing or braking one's stopping point,
+        v^2 / (2 (gap - margin + v_o^2 / (2 a_o))), to a steady one's speed,
+        (v - v_o)^2 / (2 (gap - margin)). When the largest exceeds `brake_mps2`
+        the car brakes as hard as the road allows, BRAKE_FRICTION_USE mu g (the
+        anti-lock keeps the wheels turning near the friction limit), as an
+        emergency brake does, and not just hard enough: a brake in lane does not
+        track its position (`Planner.brake`), so its stopping point drifts by a
+        few metres, more than any margin sized to the metre would leave.
+        """
+        gentle, v = self.spec.avoidance.brake_mps2, float(ego.state[V])
+        most = BRAKE_FRICTION_USE * self.params.mu * self.params.g
+        needed = 0.0
+        for body in hazards:
+            if not in_path(ego.state, self.params, body):
+                continue
+            room = body.x - body.length / 2 - front_x(ego.state, self.params) - STOP_MARGIN_M
+            if body.accel < 0.0 or body.speed <= 0.0:  # it stops (or stands): stop behind where it stops
+                ahead = body.speed**2 / (-2.0 * body.accel) if body.accel < 0.0 else 0.0
+                needed = max(needed, v**2 / (2.0 * max(room + ahead, 1e-3)))
+            elif v > body.speed:
+                needed = max(needed, (v - body.speed) ** 2 / (2.0 * max(room, 1e-3)))
+        return gentle if needed <= gentle else max(most, gentle)
+
+    def brake(self, now, ego: EgoModel, hazards: list[Body]) -> dict:
+        """Brake in the lane the car is in from `now` (an agent's command); returns the event (`hazards`: the actors).
+
+        During a lane change this is its abort (`aborted_at_s`, as the re-check's); from a
+        cruise it is taken as a trigger that brakes (side "brake").
+        """
+        started = time.perf_counter()
+        ttc = self._ttc(ego, hazards)
+        reference = ego.plan.state_at(now)
+        lane = lane_of(ego.state[Y], self.spec.road.lane_width_m, self.spec.road.lanes)
+        aborting = ego.plan.kind == "avoid"
+        ego.set_plan(self.planner.brake(now, reference[X], lane, float(reference[V])))
+        if aborting:
+            self.outcome["aborted_at_s"] = now
+            return {"event": "abort", "lane": lane}
+        self.triggered = True
+        self.outcome = self._outcome(now, "brake", None, ttc, [], started)
+        return dict(self.outcome)
+
+    def _ttc(self, ego: EgoModel, hazards) -> float:
+        """The smallest time to collision with an actor in the ego's path (inf for none)."""
+        in_the_way = [body for body in hazards if in_path(ego.state, self.params, body)]
+        return min((time_to_collision(ego.state, self.params, body) for body in in_the_way), default=math.inf)
+
+    @staticmethod
+    def _outcome(now, side, period, ttc, candidates, started) -> dict:
+        ttc = None if math.isinf(ttc) else ttc
+        return {"side": side, "period_s": period, "trigger_time_s": now, "ttc_at_trigger_s": ttc,
+                "decision_time_ms": (time.perf_counter() - started) * 1e3, "candidates": candidates,
+                "aborted_at_s": None, "lane_change_brake_mps2": None}  # fmt: skip

@@ -1,0 +1,60 @@
+"""The ego's nominal speed law in traffic: it follows the car ahead in its lane (an IDM-like ACC).
+
+Between avoidances the ego keeps its lane and adapts the speed of its cruise
+reference once per traffic step with the Intelligent Driver Model (Treiber,
+Hennecke and Helbing 2000), an acceleration of
+
+    a = a_max [1 - (v / v0)^4 - (s* / s)^2],   s* = s0 + v T + v dv / (2 sqrt(a_max b)),
+
+with v0 the spec's speed, s the bumper-to-bumper gap to the leader, dv the
+closing speed, T the time gap (`ego.time_gap_s`), s0 the standstill gap and b
+the comfortable deceleration. It is clipped to [-MAX_DECEL_MPS2, a_max], with
+MAX_DECEL_MPS2 at 0.8 g, what the tires give on a dry road. The model keeps
+its gap only if it may brake that hard when a car cuts in close ahead, and
+the avoidance only reacts to the scenario's actors, never to the traffic. Like most
+production ACCs, it follows moving cars only: a road user slower than
+STATIONARY_MPS that it has never seen moving is an obstacle for the avoidance,
+not a leader. The LPV cruise gain tracks the adapted reference
+(`planning.Planner.follow`).
+"""
+
+from __future__ import annotations
+
+import math
+
+from swerve.vehicle import VehicleParams
+from swerve.vehicle.state import Y
+
+from swerve.scenarios.world.geometry import Body, front_x
+
+MAX_ACCEL_MPS2 = 1.5
+COMFORT_DECEL_MPS2 = 2.0
+MAX_DECEL_MPS2 = 8.0
+STANDSTILL_GAP_M = 2.0
+STATIONARY_MPS = 1.0
+FOLLOW_RANGE_M = 150.0  # leaders farther than this ahead are not looked for
+
+
+def leader(ego_state, params: VehicleParams, lane_width_m: float, bodies: list[Body]) -> tuple[Body, float] | None:
+    """The nearest moving body ahead that overlaps the ego's lane, with its gap [m] from the ego's front; or None."""
+    front = front_x(ego_state, params)
+    nearest = None
+    for body in bodies:
+        gap = body.x - body.length / 2 - front
+        in_lane = abs(body.y - ego_state[Y]) < (lane_width_m + body.width) / 2 - 0.3
+        if gap > -body.length and in_lane and body.speed >= STATIONARY_MPS and gap < FOLLOW_RANGE_M:
+            if nearest is None or gap < nearest[1]:
+                nearest = (body, gap)
+    return nearest
+
+
+def following_accel(speed_mps: float, desired_mps: float, time_gap_s: float, ahead: tuple[Body, float] | None) -> float:
+    """The IDM acceleration [m/s^2] (module docstring), clipped; `ahead` is `leader`'s answer."""
+    free = 1.0 - (speed_mps / max(desired_mps, 0.1)) ** 4
+    interaction = 0.0
+    if ahead is not None:
+        body, gap = ahead
+        closing = speed_mps - body.speed
+        wanted = STANDSTILL_GAP_M + max(speed_mps * time_gap_s + speed_mps * closing / (2 * math.sqrt(MAX_ACCEL_MPS2 * COMFORT_DECEL_MPS2)), 0.0)
+        interaction = (wanted / max(gap, 0.1)) ** 2
+    return min(max(MAX_ACCEL_MPS2 * (free - interaction), -MAX_DECEL_MPS2), MAX_ACCEL_MPS2)

@@ -1,0 +1,338 @@
+"""The ego's plans and the laws behind them: lane keeping, the library's lane changes, braking in lane.
+
+Every law comes from the maneuver library (`swerve.control.library`):
+lane changes at the grid's speeds, offsets and periods with their verified
+LPV gains, and the lane-keeping gains. The planner takes what it needs from
+there, and no LMI is solved during an episode. A car, road or design the
+library does not serve (`ManeuverLibrary.serves`) has its laws designed
+before the episode instead (`Planner.prepare`), as the library build would,
+at the spec's speed; the summary's `library` field says which of the two
+happened and why. When to avoid, to which side and with which period is
+`swerve.scenarios.drive.decision`.
+"""
+
+from __future__ import annotations
+
+import logging
+from functools import lru_cache
+
+import numpy as np
+
+from swerve.control.actuators import ActuatorLimits
+from swerve.control.controllers import Controller
+from swerve.control.controllers.lpv import LpvController
+from swerve.control.design import CRUISE_REFERENCE_S
+from swerve.control.laws import StaticGainLaw
+from swerve.control.library import LibraryError, LibraryGrid, ManeuverLibrary
+from swerve.control.reference import ManeuverSpec, cruise_inputs, reference_maneuver, straight_reference
+from swerve.vehicle import VehicleParams
+from swerve.vehicle.state import OMEGA_F, OMEGA_R, V, X, Y
+
+from swerve.scenarios.drive.ego import EgoModel, Plan
+from swerve.scenarios.drive.following import following_accel, leader
+from swerve.scenarios.world.geometry import lane_centre, lane_of
+from swerve.scenarios.world.spec import EGO_START_X_M, ScenarioSpec
+
+CRUISE_HORIZON_S = 3.0  # a cruise plan is renewed before it runs out
+FOLLOW_PLAN_STEPS = 4  # traffic steps a following plan covers (it is replanned every step)
+SLOWEST_CRUISE_DESIGN_MPS = 5.0  # below this the cruise gain of 5 m/s is used (a stopped car)
+SIDES = {"left": 1, "right": -1}
+log = logging.getLogger("swerve.scenarios.drive.planning")
+
+
+@lru_cache(maxsize=1)
+def default_library() -> ManeuverLibrary | None:
+    """The library shipped with the package, or None (with one warning) when it cannot be read."""
+    try:
+        return ManeuverLibrary.load()
+    except LibraryError as error:
+        log.warning("no maneuver library: %s; laws are designed before each episode", error)
+        return None
+
+
+def target_lane(spec: ScenarioSpec, lane: int, side: str) -> int | None:
+    """The lane `avoidance.lanes` over to `side`, None when the road has no such lane."""
+    target = lane + SIDES[side] * spec.avoidance.lanes
+    return target if 0 <= target < spec.road.lanes else None
+
+
+class Planner:
+    """Builds the ego's plans from laws made before the episode (module docstring).
+
+    The scenario's controller tracks the avoidance maneuver; lane keeping and
+    braking in lane use the nominal LPV cruise gain, whatever the controller.
+    `library` is the maneuver library to take laws from (default: the shipped
+    one; None: design every law before the episode).
+    """
+
+    def __init__(self, spec: ScenarioSpec, params: VehicleParams, controller: Controller, library="default"):
+        self.spec = spec
+        self.params = params
+        self.dt_s = spec.integration_dt_s
+        self.controller = controller
+        self.nominal = LpvController()
+        self.library = default_library() if library == "default" else library
+        reason = "no library" if self.library is None else self.library.serves(params, self.nominal.options)
+        self.use_library = reason is None
+        self.library_use = {
+            "identity": None if self.library is None else self.library.identity,
+            "used": self.use_library,
+            "reason": reason,
+        }
+        # the library's gains are the nominal controller's design: an LPV controller with its options takes them
+        self._library_gains = self.use_library and isinstance(controller, LpvController) and (
+            controller.options == self.nominal.options
+        )
+        self._cruise_laws: dict[float, object] = {}
+        self._cruise_trims: dict[float, tuple] = {}
+        self._maneuvers: dict[tuple, tuple | None] = {}  # (speed key, period, side, brake) -> (reference, law) or None
+        self._prepared = False
+
+    # -- before the episode -------------------------------------------------------------------
+    def prepare(self) -> None:
+        """Make every law the episode can be expected to need (module docstring); the episode looks them up."""
+        speed = self.spec.ego.speed_kmh / 3.6
+        self._prepare_cruise(speed)
+        if self.controller.avoids:
+            self._prepare_cruise(0.0)  # holding the car after a stop
+            for side in self._possible_sides():
+                for period, brake in [(p, b) for b in (0.0, *self.braking_levels()) for p in self.periods()]:
+                    made = self.maneuver(speed, side, period, brake)
+                    if made is not None and not self.use_library:
+                        # The cruise that follows starts at the reference speed of one of its last rows.
+                        per_traffic_step = self.spec.rates.integration_hz // self.spec.rates.traffic_hz
+                        for end_speed in made[0].states[-per_traffic_step - 2 :, V]:
+                            self._prepare_cruise(float(end_speed))
+        self._prepared = True
+
+    def periods(self) -> tuple[float, ...]:
+        """The steering periods a trigger may choose from, gentlest first."""
+        fixed = self.spec.avoidance.period_s
+        if fixed != "auto":
+            return (float(fixed),)
+        grid = self.library.grid if self.library is not None else LibraryGrid()
+        return tuple(sorted(grid.periods_s, reverse=True))
+
+    def braking_levels(self) -> tuple[float, ...]:
+        """The decelerations [m/s^2] of the lane changes that brake (`avoidance.steer_and_brake`), from the library.
+
+        None (an empty tuple) without the library: designing them before every episode would
+        double its preparation, and the library holds them verified.
+        """
+        if not (self.spec.avoidance.steer_and_brake and self.use_library):
+            return ()
+        return tuple(self.library.grid.braking_mps2)
+
+    def _possible_sides(self) -> list[str]:
+        wanted = self.spec.avoidance.side
+        return [
+            side
+            for side in SIDES
+            if target_lane(self.spec, self.spec.ego.lane, side) is not None and wanted in ("auto", side)
+        ]
+
+    def _library_cruise_law(self, speed_mps: float) -> StaticGainLaw:
+        """The library's lane-keeping law for `speed_mps`, made once per grid speed."""
+        found = self.library.cruise_gain(speed_mps)
+        if found is None:
+            raise RuntimeError(f"the maneuver library has no lane-keeping gain for {speed_mps:.2f} m/s")
+        gain, row = found
+        key = row["speed_mps"]
+        if key not in self._cruise_laws:
+            identity = {"controller": self.nominal.name, "library": self.library.identity,
+                        "cruise_speed_mps": key, "design_key": row["design_key"]}  # fmt: skip
+            self._cruise_laws[key] = StaticGainLaw(gain, identity)
+        return self._cruise_laws[key]
+
+    def _prepare_cruise(self, speed_mps: float) -> None:
+        if self.use_library:
+            self._library_cruise_law(speed_mps)
+            return
+        key = round(speed_mps, 1)
+        if key not in self._cruise_laws:
+            design_speed = max(key, SLOWEST_CRUISE_DESIGN_MPS)
+            reference = straight_reference(design_speed, self.params, duration_s=CRUISE_REFERENCE_S, dt_s=self.dt_s)
+            self._cruise_laws[key] = self.nominal.design(reference, self.params)
+
+    def new_ego(self) -> EgoModel:
+        """The ego of the spec cruising in its lane at its speed from x = EGO_START_X_M."""
+        plan = self.cruise(0.0, EGO_START_X_M, self.spec.ego.lane, self.spec.ego.speed_kmh / 3.6)
+        per_tick = self.spec.rates.integration_hz // self.spec.rates.control_hz
+        ego = EgoModel(plan.states[0], self.params, self.dt_s, per_tick, ActuatorLimits())
+        ego.set_plan(plan)
+        ego.renew = self.continuation
+        return ego
+
+    def designs(self) -> list[dict]:
+        """What made each law prepared or used (`Law.identity`), with the use it was made for; JSON-ready."""
+        cruise = [{"use": f"cruise at {key:g} m/s", **law.identity} for key, law in sorted(self._cruise_laws.items())]
+        maneuvers = [
+            {"use": f"avoid {side} at {speed:g} km/h in {period:g} s" + (f" braking {brake:g} m/s^2" if brake else ""),
+             **made[1].identity}
+            for (speed, period, side, brake), made in sorted(self._maneuvers.items())
+            if made is not None
+        ]  # fmt: skip
+        return cruise + maneuvers
+
+    # -- laws: from the library, or designed before the episode -------------------------------
+    def _offset_m(self) -> float:
+        return self.spec.avoidance.lanes * self.spec.road.lane_width_m
+
+    def maneuver(self, speed_mps, side, period_s, brake_mps2=0.0):
+        """(reference, law) of the lane change to `side` at `speed_mps` in `period_s`, None when there is none.
+
+        `brake_mps2` > 0: the lane change that brakes at that level during the
+        steering (the library's only, `braking_levels`). From the library: the
+        entry nearest in speed (None when the library has no usable one for
+        this road). Without it: designed at the speed rounded to 1 km/h,
+        before the episode only; during it an unprepared one is None.
+        """
+        if self.use_library:
+            entry = self.library.entry(speed_mps, self._offset_m(), period_s, self.params.mu, brake_mps2)
+            key = (None if entry is None else entry.speed_kmh, period_s, side, brake_mps2)
+            if entry is None or key in self._maneuvers:
+                return None if entry is None else self._maneuvers[key]
+            reference = self.library.reference(entry, side, self.dt_s)
+            if self._library_gains:
+                identity = {"controller": self.controller.name, "library": self.library.identity,
+                            "entry": {"speed_kmh": entry.speed_kmh, "offset_m": entry.offset_m,
+                                      "period_s": entry.period_s, "brake_mps2": entry.brake_mps2, "side": side},
+                            "design_key": entry.design_key}  # fmt: skip
+                law = StaticGainLaw(self.library.gain(entry, side), identity)
+            else:
+                law = self.controller.design(reference, self.params)
+            self._maneuvers[key] = (reference, law)
+            return self._maneuvers[key]
+        key = (float(round(speed_mps * 3.6)), period_s, side, brake_mps2)
+        if key not in self._maneuvers:
+            if self._prepared or brake_mps2:
+                return None
+            reference = reference_maneuver(self.maneuver_spec(speed_mps, side, period_s), self.params)
+            self._maneuvers[key] = (reference, self.controller.design(reference, self.params))
+        return self._maneuvers[key]
+
+    def maneuver_spec(self, speed_mps, side, period_s) -> ManeuverSpec:
+        """The lane change the spec asks for at `speed_mps` (designed at the speed rounded to 1 km/h)."""
+        a = self.spec.avoidance
+        return ManeuverSpec(
+            speed_kmh=round(speed_mps * 3.6),
+            offset_m=self._offset_m(),
+            side=side,
+            start_s=0.0,
+            period_s=period_s,
+            duration_s=period_s + a.settle_s,
+            dt_s=self.dt_s,
+        )
+
+    # -- during the episode: look-ups only ----------------------------------------------------
+    def _cruise_law(self, speed_mps: float):
+        if self.use_library:
+            return self._library_cruise_law(speed_mps)
+        try:
+            return self._cruise_laws[round(speed_mps, 1)]
+        except KeyError:
+            raise RuntimeError(f"no cruise law was prepared for {speed_mps:.2f} m/s before the episode") from None
+
+    def cruise(self, start_s, x_ref, lane, speed_mps, accel_mps2=0.0, horizon_s=CRUISE_HORIZON_S) -> Plan:
+        """Keep `lane` from reference position x_ref at `start_s`, at `speed_mps` changing by `accel_mps2` (to a stop).
+
+        At constant speed the reference is the steady cruise at that speed
+        (`cruise_inputs`). A changing speed takes the steady cruise of the
+        nearest 0.1 m/s (solved once each) and adds the torque m a r_e to it:
+        to the front axle when driving, shared as the static loads when
+        braking, as `brake` does. The plan covers `horizon_s`.
+        """
+        trim_speed = speed_mps if accel_mps2 == 0.0 else round(speed_mps, 1)
+        if trim_speed not in self._cruise_trims:  # renewals reuse the speed: solve its trim once
+            self._cruise_trims[trim_speed] = cruise_inputs(max(trim_speed, 0.1), self.params)
+        state, inputs = self._cruise_trims[trim_speed]
+        rows = int(round(horizon_s / self.dt_s)) + 1
+        t = self.dt_s * np.arange(rows)
+        states = np.repeat(state[None], rows, axis=0)
+        states[:, Y] = lane_centre(lane, self.spec.road.lane_width_m)
+        held = np.repeat(inputs[None], rows, axis=0)
+        if accel_mps2 == 0.0:
+            states[:, X] = x_ref + speed_mps * t
+        else:
+            moving = np.minimum(t, speed_mps / -accel_mps2) if accel_mps2 < 0 else t
+            speed = speed_mps + accel_mps2 * moving
+            scale = speed / max(trim_speed, 0.1)
+            states[:, V] = speed
+            states[:, OMEGA_F] *= scale
+            states[:, OMEGA_R] *= scale
+            states[:, X] = x_ref + speed_mps * moving + 0.5 * accel_mps2 * moving**2
+            extra = self.params.mass * accel_mps2 * self.params.wheel_radius * (speed > 0)
+            front = 1.0 if accel_mps2 > 0 else self.params.lr / self.params.wheelbase
+            held[:, 1] += front * extra
+            held[:, 2] += (1.0 - front) * extra
+        law = self._cruise_law(speed_mps)
+        return Plan("cruise", start_s, self.dt_s, states, held, law)
+
+    def follow(self, now_s, ego: EgoModel, bodies) -> None:
+        """Give the cruising ego the plan of the following law for the coming step (`swerve.scenarios.drive.following`)."""
+        ref = ego.plan.state_at(now_s)
+        lane = lane_of(ref[Y], self.spec.road.lane_width_m, self.spec.road.lanes)
+        ahead = leader(ego.state, self.params, self.spec.road.lane_width_m, bodies)
+        speed = float(ref[V])
+        accel = following_accel(speed, self.spec.ego.speed_kmh / 3.6, self.spec.ego.time_gap_s, ahead)
+        if (accel == 0.0 and ego.plan.states[-1, V] == speed) or (speed <= 0.0 and accel <= 0.0):
+            return  # steady already (a free road at the desired speed), or standing: the plan holds
+        # replanned every traffic step: a few steps of reference are enough
+        horizon = FOLLOW_PLAN_STEPS / self.spec.rates.traffic_hz
+        ego.set_plan(self.cruise(now_s, ref[X], lane, speed, accel, horizon))
+
+    def avoid(self, start_s, x_ref, lane, maneuver) -> Plan:
+        """The lane change `maneuver` (reference, law) placed at (x_ref, centre of `lane`) at `start_s`."""
+        reference, law = maneuver
+        states = reference.states.copy()
+        states[:, X] += x_ref
+        states[:, Y] += lane_centre(lane, self.spec.road.lane_width_m)
+        return Plan("avoid", start_s, self.dt_s, states, reference.inputs.copy(), law)
+
+    def continuation(self, plan: Plan, time_s: float) -> Plan:
+        """What follows `plan` from `time_s`: keep braking (or stand) after a brake, else cruise on.
+
+        The new plan starts where the old reference is at `time_s`, so the
+        tracking errors carry over unchanged; after an open-loop maneuver the
+        nominal feedback resumes.
+        """
+        ref = plan.state_at(time_s)
+        lane = lane_of(ref[Y], self.spec.road.lane_width_m, self.spec.road.lanes)
+        if plan.kind == "brake":
+            return self.brake(time_s, ref[X], lane, ref[V])
+        return self.cruise(time_s, ref[X], lane, ref[V])
+
+    def brake(self, start_s, x_ref, lane, speed_mps, decel_mps2=None) -> Plan:
+        """Brake in lane at `decel_mps2` (default avoidance.brake_mps2) to a stop, holding the lane.
+
+        Position along the lane is not tracked while braking (its gain column is
+        zeroed): the car should stop as soon as it can, not at a planned point.
+        """
+        decel = self.spec.avoidance.brake_mps2 if decel_mps2 is None else decel_mps2
+        rows = int(round((speed_mps / decel + CRUISE_HORIZON_S) / self.dt_s)) + 1
+        t = self.dt_s * np.arange(rows)
+        speed = np.maximum(speed_mps - decel * t, 0.0)
+        distance = np.where(speed > 0, speed_mps * t - 0.5 * decel * t**2, speed_mps**2 / (2 * decel))
+        states = np.zeros((rows, 8))
+        states[:, V] = speed
+        states[:, OMEGA_F] = states[:, OMEGA_R] = speed / self.params.wheel_radius
+        states[:, X] = x_ref + distance
+        states[:, Y] = lane_centre(lane, self.spec.road.lane_width_m)
+        # Brake torque for the deceleration, split by the static load share (front lr / L).
+        total = -self.params.mass * decel * self.params.wheel_radius
+        front = self.params.lr / self.params.wheelbase
+        inputs = np.zeros((rows, 3))
+        inputs[:, 1] = np.where(speed > 0, front * total, 0.0)
+        inputs[:, 2] = np.where(speed > 0, (1 - front) * total, 0.0)
+        cruise_law = self._cruise_law(speed_mps)
+        gain = cruise_law.static_gain.copy()
+        gain[:, X] = 0.0
+        identity = {**cruise_law.identity, "modified": "position-along-lane column zeroed"}
+        return Plan("brake", start_s, self.dt_s, states, inputs, StaticGainLaw(gain, identity))
+
+
+def cruising_ego(spec: ScenarioSpec, params: VehicleParams, controller: Controller | None = None, library="default"):
+    """A prepared planner for `spec` (every law made) and a fresh ego cruising in its lane."""
+    planner = Planner(spec, params, controller or LpvController(), library)
+    planner.prepare()
+    return planner.new_ego(), planner

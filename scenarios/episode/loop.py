@@ -1,0 +1,263 @@
+"""One episode in progress: the world, the ego, its planner and decision, advanced one traffic step at a time.
+
+The scenario runner (`runner.run_episode`) steps an `Episode` to its end and
+writes what it measured; the gymnasium env (`gym_env`) steps the same object
+with an agent's command in between. Each step: actors appear when their spec
+says and act; the cruising ego follows the traffic ahead; on a cone track
+(`tracks`) the ego takes the track's reference when it reaches it; the avoidance
+decision checks its rule and, at the trigger, hands the ego its new plan; the
+engine advances the world, the ego inside it; the actors are read back from
+the engine; the monitor checks collisions and clearances on our polygons. The
+episode ends at duration_s, at the first collision, or when the ego's
+integration diverges or its control is lost.
+
+The scenario's controller runs contained (`swerve.control.controllers.contained`):
+when its code raises or returns something that is not a command, in its design
+before the episode or in a law's command during it, the episode ends there as
+a failed outcome; what ran is kept and written, and the summary's
+`controller_error` says what failed, when and where (docs/controller-api.md).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+
+import numpy as np
+
+from swerve.control.controllers.contained import ContainedController, ControllerFault, contain, controller_identity
+from swerve.control.controllers.open_loop import NoAvoidance
+from swerve.control.tracking import Status
+from swerve.common.provenance import software_identity
+from swerve.vehicle import VehicleParams
+
+from swerve.scenarios.episode import warmup
+from swerve.scenarios.world.actors import ACTORS
+from swerve.scenarios.world.actors.base import World
+from swerve.scenarios.drive.decision import AvoidanceDecision
+from swerve.scenarios.engines import ENGINES
+from swerve.scenarios.engines.base import EngineError
+from swerve.scenarios.engines.render import Overlay
+from swerve.scenarios.drive.following import FOLLOW_RANGE_M
+from swerve.scenarios.episode.metrics import STATUS_LABELS, TRAFFIC_REACH_M, EpisodeMonitor, episode_summary, episode_verdict
+from swerve.scenarios.episode.overlay import episode_overlay
+from swerve.scenarios.drive.planning import Planner
+from swerve.scenarios.episode.record import VideoRecorder
+from swerve.scenarios.world.spec import ScenarioSpec
+from swerve.scenarios.drive.track_drive import TrackDrive
+
+
+@dataclasses.dataclass
+class EpisodeResult:
+    """An episode's summary (summary.json's fields), record (the ego's time series) and events."""
+
+    summary: dict
+    record: dict
+    events: list
+
+
+class Episode:
+    """An episode of `spec` on the engine `backend_name`, seeded; `start()`, then `step()` until it returns True.
+
+    `video_path`: frames are rendered and written there (mp4). `library`: the
+    maneuver library the laws come from (`planning.Planner`; "default": the
+    shipped one). Every law is taken or designed in the constructor: none
+    during the steps.
+    """
+
+    def __init__(self, spec: ScenarioSpec, backend_name="highway-env", seed=None, video_path: Path | None = None,
+                 library="default"):  # fmt: skip
+        self.started = time.perf_counter()
+        compiling = warmup.start()  # a fresh machine compiles the closed loop on the other core meanwhile
+        self.spec = spec
+        self.backend_name = backend_name
+        self.seed = spec.traffic.seed if seed is None else int(seed)
+        self.params = VehicleParams(mu=spec.road.mu)
+        self.events: list[dict] = []
+        self.controller_error: dict | None = None
+        self.controller_identity = controller_identity(spec.controller.kind)
+        self.controller: ContainedController | None = None
+        try:  # the controller's code runs inside the containment: a fault ends the episode before it starts
+            self.controller = contain(spec.controller.kind, period_s=1.0 / spec.rates.control_hz)
+            self.planner = Planner(spec, self.params, self.controller, library)
+            self.planner.prepare()
+            self.ego = self.planner.new_ego()
+            self.course = TrackDrive(spec, self.planner, self.params, self.ego) if spec.track.kind != "none" else None
+        except ControllerFault as fault:
+            self._controller_fault(fault, 0.0)
+            # the ego still needs its lane keeping (the nominal LPV cruise gain) to stand on the road at t = 0
+            self.planner = Planner(spec, self.params, NoAvoidance(), library)
+            self.planner.prepare()
+            self.ego = self.planner.new_ego()
+            self.course = None
+        warmup.finish(compiling)
+        self.decision = AvoidanceDecision(spec, self.params, self.planner)
+        self.monitor = EpisodeMonitor(self.params)
+        self.actors = [ACTORS.get(actor.kind)(actor, index, spec) for index, actor in enumerate(spec.actors)]
+        self.engine = ENGINES.get(backend_name)(render=video_path is not None)
+        self.recorder = VideoRecorder(video_path, spec.rates.traffic_hz) if video_path is not None else None
+        self.traffic_dt = 1.0 / spec.rates.traffic_hz
+        self.steps = int(round(spec.duration_s * spec.rates.traffic_hz))
+        self.step_index = 0
+        self.collided_with: str | None = None
+        self.engine_error: str | None = None
+        self.interrupted: str | None = None
+        self.loop_started: float | None = None
+        self.done = self.controller_error is not None
+
+    @property
+    def now(self) -> float:
+        return self.step_index * self.traffic_dt
+
+    def start(self) -> None:
+        """Build the engine's world around the ego (EngineError when the engine fails)."""
+        self.engine.reset(self.spec, self.seed, self.ego)
+        self._frame(0.0)
+        self.loop_started = time.perf_counter()
+
+    def hazards(self):
+        """The bodies of the actors on the road now."""
+        return [actor.body for actor in self.actors if actor.appeared]
+
+    def step(self, follow=True, decide=True) -> bool:
+        """One traffic step; True when the episode has ended (its end, a collision, lost control, an engine error).
+
+        `follow`: the cruising ego follows the car ahead (when the spec says so).
+        `decide`: the avoidance decision runs. The gymnasium env turns either
+        off when its agent takes that part.
+        """
+        if self.done:
+            return True
+        now, ego, engine = self.now, self.ego, self.engine
+        try:
+            world = World(ego.state, self.params, {a.name: a.body for a in self.actors if a.appeared})
+            for actor in self.actors:
+                if actor.due(now):
+                    body = actor.appear(engine, ego.state, self.params)
+                    self.events.append({"t_s": now, "event": "actor", "name": actor.name, "kind": actor.kind,
+                                        "x_m": body.x, "lane": actor.lane})  # fmt: skip
+                actor.act(now, engine, world)
+            if follow and self.spec.ego.follow and ego.plan.kind == "cruise":  # before an avoidance and after it
+                self.planner.follow(now, ego, engine.traffic(within_m=FOLLOW_RANGE_M) + self.hazards())
+            if self.course is not None:
+                self.note(self.course.update(now, ego, self.planner))
+            if decide:
+                self.note(self.decision.update(now, ego, self.hazards(), engine.traffic))
+            engine.step()
+            for actor in self.actors:
+                actor.observe(engine)
+            if self.course is not None:
+                self.course.monitor.observe(ego)
+            self.collided_with = self.monitor.observe(ego, engine.traffic(within_m=TRAFFIC_REACH_M), self.hazards())
+            if self.collided_with is None and engine.reports_ego_collision():
+                self.collided_with = "vehicle"  # the engine saw a contact our polygons did not (it checks gaps)
+        except EngineError as error:  # the engine failed: what ran so far is still the episode's record
+            self.engine_error = str(error)
+            self.events.append({"t_s": ego.time_s, "event": "backend error", "message": self.engine_error})
+            if not ego.record()["t"].size:
+                raise
+            self.done = True
+            return True
+        except ControllerFault as fault:  # the controller's code failed: the episode ends, what ran is kept
+            # a command fails at the ego's tick (the ego kept the ticks before it); a design at this traffic step
+            self._controller_fault(fault, ego.time_s if fault.phase == "command" else now)
+            self.done = True
+            return True
+        self.step_index += 1
+        self._frame(self.now)
+        if self.collided_with is not None:
+            self.events.append({"t_s": self.now, "event": "collision", "with": self.collided_with})
+        elif ego.status != Status.RAN:
+            self.events.append({"t_s": self.now, "event": STATUS_LABELS[ego.status]})
+        self.done = self.collided_with is not None or ego.status != Status.RAN or self.step_index >= self.steps
+        return self.done
+
+    def _controller_fault(self, fault: ControllerFault, t_s: float) -> None:
+        """End on a controller fault at episode time `t_s` [s]: the summary's `controller_error` and an event."""
+        self.controller_error = fault.to_dict(round(float(t_s), 9))
+        self.events.append({"t_s": self.controller_error["t_s"], "event": "controller error", "controller": fault.controller,
+                            "phase": fault.phase, "message": fault.message, "where": fault.where})  # fmt: skip
+
+    def note(self, fired: dict | None) -> None:
+        """Record a decision's outcome (a trigger or an abort) as an event."""
+        if fired is not None:
+            self.events.append({"t_s": self.now, "event": fired.pop("event", "trigger"), **fired})
+
+    def interrupt(self, reason: str) -> None:
+        """End the episode now, for `reason`: what ran is kept and the summary says `interrupted`."""
+        self.interrupted = reason
+        self.events.append({"t_s": self.now, "event": "interrupted", "reason": reason})
+        self.done = True
+
+    def overlay(self, time_s: float) -> Overlay:
+        """What a frame at `time_s` shows besides the bodies: paths, HUD, strip chart and a track's cones."""
+        overlay = episode_overlay(self.ego, time_s)
+        if self.course is not None:
+            monitor = self.course.monitor
+            overlay = dataclasses.replace(overlay, cones=monitor.cones, cones_hit=monitor.hit.copy())
+        return overlay
+
+    def _frame(self, time_s: float) -> None:
+        if self.recorder is not None:
+            self.recorder.add(self.engine.render(self.overlay(time_s)), time_s)
+
+    def close(self) -> None:
+        """Release the engine and finish the video; safe to call twice."""
+        self.engine.close()
+        if self.recorder is not None:
+            self.recorder.close()
+            self.recorder = None
+
+    def result(self, overrides=()) -> EpisodeResult:
+        """The record, events and summary so far (`overrides`: the `--set` strings, recorded in the summary).
+
+        Besides `episode_summary`'s fields: `controller_error` (None, or the
+        controller's fault: controller, phase "design" or "command", t_s, message,
+        traceback) and `controller_timing` (`ContainedController.timing`: calls,
+        median_us, p99_us, max_us, budget_us, over_budget; None when no law of the
+        controller was called from Python). An episode that ended before its
+        first tick (a design fault) records the ego's state at t = 0 alone.
+        """
+        record = self.ego.record()
+        if not record["t"].size:  # nothing ran: the ego as it stood at the start
+            plan, state = self.ego.plan, self.ego.state
+            record = {"t": np.array([self.ego.time_s]), "states": state[None].copy(),
+                      "commands": self.ego.actuator[None, :3].copy(), "reference": plan.state_at(self.ego.time_s)[None].copy(),
+                      "plan": np.array([plan.kind])}  # fmt: skip
+        outcome = self.decision.outcome
+        summary = episode_summary(self.spec, self.backend_name, self.seed, record, self.params, self.decision,
+                                  self.collided_with, self.monitor, self.ego)  # fmt: skip
+        summary["period_s"] = outcome["period_s"]
+        summary["decision_time_ms"] = outcome["decision_time_ms"]
+        summary["aborted_at_s"] = outcome["aborted_at_s"]
+        summary["lane_change_brake_mps2"] = outcome["lane_change_brake_mps2"]
+        summary["library"] = self.planner.library_use
+        summary["backend_error"] = self.engine_error
+        summary["interrupted"] = self.interrupted
+        if self.course is not None:
+            summary.update(self.course.summary(record))
+        summary["controller_error"] = self.controller_error
+        summary["controller_timing"] = None if self.controller is None else self.controller.timing()
+        summary.update(episode_verdict(summary, self.spec))  # passed, verdict, failed_criterion, criteria (metrics)
+        summary["wall_time_s"] = time.perf_counter() - self.started
+        summary["loop_time_s"] = None if self.loop_started is None else time.perf_counter() - self.loop_started
+        summary.update(self.identity(overrides))
+        return EpisodeResult(summary, record, self.events)
+
+    def identity(self, overrides=()) -> dict:
+        """What made this episode: software, resolved spec, overrides, controller, designs and the plans followed.
+
+        `controller_identity` says how the controller was selected and what it
+        is (`contained.controller_identity`: the name given, "built-in", "entry
+        point" or "path", the "module:Class", the installed distribution and
+        version of an entry point, the SHA-256 of the class's source file).
+        """
+        return {
+            "software": software_identity(),
+            "spec": dataclasses.asdict(self.spec),
+            "overrides": list(overrides),
+            "controller_identity": self.controller_identity,
+            "designs": self.planner.designs(),
+            "plans": self.ego.plans,
+        }

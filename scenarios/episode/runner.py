@@ -1,0 +1,63 @@
+"""The scenario runner: one episode on an engine, from a spec to its record, summary and video.
+
+Before the episode every law it may need is taken from the maneuver library
+or, for a car the library does not serve, designed (`planning.Planner.prepare`).
+Then `episode.Episode` advances it one traffic step at a time to its end; the
+runner writes what it measured.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from swerve.scenarios.episode.loop import Episode, EpisodeResult
+from swerve.scenarios.episode.record import write_episode
+from swerve.scenarios.world.spec import ScenarioSpec
+from swerve.scenarios.episode.summary_plot import plot_episode
+
+
+#: Summary fields that are measured times: they differ between two runs of the same episode.
+TIMING_FIELDS = ("wall_time_s", "loop_time_s", "decision_time_ms")
+
+__all__ = ["TIMING_FIELDS", "EpisodeResult", "run_episode"]
+
+
+def run_episode(
+    spec: ScenarioSpec,
+    backend_name="highway-env",
+    seed=None,
+    out_dir: Path | None = None,
+    video=True,
+    overrides=(),
+    should_stop=None,
+    progress=None,
+    library="default",
+):
+    """Run `spec` once on the engine `backend_name`; write episode.npz, summary.json, summary.png (and episode.mp4) to `out_dir`.
+
+    `overrides` (the `--set` strings the spec was loaded with) are recorded
+    in the summary. `should_stop()`, asked once per traffic step, ends the
+    episode early when it returns a reason (a string): the record so far is
+    kept and the summary says `interrupted`. `progress(time_s, duration_s)` is
+    called once per traffic step. `library` is the maneuver library the laws
+    come from (`planning.Planner`; "default": the shipped one).
+    """
+    video_path = out_dir / "episode.mp4" if video and out_dir is not None else None
+    episode = Episode(spec, backend_name, seed, video_path, library)
+    try:
+        episode.start()
+        while not episode.done:
+            if should_stop is not None and (reason := should_stop()):
+                episode.interrupt(reason)
+                break
+            if progress is not None:
+                progress(episode.now, spec.duration_s)
+            episode.step()
+    finally:
+        episode.close()
+    result = episode.result(overrides)
+    result.summary["video"] = "episode.mp4" if video_path is not None else None  # beside summary.json
+    if out_dir is not None:
+        write_episode(out_dir, result.record, result.events, result.summary, episode.identity(overrides))
+        plot_episode(result.record, result.summary, out_dir / "summary.png")
+    return result

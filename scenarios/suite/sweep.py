@@ -1,0 +1,325 @@
+"""A campaign sweep on Dask distributed: every episode of a campaign, run in worker processes, stored in SQLite.
+
+`sweep(campaign, out)` expands the campaign (`campaign.Campaign.episodes`),
+skips the identities already stored as 'done' in `out/results.sqlite`
+(`results`; errors are rerun), and submits one task per remaining episode to a
+Dask cluster: by default a `distributed.LocalCluster` of `workers` processes
+with one thread each, or the scheduler at `scheduler` (then the workers must
+run one task at a time, `dask worker ADDRESS --nthreads 1`, and see `out` at
+the same path). One simulation per process at a time is what libsumo allows.
+
+Tasks are submitted with `pure=False` and `retries=1`: a task that raises is
+retried once by the scheduler; a worker that dies has its tasks rescheduled
+(up to the scheduler's `allowed-failures`). An episode that still fails is
+stored with status 'error' and its message as `verdict`; the sweep goes on.
+A worker whose swerve source differs from the client's refuses the task
+(`SoftwareMismatch`): the identities are the client's.
+The client writes each result as it completes (`distributed.as_completed`),
+each in its own transaction, so a killed sweep resumes where it stopped by
+running the same command again. `attempts` counts the submissions of an
+episode over the sweeps of the folder.
+
+The task (`run_task`, in the worker) loads the spec, runs the episode with
+`run_episode` and computes the feasibility (`feasibility.feasibility`).
+Videos: "none" no artefacts; "all" every episode writes its folder
+`episodes/<identity[:16]>` (record, summary, video); "failures" runs without
+outputs, then runs the failed ones again with them (the same seed gives the
+same episode: the runs are deterministic). The summary's timing fields
+(`runner.TIMING_FIELDS`) are kept; they differ between two runs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import os
+import shlex
+import shutil
+import sys
+import time
+from pathlib import Path
+
+from swerve.common import jsonio, provenance
+
+from swerve.scenarios.suite import results
+from swerve.scenarios.suite.campaign import Campaign, EpisodeSpec
+
+VIDEO_CHOICES = ("failures", "all", "none")
+DEFAULT_WORKERS = 2
+
+
+@dataclasses.dataclass
+class SweepReport:
+    """What a sweep did: episodes in the campaign, run now, skipped (done before), errors among those run.
+
+    `passed`, `total`, `feasible_passed` and `feasible` count over every 'done' episode stored in the folder.
+    """
+
+    episodes: int
+    ran: int
+    skipped: int
+    errors: int
+    passed: int
+    done: int
+    feasible_passed: int
+    feasible: int
+
+    def line(self) -> str:
+        """The one-line summary the command prints."""
+        rate = f"{self.passed}/{self.done} passed ({100.0 * self.passed / self.done:.1f} %)" if self.done else "none done"
+        feasible = (
+            f"{self.feasible_passed}/{self.feasible} of the feasible ({100.0 * self.feasible_passed / self.feasible:.1f} %)"
+            if self.feasible
+            else "no feasible episode"
+        )
+        return (
+            f"sweep: {self.episodes} episodes: {self.ran} run, {self.skipped} skipped (done before), "
+            f"{self.errors} errors; success {rate}, {feasible}"
+        )
+
+
+def replay_command(episode: EpisodeSpec) -> str:
+    """The `swerve run` command that replays `episode` (shell-quoted)."""
+    words = ["swerve", "run", episode.scenario, "--backend", episode.engine, "--seed", str(episode.seed),
+             "--controller", episode.controller]  # fmt: skip
+    for override in episode.overrides:
+        words += ["--set", override]
+    return shlex.join(words)
+
+
+def artefact_folder(episode: EpisodeSpec) -> str:
+    """The episode's artefact folder, relative to the sweep folder."""
+    return f"episodes/{episode.identity[:16]}"
+
+
+def _run(spec, episode: EpisodeSpec, out_dir: Path | None, video: bool):
+    from swerve.scenarios.episode.runner import run_episode
+
+    return run_episode(spec, episode.engine, seed=episode.seed, out_dir=out_dir, video=video, overrides=episode.overrides)
+
+
+def _run_into(spec, episode: EpisodeSpec, folder: Path, video: bool):
+    """Run with outputs into `folder`, written whole: a sibling work folder renamed into place at the end."""
+    work = folder.parent / f".{folder.name}.partial-{os.getpid()}"
+    shutil.rmtree(work, ignore_errors=True)
+    work.mkdir(parents=True)
+    try:
+        result = _run(spec, episode, work, video)
+    except BaseException:
+        shutil.rmtree(work, ignore_errors=True)
+        raise
+    shutil.rmtree(folder, ignore_errors=True)
+    os.replace(work, folder)
+    return result
+
+
+class SoftwareMismatch(RuntimeError):
+    """A worker runs other swerve source than the client: its results would not belong to the episode identities."""
+
+
+def run_task(episode: EpisodeSpec, out: str, videos: str, software: dict | None = None) -> dict:
+    """Run `episode` in this (worker) process; the result fields for `results.record`.
+
+    `out` is the sweep folder (absolute), `videos` one of `VIDEO_CHOICES`,
+    `software` the client's `software_identity()`: a worker with another
+    raises `SoftwareMismatch` instead of running.
+    """
+    from threadpoolctl import threadpool_limits
+
+    from swerve.vehicle import VehicleParams
+
+    from swerve.scenarios.world.feasibility import feasibility
+
+    if software is not None and software != provenance.software_identity():
+        raise SoftwareMismatch(f"worker runs swerve {provenance.software_identity()}, the client {software}")
+    threadpool_limits(1)  # small matrices: BLAS threads only contend with the other workers
+    start = time.perf_counter()
+    spec = episode.spec()
+    relative = artefact_folder(episode)
+    folder = Path(out) / relative
+    if videos == "all":
+        result = _run_into(spec, episode, folder, video=True)
+        artefacts = relative
+    else:
+        result = _run(spec, episode, None, video=False)
+        artefacts = None
+        if videos == "failures" and not result.summary["passed"]:
+            again = _run_into(spec, episode, folder, video=True)
+            artefacts = relative
+            if again.summary["verdict"] != result.summary["verdict"]:  # the runs are deterministic: say so if not
+                result.summary["rerun_verdict"] = again.summary["verdict"]
+    summary = jsonio.json_ready(result.summary)
+    return {
+        "passed": bool(summary["passed"]),
+        "verdict": summary["verdict"],
+        "feasibility": jsonio.json_ready(feasibility(spec, VehicleParams(mu=spec.road.mu)).to_dict()),
+        "summary": summary,
+        "artefacts": artefacts,
+        "wall_time_s": time.perf_counter() - start,
+    }
+
+
+def _now() -> str:
+    return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="milliseconds")
+
+
+def _base_row(episode: EpisodeSpec, position: int, attempts: int) -> dict:
+    return {
+        "identity": episode.identity,
+        "position": position,
+        "scenario": episode.scenario,
+        "engine": episode.engine,
+        "controller": episode.controller,
+        "seed": episode.seed,
+        "overrides": list(episode.overrides),
+        "axes": episode.axis_values,
+        "attempts": attempts,
+        "replay": replay_command(episode),
+    }
+
+
+def done_row(episode: EpisodeSpec, position: int, attempts: int, outcome: dict) -> dict:
+    """The stored row of an episode that ran (`position` in the expansion, `attempts` so far): `outcome` is what `run_task` returned."""
+    feasible = outcome["feasibility"].get("feasible") if outcome["feasibility"].get("applicable") else None
+    return {**_base_row(episode, position, attempts), "status": "done", "passed": outcome["passed"],
+            "verdict": outcome["verdict"], "feasible": feasible, "feasibility": outcome["feasibility"],
+            "summary": outcome["summary"], "artefacts": outcome["artefacts"], "wall_time_s": outcome["wall_time_s"],
+            "finished_at": _now()}  # fmt: skip
+
+
+def error_row(episode: EpisodeSpec, position: int, attempts: int, error: BaseException) -> dict:
+    """The stored row of an episode (`position` in the expansion, `attempts` so far) whose task raised `error` (after the retries)."""
+    message = f"error: {type(error).__name__}: {error}".splitlines()[0][:2000]
+    return {**_base_row(episode, position, attempts), "status": "error", "passed": None, "verdict": message,
+            "feasible": None, "feasibility": None, "summary": None, "artefacts": None, "wall_time_s": None,
+            "finished_at": _now()}  # fmt: skip
+
+
+def campaign_rows(campaign: Campaign, count: int) -> dict:
+    """The `campaign` table's rows for `campaign` of `count` episodes."""
+    axes = [key for key, _ in campaign.axes] + ([key for key, _, _ in campaign.sample.axes] if campaign.sample else [])
+    return {
+        "name": campaign.name,
+        "file": str(campaign.path) if campaign.path is not None else "",
+        "episodes": count,
+        "software": jsonio.dumps(provenance.software_identity(), indent=None),
+        "axes": jsonio.dumps(axes, indent=None),
+    }
+
+
+def pending(db, campaign, episodes) -> tuple[list, dict]:
+    """What of `episodes` (the expansion of `campaign`) the store `db` has not done, and every identity's attempts.
+
+    The folder is checked first (`check_folder`). The runs to do are
+    (position, episode) pairs in expansion order; an identity that appears
+    twice (the same resolved spec twice) is run once.
+    """
+    check_folder(db, campaign, len(episodes))
+    done = results.done_identities(db)
+    todo = [(position, e) for position, e in enumerate(episodes) if e.identity not in done]
+    return list({e.identity: (position, e) for position, e in todo}.values()), results.attempts_of(db)
+
+
+def check_folder(db, campaign: Campaign, count: int) -> None:
+    """Refuse (ValueError, one line) a results database `db` of another campaign or of other software; else store the campaign rows.
+
+    `count` is the campaign's episode count.
+    """
+    stored = results.campaign_info(db)
+    mine = campaign_rows(campaign, count)
+    if stored:
+        if stored.get("name") != mine["name"] or stored.get("file") != mine["file"]:
+            raise ValueError(
+                f"the folder holds the results of campaign {stored.get('name')!r} ({stored.get('file')}), "
+                f"not {mine['name']!r}: use another --out"
+            )
+        if stored.get("software") != mine["software"]:
+            raise ValueError(
+                f"the folder holds results of other software ({stored.get('software')}); "
+                "episode identities would not match: use another --out"
+            )
+    results.write_campaign(db, mine)
+
+
+def make_client(workers: int, scheduler: str | None):
+    """A Dask client: of the scheduler at `scheduler`, or of a new LocalCluster of `workers` one-thread processes.
+
+    An unreachable scheduler (20 s) raises ValueError, one line.
+    """
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            return Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError) as error:
+            raise ValueError(f"cannot reach the Dask scheduler at {scheduler}: {error}".splitlines()[0]) from None
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+    return Client(cluster)
+
+
+def _tally(db, episodes) -> tuple[int, int, int, int]:
+    identities = {e.identity for e in episodes}
+    passed = done = feasible_passed = feasible = 0
+    for identity, status, ok, can in db.execute("SELECT identity, status, passed, feasible FROM episodes"):
+        if identity not in identities or status != "done":
+            continue
+        done += 1
+        passed += bool(ok)
+        if can:
+            feasible += 1
+            feasible_passed += bool(ok)
+    return passed, done, feasible_passed, feasible
+
+
+def sweep(campaign: Campaign, out: Path, workers: int = DEFAULT_WORKERS, scheduler: str | None = None,
+          videos: str = "failures", client=None, progress: bool = True) -> SweepReport:  # fmt: skip
+    """Run every episode of `campaign` not yet done in `out` (module docstring); returns the `SweepReport`.
+
+    `workers` is the LocalCluster size when neither `scheduler` (an address,
+    tcp://host:port) nor `client` (an existing `distributed.Client`, kept
+    open) is given. `videos` is one of `VIDEO_CHOICES`; `progress` shows a
+    tqdm bar on stderr.
+    """
+    from distributed import as_completed
+    from tqdm import tqdm
+
+    if videos not in VIDEO_CHOICES:
+        raise ValueError(f"videos must be one of {', '.join(VIDEO_CHOICES)}, got {videos!r}")
+    out = Path(out).resolve()
+    episodes = campaign.episodes()
+    db = results.open_db(results.db_path(out))
+    try:
+        todo, attempts = pending(db, campaign, episodes)
+        errors = 0
+        software = provenance.software_identity()
+        if todo:
+            own = client is None
+            client = make_client(workers, scheduler) if own else client
+            try:
+                futures = {}
+                for position, episode in todo:
+                    future = client.submit(run_task, episode, str(out), videos, software, pure=False, retries=1,
+                                           key=f"episode-{episode.identity[:16]}-{time.time_ns()}")  # fmt: skip
+                    futures[future] = (position, episode)
+                with tqdm(total=len(todo), unit="episode", desc="sweep", file=sys.stderr, disable=not progress) as bar:
+                    for future in as_completed(futures):
+                        position, episode = futures.pop(future)
+                        count = attempts.get(episode.identity, 0) + 1
+                        try:
+                            row = done_row(episode, position, count, future.result())
+                        except Exception as error:  # noqa: BLE001 - the episode's failure, stored; the sweep goes on
+                            row = error_row(episode, position, count, error)
+                            errors += 1
+                        results.record(db, row)
+                        bar.update(1)
+            finally:
+                if own:
+                    cluster = getattr(client, "cluster", None)
+                    client.close()
+                    if cluster is not None:
+                        cluster.close()
+        passed, total, feasible_passed, feasible = _tally(db, episodes)
+        return SweepReport(len(episodes), len(todo), len(episodes) - len(todo), errors, passed, total,
+                           feasible_passed, feasible)  # fmt: skip
+    finally:
+        db.close()

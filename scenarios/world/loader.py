@@ -1,0 +1,126 @@
+"""Reading scenario documents: the library, TOML files, `--set` overrides, the `[obstacle]` shorthand.
+
+Files are parsed with `tomllib` only: data, never code. A document's road users
+are `[[actors]]` tables; `[obstacle]` (the first version's single table) is
+shorthand for the first actor, and so is `--set obstacle.KEY=VALUE`:
+`obstacle.kind=none` removes it. `--set actors.N.KEY=VALUE` reaches actor N
+(N = the number of actors adds one).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from pathlib import Path
+
+from swerve.scenarios.world.spec import SECTIONS, TOP_LEVEL, ActorSpec, ScenarioSpec, SpecError, spec_from_dict
+
+LIBRARY = Path(__file__).resolve().parents[1] / "library"  # data beside the rooms: scenarios/library/
+ACTOR_KEYS = tuple(f.name for f in dataclasses.fields(ActorSpec))
+
+
+def _parse_value(text: str):
+    """A --set value: a TOML literal (3, 4.5, true, "x", [1, 2]) or else a bare string."""
+    try:
+        return tomllib.loads(f"value = {text}")["value"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def _with_actor_list(data: dict) -> dict:
+    """A copy of the document with `[obstacle]` moved to the front of `actors` (sections copied)."""
+    merged = {k: dict(v) if isinstance(v, dict) else v for k, v in data.items()}
+    actors = merged.pop("actors", None)
+    obstacle = merged.pop("obstacle", None)
+    if actors is not None and obstacle is not None:
+        raise SpecError("a scenario has either [obstacle] (shorthand for one actor) or [[actors]] tables, not both")
+    if obstacle is not None:
+        if not isinstance(obstacle, dict):
+            raise SpecError(f"obstacle must be a table, got {obstacle!r}")
+        actors = [obstacle]
+    elif actors is None:
+        actors = [{}]  # the default actor, as the default [obstacle] was
+    elif not isinstance(actors, list):
+        raise SpecError(f"actors must be an array of tables ([[actors]]), got {actors!r}")
+    merged["actors"] = [dict(a) if isinstance(a, dict) else a for a in actors]
+    return merged
+
+
+def _set_actor_key(actors: list, index_text: str, key: str, value, path: str) -> None:
+    if not index_text.isdigit() or int(index_text) > len(actors):
+        raise SpecError(f"unknown key {path} (actors are numbered 0 to {len(actors) - 1}; {len(actors)} adds one)")
+    if key not in ACTOR_KEYS:
+        raise SpecError(f"unknown key {path} (valid: {', '.join(ACTOR_KEYS)})")
+    index = int(index_text)
+    if index == len(actors):
+        actors.append({})
+    actors[index][key] = value
+
+
+def apply_overrides(data: dict, overrides: list[str]) -> dict:
+    """Apply `key.path=value` overrides to a parsed document; returns a new document with an actor list."""
+    merged = _with_actor_list(data)
+    for item in overrides:
+        if "=" not in item:
+            raise SpecError(f"--set expects key=value, got {item!r}")
+        path, text = item.split("=", 1)
+        parts = path.strip().split(".")
+        value = _parse_value(text.strip())
+        if len(parts) == 1:
+            if parts[0] not in TOP_LEVEL:
+                raise SpecError(f"unknown key {parts[0]} (valid top-level keys: {', '.join(TOP_LEVEL)})")
+            merged[parts[0]] = value
+        elif len(parts) == 2 and parts[0] in SECTIONS:
+            section = merged.setdefault(parts[0], {})
+            valid = [f.name for f in dataclasses.fields(SECTIONS[parts[0]])]
+            if parts[1] not in valid:
+                raise SpecError(f"unknown key {path} (valid: {', '.join(valid)})")
+            section[parts[1]] = value
+        elif len(parts) == 2 and parts[0] == "obstacle":
+            if not merged["actors"]:
+                merged["actors"].append({})
+            _set_actor_key(merged["actors"], "0", parts[1], value, path)
+        elif len(parts) == 3 and parts[0] == "actors":
+            _set_actor_key(merged["actors"], parts[1], parts[2], value, path)
+        else:
+            raise SpecError(f"unknown key {path} (sections: {', '.join([*SECTIONS, 'obstacle', 'actors.N'])})")
+    return merged
+
+
+def library_names() -> list[str]:
+    """Names of the scenarios shipped in scenarios/library/."""
+    return sorted(p.stem for p in LIBRARY.glob("*.toml"))
+
+
+def _read_document(name_or_path: str) -> dict:
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists():
+        if path.is_dir():
+            raise SpecError(f"scenario {name_or_path} is a folder, expected a TOML file or a library name")
+        if not path.is_file():
+            raise SpecError(f"scenario file {name_or_path} does not exist")
+        try:
+            text = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError as error:
+            raise SpecError(f"{name_or_path}: not UTF-8 text (byte {error.start}); TOML files are UTF-8") from None
+        except OSError as error:
+            raise SpecError(f"{name_or_path}: cannot be read ({error.strerror})") from None
+    else:
+        if name_or_path not in library_names():
+            raise SpecError(f"unknown scenario {name_or_path!r} (library: {', '.join(library_names())})")
+        text = (LIBRARY / f"{name_or_path}.toml").read_text()
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise SpecError(f"{name_or_path}: not valid TOML: {error}") from None
+
+
+def load_scenario(name_or_path: str, overrides: list[str] | None = None) -> ScenarioSpec:
+    """A library scenario by name, or a TOML file by path, with optional --set overrides."""
+    document = _read_document(name_or_path)
+    try:
+        return spec_from_dict(apply_overrides(document, overrides or []))
+    except SpecError as error:
+        if "obstacle" in document or any(o.startswith("obstacle.") for o in overrides or []):
+            raise SpecError(str(error).replace("actors.0.", "obstacle.")) from None  # the user's own words
+        raise
