@@ -8,6 +8,7 @@ of commands lives in its own module and adds its sub-parsers with `add_commands`
 
 from __future__ import annotations
 
+import argparse
 import os
 import signal
 import sys
@@ -17,59 +18,94 @@ from swerve.cli import compare_commands, control_commands, library_commands, rep
 from swerve.cli.common import EXIT_BAD_INPUT, EXIT_OK, EXIT_INTERNAL, EXIT_NUMERICAL, Parser, UsageError
 
 
-def build_parser() -> Parser:
-    from swerve import __version__
-    from swerve.common.provenance import software_identity
+#: The command modules, in the order of `swerve --help`.
+MODULES = (
+    scenario_commands,
+    control_commands,
+    library_commands,
+    compare_commands,
+    sweep_commands,
+    report_commands,
+    test_commands,
+)
 
+
+class _Version(argparse.Action):
+    """--version: the version and source hash, computed only when asked (the hash reads every source file)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from swerve import __version__
+        from swerve.common.provenance import software_identity
+
+        parser.exit(message=f"swerve {__version__} (source {software_identity()['source_sha256']})\n")
+
+
+def build_parser(command: str | None = None) -> Parser:
+    """The `swerve` parser: every command built in full, or only the module of `command` ("" for none).
+
+    A command that is not built is listed with its one-line help (the module's `COMMANDS`), so that
+    `swerve --help` and `swerve run ...` import only what they use; the parse of a built command is the same.
+    """
     parser = Parser(prog="swerve", description="Emergency collision-avoidance control in simulated traffic.")
-    parser.add_argument(
-        "--version", action="version", version=f"swerve {__version__} (source {software_identity()['source_sha256']})"
-    )
+    parser.add_argument("--version", action=_Version, help="show the version and source hash, and exit")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
-    scenario_commands.add_commands(commands)
-    control_commands.add_commands(commands)
-    library_commands.add_commands(commands)
-    compare_commands.add_commands(commands)
-    sweep_commands.add_commands(commands)
-    report_commands.add_commands(commands)
-    test_commands.add_commands(commands)
+    for module in MODULES:
+        if command is None or command in module.COMMANDS:
+            module.add_commands(commands)
+        else:
+            for name, text in module.COMMANDS.items():
+                commands.add_parser(name, help=text)
     return parser
+
+
+def _command_in(argv: list[str]) -> str | None:
+    """The command `argv` names ("" for none, as in `swerve --help`); None when it names no known command."""
+    word = next((arg for arg in argv if not arg.startswith("-")), "")
+    if word and not any(word in module.COMMANDS for module in MODULES):
+        return None  # build everything: argparse's error then lists every choice
+    return word
 
 
 def main(argv=None) -> int:
     from threadpoolctl import threadpool_limits
 
-    from swerve.control.synthesis import SynthesisInfeasible
-
-    threadpool_limits(1)  # every matrix here is small: BLAS threads only contend (README, "Performance")
+    threadpool_limits(1)  # every matrix here is small: BLAS threads only contend (docs: Performance)
+    argv = sys.argv[1:] if argv is None else list(argv)
     try:
-        args = build_parser().parse_args(argv)
+        args = build_parser(_command_in(argv)).parse_args(argv)
         return args.handler(args)
-    except UsageError as error:
-        print(f"{error}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except ValueError as error:
-        print(f"swerve: error: {error}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except SynthesisInfeasible as error:
-        print(f"swerve: error: synthesis failed: {error}", file=sys.stderr)
-        return EXIT_NUMERICAL
-    except RuntimeError as error:
-        print(f"swerve: error: numerical failure: {error}", file=sys.stderr)
-        return EXIT_NUMERICAL
-    except BrokenPipeError:  # the reader of our output left (swerve library | head): nothing of ours failed
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # so that the exit's flush stays quiet
-        return EXIT_OK
+    except Exception as error:  # noqa: BLE001 - sorted into exit statuses below; a traceback only with SWERVE_DEBUG
+        return _exit_status(error)
     except KeyboardInterrupt as error:
         name = str(error) if str(error) in ("SIGINT", "SIGTERM") else "SIGINT"
         print(f"swerve: interrupted by {name}; nothing was written", file=sys.stderr)
         return 128 + int(getattr(signal, name))
-    except Exception as error:  # noqa: BLE001 - the last line of defence: one line, exit 1
-        if os.environ.get("SWERVE_DEBUG"):
-            traceback.print_exc()
-        print(
-            f"swerve: error: internal: {type(error).__name__}: {error} (SWERVE_DEBUG=1 shows the traceback)",
-            file=sys.stderr,
-        )
-        return EXIT_INTERNAL
 
+
+def _exit_status(error: Exception) -> int:
+    """Print one line for `error` and return its exit status (module docstring)."""
+    # the synthesis module is imported only by the commands that design: an error of a command that did not
+    # import it cannot be one of its
+    synthesis = sys.modules.get("swerve.control.synthesis")
+    if isinstance(error, UsageError):
+        print(f"{error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if synthesis is not None and isinstance(error, synthesis.SynthesisInfeasible):
+        print(f"swerve: error: synthesis failed: {error}", file=sys.stderr)
+        return EXIT_NUMERICAL
+    if isinstance(error, ValueError):
+        print(f"swerve: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if isinstance(error, RuntimeError):
+        print(f"swerve: error: numerical failure: {error}", file=sys.stderr)
+        return EXIT_NUMERICAL
+    if isinstance(error, BrokenPipeError):  # the reader of our output left (swerve library | head): nothing failed
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # so that the exit's flush stays quiet
+        return EXIT_OK
+    if os.environ.get("SWERVE_DEBUG"):
+        traceback.print_exception(error)
+    print(f"swerve: error: internal: {type(error).__name__}: {error} (SWERVE_DEBUG=1 shows the traceback)", file=sys.stderr)
+    return EXIT_INTERNAL

@@ -10,6 +10,12 @@ from swerve.cli.control_commands import controller_choices, controller_failed
 from swerve.cli.library_commands import number_list, whole_list
 
 
+#: The commands of this module and their one-line help, listed by `swerve --help` without building them.
+COMMANDS = {
+    "compare": "the controller shoot-out: a table (Markdown, JSON) and figures",
+}
+
+
 def name_list(choices, what):
     """An argument type: names separated by commas, each one of `choices()`."""
 
@@ -62,7 +68,7 @@ def add_commands(commands) -> None:
     from swerve.scenarios.suite.compare import COMPARED, CompareOptions
 
     default = CompareOptions()
-    compare = commands.add_parser("compare", help="the controller shoot-out: a table (Markdown, JSON) and figures")
+    compare = commands.add_parser("compare", help=COMMANDS["compare"])
     compare.add_argument("--controllers", type=controller_list, default=COMPARED, metavar="NAME,...",
                          help=f"controllers to compare, each {controller_choices()} ({','.join(COMPARED)})")  # fmt: skip
     compare.add_argument("--roa-grid", type=bounded_int(2, 33), default=default.roa_grid,

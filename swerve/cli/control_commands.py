@@ -24,15 +24,22 @@ from swerve.cli.common import (
     write_json,
 )
 
+#: The commands of this module and their one-line help, listed by `swerve --help` without building them.
+COMMANDS = {
+    "maneuver": "the paper's maneuver in closed loop on the vehicle model alone; summary and plots",
+    "synth": "synthesize the LPV gain and print the verification report",
+    "roa": "empirical region of attraction on a grid of (dv0, du0)",
+    "figures": "the paper's result figures as PNG",
+}
+
+
 GRID_POINTS = bounded_int(2, 201)  # 201^2 runs take about five minutes and little memory
 GRID_RANGE = bounded(0.0, 10.0, low_inclusive=False, unit=" m/s")
 INITIAL_ERROR = bounded(-10.0, 10.0, unit=" m/s")
 
 
 def add_commands(commands) -> None:
-    maneuver = commands.add_parser(
-        "maneuver", help="the paper's maneuver in closed loop on the vehicle model alone; summary and plots"
-    )
+    maneuver = commands.add_parser("maneuver", help=COMMANDS["maneuver"])
     add_maneuver_options(maneuver)
     maneuver.add_argument("--dv0", type=INITIAL_ERROR, default=0.3, help="initial longitudinal speed error [m/s] (0.3)")
     maneuver.add_argument("--du0", type=INITIAL_ERROR, default=0.3, help="initial lateral speed error [m/s] (0.3)")
@@ -41,13 +48,13 @@ def add_commands(commands) -> None:
     add_plant_options(maneuver)
     maneuver.set_defaults(handler=run_maneuver)
 
-    synth = commands.add_parser("synth", help="synthesize the LPV gain and print the verification report")
+    synth = commands.add_parser("synth", help=COMMANDS["synth"])
     add_maneuver_options(synth)
     synth.add_argument("--json", type=output_file, help="write the report as JSON")
     synth.add_argument("--export", type=output_file, help="write K, vertices and A~(t), B~(t) to an .npz")
     synth.set_defaults(handler=run_synth)
 
-    roa = commands.add_parser("roa", help="empirical region of attraction on a grid of (dv0, du0)")
+    roa = commands.add_parser("roa", help=COMMANDS["roa"])
     add_maneuver_options(roa)
     roa.add_argument("--grid", type=GRID_POINTS, default=33, help="points per axis, 2 to 201 (33)")
     roa.add_argument("--range", type=GRID_RANGE, default=4.0, help="grid spans [-M, M] m/s, M in (0, 10] (4)")
@@ -58,7 +65,7 @@ def add_commands(commands) -> None:
     add_plant_options(roa)
     roa.set_defaults(handler=run_roa)
 
-    figures = commands.add_parser("figures", help="the paper's result figures as PNG")
+    figures = commands.add_parser("figures", help=COMMANDS["figures"])
     add_maneuver_options(figures)
     add_out_options(figures, "the figures")
     figures.add_argument("--grid", type=GRID_POINTS, default=21, help="RoA grid points per axis, 2 to 201 (21)")

@@ -8,6 +8,13 @@ import sys
 
 from swerve.cli.common import EXIT_OK, bounded, bounded_int, output_file
 
+#: The commands of this module and their one-line help, listed by `swerve --help` without building them.
+COMMANDS = {
+    "precompute": "build a maneuver library: lane-change references and verified gains over a grid",
+    "library": "what a maneuver library holds and whether it is current",
+}
+
+
 WORKERS = bounded_int(1, 64)
 
 
@@ -50,9 +57,7 @@ def add_commands(commands) -> None:
 
     default = LibraryGrid()
     show = lambda values: ",".join(f"{v:g}" for v in values)  # noqa: E731
-    build = commands.add_parser(
-        "precompute", help="build a maneuver library: lane-change references and verified gains over a grid"
-    )
+    build = commands.add_parser("precompute", help=COMMANDS["precompute"])
     build.add_argument("--out", type=output_file, default="maneuver-library.npz",
                        help="the library file to write (maneuver-library.npz)")  # fmt: skip
     build.add_argument("--force", action="store_true", help="replace --out if it exists")
@@ -74,7 +79,7 @@ def add_commands(commands) -> None:
     build.add_argument("--workers", type=WORKERS, default=min(2, os.cpu_count() or 1), help="processes (2)")
     build.set_defaults(handler=run_precompute)
 
-    describe = commands.add_parser("library", help="what a maneuver library holds and whether it is current")
+    describe = commands.add_parser("library", help=COMMANDS["library"])
     describe.add_argument("path", nargs="?", help="a library file (the one shipped with swerve)")
     describe.set_defaults(handler=run_describe)
 

@@ -8,6 +8,12 @@ from pathlib import Path
 from swerve.cli.common import EXIT_OK, UsageError
 
 
+#: The commands of this module and their one-line help, listed by `swerve --help` without building them.
+COMMANDS = {
+    "report": "a campaign's static HTML report (DIR/report/index.html)",
+}
+
+
 def axis_pair(text):
     """An argument type: two axis keys separated by a comma (checked against the campaign later)."""
     keys = tuple(key.strip() for key in text.split(",") if key.strip())
@@ -18,7 +24,7 @@ def axis_pair(text):
 
 def add_commands(commands) -> None:
     """Add `swerve report` to the sub-parsers `commands`."""
-    report = commands.add_parser("report", help="a campaign's static HTML report (DIR/report/index.html)")
+    report = commands.add_parser("report", help=COMMANDS["report"])
     report.add_argument("folder", type=Path, metavar="DIR", help="the campaign folder holding results.sqlite")
     report.add_argument("--axes", type=axis_pair, metavar="KEY,KEY",
                         help="the heat map's two axes, x then y (the campaign's first two)")  # fmt: skip

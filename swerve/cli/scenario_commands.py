@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from swerve.scenarios.engines import ENGINES
 
 import sys
 
@@ -10,8 +9,17 @@ from swerve.cli.common import EXIT_OK, OutputFolder, StopRequest, add_out_option
 from swerve.cli.control_commands import controller_choices, controller_name
 
 
+#: The commands of this module and their one-line help, listed by `swerve --help` without building them.
+COMMANDS = {
+    "run": "run a traffic scenario; writes summary.json, episode.npz, episode.mp4",
+    "list": "the scenario library, one line each",
+}
+
+
 def add_commands(commands) -> None:
-    run = commands.add_parser("run", help="run a traffic scenario; writes summary.json, episode.npz, episode.mp4")
+    from swerve.scenarios.engines import ENGINES
+
+    run = commands.add_parser("run", help=COMMANDS["run"])
     run.add_argument("scenario", nargs="?", default="highway-obstacle", help="library name or TOML path (highway-obstacle)")
     run.add_argument("--backend", choices=ENGINES.names(), default="highway-env", help="traffic engine (highway-env)")
     run.add_argument("--seed", type=seed, help="traffic seed (the spec's traffic.seed)")
@@ -23,7 +31,7 @@ def add_commands(commands) -> None:
     run.add_argument("--library", help="maneuver library file to take the laws from (the shipped one)")
     run.set_defaults(handler=run_scenario)
 
-    listing = commands.add_parser("list", help="the scenario library, one line each")
+    listing = commands.add_parser("list", help=COMMANDS["list"])
     listing.set_defaults(handler=list_scenarios)
 
 

@@ -8,6 +8,12 @@ import sys
 from swerve.cli.common import EXIT_OK, UsageError, bounded_int, output_file, output_folder
 
 
+#: The commands of this module and their one-line help, listed by `swerve --help` without building them.
+COMMANDS = {
+    "sweep": "run a campaign on Dask workers; results in OUT/results.sqlite (resumable)",
+}
+
+
 def scheduler_address(text):
     """An argument type: a Dask scheduler address, tcp://host:port (or another scheme://host:port)."""
     scheme, sep, rest = text.partition("://")
@@ -20,7 +26,7 @@ def scheduler_address(text):
 def add_commands(commands) -> None:
     from swerve.scenarios.suite.sweep import DEFAULT_WORKERS, VIDEO_CHOICES
 
-    sweep = commands.add_parser("sweep", help="run a campaign on Dask workers; results in OUT/results.sqlite (resumable)")
+    sweep = commands.add_parser("sweep", help=COMMANDS["sweep"])
     sweep.add_argument("campaign", help="shipped campaign name or TOML path")
     sweep.add_argument("--out", type=output_folder, required=True,
                        help="the sweep's folder: results.sqlite and episodes/; rerun the command on it to resume")  # fmt: skip

@@ -15,6 +15,12 @@ import sys
 from swerve.cli.common import EXIT_OK, StopRequest, UsageError, bounded_int, output_file, output_folder, target_folder
 
 #: Exit status when a run failed or could not run.
+#: The commands of this module and their one-line help, listed by `swerve --help` without building them.
+COMMANDS = {
+    "test": "run scenarios as tests: PASS/FAIL per run, JUnit XML; exit 0 when all pass, 1 when any fails",
+}
+
+
 EXIT_FAILED = 1
 _SHOWN_REPLAYS = 20
 
@@ -55,9 +61,7 @@ def add_commands(commands) -> None:
     """Add `swerve test` to the sub-parsers `commands`."""
     from swerve.scenarios.suite.sweep import DEFAULT_WORKERS, VIDEO_CHOICES
 
-    test = commands.add_parser(
-        "test", help="run scenarios as tests: PASS/FAIL per run, JUnit XML; exit 0 when all pass, 1 when any fails"
-    )
+    test = commands.add_parser("test", help=COMMANDS["test"])
     test.add_argument("scenarios", nargs="*", metavar="SCENARIO", help="library names or TOML paths (highway-obstacle)")
     test.add_argument("--campaign", metavar="NAME|PATH",
                       help="run a campaign's episodes instead (shipped name or TOML path); --controller overrides its controllers")  # fmt: skip
