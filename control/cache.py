@@ -19,7 +19,6 @@ import hashlib
 import json
 import logging
 import os
-import tempfile
 import time
 from collections.abc import Mapping
 from pathlib import Path
@@ -31,6 +30,7 @@ try:
 except ImportError:  # not POSIX: a live writer is told from an orphan by age alone
     fcntl = None
 
+from swerve.common.atomic import open_written_whole
 from swerve.common.digest import kernel_digest
 
 #: Bump to invalidate every entry by hand; the code itself is also hashed into each key.
@@ -202,20 +202,8 @@ def store(key: str, arrays: dict[str, np.ndarray]) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     remove_orphans(folder)
     path = folder / f"{key}.npz"
-    handle, temporary = tempfile.mkstemp(dir=folder, suffix=_TEMPORARY_SUFFIX)
-    try:
-        with os.fdopen(handle, "wb") as stream:
-            if fcntl is not None:
-                fcntl.flock(stream.fileno(), fcntl.LOCK_EX)
-            np.savez(stream, **arrays)
-            stream.flush()
-            if fcntl is not None:
-                os.replace(temporary, path)  # renamed while still locked: the lock goes with the closing
-        if fcntl is None:
-            os.replace(temporary, path)  # (an open file cannot be renamed on every platform)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
+    with open_written_whole(path, lock=True, suffix=_TEMPORARY_SUFFIX) as stream:
+        np.savez(stream, **arrays)
     return path
 
 

@@ -58,6 +58,7 @@ from pathlib import Path
 
 import numpy as np
 
+from swerve.common.atomic import open_written_whole
 from swerve.vehicle import VehicleParams, derivatives, free_rolling_state, lft_terms, simulate
 
 from .actuators import ActuatorLimits
@@ -478,8 +479,7 @@ class ManeuverLibrary:
         cruise = [{**row, "gain": None} for row in self.cruise]
         document = {**self.meta, "entries": rows, "cruise": cruise}
         path = Path(path)
-        temporary = path.with_name(f".{path.name}.partial")
-        with open(temporary, "wb") as handle:
+        with open_written_whole(path) as handle:
             np.savez_compressed(
                 handle,
                 meta_json=np.array(json.dumps(document, allow_nan=True)),
@@ -487,7 +487,6 @@ class ManeuverLibrary:
                 cruise_gains=np.array([row["gain"] for row in self.cruise]).reshape(-1, 3, 8),
                 probe=self.probe,
             )
-        temporary.replace(path)
 
     @classmethod
     def load(cls, path: Path | None = None) -> "ManeuverLibrary":

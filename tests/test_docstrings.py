@@ -52,6 +52,7 @@ MODULES = (
     "swerve.scenarios.world.tracks",
     "swerve.scenarios.drive.track_drive",
     "swerve.common.digest",
+    "swerve.common.atomic",
     "swerve.scenarios.suite.campaign",
     "swerve.scenarios.world.feasibility",
     "swerve.scenarios.suite.results",

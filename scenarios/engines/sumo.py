@@ -33,14 +33,13 @@ from __future__ import annotations
 
 import hashlib
 import math
-import os
 import subprocess
-import tempfile
 from pathlib import Path
 
 import numpy as np
 from traci import constants as tc  # the TraCI protocol's numbers, which libsumo shares
 
+from swerve.common.atomic import open_written_whole, path_written_whole
 from swerve.control.cache import cache_dir
 from swerve.vehicle.state import PSI, V, X
 
@@ -66,15 +65,8 @@ class SumoError(EngineError):
 
 
 def _write_atomic(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    try:
-        with os.fdopen(handle, "w") as stream:
-            stream.write(text)
-        os.replace(temporary, path)
-    except BaseException:  # a failed or interrupted write leaves no temporary behind
-        Path(temporary).unlink(missing_ok=True)
-        raise
+    with open_written_whole(path, "w") as stream:
+        stream.write(text)
 
 
 def build_network(spec: ScenarioSpec) -> Path:
@@ -98,16 +90,15 @@ def build_network(spec: ScenarioSpec) -> Path:
         f'<edges>\n  <edge id="road" from="start" to="end" numLanes="{road.lanes}" width="{road.lane_width_m}" '
         f'speed="{EDGE_SPEED_MPS:g}" spreadType="center"/>\n</edges>\n',
     )
-    partial = folder / f"road-{key}.{os.getpid()}.net.xml"
-    command = [
-        sumolib.checkBinary("netconvert"),
-        "--node-files", str(nodes), "--edge-files", str(edges),
-        "--no-turnarounds", "true", "--output-file", str(partial), "--no-warnings", "true",
-    ]  # fmt: skip
-    done = subprocess.run(command, capture_output=True, text=True)
-    if done.returncode != 0:
-        raise SumoError(f"netconvert failed: {done.stderr.strip().splitlines()[-1] if done.stderr else done.returncode}")
-    os.replace(partial, network)
+    with path_written_whole(network, suffix=".net.xml") as partial:
+        command = [
+            sumolib.checkBinary("netconvert"),
+            "--node-files", str(nodes), "--edge-files", str(edges),
+            "--no-turnarounds", "true", "--output-file", str(partial), "--no-warnings", "true",
+        ]  # fmt: skip
+        done = subprocess.run(command, capture_output=True, text=True)
+        if done.returncode != 0:
+            raise SumoError(f"netconvert failed: {done.stderr.strip().splitlines()[-1] if done.stderr else done.returncode}")
     return network
 
 

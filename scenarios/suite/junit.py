@@ -41,12 +41,12 @@ all (`write_junit`).
 
 from __future__ import annotations
 
-import os
 import re
 import socket
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+from swerve.common.atomic import open_written_whole
 from swerve.common import provenance
 
 from swerve.control.controllers.contained import controller_identity
@@ -177,19 +177,11 @@ def junit_document(outcome: Outcome) -> ET.Element:
 
 
 def write_junit(path: Path, outcome: Outcome) -> Path:
-    """Write the JUnit XML of `outcome` to `path`, whole or not at all (a sibling temporary file renamed into place)."""
+    """Write the JUnit XML of `outcome` to `path`, whole or not at all (`swerve.common.atomic.open_written_whole`)."""
     path = Path(path)
     root = junit_document(outcome)
     ET.indent(root)
     data = ET.tostring(root, encoding="utf-8", xml_declaration=True)
-    work = path.parent / f".{path.name}.partial-{os.getpid()}"
-    try:
-        with open(work, "wb") as handle:
-            handle.write(data + b"\n")
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(work, path)
-    except BaseException:
-        work.unlink(missing_ok=True)
-        raise
+    with open_written_whole(path, fsync=True) as handle:
+        handle.write(data + b"\n")
     return path

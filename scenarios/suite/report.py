@@ -26,6 +26,8 @@ from urllib.parse import quote
 
 import numpy as np
 
+from swerve.common.atomic import open_written_whole
+
 DATABASE = "results.sqlite"
 REPORT_FOLDER = "report"
 WORST_CASES = 20
@@ -415,9 +417,8 @@ def write_report(folder, axes=None) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     page = _page(folder, campaign, axes, out)
     target = out / "index.html"
-    partial = out / "index.html.partial"
-    partial.write_text(page, encoding="utf-8")
-    partial.replace(target)
+    with open_written_whole(target, "w") as stream:
+        stream.write(page)
     return target
 
 

@@ -32,13 +32,12 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
-import os
 import shlex
-import shutil
 import sys
 import time
 from pathlib import Path
 
+from swerve.common.atomic import FolderWrittenWhole
 from swerve.common import jsonio, provenance
 
 from swerve.scenarios.suite import results
@@ -99,18 +98,9 @@ def _run(spec, episode: EpisodeSpec, out_dir: Path | None, video: bool):
 
 
 def _run_into(spec, episode: EpisodeSpec, folder: Path, video: bool):
-    """Run with outputs into `folder`, written whole: a sibling work folder renamed into place at the end."""
-    work = folder.parent / f".{folder.name}.partial-{os.getpid()}"
-    shutil.rmtree(work, ignore_errors=True)
-    work.mkdir(parents=True)
-    try:
-        result = _run(spec, episode, work, video)
-    except BaseException:
-        shutil.rmtree(work, ignore_errors=True)
-        raise
-    shutil.rmtree(folder, ignore_errors=True)
-    os.replace(work, folder)
-    return result
+    """Run with outputs into `folder`, written whole (`swerve.common.atomic.FolderWrittenWhole`)."""
+    with FolderWrittenWhole(folder) as work:
+        return _run(spec, episode, work, video)
 
 
 class SoftwareMismatch(RuntimeError):

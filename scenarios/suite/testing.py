@@ -44,13 +44,12 @@ from __future__ import annotations
 import dataclasses
 import datetime
 import math
-import os
-import shutil
 import sys
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
+from swerve.common.atomic import FolderWrittenWhole
 from swerve.common import provenance
 from swerve.control.controllers import CONTROLLERS
 
@@ -540,23 +539,13 @@ def table(cases: Sequence[Case]) -> str:
 def run_case(episode: EpisodeSpec, folder: Path, video: bool = False) -> dict:
     """Run `episode` with its outputs (summary.json, episode.npz, summary.png, episode.mp4 if `video`) in `folder`; its summary.
 
-    Written whole: into a hidden sibling folder renamed into place at the end
-    (an old `folder` is replaced only then).
+    Written whole (`swerve.common.atomic.FolderWrittenWhole`: an old `folder` is replaced only at the end).
     """
     from swerve.common import jsonio
 
     from swerve.scenarios.episode.runner import run_episode
 
-    folder = Path(folder)
-    work = folder.parent / f".{folder.name}.partial-{os.getpid()}"
-    shutil.rmtree(work, ignore_errors=True)
-    work.mkdir(parents=True)
-    try:
+    with FolderWrittenWhole(folder) as work:
         result = run_episode(episode.spec(), episode.engine, seed=episode.seed, out_dir=work, video=video,
                              overrides=episode.overrides)  # fmt: skip
-    except BaseException:
-        shutil.rmtree(work, ignore_errors=True)
-        raise
-    shutil.rmtree(folder, ignore_errors=True)
-    os.replace(work, folder)
     return jsonio.json_ready(result.summary)

@@ -5,10 +5,11 @@ from __future__ import annotations
 import argparse
 import os
 import re
-import shutil
 import signal
 import time
 from pathlib import Path
+
+from swerve.common.atomic import FolderWrittenWhole
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_NUMERICAL = 0, 1, 2, 3
 
@@ -168,38 +169,9 @@ def target_folder(given: Path | None, stem: str, force: bool) -> Path:
     return folder
 
 
-class OutputFolder:
-    """Outputs written into a hidden sibling folder and renamed into place only when complete.
-
-    `with OutputFolder(target) as work:` writes into `work`; on a normal exit
-    `work` replaces `target` (an old `target`, allowed by --force, is removed
-    only then, so a failed or killed run leaves the old results whole); on an
-    exception `work` is removed. A process killed outright leaves only
-    `.NAME.partial-PID`, which never looks like a result. `written` lists the
-    final files.
-    """
-
-    def __init__(self, target: Path):
-        self.target = Path(target)
-        self.work = self.target.parent / f".{self.target.name}.partial-{os.getpid()}"
-        self.written: list[Path] = []
-
-    def __enter__(self) -> Path:
-        self.target.parent.mkdir(parents=True, exist_ok=True)
-        shutil.rmtree(self.work, ignore_errors=True)
-        self.work.mkdir()
-        return self.work
-
-    def __exit__(self, kind, error, trace) -> None:
-        if kind is not None:
-            shutil.rmtree(self.work, ignore_errors=True)
-            return
-        old = self.target.parent / f".{self.target.name}.old-{os.getpid()}"
-        if self.target.exists():
-            os.replace(self.target, old)
-        os.replace(self.work, self.target)
-        shutil.rmtree(old, ignore_errors=True)
-        self.written = sorted(self.target.iterdir())
+class OutputFolder(FolderWrittenWhole):
+    """A command's --out folder, written whole (`swerve.common.atomic.FolderWrittenWhole`): a failed or killed run
+    leaves the old results whole, and `written` lists the final files."""
 
 
 def write_json(path: Path, data) -> None:

@@ -227,11 +227,10 @@ def test_tires_only_dissipate_energy(speed, lateral, yaw_rate, wheel_slip_f, whe
 
 def test_compiled_kernels_are_cached_per_source_version(tmp_path):
     import shutil
-    from pathlib import Path
 
     import numba
 
-    import swerve.vehicle
+    import swerve.vehicle.jit  # noqa: F401 - sets numba's cache folder, checked below
     from swerve.common.digest import KERNEL_PACKAGES, folder_digest, package_folder, source_digest
 
     copies = {package: tmp_path / package.rpartition(".")[2] for package in KERNEL_PACKAGES}
