@@ -13,6 +13,9 @@ theme:
   navigation_depth: 3
   collapse_navigation: false
 
+extra_css:
+  - assets/extra.css
+
 # The reference pages' tables are generated from the code at build time (docs/hooks/reference_pages.py).
 hooks:
   - docs/hooks/reference_pages.py
