@@ -12,7 +12,7 @@ TEST_CACHE = ROOT / ".test-cache"
 PROBE = """
 import json, os, tempfile
 import numba
-import swerve.vehicle
+from swerve.vehicle import derivatives  # the model: importing it sets numba's cache folder (vehicle/jit.py)
 from swerve.control.cache import cache_dir
 print(json.dumps({
     "numba": numba.config.CACHE_DIR, "swerve": str(cache_dir()), "tmp": tempfile.gettempdir(),

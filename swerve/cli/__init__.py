@@ -40,7 +40,8 @@ class _Version(argparse.Action):
         from swerve import __version__
         from swerve.common.provenance import software_identity
 
-        parser.exit(message=f"swerve {__version__} (source {software_identity()['source_sha256']})\n")
+        print(f"swerve {__version__} (source {software_identity()['source_sha256']})")
+        parser.exit()
 
 
 def build_parser(command: str | None = None) -> Parser:
