@@ -197,7 +197,7 @@ class SwerveRunner:
         criterion = testing.failed_criterion(summary)
         result = SwerveResult(
             scenario=testing.suite_name(episode.scenario), engine=episode.engine, seed=episode.seed,
-            controller=episode.controller, passed=passed, verdict=summary.get("verdict", ""),
+            controller=episode.controller.name, passed=passed, verdict=summary.get("verdict", ""),
             failed_criterion=criterion, criteria=list(summary.get("criteria") or []),
             controller_error=summary.get("controller_error"), summary=summary,
             summary_path=folder / "summary.json", record_path=folder / "episode.npz",

@@ -94,6 +94,75 @@ def example_plugin(tmp_path_factory):
         CONTROLLERS.refresh()
 
 
+COUNTED_MODULE = """\"\"\"A controller whose resolutions are counted (conftest `counted_controller`).
+
+Every import of this module and every look-up of `Counted` by name (what
+resolving "counted_controller:Counted" does: `getattr(module, "Counted")`,
+served by the module's __getattr__) appends a line to LOG; pickling the class
+goes by its own name, `_Counted`, and counts nothing.
+\"\"\"
+
+import os
+
+from swerve.control.controllers.open_loop import OpenLoopController
+
+LOG = {log!r}
+
+
+def _note(what):
+    with open(LOG, "a") as handle:
+        handle.write(f"{{what}} {{os.getpid()}}\\n")
+
+
+class _Counted(OpenLoopController):
+    name = "counted"
+    avoids = False  # an episode designs nothing: cheap to run
+
+
+def __getattr__(name):
+    if name == "Counted":
+        _note("lookup")
+        return _Counted
+    raise AttributeError(name)
+
+
+_note("import")
+"""
+
+
+class CountedController:
+    """The `counted_controller` fixture's value: the "module:Class" path and what its log counted so far."""
+
+    module = "counted_controller"
+    path = "counted_controller:Counted"
+
+    def __init__(self, folder: Path):
+        self.folder = folder
+        self.log = folder / "counted.log"
+
+    def count(self, what: str) -> int:
+        """How many "import" or "lookup" lines the log holds."""
+        if not self.log.is_file():
+            return 0
+        return sum(1 for line in self.log.read_text().splitlines() if line.split()[0] == what)
+
+    def reset(self) -> None:
+        self.log.unlink(missing_ok=True)
+
+
+@pytest.fixture
+def counted_controller(tmp_path, monkeypatch):
+    """A module:Class controller on sys.path whose imports and look-ups by name are counted (`COUNTED_MODULE`)."""
+    folder = tmp_path / "counted"
+    folder.mkdir()
+    counted = CountedController(folder)
+    (folder / f"{counted.module}.py").write_text(COUNTED_MODULE.format(log=str(counted.log)))
+    monkeypatch.syspath_prepend(str(folder))
+    monkeypatch.delitem(sys.modules, counted.module, raising=False)
+    yield counted
+    sys.modules.pop(counted.module, None)
+
+
 _SESSION_CACHE = pytest.StashKey[str]()
 
 

@@ -218,6 +218,6 @@ def test_seams_are_registries_whose_names_reach_spec_and_cli():
     assert controller_rule["registry"] is CONTROLLERS
     assert set(ActorSpec.__dataclass_fields__["kind"].metadata["rule"]["choices"]) == {*ACTORS.names(), "none"}
     run = build_parser().parse_args(["run", "--controller", CONTROLLERS.names()[-1], "--backend", ENGINES.names()[-1]])
-    assert run.controller == CONTROLLERS.names()[-1]
+    assert run.controller.name == CONTROLLERS.names()[-1] and run.controller.cls is CONTROLLERS.get(CONTROLLERS.names()[-1])
     with pytest.raises(ValueError, match=r"unknown controller 'lqr-not-yet' \(available: lpv.*, or a module:Class path\)"):
         CONTROLLERS.get("lqr-not-yet")

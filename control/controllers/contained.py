@@ -1,7 +1,8 @@
 """Containment of a controller's code: its failures become one exception type, its calls are timed.
 
-An episode (and `swerve roa`, `swerve maneuver`) runs its controller through
-`ContainedController`, a proxy around the controller the registry creates.
+An episode (and `swerve roa`, `swerve maneuver`, `swerve compare`) runs its
+controller through `ContainedController`, a proxy around an instance of the
+resolved controller's class (`contain`, given a `ControllerRef`).
 Everything user code can do wrong at the seam becomes a `ControllerFault`
 carrying the controller's name, the phase ("design" or "command"), the time,
 a one-line message and the formatted traceback of the user's code:
@@ -41,7 +42,7 @@ from swerve.vehicle.state import N_INPUTS, N_STATES
 from ..laws import Law
 from ..reference import Reference
 from ..synthesis import SynthesisInfeasible
-from . import CONTROLLERS
+from . import ControllerRef
 from .base import Controller
 
 PHASES = ("design", "command")
@@ -330,13 +331,14 @@ class ContainedController(Controller):
         }
 
 
-def contain(name: str, period_s: float | None = None, timed: bool = True) -> ContainedController:
-    """The controller `name` (registry name or "module:Class") created and contained.
+def contain(controller: ControllerRef, period_s: float | None = None, timed: bool = True) -> ContainedController:
+    """The resolved `controller` created and contained.
 
     Parameters
     ----------
-    name : str
-        What `controller.kind` or `--controller` took.
+    controller : ControllerRef
+        What `resolve_controller` made of `controller.kind` or `--controller`;
+        its class is created here, its name goes into the faults.
     period_s : float, optional
         The control period [s] (the budget by default).
     timed : bool
@@ -344,86 +346,16 @@ def contain(name: str, period_s: float | None = None, timed: bool = True) -> Con
 
     Raises
     ------
-    ValueError
-        `name` does not resolve to a controller class (one line, `CONTROLLERS.get`).
+    TypeError
+        `controller` is not a `ControllerRef` (a name is resolved where it
+        enters, `resolve_controller`, not here).
     ControllerFault
         Creating it raised (phase "design").
     """
-    cls = CONTROLLERS.get(name)
+    if not isinstance(controller, ControllerRef):
+        raise TypeError(f"contain takes a ControllerRef (resolve_controller), got {type(controller).__name__} {controller!r}")
     try:
-        inner = cls()
+        inner = controller.cls()
     except Exception as error:  # noqa: BLE001 - user code
-        raise ControllerFault.from_exception(name, "design", error) from None
-    return ContainedController(inner, name, period_s, timed)
-
-
-def controller_identity(name: str) -> dict:
-    """How `name` was selected and what it is, JSON-ready (the episode summary's `controller_identity`).
-
-    Parameters
-    ----------
-    name : str
-        The name given (`controller.kind`).
-
-    Returns
-    -------
-    dict
-        "name" (as given), "selected" ("built-in", "entry point" or "path"),
-        "path" (the "module:Class" it resolves to), "distribution" ({"name",
-        "version"} of the installed package declaring the entry point, else
-        None), "source_file" and "source_sha256" (the SHA-256 of the class's
-        source file, `inspect.getsourcefile`; None when it has none) and
-        "package_sha256" (`controller_package_sha256`).
-    """
-    import hashlib
-
-    origin = CONTROLLERS.origin(name)
-    cls = CONTROLLERS.get(name)
-    try:
-        source = inspect.getsourcefile(cls)
-    except TypeError:
-        source = None
-    digest = None
-    if source is not None:
-        try:
-            with open(source, "rb") as handle:
-                digest = hashlib.sha256(handle.read()).hexdigest()
-        except OSError:
-            source = None
-    return {"name": name, **origin, "source_file": source, "source_sha256": digest,
-            "package_sha256": controller_package_sha256(name)}  # fmt: skip
-
-
-_MAX_SOURCE_FILES = 5000
-
-
-def controller_package_sha256(name: str) -> str | None:
-    """SHA-256 of the source of the package that defines controller `name`; None for one of swerve's own.
-
-    swerve's software identity covers swerve's source only; this covers a
-    plug-in's. The package is the top-level package of the class's module:
-    every .py file under its folders (the first 5000, sorted), each with its
-    relative path, or the module's file alone when it is a plain module. A
-    class without a source file hashes its "module:Class" only.
-    """
-    import hashlib
-    import sys
-    from pathlib import Path
-
-    cls = CONTROLLERS.get(name)
-    if cls.__module__.split(".")[0] == "swerve":
-        return None
-    top = sys.modules.get(cls.__module__.split(".")[0])
-    folders = [Path(folder) for folder in (getattr(top, "__path__", None) or [])]
-    files = [(folder, p) for folder in folders for p in sorted(folder.rglob("*.py")) if "__pycache__" not in p.parts]
-    if not folders and getattr(top, "__file__", None):
-        files = [(Path(top.__file__).parent, Path(top.__file__))]
-    digest = hashlib.sha256(f"{cls.__module__}:{cls.__qualname__}\n".encode())
-    for folder, path in files[:_MAX_SOURCE_FILES]:
-        try:
-            data = path.read_bytes()
-        except OSError:
-            continue
-        digest.update(f"{path.relative_to(folder).as_posix()}\n".encode())
-        digest.update(hashlib.sha256(data).digest())
-    return digest.hexdigest()
+        raise ControllerFault.from_exception(controller.name, "design", error) from None
+    return ContainedController(inner, controller.name, period_s, timed)

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from swerve.control.controllers.contained import ContainedController, ControllerFault, contain, controller_identity
+from swerve.control.controllers.contained import ContainedController, ControllerFault, contain
 from swerve.control.controllers.open_loop import NoAvoidance
 from swerve.control.tracking import Status
 from swerve.common.provenance import software_identity
@@ -76,10 +76,11 @@ class Episode:
         self.params = VehicleParams(mu=spec.road.mu)
         self.events: list[dict] = []
         self.controller_error: dict | None = None
-        self.controller_identity = controller_identity(spec.controller.kind)
+        ref = spec.controller.ref  # resolved when the spec was read (a spec made in code: here)
+        self.controller_identity = ref.identity
         self.controller: ContainedController | None = None
         try:  # the controller's code runs inside the containment: a fault ends the episode before it starts
-            self.controller = contain(spec.controller.kind, period_s=1.0 / spec.rates.control_hz)
+            self.controller = contain(ref, period_s=1.0 / spec.rates.control_hz)
             self.planner = Planner(spec, self.params, self.controller, library)
             self.planner.prepare()
             self.ego = self.planner.new_ego()
@@ -249,9 +250,10 @@ class Episode:
         """What made this episode: software, resolved spec, overrides, controller, designs and the plans followed.
 
         `controller_identity` says how the controller was selected and what it
-        is (`contained.controller_identity`: the name given, "built-in", "entry
-        point" or "path", the "module:Class", the installed distribution and
-        version of an entry point, the SHA-256 of the class's source file).
+        is (`ControllerRef.identity` of `spec.controller.ref`: the name given,
+        "built-in", "entry point" or "path", the "module:Class", the installed
+        distribution and version of an entry point, the SHA-256 of the class's
+        source file and of a plug-in's package).
         """
         return {
             "software": software_identity(),

@@ -43,11 +43,15 @@ reproduce exactly.
 
 An episode's `identity` is the SHA-256 of the canonical JSON of the fully
 resolved spec (controller applied, `traffic.seed` set to the episode's seed,
-which the runner uses in its place), the seed, the engine, the controller and
+which the runner uses in its place), the seed, the engine, the controller's
+name (with, for a controller that is not built in, its path, distribution and
+package hash: `controller_code`) and
 `swerve.common.provenance.software_identity()` (version and source hash). Episodes
 that resolve to the same spec have the same identity however they were
 written; the identity changes whenever the software does, so a stored result
-is reused only by the code that computed it.
+is reused only by the code that computed it. Every controller is resolved once,
+when the campaign is read (`controllers`) or its scenario validated (its own
+`controller.kind`); its episodes carry that `ControllerRef`.
 """
 
 from __future__ import annotations
@@ -63,8 +67,7 @@ from pathlib import Path
 import numpy as np
 
 from swerve.common import provenance
-from swerve.control.controllers import CONTROLLERS
-from swerve.control.controllers.contained import controller_identity
+from swerve.control.controllers import ControllerRef, resolve_controller
 
 from swerve.scenarios.engines import ENGINES
 from swerve.scenarios.world.loader import library_names, load_scenario
@@ -116,7 +119,9 @@ class EpisodeSpec:
 
     `scenario` is a library name or an absolute TOML path, `overrides` the
     `--set` strings (TOML literals) of its axis values, `axis_values` the same
-    as key -> value, `identity` the hash described in the module docstring.
+    as key -> value, `controller` the resolved controller (its `name` is
+    what the store, the replay command and the tables show), `identity` the
+    hash described in the module docstring.
     """
 
     scenario: str
@@ -124,12 +129,12 @@ class EpisodeSpec:
     axis_values: dict
     seed: int
     engine: str
-    controller: str
+    controller: ControllerRef
     identity: str
 
     def spec(self) -> ScenarioSpec:
-        """The resolved spec to run (the controller applied; the seed is the runner's `seed` argument)."""
-        return load_scenario(self.scenario, [*self.overrides, f"controller.kind={_literal(self.controller)}"])
+        """The resolved spec to run (the controller applied, not resolved again; the seed is the runner's `seed` argument)."""
+        return load_scenario(self.scenario, list(self.overrides), controller=self.controller)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -137,14 +142,15 @@ class Campaign:
     """A validated campaign file; `episodes()` expands it (order in the module docstring).
 
     `seeds` or `controllers` empty means each scenario's own `traffic.seed` or
-    `controller.kind`. `axes` holds (key, values) pairs in file order.
+    `controller.kind`. `controllers` holds the resolved controllers
+    (`resolve_controller`), `axes` (key, values) pairs in file order.
     """
 
     name: str
     description: str
     scenarios: tuple[str, ...]
     engines: tuple[str, ...]
-    controllers: tuple[str, ...]
+    controllers: tuple[ControllerRef, ...]
     seeds: tuple[int, ...]
     axes: tuple[tuple[str, tuple], ...] = ()
     sample: Sample | None = None
@@ -165,7 +171,8 @@ class Campaign:
         sample_keys = [key for key, _, _ in self.sample.axes] if self.sample is not None else []
         points = self.sample.points() if self.sample is not None else [()]
         software = provenance.software_identity()
-        code = {name: controller_code(name) for name in self.controllers}  # a plug-in's source is hashed once
+        own: dict[str, ControllerRef] = {}  # each scenario's own controller.kind, as its validation resolved it
+        code: dict[ControllerRef, dict | None] = {}  # a plug-in's source is hashed once
         episodes = []
         for scenario in self.scenarios:
             for grid in itertools.product(*(values for _, values in self.axes)):
@@ -175,10 +182,12 @@ class Campaign:
                     base = _resolve(scenario, list(overrides), "axes", values)
                     for seed in self.seeds or (base.traffic.seed,):
                         for engine in self.engines:
-                            for controller in self.controllers or (base.controller.kind,):
+                            if not self.controllers and base.controller.kind not in own:
+                                own[base.controller.kind] = base.controller.ref
+                            for controller in self.controllers or (own[base.controller.kind],):
                                 spec = dataclasses.replace(
                                     base,
-                                    controller=dataclasses.replace(base.controller, kind=controller),
+                                    controller=base.controller.with_ref(controller),
                                     traffic=dataclasses.replace(base.traffic, seed=seed),
                                 )
                                 if controller not in code:
@@ -188,32 +197,53 @@ class Campaign:
         return episodes
 
 
-def controller_code(controller: str) -> dict | None:
+def controller_code(controller: ControllerRef) -> dict | None:
     """What identifies the code of a controller that is not built in: its path, distribution and package's SHA-256.
 
-    None for a built-in one, whose code the software identity covers. A
-    plug-in's is not covered by it: without this, a resumed sweep or test
-    would take the episodes of the plug-in's older version for done.
+    Parameters
+    ----------
+    controller : ControllerRef
+        The resolved controller.
+
+    Returns
+    -------
+    dict or None
+        {"path", "distribution", "package_sha256"} of its `identity`; None
+        for a built-in one, whose code the software identity covers. A
+        plug-in's is not covered by it: without this, a resumed sweep or test
+        would take the episodes of the plug-in's older version for done.
     """
-    if controller in CONTROLLERS.builtin_names():
+    if controller.builtin:
         return None
-    identity = controller_identity(controller)
+    identity = controller.identity
     return {key: identity[key] for key in ("path", "distribution", "package_sha256")}
 
 
-def episode_identity(spec: ScenarioSpec, seed: int, engine: str, controller: str, software: dict | None = None,
+def episode_identity(spec: ScenarioSpec, seed: int, engine: str, controller: ControllerRef, software: dict | None = None,
                      code: dict | None = None) -> str:  # fmt: skip
-    """SHA-256 hex digest of the canonical JSON of `spec`, `seed`, `engine`, `controller`, `software` and `code`.
+    """SHA-256 hex digest of the canonical JSON of `spec`, `seed`, `engine`, the controller's name, `software` and `code`.
 
-    `software` defaults to `swerve.common.provenance.software_identity()`; `code` is
-    `controller_code(controller)` (computed here when not given), present in
-    the document only for a controller that is not built in.
+    Parameters
+    ----------
+    spec : ScenarioSpec
+        The fully resolved spec (its data: `dataclasses.asdict`).
+    seed : int
+        The traffic seed.
+    engine : str
+        The engine's name.
+    controller : ControllerRef
+        The resolved controller; the document holds its name as given.
+    software : dict, optional
+        Default `swerve.common.provenance.software_identity()`.
+    code : dict, optional
+        `controller_code(controller)` (computed here when not given), present
+        in the document only for a controller that is not built in.
     """
     document = {
         "spec": dataclasses.asdict(spec),
         "seed": seed,
         "engine": engine,
-        "controller": controller,
+        "controller": controller.name,
         "software": provenance.software_identity() if software is None else software,
     }
     code = controller_code(controller) if code is None else code
@@ -295,12 +325,18 @@ def _choices(data: dict, key: str, registry, default) -> tuple[str, ...]:
     for value in values:
         if value not in registry:
             raise CampaignError(f"{key}: unknown {registry.kind} {value!r} (available: {registry.describe()})")
-        if registry is CONTROLLERS:  # a plug-in or a module:Class path is loaded now: a campaign is refused before it runs
-            try:
-                registry.get(value)
-            except ValueError as error:
-                raise CampaignError(f"{key}: {error}") from None
     return values
+
+
+def _controllers(data: dict) -> tuple[ControllerRef, ...]:
+    """The campaign's `controllers`, each resolved now: a campaign with one that does not load is refused before it runs."""
+    refs = []
+    for name in _string_list(data, "controllers", ()):
+        try:
+            refs.append(resolve_controller(name))
+        except ValueError as error:
+            raise CampaignError(f"controllers: {error}") from None
+    return tuple(refs)
 
 
 def _seeds(data: dict) -> tuple[int, ...]:
@@ -427,7 +463,7 @@ def campaign_from_dict(data: dict, path: Path | None = None) -> Campaign:
             raise CampaignError(f"{key} must be a string, got {value!r}")
     scenarios = _scenarios(data, path.parent if path is not None else None)
     engines = _choices(data, "engines", ENGINES, ("highway-env",))
-    controllers = _choices(data, "controllers", CONTROLLERS, ())
+    controllers = _controllers(data)
     seeds = _seeds(data)
     axes = _axes(data)
     sample = _sample(data, {key for key, _ in axes})

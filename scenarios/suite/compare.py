@@ -27,7 +27,7 @@ import time
 
 import numpy as np
 
-from swerve.control.controllers import CONTROLLERS
+from swerve.control.controllers import ControllerRef, resolve_controller
 from swerve.control.controllers.contained import contain
 from swerve.control.controllers.lpv import LpvController
 from swerve.control.design import PAPER_CASE_ERROR, design_on_reference
@@ -53,7 +53,12 @@ PLANTS = {  # name -> (the simulated car, the actuator delay [s]); every law is 
 
 @dataclasses.dataclass(frozen=True)
 class CompareOptions:
-    """What `compare` runs (README, "Which controller?"); the defaults are the published table's."""
+    """What `compare` runs (README, "Which controller?"); the defaults are the published table's.
+
+    `controllers` holds names or `ControllerRef`s (`--controllers` resolves
+    them while parsing); `compare` resolves each name once and passes the
+    objects on. The record in the result holds the names.
+    """
 
     controllers: tuple = COMPARED
     roa_grid: int = 9
@@ -161,20 +166,25 @@ def _percentiles(durations_s, name) -> dict:
 
 
 def _episode(task) -> dict:
-    """One scenario run of the comparison (in a worker process): its verdict and the few fields the table needs."""
+    """One scenario run of the comparison (in a worker process): its verdict and the few fields the table needs.
+
+    The task's controller is the `ControllerRef` resolved in the parent: it
+    pickles its class by reference, so the worker imports the class's module
+    and does not look the name up again.
+    """
     controller, scenario, overrides, engine, seed = task
     try:
-        summary = run_episode(load_scenario(scenario, [*overrides, f"controller.kind={controller}"]), engine,
+        summary = run_episode(load_scenario(scenario, list(overrides), controller=controller), engine,
                               seed=seed, video=False).summary  # fmt: skip
         return {"passed": bool(summary["passed"]), "verdict": summary["verdict"]}
     except Exception as error:  # noqa: BLE001 - one failed episode is an outcome of the table, not its end
         return {"passed": False, "verdict": f"error: {type(error).__name__}: {error}"}
 
 
-def _episode_tasks(options: CompareOptions) -> list[tuple]:
+def _episode_tasks(options: CompareOptions, controllers: tuple[ControllerRef, ...]) -> list[tuple]:
     scenarios = options.scenarios if options.scenarios is not None else library_names()
     tasks = []
-    for controller in options.controllers:
+    for controller in controllers:
         for speed in options.iso_speeds_kmh:
             tasks.append((controller, "iso3888-2", (f"ego.speed_kmh={speed}",), "highway-env", 0))
         for scenario in scenarios:
@@ -191,13 +201,15 @@ def compare(options: CompareOptions, progress=None) -> dict:
     """
     say = progress or (lambda what: None)
     started = time.perf_counter()
+    controllers = tuple(resolve_controller(c) for c in options.controllers)  # ValueError (one line) for a bad name
     reference, params = paper_reference(), VehicleParams()
-    results = {name: {} for name in options.controllers}
-    for name in options.controllers:  # timings first, alone on the machine
+    results = {ref.name: {} for ref in controllers}
+    for ref in controllers:  # timings first, alone on the machine
+        name = ref.name
         say(f"{name}: design, paper case and robustness")
         # contained: a user's controller that fails does so here, as one line (the processes of the region
         # of attraction below get the plain class, which has run by then)
-        controller = contain(name, period_s=1.0 / CONTROL_HZ, timed=False)
+        controller = contain(ref, period_s=1.0 / CONTROL_HZ, timed=False)
         results[name]["design_time_s"] = _fresh_design_time(controller, reference, params)
         results[name]["step_cost"] = _step_cost(controller, reference, params)
         cases = {}
@@ -209,29 +221,32 @@ def compare(options: CompareOptions, progress=None) -> dict:
                 results[name]["trace"] = {"t_s": run.t[:: INTEGRATION_HZ // CONTROL_HZ].tolist(),
                                           "lateral_error_m": run.errors[:: INTEGRATION_HZ // CONTROL_HZ, Y].tolist()}  # fmt: skip
         results[name]["paper_case"] = cases
-    for name in options.controllers:
+    for ref in controllers:
+        name = ref.name
         say(f"{name}: region of attraction, {options.roa_grid} x {options.roa_grid}")
-        roa = controller_region_of_attraction(CONTROLLERS.get(name)(), reference, params, params, options.roa_grid,
+        roa = controller_region_of_attraction(ref.cls(), reference, params, params, options.roa_grid,
                                               options.roa_range_mps, control_dt=1.0 / CONTROL_HZ,
                                               workers=options.workers)  # fmt: skip
         results[name]["roa"] = {**roa.summary(), "dv0": roa.dv0.tolist(), "du0": roa.du0.tolist(),
                                 "converged": roa.converged.tolist()}  # fmt: skip
-    tasks = _episode_tasks(options)
+    tasks = _episode_tasks(options, controllers)
     say(f"{len(tasks)} episodes (ISO 3888-2 speeds and the scenario library) on {options.workers} processes")
     with concurrent.futures.ProcessPoolExecutor(options.workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         outcomes = list(pool.map(_episode, tasks))
-    for name in options.controllers:
+    for name in results:
         results[name]["iso3888_2"] = {"speeds_kmh": list(options.iso_speeds_kmh), "passed": [], "verdicts": []}
         results[name]["library"] = {}
-    for (name, scenario, overrides, engine, seed), outcome in zip(tasks, outcomes):
+    for (ref, scenario, overrides, engine, seed), outcome in zip(tasks, outcomes):
+        name = ref.name
         if scenario == "iso3888-2" and overrides:
             results[name]["iso3888_2"]["passed"].append(outcome["passed"])
             results[name]["iso3888_2"]["verdicts"].append(outcome["verdict"])
         else:
             results[name]["library"].setdefault(engine, []).append({"scenario": scenario, "seed": seed, **outcome})
-    for name in options.controllers:
+    for name in results:
         iso = results[name]["iso3888_2"]
         passed = [speed for speed, ok in zip(iso["speeds_kmh"], iso["passed"]) if ok]
         iso["highest_passed_kmh"] = max(passed) if passed else None
-    return {"options": dataclasses.asdict(options), "control_hz": CONTROL_HZ, "integration_hz": INTEGRATION_HZ,
+    recorded = dataclasses.replace(options, controllers=tuple(ref.name for ref in controllers))  # names, as given
+    return {"options": dataclasses.asdict(recorded), "control_hz": CONTROL_HZ, "integration_hz": INTEGRATION_HZ,
             "controllers": results, "wall_time_s": time.perf_counter() - started}  # fmt: skip

@@ -25,9 +25,10 @@ One test suite per scenario, in the order of the plan; one test case per run.
 A suite's properties: `swerve.version` and `swerve.source_sha256` (the
 software), `scenario` (as run), `overrides` (the `--set` of every run, when
 any), `campaign` and `campaign.file` (a campaign's), for each controller of
-the suite `controller.<name>.<key>` (`contained.controller_identity`: selected,
-path, distribution, source file and hash; and `package_sha256`, the hash of
-its package's source that its run identities carry, absent for a built-in),
+the suite `controller.<name>.<key>` (`ControllerRef.identity` of the runs'
+resolved controller: selected, path, distribution, source file and hash; and
+`package_sha256`, the hash of its package's source that its run identities
+carry, absent for a built-in),
 `results` (the store), `ran_in` and `videos`.
 A failed run is a `<failure>` (it ran and failed an acceptance criterion), a
 run that could not run is an `<error>` (`testing.Case.status`). `tests`
@@ -48,8 +49,6 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from swerve.common import provenance
-
-from swerve.control.controllers.contained import controller_identity
 
 from swerve.scenarios.suite.testing import Case, Outcome, format_value
 
@@ -116,16 +115,12 @@ def _properties(suite: ET.Element, cases: list[Case], outcome: Outcome) -> None:
         values.append(("overrides", " ".join(fixed)))
     if plan.from_campaign:
         values += [("campaign", plan.name), ("campaign.file", str(plan.path or ""))]
-    for name in dict.fromkeys(case.controller for case in cases):
-        try:
-            identity = controller_identity(name)
-        except ValueError as error:  # the controller no longer loads (a resumed folder): say so
-            identity = {"error": str(error)}
-        for key, value in identity.items():
+    for controller in dict.fromkeys(case.controller for case in cases):  # resolved with the plan: nothing to load here
+        for key, value in controller.identity.items():
             if key != "name" and value is not None:
                 if isinstance(value, dict):
                     value = " ".join(f"{k}={v}" for k, v in value.items())
-                values.append((f"controller.{name}.{key}", value))
+                values.append((f"controller.{controller.name}.{key}", value))
     where = "this process" if outcome.in_process else f"a local Dask cluster of {outcome.workers} workers"
     values += [("results", str(outcome.store)), ("ran_in", where), ("videos", outcome.videos)]
     for name, value in values:

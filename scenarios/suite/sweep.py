@@ -81,7 +81,7 @@ class SweepReport:
 def replay_command(episode: EpisodeSpec) -> str:
     """The `swerve run` command that replays `episode` (shell-quoted)."""
     words = ["swerve", "run", episode.scenario, "--backend", episode.engine, "--seed", str(episode.seed),
-             "--controller", episode.controller]  # fmt: skip
+             "--controller", episode.controller.name]  # fmt: skip
     for override in episode.overrides:
         words += ["--set", override]
     return shlex.join(words)
@@ -169,7 +169,7 @@ def _base_row(episode: EpisodeSpec, position: int, attempts: int) -> dict:
         "position": position,
         "scenario": episode.scenario,
         "engine": episode.engine,
-        "controller": episode.controller,
+        "controller": episode.controller.name,
         "seed": episode.seed,
         "overrides": list(episode.overrides),
         "axes": episode.axis_values,

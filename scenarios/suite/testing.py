@@ -7,7 +7,9 @@ one value each), crossed with the seeds, the engines and one controller
 controller (`plan_for_campaign`). Everything is checked while the plan is
 built and expanded, before any episode runs: unknown scenarios, bad keys and
 values, seeds, engines, a controller that cannot be loaded; each problem is a
-ValueError of one line.
+ValueError of one line. The controller is resolved once, while the plan is
+built (a `ControllerRef` given is taken as it is); every run of the plan, its
+identity, its row and its JUnit properties take that object.
 
 Running (`run_plan`): the episodes not yet done in `OUT/results.sqlite` (the
 sweep's store, `results`) run either in this process, one after the other, or
@@ -26,7 +28,7 @@ what is done is not run again, errors are.
 Identities: the campaign's (`campaign.episode_identity`), which for a
 controller that is not built in (an installed plug-in or a module:Class
 path) include the SHA-256 of its package's source
-(`contained.controller_package_sha256`): swerve's software identity covers
+(`ControllerRef.package_sha256`): swerve's software identity covers
 swerve's own source only, so without it a rerun after editing your controller
 would report the old results.
 
@@ -52,7 +54,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from swerve.common import provenance
-from swerve.control.controllers import CONTROLLERS
+from swerve.control.controllers import ControllerRef, resolve_controller
 
 from swerve.scenarios.suite import results
 from swerve.scenarios.suite.campaign import NOT_AXES, Campaign, EpisodeSpec, _literal, load_campaign
@@ -127,12 +129,12 @@ def parse_engines(text: str) -> tuple[str, ...]:
     return tuple(dict.fromkeys(names))
 
 
-def check_controller(name: str) -> str:
-    """`name` if it names a controller that loads (`CONTROLLERS.get`); ValueError (one line) otherwise."""
-    if not isinstance(name, str) or name not in CONTROLLERS:
-        raise ValueError(f"--controller: unknown controller {name!r} (available: {CONTROLLERS.describe()})")
-    CONTROLLERS.get(name)  # a plug-in's or a path's import errors become one line here
-    return name
+def _controller(controller: str | ControllerRef) -> ControllerRef:
+    """`controller` resolved (a `ControllerRef` as it is); ValueError "--controller: ..." (one line) when it does not load."""
+    try:
+        return resolve_controller(controller)
+    except ValueError as error:
+        raise ValueError(f"--controller: {error}") from None
 
 
 def _override_axes(overrides) -> tuple[tuple[str, tuple], ...]:
@@ -167,7 +169,7 @@ def _scenario_argument(name: str) -> str:
 
 
 def plan_for_scenarios(scenarios: Sequence[str] = (), engines: Sequence[str] = ("highway-env",),
-                       seeds: Sequence[int] | None = None, controller: str | None = None,
+                       seeds: Sequence[int] | None = None, controller: str | ControllerRef | None = None,
                        overrides: Sequence[str] | Mapping = ()) -> Plan:  # fmt: skip
     """The plan of every scenario x seed x engine, checked (ValueError, one line).
 
@@ -179,8 +181,9 @@ def plan_for_scenarios(scenarios: Sequence[str] = (), engines: Sequence[str] = (
         Names of `engines.ENGINES`.
     seeds : sequence of int, optional
         Traffic seeds; None: each scenario's own `traffic.seed` (0 in the library).
-    controller : str, optional
-        A controller name or module:Class path; None: each scenario's `controller.kind`.
+    controller : str or ControllerRef, optional
+        A controller name or module:Class path, resolved here, or a resolved
+        controller (`--controller`), taken as it is; None: each scenario's `controller.kind`.
     overrides : sequence of str or mapping
         `--set` overrides, "key=value" strings (values as TOML literals) or key -> value.
     """
@@ -193,7 +196,7 @@ def plan_for_scenarios(scenarios: Sequence[str] = (), engines: Sequence[str] = (
         if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < _SEED_LIMIT:
             raise ValueError(f"seeds must be integers in [0, 2^31), got {seed!r}")
     if controller is not None:
-        check_controller(controller)
+        controller = _controller(controller)
     axes = _override_axes(overrides)
     strings = [f"{key}={_literal(value)}" for key, (value,) in axes]
     for name in names:  # the scenario alone, then with the overrides: the spec's rules say what is wrong, naming the key
@@ -207,11 +210,19 @@ def plan_for_scenarios(scenarios: Sequence[str] = (), engines: Sequence[str] = (
     return plan
 
 
-def plan_for_campaign(name_or_path: str | Path, controller: str | None = None) -> Plan:
-    """The plan of the episodes of campaign `name_or_path` (`campaign.load_campaign`), with `controller` instead of its controllers when given."""
+def plan_for_campaign(name_or_path: str | Path, controller: str | ControllerRef | None = None) -> Plan:
+    """The plan of the episodes of campaign `name_or_path` (`campaign.load_campaign`), with `controller` instead of its controllers when given.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        A shipped campaign's name or a campaign file.
+    controller : str or ControllerRef, optional
+        A controller name (resolved here) or a resolved controller (taken as it is).
+    """
     campaign = load_campaign(name_or_path)
     if controller is not None:
-        campaign = dataclasses.replace(campaign, controllers=(check_controller(controller),))
+        campaign = dataclasses.replace(campaign, controllers=(_controller(controller),))
     fields = {f.name: getattr(campaign, f.name) for f in dataclasses.fields(Campaign)}
     return Plan(**fields, from_campaign=True)
 
@@ -221,7 +232,8 @@ class Case:
     """One run of a plan and its outcome.
 
     `scenario` is the library name or the file's path as run, `suite` the
-    name shown (the library name, or the file's stem), `status` one of
+    name shown (the library name, or the file's stem), `controller` the
+    episode's resolved controller (its `name` is shown), `status` one of
     `STATUSES`. `failed_criterion` is the summary's (None when it passed),
     or, for a summary without one, the first failed check read from its
     fields. `message` is the one line a failure or an error is reported with.
@@ -232,7 +244,7 @@ class Case:
     suite: str
     engine: str
     seed: int
-    controller: str
+    controller: ControllerRef
     overrides: tuple[str, ...]
     axes: dict
     identity: str
@@ -255,7 +267,7 @@ class Case:
     def name(self) -> str:
         """The test's name: `<engine>-seed<N>-<controller>`, with a campaign's axis values in brackets."""
         axes = ",".join(f"{key}={value}" for key, value in self.axes.items())
-        return f"{self.engine}-seed{self.seed}-{self.controller}" + (f"[{axes}]" if axes else "")
+        return f"{self.engine}-seed{self.seed}-{self.controller.name}" + (f"[{axes}]" if axes else "")
 
 
 @dataclasses.dataclass
@@ -531,7 +543,7 @@ def table(cases: Sequence[Case]) -> str:
         if len(detail) > 72:
             detail = detail[:71] + "…"
         clearance = f"{case.min_clearance_m:.2f} m" if case.min_clearance_m is not None else "-"
-        rows.append((case.suite, case.engine, str(case.seed), case.controller, labels[case.status], detail or "-", clearance))
+        rows.append((case.suite, case.engine, str(case.seed), case.controller.name, labels[case.status], detail or "-", clearance))
     widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
     lines = ["  ".join(cell.ljust(width) for cell, width in zip(r, widths)).rstrip() for r in [header, *rows]]
     return "\n".join(lines)

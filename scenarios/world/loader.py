@@ -13,6 +13,8 @@ import dataclasses
 import tomllib
 from pathlib import Path
 
+from swerve.control.controllers import ControllerRef
+
 from swerve.scenarios.world.spec import SECTIONS, TOP_LEVEL, ActorSpec, ScenarioSpec, SpecError, spec_from_dict
 
 LIBRARY = Path(__file__).resolve().parents[1] / "library"  # data beside the rooms: scenarios/library/
@@ -115,11 +117,28 @@ def _read_document(name_or_path: str) -> dict:
         raise SpecError(f"{name_or_path}: not valid TOML: {error}") from None
 
 
-def load_scenario(name_or_path: str, overrides: list[str] | None = None) -> ScenarioSpec:
-    """A library scenario by name, or a TOML file by path, with optional --set overrides."""
+def load_scenario(name_or_path: str, overrides: list[str] | None = None, controller: ControllerRef | None = None) -> ScenarioSpec:
+    """A library scenario by name, or a TOML file by path, with optional --set overrides.
+
+    Parameters
+    ----------
+    name_or_path : str
+        A library name (`library_names`) or a TOML file.
+    overrides : list of str, optional
+        --set "key=value" strings, values as TOML literals.
+    controller : ControllerRef, optional
+        A controller resolved already (`--controller`, a campaign's
+        `controllers`): it takes the place of `controller.kind`, after the
+        overrides, and is not resolved again (`ControllerSpec.ref`).
+    """
     document = _read_document(name_or_path)
     try:
-        return spec_from_dict(apply_overrides(document, overrides or []))
+        merged = apply_overrides(document, overrides or [])
+        if controller is not None:
+            section = merged.setdefault("controller", {})
+            if isinstance(section, dict):  # anything else is refused by the validation, naming the key
+                section["kind"] = controller
+        return spec_from_dict(merged)
     except SpecError as error:
         if "obstacle" in document or any(o.startswith("obstacle.") for o in overrides or []):
             raise SpecError(str(error).replace("actors.0.", "obstacle.")) from None  # the user's own words

@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from swerve.control.controllers import CONTROLLERS
+from swerve.control.controllers import CONTROLLERS, ControllerRef, resolve_controller
 
 from swerve.vehicle import VehicleParams
 
@@ -176,14 +176,44 @@ class TrackSpec:
 
 @dataclasses.dataclass(frozen=True)
 class ControllerSpec:
+    """The `[controller]` section: `kind` names the controller; `ref` is what it resolves to, resolved once.
+
+    The validation that reads `kind` resolves it (or takes the `ControllerRef`
+    a caller resolved already, `loader.load_scenario(controller=...)`) and
+    keeps the result beside the fields: it is not part of the spec's data
+    (`dataclasses.asdict`, equality), which holds the name only.
+    """
+
     kind: str = _spec_field(
         "lpv",
-        {"kind": "registry", "registry": CONTROLLERS},
+        {"kind": "controller", "registry": CONTROLLERS},
         "the controller that tracks the avoidance maneuver (swerve.control.controllers): lpv, the paper's "
         "gain; lqr, time-varying LQR; stanley, Stanley steering with a PI speed loop; mpc, linear time-varying "
         "MPC; open-loop, the reference inputs without feedback; none, no avoidance; an installed plug-in's "
         "name (entry-point group swerve.controllers); or a module:Class path (docs/controller-api.md)",
     )
+
+    @property
+    def ref(self) -> ControllerRef:
+        """The controller `kind` names: the one its validation resolved; a section made in code resolves it now, once.
+
+        Raises
+        ------
+        ValueError
+            `kind` does not resolve (only for a section made in code: a
+            validated one was refused with a `SpecError` already).
+        """
+        ref = self.__dict__.get("_ref")
+        if ref is None:
+            ref = resolve_controller(self.kind)
+            object.__setattr__(self, "_ref", ref)  # frozen: memoised beside the fields, as `with_ref` does
+        return ref
+
+    def with_ref(self, ref: ControllerRef) -> ControllerSpec:
+        """A copy naming the resolved controller `ref` (its `kind` is `ref.name`; `ref` is not resolved again)."""
+        section = dataclasses.replace(self, kind=ref.name)
+        object.__setattr__(section, "_ref", ref)
+        return section
 
 
 @dataclasses.dataclass(frozen=True)
@@ -306,15 +336,16 @@ def _check_value(key, value, rule):
         if value == "ego" or (isinstance(value, int) and not isinstance(value, bool) and 0 <= value <= 5):
             return value
         raise SpecError(f"{key} must be 'ego' or a lane number 0-5, got {value!r}")
-    if kind == "registry":  # a name or a user's module:Class, loaded here so that a typo is caught before any run
+    if kind == "controller":  # resolved here, once, so that a typo is caught before any run; the ref is kept
+        if isinstance(value, ControllerRef):  # resolved by the caller (--controller, a campaign's controllers)
+            return value
         registry = rule["registry"]
         if not isinstance(value, str) or value not in registry:
             raise SpecError(f"{key} must be one of {registry.describe()}, got {value!r}")
         try:
-            registry.get(value)
+            return resolve_controller(value)
         except ValueError as error:
             raise SpecError(f"{key}: {error}") from None
-        return value
     if kind == "limit":  # an acceptance criterion's limit: a number or a word ("off", "auto")
         if isinstance(value, str):
             if value in rule["words"]:
@@ -352,6 +383,9 @@ def _section(name, cls, data):
         if key not in fields:
             raise SpecError(f"unknown key {name}.{key} (valid: {', '.join(fields)})")
         values[key] = _check_value(f"{name}.{key}", value, fields[key].metadata["rule"])
+    ref = values.get("kind") if cls is ControllerSpec else None
+    if isinstance(ref, ControllerRef):  # the section holds the name; the resolved controller goes beside it
+        return cls(**{**values, "kind": ref.name}).with_ref(ref)
     return cls(**values)
 
 

@@ -35,10 +35,10 @@ def name_list(choices, what):
 def controller_list(text):
     """An argument type: controllers separated by commas, each a built-in, an installed plug-in or a module:Class path.
 
-    Each is loaded now (`control_commands.controller_name`); "none", which
-    never avoids, has nothing to compare.
+    Each is resolved now (`control_commands.controller_argument`): a tuple
+    of `ControllerRef`. "none", which never avoids, has nothing to compare.
     """
-    from swerve.cli.control_commands import controller_name
+    from swerve.cli.control_commands import controller_argument
 
     names = tuple(name.strip() for name in text.split(",") if name.strip())
     if not names:
@@ -47,9 +47,7 @@ def controller_list(text):
         raise argparse.ArgumentTypeError("controller 'none' never avoids: there is nothing to compare")
     if len(set(names)) != len(names):
         raise argparse.ArgumentTypeError(f"controllers repeat in {text!r}")
-    for name in names:
-        controller_name(name)
-    return names
+    return tuple(controller_argument(name) for name in names)
 
 
 def _scenarios():

@@ -132,22 +132,21 @@ def print_synth(report):
     print("\n".join(lines))
 
 
-def controller_name(text):
-    """An argument type: a controller's name, loaded now (a built-in, an installed plug-in or a module:Class path).
+def controller_argument(text):
+    """An argument type: the controller `text` names, resolved now (`resolve_controller`): a `ControllerRef`.
 
-    A name that does not resolve to a `Controller` class (unknown, not
-    importable, not a subclass) is refused in one line before anything is
-    computed (exit 2); a built-in name is only checked, not imported.
+    Every --controller and --controllers takes it: the command passes the
+    object on (to the spec, the containment, the identities), never the
+    name. A name that does not resolve to a `Controller` class (unknown, not
+    importable, raising on import, not a subclass) is refused in one line
+    before anything is computed (exit 2).
     """
-    from swerve.control.controllers import CONTROLLERS
+    from swerve.control.controllers import resolve_controller
 
-    if text in CONTROLLERS.builtin_names():
-        return text
     try:
-        CONTROLLERS.get(text)
+        return resolve_controller(text)
     except ValueError as error:
         raise argparse.ArgumentTypeError(str(error)) from None
-    return text
 
 
 def controller_choices() -> str:
@@ -164,13 +163,18 @@ def controller_choices() -> str:
 
 def add_controller_options(parser) -> None:
     """--controller (any controller the registry resolves) and --control-hz (the rate its law runs at)."""
-    parser.add_argument("--controller", type=controller_name, default="lpv", metavar="NAME",
+    parser.add_argument("--controller", type=controller_argument, default="lpv", metavar="NAME",
                         help=f"the controller tracking the maneuver: {controller_choices()}; lpv takes --design (lpv)")  # fmt: skip
     parser.add_argument("--control-hz", type=int, choices=CONTROL_RATES_HZ, default=1000,
                         help="control rate [Hz]; the reference is integrated at 1 kHz (1000)")  # fmt: skip
 
 
 CONTROL_RATES_HZ = (100, 125, 200, 250, 500, 1000)  # divide the reference's 1 kHz
+
+
+def is_lpv(args) -> bool:
+    """Whether --controller is the built-in LPV controller, whose gain is the design the maneuver options ask for."""
+    return args.controller.name == "lpv"
 
 
 def contained_controller(args, timed=True):
@@ -188,7 +192,7 @@ def controller_law(args, design, params, controller=None):
     """
     from swerve.control.laws import StaticGainLaw
 
-    if args.controller == "lpv":
+    if is_lpv(args):
         return StaticGainLaw(design.K, {"controller": "lpv", "design_key": design.report["cache_key"]})
     return (controller or contained_controller(args)).design(design.reference, params)
 
@@ -217,7 +221,7 @@ def reference_or_design(args):
 
     from swerve.control.reference import ManeuverSpec, reference_maneuver
 
-    if args.controller == "lpv":
+    if is_lpv(args):
         return design_from_args(args)
     spec = ManeuverSpec(speed_kmh=args.speed_kmh, offset_m=args.offset_m, side=args.side)
     return types.SimpleNamespace(reference=reference_maneuver(spec, use_cache=not args.no_cache))
@@ -240,7 +244,7 @@ def run_synth(args):
 def run_roa(args):
     from tqdm import tqdm
 
-    from swerve.control.controllers.contained import ControllerFault, controller_identity
+    from swerve.control.controllers.contained import ControllerFault
     from swerve.control.figures import roa_figure
     from swerve.control.roa import controller_region_of_attraction, region_of_attraction, write_csv
     from swerve.vehicle import VehicleParams
@@ -252,7 +256,7 @@ def run_roa(args):
     try:
         with tqdm(total=args.grid**2, unit="run", desc="region of attraction", file=sys.stderr) as bar:
             progress = lambda done, total: bar.update(done - bar.n)  # noqa: E731
-            if args.controller == "lpv":
+            if is_lpv(args):
                 roa = region_of_attraction(design.reference, design.K, plant, grid=args.grid, range_mps=args.range,
                                            progress=progress, delay_s=delay_s, control_dt=control_dt)  # fmt: skip
             else:  # every worker gets a copy of the contained controller; a fault in one comes back here
@@ -262,9 +266,9 @@ def run_roa(args):
                                                       workers=args.workers, progress=progress)  # fmt: skip
     except ControllerFault as fault:
         return controller_failed(fault)
-    summary = {"controller": args.controller, "control_hz": args.control_hz,
-               "design": args.design if args.controller == "lpv" else None,
-               "controller_identity": controller_identity(args.controller), **plant_record, **roa.summary()}  # fmt: skip
+    summary = {"controller": args.controller.name, "control_hz": args.control_hz,
+               "design": args.design if is_lpv(args) else None,
+               "controller_identity": args.controller.identity, **plant_record, **roa.summary()}  # fmt: skip
     with outputs as work:
         write_csv(roa, work / "roa.csv", plant_record)
         roa_figure(roa, work / "roa.png")
@@ -313,7 +317,7 @@ def run_maneuver(args):
 
     from swerve.control import figures
     from swerve.control.actuators import ActuatorLimits
-    from swerve.control.controllers.contained import ControllerFault, controller_identity
+    from swerve.control.controllers.contained import ControllerFault
     from swerve.control.tracking import simulate_tracking
     from swerve.common.provenance import software_identity
     from swerve.vehicle import VehicleParams
@@ -325,17 +329,17 @@ def run_maneuver(args):
     initial = np.zeros(8)
     initial[:2] = args.dv0, args.du0
     try:
-        controller = None if args.controller == "lpv" else contained_controller(args)
+        controller = None if is_lpv(args) else contained_controller(args)
         law = controller_law(args, design, VehicleParams(), controller)
         run = simulate_tracking(design.reference, law, initial, plant, delay_s=delay_s, control_dt=1.0 / args.control_hz)
     except ControllerFault as fault:
         return controller_failed(fault)
     summary = {
         "scenario": "paper-maneuver (vehicle model only, no traffic engine)",
-        "controller": args.controller,
-        "controller_identity": controller_identity(args.controller),
+        "controller": args.controller.name,
+        "controller_identity": args.controller.identity,
         "control_hz": args.control_hz,
-        "design": args.design if args.controller == "lpv" else None,
+        "design": args.design if is_lpv(args) else None,
         "design_key": law.identity.get("design_key"),  # the design cache entry of the gain (lpv), else null
         "law": law.identity,
         "controller_timing": None if controller is None else controller.timing(),

@@ -6,7 +6,7 @@ from __future__ import annotations
 import sys
 
 from swerve.cli.common import EXIT_OK, OutputFolder, StopRequest, add_out_options, seed, target_folder
-from swerve.cli.control_commands import controller_choices, controller_name
+from swerve.cli.control_commands import controller_argument, controller_choices
 
 
 #: The commands of this module and their one-line help, listed by `swerve --help` without building them.
@@ -23,7 +23,7 @@ def add_commands(commands) -> None:
     run.add_argument("scenario", nargs="?", default="highway-obstacle", help="library name or TOML path (highway-obstacle)")
     run.add_argument("--backend", choices=ENGINES.names(), default="highway-env", help="traffic engine (highway-env)")
     run.add_argument("--seed", type=seed, help="traffic seed (the spec's traffic.seed)")
-    run.add_argument("--controller", type=controller_name, metavar="NAME",
+    run.add_argument("--controller", type=controller_argument, metavar="NAME",
                      help=f"override controller.kind: {controller_choices()}")  # fmt: skip
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a spec key (repeatable)")
     add_out_options(run, "summary.json, episode.npz, episode.mp4")
@@ -46,10 +46,9 @@ def run_scenario(args):
     from swerve.scenarios.world.loader import load_scenario
     from swerve.scenarios.episode.runner import run_episode
 
-    overrides = list(args.set)
-    if args.controller:
-        overrides.append(f"controller.kind={args.controller}")
-    spec = load_scenario(args.scenario, overrides)
+    # the resolved --controller goes into the spec as it is; the summary records it as the override it stands for
+    spec = load_scenario(args.scenario, args.set, controller=args.controller)
+    overrides = [*args.set, *([f"controller.kind={args.controller.name}"] if args.controller else [])]
     library = "default"
     if args.library:
         from swerve.control.library import ManeuverLibrary

@@ -13,6 +13,7 @@ import signal
 import sys
 
 from swerve.cli.common import EXIT_OK, StopRequest, UsageError, bounded_int, output_file, output_folder, target_folder
+from swerve.cli.control_commands import controller_argument, controller_choices
 
 #: Exit status when a run failed or could not run.
 #: The commands of this module and their one-line help, listed by `swerve --help` without building them.
@@ -32,8 +33,7 @@ def _parsed(parse):
         try:
             return parse(text)
         except ValueError as error:
-            raise argparse.ArgumentTypeError(str(error).removeprefix("--seeds: ").removeprefix("--engines: ")
-                                             .removeprefix("--controller: ")) from None  # fmt: skip
+            raise argparse.ArgumentTypeError(str(error).removeprefix("--seeds: ").removeprefix("--engines: ")) from None
 
     parse_argument.__name__ = parse.__name__
     return parse_argument
@@ -51,12 +51,6 @@ def _engines(text):
     return parse_engines(text)
 
 
-def _controller(text):
-    from swerve.scenarios.suite.testing import check_controller
-
-    return check_controller(text)
-
-
 def add_commands(commands) -> None:
     """Add `swerve test` to the sub-parsers `commands`."""
     from swerve.scenarios.suite.sweep import DEFAULT_WORKERS, VIDEO_CHOICES
@@ -65,8 +59,8 @@ def add_commands(commands) -> None:
     test.add_argument("scenarios", nargs="*", metavar="SCENARIO", help="library names or TOML paths (highway-obstacle)")
     test.add_argument("--campaign", metavar="NAME|PATH",
                       help="run a campaign's episodes instead (shipped name or TOML path); --controller overrides its controllers")  # fmt: skip
-    test.add_argument("--controller", type=_parsed(_controller), metavar="NAME",
-                      help="controller name, installed plug-in or module:Class path (each scenario's controller.kind)")  # fmt: skip
+    test.add_argument("--controller", type=controller_argument, metavar="NAME",
+                      help=f"instead of each scenario's controller.kind: {controller_choices()}")  # fmt: skip
     test.add_argument("--engines", type=_parsed(_engines), metavar="E[,E]", help="comma-separated traffic engines (highway-env)")
     test.add_argument("--seeds", type=_parsed(_seeds), metavar="SEEDS",
                       help="traffic seeds: 0-4, 0,2,5 or both (each scenario's traffic.seed, 0 in the library)")  # fmt: skip

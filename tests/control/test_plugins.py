@@ -23,14 +23,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from swerve.control.controllers import CONTROLLERS, Controller
-from swerve.control.controllers.contained import (
-    ContainedController,
-    ContainedLaw,
-    ControllerFault,
-    contain,
-    controller_identity,
-)
+from swerve.control.controllers import CONTROLLERS, Controller, ControllerRef, resolve_controller
+from swerve.control.controllers.contained import ContainedController, ContainedLaw, ControllerFault, contain
 from swerve.control.controllers.lpv import LpvController
 from swerve.control.laws import Law, StaticGainLaw
 from swerve.control.reference import ManeuverSpec, reference_maneuver, straight_reference
@@ -71,7 +65,7 @@ def test_the_example_loads_through_its_entry_point_and_by_path(installed):
                                          "distribution": None}  # fmt: skip
     # identity: the class's source file and its SHA-256, computed here from the file itself
     source = SRC / "swerve_pure_pursuit" / "__init__.py"
-    identity = controller_identity("pure-pursuit")
+    identity = resolve_controller("pure-pursuit").identity
     assert Path(identity["source_file"]).resolve() == source.resolve()
     assert identity["source_sha256"] == hashlib.sha256(source.read_bytes()).hexdigest()
     assert identity["name"] == "pure-pursuit" and identity["distribution"]["version"] == PROJECT["version"]
@@ -96,6 +90,166 @@ def test_an_entry_point_that_takes_a_built_in_name_is_ignored_and_listed(tmp_pat
         sys.path.remove(str(site))
         CONTROLLERS.refresh()
     assert CONTROLLERS.shadowed == () and "mine" not in CONTROLLERS.names()
+
+
+# -- resolution: a name becomes one ControllerRef, made once ---------------------------------------
+
+
+def builtin_problems(registry) -> list[str]:
+    """What is wrong with the built-in entries of `registry`: each must load a `Controller` subclass whose `name` is its own."""
+    problems = []
+    for name in registry.builtin_names():
+        try:
+            cls = registry.get(name)
+        except ValueError as error:
+            problems.append(str(error))
+            continue
+        if getattr(cls, "name", None) != name:
+            problems.append(f"{name}: {cls.__module__}.{cls.__qualname__}.name is {getattr(cls, 'name', None)!r}")
+    return problems
+
+
+def test_every_built_in_resolves_to_a_controller_of_its_own_name():
+    from swerve.common.registry import Registry
+
+    # negative control: the check finds a class registered under another's name and a class that is no controller
+    planted = Registry("controller", {"lpv": "swerve.control.controllers.stanley:StanleyController", "odd": "json:JSONDecoder"},
+                       base="swerve.control.controllers.base:Controller")  # fmt: skip
+    found = builtin_problems(planted)
+    assert len(found) == 2 and "StanleyController.name is 'stanley'" in found[0] and "is not a subclass" in found[1]
+    assert builtin_problems(CONTROLLERS) == []
+    assert len(CONTROLLERS.builtin_names()) >= 2  # the list is the registry's: nothing here names them
+    for name in CONTROLLERS.builtin_names():
+        ref = resolve_controller(name)
+        assert (ref.name, ref.cls, ref.selected, ref.distribution) == (name, CONTROLLERS.get(name), "built-in", None)
+        assert ref.builtin and ref.path == f"{ref.cls.__module__}:{ref.cls.__qualname__}" == CONTROLLERS.origin(name)["path"]
+        assert ref.cls.__module__.startswith("swerve.control.controllers.") and issubclass(ref.cls, Controller)
+
+
+def _package_sha256_as_recorded(cls) -> str | None:
+    """A controller's package hash by the rule the summaries have recorded since it was introduced (docs/controller-api.md)."""
+    if cls.__module__.split(".")[0] == "swerve":
+        return None
+    top = sys.modules[cls.__module__.split(".")[0]]
+    if getattr(top, "__path__", None):
+        files = [(Path(f), p) for f in top.__path__ for p in sorted(Path(f).rglob("*.py")) if "__pycache__" not in p.parts]
+    else:
+        files = [(Path(top.__file__).parent, Path(top.__file__))]
+    digest = hashlib.sha256(f"{cls.__module__}:{cls.__qualname__}\n".encode())
+    for folder, path in files:
+        digest.update(f"{path.relative_to(folder).as_posix()}\n".encode() + hashlib.sha256(path.read_bytes()).digest())
+    return digest.hexdigest()
+
+
+def test_a_ref_records_the_identity_the_summaries_always_recorded(installed):
+    import json
+
+    from swerve.common import provenance
+    from swerve.scenarios.suite.campaign import campaign_from_dict
+
+    names = [*CONTROLLERS.builtin_names(), "pure-pursuit", "swerve_pure_pursuit:PurePursuitController", "broken_controllers:ReturnNan"]
+    for name in names:
+        cls = CONTROLLERS.get(name)
+        source = inspect.getsourcefile(cls)
+        expected = {"name": name, **CONTROLLERS.origin(name), "source_file": source,
+                    "source_sha256": hashlib.sha256(Path(source).read_bytes()).hexdigest(),
+                    "package_sha256": _package_sha256_as_recorded(cls)}  # fmt: skip
+        # the same keys in the same order: summary.json and the JUnit properties are written in this order
+        assert json.dumps(resolve_controller(name).identity) == json.dumps(expected), name
+    assert resolve_controller("pure-pursuit").identity["distribution"] == {"name": PROJECT["name"], "version": PROJECT["version"]}
+    # a campaign identity of a built-in controller: the documented document, the name as given, no controller_code
+    campaign = campaign_from_dict({"scenarios": ["highway-obstacle"], "controllers": list(CONTROLLERS.builtin_names())})
+    for episode in campaign.episodes():
+        spec = episode.spec()
+        document = {"spec": spec.to_dict(), "seed": episode.seed, "engine": episode.engine,
+                    "controller": episode.controller.name, "software": provenance.software_identity()}  # fmt: skip
+        text = json.dumps(document, sort_keys=True, separators=(",", ":"), ensure_ascii=False, allow_nan=False)
+        assert episode.identity == hashlib.sha256(text.encode()).hexdigest(), episode.controller.name
+
+
+def test_a_name_that_does_not_resolve_is_one_line(tmp_path, monkeypatch):
+    (tmp_path / "raises_on_import.py").write_text("raise RuntimeError('no licence server\\nsecond line')\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delitem(sys.modules, "raises_on_import", raising=False)
+    available = CONTROLLERS.describe()
+    for name, message in [
+        ("pure-persuit", f"unknown controller 'pure-persuit' (available: {available})"),
+        (5, f"unknown controller 5 (available: {available})"),
+        (None, f"unknown controller None (available: {available})"),
+        ("no_such_module:Thing", "cannot load controller 'no_such_module:Thing' from no_such_module:Thing: ModuleNotFoundError: "),
+        ("raises_on_import:Mine", "cannot load controller 'raises_on_import:Mine' from raises_on_import:Mine: RuntimeError: no licence server"),
+        ("json:JSONDecoder", "controller 'json:JSONDecoder' (json:JSONDecoder) is not a subclass of swerve.control.controllers.base.Controller"),
+    ]:
+        with pytest.raises(ValueError) as caught:
+            resolve_controller(name)
+        assert str(caught.value).startswith(message) and "\n" not in str(caught.value), caught.value
+
+
+def test_a_ref_is_resolved_once_then_passed_as_it_is(counted_controller):
+    import copy
+    import dataclasses
+
+    from swerve.scenarios.world.loader import load_scenario
+
+    ref = resolve_controller(counted_controller.path)
+    assert isinstance(ref, ControllerRef) and ref.selected == "path" and ref.cls.name == "counted" and str(ref) == ref.name
+    assert counted_controller.count("import") == 1 and counted_controller.count("lookup") == 1
+    assert resolve_controller(ref) is ref  # an object already resolved is passed through untouched
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        ref.name = "other"
+    first = ref.identity
+    first["name"] = "changed"  # a new dict each call: what one reader does to it, the next does not see
+    assert ref.identity["name"] == counted_controller.path and ref.package_sha256 == ref.identity["package_sha256"]
+    for twin in (pickle.loads(pickle.dumps(ref)), copy.deepcopy(ref)):  # a worker's copy: the class by reference
+        assert twin == ref and twin.cls is ref.cls and twin.identity == ref.identity
+    # a scenario given the ref keeps it; its data holds the name only
+    spec = load_scenario("highway-obstacle", ["ego.speed_kmh=60"], controller=ref)
+    assert spec.controller.ref is ref and spec.controller.kind == ref.name and spec.to_dict()["controller"] == {"kind": ref.name}
+    assert dataclasses.replace(spec, duration_s=5.0).controller.ref is ref
+    assert counted_controller.count("lookup") == 1
+    # a spec that names it in its data resolves it in its validation, once
+    named = load_scenario("highway-obstacle", [f'controller.kind="{ref.name}"'])
+    assert named.controller == spec.controller and named.controller.ref == ref and named.controller.ref is named.controller.ref
+    assert counted_controller.count("lookup") == 2 and counted_controller.count("import") == 1
+
+
+def test_each_command_resolves_its_controller_once(counted_controller, capsys, tmp_path):
+    import json
+    import xml.etree.ElementTree as ET
+
+    from swerve.cli import build_parser
+    from swerve.scenarios.suite.campaign import campaign_from_dict
+
+    path = counted_controller.path
+    short = ["--set", "duration_s=2", "--set", "acceptance.min_clearance_m=off"]  # 2 s: before the obstacle appears
+    commands = {
+        "maneuver": ["maneuver", "--controller", path, "--out", str(tmp_path / "maneuver")],
+        "run": ["run", "--controller", path, *short, "--no-video", "--out", str(tmp_path / "run")],
+        "test": ["test", "--controller", path, *short, "--videos", "none", "--junit", str(tmp_path / "junit.xml"),
+                 "--out", str(tmp_path / "test")],
+    }  # fmt: skip
+    for command, argv in commands.items():
+        counted_controller.reset()
+        status, err = _main(argv, capsys)
+        assert status == 0, (command, err)
+        assert counted_controller.count("lookup") == 1, command
+    assert counted_controller.count("import") == 0  # imported by the first command only: one process
+    maneuver = json.loads((tmp_path / "maneuver" / "summary.json").read_text())
+    run = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert maneuver["controller_identity"] == run["controller_identity"] == resolve_controller(path).identity
+    assert run["overrides"] == ["duration_s=2", "acceptance.min_clearance_m=off", f"controller.kind={path}"]  # as asked
+    properties = {p.get("name"): p.get("value") for p in ET.parse(tmp_path / "junit.xml").iter("property")}
+    assert properties[f"controller.{path}.path"] == path and properties[f"controller.{path}.selected"] == "path"
+    assert properties[f"controller.{path}.package_sha256"] == run["controller_identity"]["package_sha256"]
+    # compare's --controllers and a campaign's controllers: one look-up each, however many runs they expand to
+    counted_controller.reset()
+    parsed = build_parser().parse_args(["compare", "--controllers", f"lpv,{path}"])
+    assert [c.name for c in parsed.controllers] == ["lpv", path] and counted_controller.count("lookup") == 1
+    counted_controller.reset()
+    campaign = campaign_from_dict({"scenarios": ["highway-obstacle", "cut-in"], "controllers": [path], "seeds": [0, 1]})
+    specs = [episode.spec() for episode in campaign.episodes()]
+    assert len(specs) == 4 and all(spec.controller.ref is campaign.controllers[0] for spec in specs)
+    assert counted_controller.count("lookup") == 1
 
 
 # -- the pure-pursuit law's rules, from the physics (its module docstring) ------------------------
@@ -222,17 +376,19 @@ def test_timing_counts_every_call_against_the_budget():
 
 
 def test_the_proxy_is_seen_as_the_controller_it_contains_and_pickles():
-    contained = contain("lpv", period_s=1 / 120)
+    contained = contain(resolve_controller("lpv"), period_s=1 / 120)
     assert isinstance(contained, LpvController) and isinstance(contained, ContainedController)
     assert contained.options == LpvController().options and contained.name == "lpv" and contained.avoids
     copy = pickle.loads(pickle.dumps(contained))
     assert isinstance(copy, ContainedController) and isinstance(copy.inner, LpvController) and copy.period_s == 1 / 120
-    assert contain("none").avoids is False and contain("stanley").budget_s is None
+    assert contain(resolve_controller("none")).avoids is False and contain(resolve_controller("stanley")).budget_s is None
+    with pytest.raises(TypeError, match="contain takes a ControllerRef"):  # a name is resolved where it enters
+        contain("lpv")
 
 
 def test_a_controller_that_fails_to_be_created_or_to_design_is_a_design_fault(installed):
     with pytest.raises(ControllerFault) as caught:
-        contain("broken_controllers:RaiseInDesign").design(straight_reference(20.0, VehicleParams(), 1.0, 1e-3), VehicleParams())
+        contain(resolve_controller("broken_controllers:RaiseInDesign")).design(straight_reference(20.0, VehicleParams(), 1.0, 1e-3), VehicleParams())
     assert caught.value.phase == "design" and caught.value.message == "ZeroDivisionError: float division by zero"
     assert "broken_controllers.py" in caught.value.traceback
 
@@ -250,7 +406,7 @@ def test_a_controller_that_fails_to_be_created_or_to_design_is_a_design_fault(in
     sys.modules[module.__name__] = module
     try:
         with pytest.raises(ControllerFault, match="failed in design: OSError: no licence server"):
-            contain("swerve_test_unbuildable:Unbuildable")
+            contain(resolve_controller("swerve_test_unbuildable:Unbuildable"))
     finally:
         del sys.modules[module.__name__]
 
@@ -311,10 +467,13 @@ def test_a_controller_that_cannot_be_loaded_is_one_line_and_exit_2(installed, ca
 
 
 def test_help_lists_the_built_in_and_installed_controllers(installed):
-    for command in ("run", "roa", "maneuver", "compare"):
+    # the lists come from the registry: a new built-in controller appears here without a test to edit
+    builtins = ", ".join(CONTROLLERS.builtin_names())
+    assert CONTROLLERS.plugin_names() == ("pure-pursuit",)
+    for command in ("run", "roa", "maneuver", "compare", "test"):
         helped = _help(command)
-        assert _squeezed("a built-in controller (lpv, lqr, stanley, mpc, open-loop, none)") in helped
-        assert _squeezed("an installed plug-in (pure-pursuit) or a module:Class path") in helped
+        assert _squeezed(f"a built-in controller ({builtins})") in helped, command
+        assert _squeezed("an installed plug-in (pure-pursuit) or a module:Class path") in helped, command
 
 
 def test_roa_and_maneuver_stop_on_a_controller_fault_with_one_line_and_exit_1(installed, capsys, tmp_path):
@@ -349,7 +508,8 @@ def test_a_campaign_with_a_controller_that_cannot_be_loaded_is_refused_in_one_li
     with pytest.raises(CampaignError, match=r"^controllers: unknown controller 'pure-persuit' \(available: lpv.*pure-pursuit, or a module:Class path\)$"):
         campaign_from_dict({"scenarios": ["highway-obstacle"], "controllers": ["pure-persuit"]})
     campaign = campaign_from_dict({"scenarios": ["highway-obstacle"], "controllers": ["pure-pursuit", "broken_controllers:ReturnNan"]})
-    assert [e.controller for e in campaign.episodes()] == ["pure-pursuit", "broken_controllers:ReturnNan"]
+    assert [e.controller.name for e in campaign.episodes()] == ["pure-pursuit", "broken_controllers:ReturnNan"]
+    assert [e.controller for e in campaign.episodes()] == list(campaign.controllers)  # the objects the file's names resolved to
 
 
 def test_subprocesses_find_the_plug_in_through_pythonpath(installed):

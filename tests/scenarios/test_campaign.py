@@ -45,7 +45,7 @@ def test_smoke_expands_to_four_episodes_in_the_documented_order():
         {"ego.speed_kmh": 80, "obstacle.distance_m": 50},
         {"ego.speed_kmh": 80, "obstacle.distance_m": 70},
     ]
-    assert {(e.scenario, e.seed, e.engine, e.controller) for e in episodes} == {("highway-obstacle", 0, "highway-env", "lpv")}
+    assert {(e.scenario, e.seed, e.engine, e.controller.name) for e in episodes} == {("highway-obstacle", 0, "highway-env", "lpv")}
     assert episodes[1].overrides == ("ego.speed_kmh=60", "obstacle.distance_m=70")
     spec = episodes[3].spec()
     assert (spec.ego.speed_kmh, spec.obstacle.distance_m, spec.controller.kind) == (80.0, 70.0, "lpv")

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from swerve.cli import main
-from swerve.control.controllers.contained import controller_package_sha256
+from swerve.control.controllers import resolve_controller
 from swerve.scenarios.suite import results, testing
 from swerve.scenarios.suite.junit import junit_document, write_junit
 from swerve.scenarios.episode.runner import TIMING_FIELDS
@@ -263,7 +263,7 @@ def test_a_user_controller_identity_covers_its_source(tmp_path, monkeypatch):
     monkeypatch.syspath_prepend(str(tmp_path))
     builtin = testing.plan_for_scenarios(controller="none").episodes()[0]
     first = testing.plan_for_scenarios(controller="mine_ctl:Mine").episodes()[0]
-    assert controller_package_sha256("none") is None and first.identity != builtin.identity
+    assert resolve_controller("none").package_sha256 is None and first.identity != builtin.identity
     (package / "helpers.py").write_text("GAIN = 2.0\n")  # any file of the package counts, not only the class's
     second = testing.plan_for_scenarios(controller="mine_ctl:Mine").episodes()[0]
     assert second.identity != first.identity  # a rerun after an edit runs again
