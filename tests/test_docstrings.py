@@ -34,6 +34,7 @@ MODULES = (
     "swerve.control.design",
     "swerve.control.synthesis",
     "swerve.control.roa",
+    "swerve.control.controllers",
     "swerve.control.controllers.base",
     "swerve.control.double_lane_change",
     "swerve.control.controllers.lqr",

@@ -74,6 +74,21 @@ def test_a_user_test_session_with_passing_and_failing_runs(pytester, tmp_path):
     assert json.loads((passed / "summary.json").read_text())["passed"] and (passed / "episode.npz").is_file()
 
 
+def test_swerve_run_resolves_its_controller_once(pytester, counted_controller):
+    # the plan resolves the name; the run, its identity and the result take that object (conftest `counted_controller`)
+    pytester.makeini("[pytest]\n")
+    pytester.makepyfile(test_counted=f"""
+def test_it(swerve_run):
+    result = swerve_run(controller={counted_controller.path!r},
+                        overrides={{"duration_s": 2, "acceptance.min_clearance_m": "off"}})
+    assert result.passed and result.controller == {counted_controller.path!r}
+    assert result.summary["controller_identity"]["selected"] == "path"
+""")
+    result = pytester.runpytest(*_plugin_args(), "-p", "no:cacheprovider", "-p", "no:warnings")
+    result.assert_outcomes(passed=1)
+    assert counted_controller.count("lookup") == 1
+
+
 def test_a_bad_marker_fails_the_test_in_one_line(pytester):
     pytester.makeini("[pytest]\n")
     pytester.makepyfile(

@@ -5,10 +5,11 @@ This is the public plug-in API; docs/controller-api.md states it in full
 returns, the rates, the actuator layer, the real-time budget, and what
 happens when user code raises or returns something that is not a command).
 
-A controller is created from nothing but its class (the registry,
-`swerve.control.controllers.CONTROLLERS`, creates it with no argument): a
-built-in name, an installed plug-in's name (entry-point group
-`swerve.controllers`) or a "module:Class" path. Before an episode it is
+A controller is created from nothing but its class, with no argument
+(`contained.contain`); the class is what `resolve_controller` finds in the
+registry `swerve.control.controllers.CONTROLLERS` for a built-in name, an
+installed plug-in's name (entry-point group `swerve.controllers`) or a
+"module:Class" path. Before an episode it is
 handed every reference it may have to track, with the vehicle parameters it
 is designed for, and returns one `Law` per reference (`design`); during the
 episode only those laws are evaluated. Every law's raw command goes through
