@@ -50,6 +50,7 @@ if "SWERVE_CACHE_DIR" not in os.environ:  # a fresh cache, removed at the end: a
 from highway_env.vehicle.kinematics import Vehicle  # noqa: E402
 
 from swerve.scenarios.engines.highway_env import SwerveHighwayEnv  # noqa: E402
+from swerve.scenarios.world.actors.static import StoppedCar  # noqa: E402
 from swerve.scenarios.world.geometry import Body, lane_centre  # noqa: E402
 from swerve.scenarios.world.spec import EGO_START_X_M as EGO_X0_M  # noqa: E402
 from swerve.scenarios.engines.sumo import LATERAL_RESOLUTION_M, _routes_file, build_network  # noqa: E402
@@ -82,7 +83,7 @@ def stock_episode(spec, seed):
     for k in range(steps):
         if k == appear:
             x, lane_y = env.vehicle.position[0] + 55.0, lane_centre(spec.ego.lane, spec.road.lane_width_m)
-            env.add_actor("actor0", "stopped-car", Body(x, lane_y, 0.0, 5.0, 2.0))
+            env.add_actor("actor0", StoppedCar, Body(x, lane_y, 0.0, 5.0, 2.0))
         env.step(np.zeros(2))
     elapsed = time.perf_counter() - started
     env.close()

@@ -216,7 +216,8 @@ def test_seams_are_registries_whose_names_reach_spec_and_cli():
         assert ENGINES.get(name).name == name
     controller_rule = ControllerSpec.__dataclass_fields__["kind"].metadata["rule"]
     assert controller_rule["registry"] is CONTROLLERS
-    assert set(ActorSpec.__dataclass_fields__["kind"].metadata["rule"]["choices"]) == {*ACTORS.names(), "none"}
+    actor_rule = ActorSpec.__dataclass_fields__["kind"].metadata["rule"]
+    assert actor_rule["registry"] is ACTORS and actor_rule["extra"] == ("none",)
     run = build_parser().parse_args(["run", "--controller", CONTROLLERS.names()[-1], "--backend", ENGINES.names()[-1]])
     assert run.controller == CONTROLLERS.names()[-1]
     with pytest.raises(ValueError, match=r"unknown controller 'lqr-not-yet' \(available: lpv.*, or a module:Class path\)"):

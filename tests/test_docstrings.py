@@ -58,6 +58,11 @@ MODULES = (
     "swerve.scenarios.suite.sweep",
     "swerve.scenarios.suite.report",
     "swerve.scenarios.suite.compare",
+    "swerve.scenarios.world.fields",
+    "swerve.scenarios.world.spec",
+    "swerve.scenarios.world.actors.base",
+    "swerve.scenarios.world.actors.static",
+    "swerve.scenarios.world.actors.moving",
 )
 
 #: Parameters documented once for the whole package (see the module docstring).

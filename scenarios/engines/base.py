@@ -15,6 +15,7 @@ from typing import Protocol
 import numpy as np
 
 from swerve.scenarios.drive.ego import EgoModel
+from swerve.scenarios.world.actors.base import Actor
 from swerve.scenarios.world.geometry import Body
 from swerve.scenarios.world.spec import ScenarioSpec
 from swerve.scenarios.engines.render import Overlay
@@ -35,8 +36,13 @@ class Engine(Protocol):
     def reset(self, spec: ScenarioSpec, seed: int, ego: EgoModel) -> None:
         """Build road and traffic for `spec`, seeded, and place `ego` (its state is in the road frame)."""
 
-    def add_actor(self, name: str, kind: str, body: Body) -> None:
-        """Put actor `name` of `kind` (an `ACTORS` name) at `body`, at its speed; the traffic respects it."""
+    def add_actor(self, name: str, actor: type[Actor], body: Body) -> None:
+        """Put actor `name` at `body`, at its speed; the traffic respects it.
+
+        `actor` is its class: the engine asks it what it needs (`kind`, its
+        name; `static_object`, a static object rather than a vehicle), never
+        branching on a kind's name.
+        """
 
     def move_actor(self, name: str, body: Body) -> None:
         """Put actor `name` at `body` (pose and speed) for the coming step: it drives as its script says."""

@@ -25,6 +25,7 @@ from swerve.vehicle import VehicleParams
 from swerve.vehicle.state import PSI, U, V, X, Y
 
 from swerve.scenarios.drive.ego import EgoModel
+from swerve.scenarios.world.actors.base import Actor
 from swerve.scenarios.world.geometry import Body, body_centre_offset, ego_body, lane_centre
 from swerve.scenarios.world.overlap import first_overlap
 from swerve.scenarios.world.loader import load_scenario
@@ -208,17 +209,18 @@ class SwerveHighwayEnv(HighwayEnv):
         car = IDMVehicle(self.road, position, heading=0.0, speed=speed, target_lane_index=index, target_speed=speed)
         self.road.vehicles.append(car)
 
-    def add_actor(self, name: str, kind: str, body: Body) -> None:
-        """A debris `Obstacle` among the road's objects, any other kind a `ScriptedVehicle` (IDM sees both)."""
+    def add_actor(self, name: str, actor: type[Actor], body: Body) -> None:
+        """A static object (`actor.static_object`) as an `Obstacle` among the road's objects, any other actor a
+        `ScriptedVehicle` among its vehicles (IDM sees both)."""
         position = self.frame.to_engine(body.x, body.y)
-        if kind == "debris":
+        if actor.static_object:
             thing = Obstacle(self.road, position, heading=-body.heading)
         else:
             thing = ScriptedVehicle(self.road, position, heading=-body.heading, speed=body.speed)
         thing.LENGTH, thing.WIDTH = body.length, body.width
         thing.diagonal = float(np.hypot(body.length, body.width))
         thing.color = ACTOR_COLOR
-        (self.road.objects if kind == "debris" else self.road.vehicles).append(thing)
+        (self.road.objects if actor.static_object else self.road.vehicles).append(thing)
         self.actors[name] = thing
 
     def move_actor(self, name: str, body: Body) -> None:
@@ -269,8 +271,8 @@ class HighwayEnvEngine:
         self._no_action = np.zeros(self.env.action_space.shape, dtype=np.float32)
         self._cars = (None, [])  # (env time, the traffic's bodies): made once per step (`traffic`)
 
-    def add_actor(self, name: str, kind: str, body: Body) -> None:
-        self.env.add_actor(name, kind, body)
+    def add_actor(self, name: str, actor: type[Actor], body: Body) -> None:
+        self.env.add_actor(name, actor, body)
 
     def actor_body(self, name: str) -> Body:
         return self.env.body_of(self.env.actors[name])

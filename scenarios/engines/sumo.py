@@ -45,6 +45,7 @@ from swerve.control.cache import cache_dir
 from swerve.vehicle.state import PSI, V, X
 
 from swerve.scenarios.drive.ego import EgoModel
+from swerve.scenarios.world.actors.base import Actor
 from swerve.scenarios.world.geometry import Body, body_corners, front_bumper
 from swerve.scenarios.world.spec import ScenarioSpec
 from swerve.scenarios.world.traffic import layout
@@ -217,10 +218,14 @@ class SumoEngine:
         self.traci.vehicle.moveToXY(EGO_ID, "", -1, front_x, front_y - self.offset_y, angle, keepRoute=2)
         self.traci.vehicle.setSpeed(EGO_ID, max(float(state[V]), 0.0))
 
-    def add_actor(self, name: str, kind: str, body: Body) -> None:
-        """A SUMO vehicle of the actor's size in its lane at its speed, driven by us (SUMO's traffic reacts to it)."""
+    def add_actor(self, name: str, actor: type[Actor], body: Body) -> None:
+        """A SUMO vehicle of the actor's size in its lane at its speed, driven by us (SUMO's traffic reacts to it).
+
+        A static object (`actor.static_object`) is a vehicle too: one that never moves, which SUMO's traffic
+        treats as the obstacle it is.
+        """
         try:
-            self._add(name, kind, body)
+            self._add(name, actor.kind, body)
         except self.traci.TraCIException as error:
             raise SumoError(f"SUMO refused actor {name}: {error}") from None
 

@@ -255,7 +255,7 @@ class Episode:
         """
         return {
             "software": software_identity(),
-            "spec": dataclasses.asdict(self.spec),
+            "spec": self.spec.to_dict(),
             "overrides": list(overrides),
             "controller_identity": self.controller_identity,
             "designs": self.planner.designs(),

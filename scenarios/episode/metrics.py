@@ -21,7 +21,7 @@ from swerve.vehicle.state import PSI, R, STEER, U, V, X, Y
 from swerve.scenarios.drive.ego import EgoModel
 from swerve.scenarios.world.geometry import Body, ego_body, ego_reach, lane_of
 from swerve.scenarios.world.overlap import body_distance, first_overlap, load_kernels
-from swerve.scenarios.world.spec import spec_from_dict
+from swerve.scenarios.world.spec import ScenarioSpec
 
 STATUS_LABELS = {Status.RAN: "ok", Status.DIVERGED: "diverged", Status.LOST: "lost control"}
 TRAFFIC_REACH_M = 30.0  # traffic farther than this along x is neither near-missed nor hit this step
@@ -311,8 +311,8 @@ def episode_verdict(summary: dict, spec=None) -> dict:
     """
     if spec is None:
         spec = summary["spec"]
-    if isinstance(spec, dict):  # as dataclasses.asdict made it (actors a tuple) or as JSON read it back (a list)
-        spec = spec_from_dict({**spec, "actors": list(spec.get("actors", ()))})
+    if isinstance(spec, dict):  # as `ScenarioSpec.to_dict` made it (actors a tuple) or as JSON read it back (a list)
+        spec = ScenarioSpec.from_dict(spec)
     checked, not_checked = _criteria(summary, spec)
     failed = _outcome_error(summary)
     if failed is None:

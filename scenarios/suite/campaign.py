@@ -210,7 +210,7 @@ def episode_identity(spec: ScenarioSpec, seed: int, engine: str, controller: str
     the document only for a controller that is not built in.
     """
     document = {
-        "spec": dataclasses.asdict(spec),
+        "spec": spec.to_dict(),
         "seed": seed,
         "engine": engine,
         "controller": controller,

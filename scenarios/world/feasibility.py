@@ -37,10 +37,14 @@ holds it beside the ego), the ego's speed changes before the obstacle appears
 (following, `dv0_mps`), and the lead's brake ramp other than as a step at its
 middle (docs/feasibility.md).
 
-Covered actor kinds: stopped-car, debris (standing), slow-lead (constant
-speed), braking-lead (constant speed, then braking at `decel_mps2` after
-`brake_after_s`). Others (cut-in, cut-out) are `applicable=False`; blocking
-actors only close the side they stand on.
+Covered actor kinds: those whose class gives a `lead_motion` (standing, at a
+constant speed, then braking at a constant deceleration after a while): in
+the library stopped-car, debris (standing), slow-lead (constant speed),
+braking-lead (constant speed, then braking at `decel_mps2` after
+`brake_after_s`). Others (cut-in, cut-out) are `applicable=False`. A kind
+that keeps beside the ego (`Actor.beside_ego_m`: blocking) only closes the
+side it stands on. Each kind says so itself (`swerve.scenarios.world.actors.base`):
+nothing here names a kind.
 """
 
 from __future__ import annotations
@@ -52,14 +56,15 @@ import numpy as np
 from swerve.vehicle import VehicleParams
 
 from swerve.scenarios.world.actors import ACTORS
-from swerve.scenarios.world.actors.moving import BRAKE_RAMP_S
 from swerve.scenarios.world.geometry import body_centre_offset, lane_centre
 from swerve.scenarios.world.spec import ActorSpec, ScenarioSpec
 
-STANDING_KINDS = ("stopped-car", "debris")
-LEAD_KINDS = ("slow-lead", "braking-lead")
-COVERED_KINDS = STANDING_KINDS + LEAD_KINDS
 SIDES = ("left", "right")
+
+
+def covered_kinds() -> tuple[str, ...]:
+    """The actor kinds the bound assesses as obstacles, in registry order: those with a `lead_motion`."""
+    return tuple(name for name in ACTORS.names() if ACTORS.get(name).lead_motion(ActorSpec(kind=name)) is not None)
 
 
 def _out(value):
@@ -342,6 +347,11 @@ def _size(kind: str) -> tuple[float, float]:
     return actor.length_m, actor.width_m
 
 
+def _beside(actor: ActorSpec) -> float | None:
+    """Where `actor` keeps itself beside the ego along the road [m] (`Actor.beside_ego_m`), None if it does not."""
+    return ACTORS.get(actor.kind).beside_ego_m(actor)
+
+
 def _lateral_overlap_m(spec: ScenarioSpec, actor: ActorSpec, params: VehicleParams) -> float:
     """Half widths of ego and actor minus the distance of their lane centres [m]; > 0: in the ego's path."""
     w = spec.road.lane_width_m
@@ -350,15 +360,15 @@ def _lateral_overlap_m(spec: ScenarioSpec, actor: ActorSpec, params: VehiclePara
 
 
 def _side_blockers(spec: ScenarioSpec, params: VehicleParams, side: str) -> list[int]:
-    """Indices of blocking actors beside the ego on `side`: in the next lane, overlapping it along the road."""
+    """Indices of the actors kept beside the ego on `side` (blocking ones): in the next lane, overlapping it along the road."""
     lane = spec.ego.lane + (1 if side == "left" else -1)
-    length = _size("blocking")[0]
     found = []
     for i, actor in enumerate(spec.actors):
-        if actor.kind != "blocking" or spec.actor_lane(actor) != lane:
+        offset = _beside(actor)
+        if offset is None or spec.actor_lane(actor) != lane:
             continue
-        along = abs(actor.offset_m + body_centre_offset(params))  # its centre from the ego body's centre
-        if along < 0.5 * (params.length + length) + spec.avoidance.clearance_m:
+        along = abs(offset + body_centre_offset(params))  # its centre from the ego body's centre
+        if along < 0.5 * (params.length + _size(actor.kind)[0]) + spec.avoidance.clearance_m:
             found.append(i)
     return found
 
@@ -370,9 +380,9 @@ def _not_applicable(reason: str, index=None, kind=None) -> Feasibility:
 def feasibility(spec: ScenarioSpec, params: VehicleParams, traffic_beside_blocks: bool = True) -> Feasibility:
     """Whether `spec`'s first obstacle in the ego's path can be avoided at all, by braking or steering.
 
-    The first actor that is not `blocking` decides: a covered kind
-    (`COVERED_KINDS`) in the ego's path is assessed, one beside it is skipped,
-    any other kind (cut-in, cut-out) makes the result `applicable=False`.
+    The first actor that does not keep beside the ego (a `blocking` one) decides:
+    a covered kind (`covered_kinds`) in the ego's path is assessed, one beside it
+    is skipped, any other kind (cut-in, cut-out) makes the result `applicable=False`.
     Friction `road.mu`; `params` gives the ego's size and g. Other traffic is
     ignored, except that with `traffic_beside_blocks` the car that
     `traffic.beside` puts alongside the ego at its speed closes that side, as a
@@ -381,11 +391,11 @@ def feasibility(spec: ScenarioSpec, params: VehicleParams, traffic_beside_blocks
     assessed = None
     skipped = []
     for index, actor in enumerate(spec.actors):
-        if actor.kind == "blocking":
+        if _beside(actor) is not None:
             continue
-        if actor.kind not in COVERED_KINDS:
+        if ACTORS.get(actor.kind).lead_motion(actor) is None:
             return _not_applicable(
-                f"actor {index} is a {actor.kind}: only {', '.join(COVERED_KINDS)} are covered", index, actor.kind
+                f"actor {index} is a {actor.kind}: only {', '.join(covered_kinds())} are covered", index, actor.kind
             )
         if _lateral_overlap_m(spec, actor, params) <= 0:
             skipped.append(index)
@@ -398,19 +408,18 @@ def feasibility(spec: ScenarioSpec, params: VehicleParams, traffic_beside_blocks
         beside = f" (actors {', '.join(map(str, skipped))} stand beside it)" if skipped else ""
         return _not_applicable(f"no actor stands in the ego's path{beside}")
     actor = spec.actors[assessed]
+    motion = ACTORS.get(actor.kind).lead_motion(actor)
     mu, g = spec.road.mu, params.g
     v = spec.ego.speed_kmh / 3.6
-    moving = actor.kind in LEAD_KINDS
-    vo = actor.speed_kmh / 3.6 if moving else 0.0
-    ao = actor.decel_mps2 if actor.kind == "braking-lead" else 0.0
-    # The lead's linear brake ramp over BRAKE_RAMP_S as a step at its middle: same speed after it, 0.06 m
-    # ahead at 6 m/s^2 (a_o T^2 / 24), slightly optimistic for the ego.
-    tb = actor.brake_after_s + 0.5 * BRAKE_RAMP_S if ao > 0 else 0.0
-    gap = actor.ttc_s * (max(v - vo, 0.0) if moving else v) if actor.ttc_s > 0 else actor.distance_m
+    vo, ao = motion.speed_mps, motion.decel_mps2  # a standing obstacle: both 0
+    # The lead's linear brake ramp as a step at its middle: same speed after it, 0.06 m ahead for a 0.5 s ramp
+    # at 6 m/s^2 (a_o T^2 / 24), slightly optimistic for the ego.
+    tb = motion.brake_after_s + 0.5 * motion.ramp_s if ao > 0 else 0.0
+    gap = actor.ttc_s * max(v - vo, 0.0) if actor.ttc_s > 0 else actor.distance_m  # as the actors place themselves
     detection = 1.0 / spec.rates.traffic_hz
     reaction = spec.avoidance.reaction_s + detection
-    if moving and v <= vo and ao > 0:
-        reaction += actor.brake_after_s  # nothing to react to until the lead brakes
+    if v <= vo and ao > 0:
+        reaction += motion.brake_after_s  # nothing to react to until the lead brakes
     lead = dict(lead_speed_mps=vo, lead_decel_mps2=ao, lead_brake_after_s=tb)
     stop = relative_stopping_distance_m(v, mu * g, reaction, **lead)
     spec_brake = min(spec.avoidance.brake_mps2, mu * g)

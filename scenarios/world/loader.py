@@ -4,7 +4,9 @@ Files are parsed with `tomllib` only: data, never code. A document's road users
 are `[[actors]]` tables; `[obstacle]` (the first version's single table) is
 shorthand for the first actor, and so is `--set obstacle.KEY=VALUE`:
 `obstacle.kind=none` removes it. `--set actors.N.KEY=VALUE` reaches actor N
-(N = the number of actors adds one).
+(N = the number of actors adds one). Which keys an actor takes depends on its
+kind, which a later override may change: the spec checks them once the
+overrides are applied (`spec.spec_from_dict`).
 """
 
 from __future__ import annotations
@@ -13,10 +15,9 @@ import dataclasses
 import tomllib
 from pathlib import Path
 
-from swerve.scenarios.world.spec import SECTIONS, TOP_LEVEL, ActorSpec, ScenarioSpec, SpecError, spec_from_dict
+from swerve.scenarios.world.spec import SECTIONS, TOP_LEVEL, ScenarioSpec, SpecError, spec_from_dict
 
 LIBRARY = Path(__file__).resolve().parents[1] / "library"  # data beside the rooms: scenarios/library/
-ACTOR_KEYS = tuple(f.name for f in dataclasses.fields(ActorSpec))
 
 
 def _parse_value(text: str):
@@ -49,8 +50,6 @@ def _with_actor_list(data: dict) -> dict:
 def _set_actor_key(actors: list, index_text: str, key: str, value, path: str) -> None:
     if not index_text.isdigit() or int(index_text) > len(actors):
         raise SpecError(f"unknown key {path} (actors are numbered 0 to {len(actors) - 1}; {len(actors)} adds one)")
-    if key not in ACTOR_KEYS:
-        raise SpecError(f"unknown key {path} (valid: {', '.join(ACTOR_KEYS)})")
     index = int(index_text)
     if index == len(actors):
         actors.append({})

@@ -5,6 +5,10 @@ are metres along and across the road, speeds in km/h or m/s as their names
 say. Unknown keys and bad values raise `SpecError` naming the key and what is
 valid. Road users other than the traffic are `[[actors]]` tables; the older
 `[obstacle]` table is shorthand for the first actor (`swerve.scenarios.world.loader`).
+An actor table has the keys every kind has (`ActorSpec`) and those of its
+kind, which each kind declares itself (`Actor.Keys`, swerve.scenarios.world.actors):
+a key its kind does not have is refused, naming key and kind. The keys, their
+rules and their docs are declared once, with `fields.spec_field`.
 """
 
 from __future__ import annotations
@@ -17,6 +21,9 @@ from swerve.control.controllers import CONTROLLERS
 from swerve.vehicle import VehicleParams
 
 from swerve.scenarios.world.actors import ACTORS
+from swerve.scenarios.world.fields import (
+    KeyDoc, SpecError, check_table, check_value, choice, key_docs, limit, number, spec_field,
+)  # fmt: skip
 from swerve.scenarios.world.tracks import lateral_extent_m, track_for
 
 EGO_START_X_M = 200.0  # where the ego starts along the road: room for traffic behind it
@@ -24,123 +31,133 @@ ROAD_END_MARGIN_M = 200.0
 MAX_OFFSET_M = 12.0  # the reference generator's limit (control.reference.ManeuverSpec)
 
 
-class SpecError(ValueError):
-    """A scenario spec that cannot be used; the message names the key."""
-
-
-def _number(low, high, integer=False, open_low=False):
-    return {"kind": int if integer else float, "low": low, "high": high, "open_low": open_low}
-
-
-def _choice(*values):
-    return {"kind": str, "choices": values}
-
-
-def _limit(low, high, integer=False, open_low=False, words=("off",)):
-    """An acceptance criterion's limit: a number in [low, high] ((low, high] if `open_low`), or one of `words`."""
-    return {"kind": "limit", "low": low, "high": high, "integer": integer, "open_low": open_low, "words": words}
-
-
-def _spec_field(default, rule, doc):
-    return dataclasses.field(default=default, metadata={"rule": rule, "doc": doc})
-
-
 @dataclasses.dataclass(frozen=True)
 class RoadSpec:
-    lanes: int = _spec_field(3, _number(2, 6, integer=True), "number of lanes")
-    lane_width_m: float = _spec_field(4.0, _number(2.5, 5.0), "lane width [m]")
-    mu: float = _spec_field(1.0, _number(0.1, 1.5), "tire-road friction coefficient")
-    length_m: float = _spec_field(2000.0, _number(200.0, 20000.0), "road length [m]")
+    """The road: a straight one-way highway of `lanes` lanes."""
+
+    lanes: int = spec_field(3, number(2, 6, integer=True), "number of lanes")
+    lane_width_m: float = spec_field(4.0, number(2.5, 5.0), "lane width [m]")
+    mu: float = spec_field(1.0, number(0.1, 1.5), "tire-road friction coefficient")
+    length_m: float = spec_field(2000.0, number(200.0, 20000.0), "road length [m]")
 
 
 @dataclasses.dataclass(frozen=True)
 class EgoSpec:
-    lane: int = _spec_field(1, _number(0, 5, integer=True), "starting lane, 0 = rightmost")
-    speed_kmh: float = _spec_field(70.0, _number(30.0, 130.0), "cruise speed [km/h]")
-    dv0_mps: float = _spec_field(0.0, _number(-5.0, 5.0), "longitudinal speed perturbation at the trigger [m/s]")
-    du0_mps: float = _spec_field(0.0, _number(-5.0, 5.0), "lateral speed perturbation at the trigger [m/s]")
-    follow: bool = _spec_field(True, {"kind": bool}, "follow the moving car ahead in its lane (IDM-like ACC)")
-    time_gap_s: float = _spec_field(1.5, _number(0.5, 4.0), "the following law's time gap [s]")
+    """The ego: where it starts, how fast it cruises, its perturbation at the trigger and its following."""
+
+    lane: int = spec_field(1, number(0, 5, integer=True), "starting lane, 0 = rightmost")
+    speed_kmh: float = spec_field(70.0, number(30.0, 130.0), "cruise speed [km/h]")
+    dv0_mps: float = spec_field(0.0, number(-5.0, 5.0), "longitudinal speed perturbation at the trigger [m/s]")
+    du0_mps: float = spec_field(0.0, number(-5.0, 5.0), "lateral speed perturbation at the trigger [m/s]")
+    follow: bool = spec_field(True, {"kind": bool}, "follow the moving car ahead in its lane (IDM-like ACC)")
+    time_gap_s: float = spec_field(1.5, number(0.5, 4.0), "the following law's time gap [s]")
 
 
 @dataclasses.dataclass(frozen=True)
 class TrafficSpec:
-    vehicles: int = _spec_field(20, _number(0, 200, integer=True), "number of traffic vehicles")
-    density: float = _spec_field(1.0, _number(0.1, 5.0), "spawn density (highway-env vehicles_density)")
-    seed: int = _spec_field(0, _number(0, 2**31 - 1, integer=True), "traffic seed (overridden by --seed)")
-    speed_min_kmh: float = _spec_field(60.0, _number(20.0, 150.0), "slowest traffic target speed [km/h]")
-    speed_max_kmh: float = _spec_field(85.0, _number(20.0, 150.0), "fastest traffic target speed [km/h]")
-    beside: str = _spec_field(
-        "none", _choice("none", "left", "right"), "a car driving alongside the ego in that lane at the ego's speed"
+    """The engine's traffic: how many cars, how fast, and what is kept clear around the ego."""
+
+    vehicles: int = spec_field(20, number(0, 200, integer=True), "number of traffic vehicles")
+    density: float = spec_field(1.0, number(0.1, 5.0), "spawn density (highway-env vehicles_density)")
+    seed: int = spec_field(0, number(0, 2**31 - 1, integer=True), "traffic seed (overridden by --seed)")
+    speed_min_kmh: float = spec_field(60.0, number(20.0, 150.0), "slowest traffic target speed [km/h]")
+    speed_max_kmh: float = spec_field(85.0, number(20.0, 150.0), "fastest traffic target speed [km/h]")
+    beside: str = spec_field(
+        "none", choice("none", "left", "right"), "a car driving alongside the ego in that lane at the ego's speed"
     )
-    free_lane: str = _spec_field(
-        "none", _choice("none", "left", "right"), "keep the lane beside the ego on this side empty around it at spawn"
+    free_lane: str = spec_field(
+        "none", choice("none", "left", "right"), "keep the lane beside the ego on this side empty around it at spawn"
     )
-    clear_ahead_m: float = _spec_field(
-        120.0, _number(0.0, 500.0), "no traffic spawned this far ahead of the ego in its own lane [m]"
+    clear_ahead_m: float = spec_field(
+        120.0, number(0.0, 500.0), "no traffic spawned this far ahead of the ego in its own lane [m]"
     )
+
+
+#: The keys of every actor kind before each kind declared its own (issue 22), with their defaults. `ActorSpec.to_dict`
+#: writes each of them for every actor, a kind without the key with this default, so that the dict of a spec, and
+#: the episode identities hashed from it, stay what they were. Frozen: a kind added later adds only its own keys.
+FLAT_ACTOR_KEYS = {"speed_kmh": 0.0, "decel_mps2": 6.0, "brake_after_s": 2.0, "lateral_speed_mps": 1.5,
+                   "change_gap_m": 20.0, "to_lane": "ego", "offset_m": 0.0}  # fmt: skip
 
 
 @dataclasses.dataclass(frozen=True)
 class ActorSpec:
-    kind: str = _spec_field(
-        "stopped-car", _choice(*ACTORS.names(), "none"), "what appears ('none': nothing); see swerve.scenarios.world.actors"
+    """One `[[actors]]` table: the keys every kind has, and `own`, the kind's own keys (its `Actor.Keys`).
+
+    `own` None (the default) takes the kind's defaults. The kinds and their
+    keys: `swerve.scenarios.world.actors`, `actor_key_docs`.
+    """
+
+    kind: str = spec_field(
+        "stopped-car",
+        {"kind": "registry", "registry": ACTORS, "extra": ("none",)},  # read when checked: a kind registered later counts
+        "what appears ('none': nothing); see swerve.scenarios.world.actors",
     )
-    lane: str = _spec_field("ego", {"kind": "lane"}, "lane of the actor: 'ego' (the ego's lane) or a lane number")
-    appear_s: float = _spec_field(2.0, _number(0.0, 600.0), "time at which it appears [s]")
-    distance_m: float = _spec_field(
-        50.0, _number(5.0, 500.0), "gap from the ego's front to the obstacle's rear when it appears [m]"
+    lane: str = spec_field("ego", {"kind": "lane"}, "lane of the actor: 'ego' (the ego's lane) or a lane number")
+    appear_s: float = spec_field(2.0, number(0.0, 600.0), "time at which it appears [s]")
+    distance_m: float = spec_field(
+        50.0, number(5.0, 500.0), "gap from the ego's front to the obstacle's rear when it appears [m]"
     )
-    ttc_s: float = _spec_field(
-        0.0, _number(0.0, 30.0), "if > 0, place it at this time-to-collision instead of distance_m [s]"
+    ttc_s: float = spec_field(
+        0.0, number(0.0, 30.0), "if > 0, place it at this time-to-collision instead of distance_m [s]"
     )
-    speed_kmh: float = _spec_field(
-        0.0, _number(0.0, 200.0), "speed when it appears [km/h] (slow-lead, braking-lead; 0 for standing kinds)"
-    )
-    decel_mps2: float = _spec_field(6.0, _number(0.5, 10.0), "braking-lead: its deceleration [m/s^2]")
-    brake_after_s: float = _spec_field(2.0, _number(0.0, 600.0), "braking-lead: braking starts this long after it appears [s]")
-    lateral_speed_mps: float = _spec_field(
-        1.5, _number(0.2, 4.0), "cut-in, cut-out: peak lateral speed of its lane change [m/s] (UN R157: 0.5-3.0)"
-    )
-    change_gap_m: float = _spec_field(
-        20.0,
-        _number(0.0, 300.0),
-        "cut-in: it changes lane when its rear is this far ahead of the ego's front; cut-out: when its front is "
-        "this far behind the next actor ahead in its lane [m]",
-    )
-    to_lane: str = _spec_field("ego", {"kind": "lane"}, "cut-in, cut-out: the lane it changes to ('ego' or a number)")
-    offset_m: float = _spec_field(
-        0.0, _number(-60.0, 60.0), "blocking: where it keeps itself along the road, from the ego's centre to its own [m]"
-    )
+    own: object = None
+
+    def __post_init__(self):
+        if self.kind == "none":  # what a table of kind "none" would be; `spec_from_dict` drops such tables
+            return
+        keys = ACTORS.get(self.kind).Keys
+        if self.own is None:
+            object.__setattr__(self, "own", keys())
+        elif type(self.own) is not keys:
+            raise SpecError(f"the own keys of a {self.kind} are a {keys.__name__}, got a {type(self.own).__name__}")
+
+    def to_dict(self) -> dict:
+        """The common keys, then `FLAT_ACTOR_KEYS` (the kind's value or that default), then the kind's other keys."""
+        data = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "own"}
+        own = {} if self.own is None else dataclasses.asdict(self.own)
+        for key, default in FLAT_ACTOR_KEYS.items():
+            data[key] = own.pop(key, default)
+        return {**data, **own}
+
+
+COMMON_ACTOR_KEYS = tuple(doc.name for doc in key_docs(ActorSpec))
+
+
+def actor_key_docs(kind: str) -> list[KeyDoc]:
+    """The keys an `[[actors]]` table of `kind` takes: the common ones, then the kind's own (for a reference)."""
+    return key_docs(ActorSpec) + key_docs(ACTORS.get(kind).Keys)
 
 
 @dataclasses.dataclass(frozen=True)
 class AvoidanceSpec:
-    trigger: str = _spec_field(
+    """The avoidance decision: its trigger, side, maneuver and braking (`swerve.scenarios.drive.decision`)."""
+
+    trigger: str = spec_field(
         "ttc",
-        _choice("ttc", "immediate", "time"),
+        choice("ttc", "immediate", "time"),
         "ttc: when the time-to-collision drops to ttc_s; immediate: when the obstacle appears; time: at at_s",
     )
-    at_s: float = _spec_field(1.0, _number(0.0, 600.0), "trigger time for 'time' [s]")
-    lanes: int = _spec_field(1, _number(1, 3, integer=True), "how many lanes the maneuver moves over")
-    ttc_s: float = _spec_field(2.6, _number(0.5, 10.0, open_low=True), "trigger threshold for 'ttc' [s]")
-    reaction_s: float = _spec_field(0.0, _number(0.0, 2.0), "delay from the trigger rule first holding to the maneuver [s]")
-    side: str = _spec_field("auto", _choice("auto", "left", "right"), "avoidance side")
-    min_gap_m: float = _spec_field(15.0, _number(0.0, 200.0), "free gap a target lane needs behind and ahead [m]")
-    period_s: float | str = _spec_field(
+    at_s: float = spec_field(1.0, number(0.0, 600.0), "trigger time for 'time' [s]")
+    lanes: int = spec_field(1, number(1, 3, integer=True), "how many lanes the maneuver moves over")
+    ttc_s: float = spec_field(2.6, number(0.5, 10.0, open_low=True), "trigger threshold for 'ttc' [s]")
+    reaction_s: float = spec_field(0.0, number(0.0, 2.0), "delay from the trigger rule first holding to the maneuver [s]")
+    side: str = spec_field("auto", choice("auto", "left", "right"), "avoidance side")
+    min_gap_m: float = spec_field(15.0, number(0.0, 200.0), "free gap a target lane needs behind and ahead [m]")
+    period_s: float | str = spec_field(
         "auto",
         {"kind": "period", "low": 1.5, "high": 6.0},
         "steering period of the lane change [s], or 'auto': the gentlest of the maneuver library's that clears",
     )
-    clearance_m: float = _spec_field(
-        0.5, _number(0.0, 5.0), "gap an 'auto' lane change must keep from the actors' predicted bodies [m]"
+    clearance_m: float = spec_field(
+        0.5, number(0.0, 5.0), "gap an 'auto' lane change must keep from the actors' predicted bodies [m]"
     )
-    settle_s: float = _spec_field(2.0, _number(0.5, 10.0), "reference length after the steering ends [s]")
-    brake_mps2: float = _spec_field(6.0, _number(1.0, 9.0), "deceleration when no lane is free [m/s^2]")
-    recheck: bool = _spec_field(
+    settle_s: float = spec_field(2.0, number(0.5, 10.0), "reference length after the steering ends [s]")
+    brake_mps2: float = spec_field(6.0, number(1.0, 9.0), "deceleration when no lane is free [m/s^2]")
+    recheck: bool = spec_field(
         True, {"kind": bool}, "re-check the lane change every step and abort to braking when it would no longer clear"
     )
-    steer_and_brake: bool = _spec_field(
+    steer_and_brake: bool = spec_field(
         True, {"kind": bool},
         "when no lane change alone clears, try the library's lane changes that brake during the steering before "
         "braking in lane",
@@ -149,25 +166,27 @@ class AvoidanceSpec:
 
 @dataclasses.dataclass(frozen=True)
 class TrackSpec:
-    kind: str = _spec_field(
-        "none", _choice("none", "iso3888-1", "iso3888-2"), "a cone track on the road ahead (swerve.scenarios.world.tracks)"
+    """A cone track of ISO 3888 on the road ahead (`swerve.scenarios.world.tracks`); kind "none": no track."""
+
+    kind: str = spec_field(
+        "none", choice("none", "iso3888-1", "iso3888-2"), "a cone track on the road ahead (swerve.scenarios.world.tracks)"
     )
-    start_m: float = _spec_field(
-        30.0, _number(5.0, 500.0), "from the ego's front at the start to the track's section 1, about (to a traffic step) [m]"
+    start_m: float = spec_field(
+        30.0, number(5.0, 500.0), "from the ego's front at the start to the track's section 1, about (to a traffic step) [m]"
     )
-    side: str = _spec_field("left", _choice("left", "right"), "side of the track's first lane change")
-    offset_reference: str = _spec_field(
-        "same-side", _choice("same-side", "centre"), "iso3888-1: what its 3.5 m offset is measured between"
+    side: str = spec_field("left", choice("left", "right"), "side of the track's first lane change")
+    offset_reference: str = spec_field(
+        "same-side", choice("same-side", "centre"), "iso3888-1: what its 3.5 m offset is measured between"
     )
-    exit_width: str = _spec_field(
-        "at-least-3", _choice("at-least-3", "3", "formula", "at-most-3"),
+    exit_width: str = spec_field(
+        "at-least-3", choice("at-least-3", "3", "formula", "at-most-3"),
         "iso3888-2: exit lane width, max(1.3 b + 0.25, 3), 3, 1.3 b + 0.25 or min(1.3 b + 0.25, 3) [m]",
     )  # fmt: skip
-    exit_alignment: str = _spec_field(
-        "same-side", _choice("same-side", "centre"), "iso3888-2: exit lane's right-hand limit at lane 1's, or centred"
+    exit_alignment: str = spec_field(
+        "same-side", choice("same-side", "centre"), "iso3888-2: exit lane's right-hand limit at lane 1's, or centred"
     )
-    cone_diameter_m: float = _spec_field(0.3, _number(0.1, 0.6), "base diameter of a cone [m]")
-    steer_period_s: float | str = _spec_field(
+    cone_diameter_m: float = spec_field(0.3, number(0.1, 0.6), "base diameter of a cone [m]")
+    steer_period_s: float | str = spec_field(
         "auto",
         {"kind": "period", "low": 0.5, "high": 6.0},
         "both lane changes' steering period [s], meeting in the middle of section 3, or 'auto': fitted to the track",
@@ -176,7 +195,9 @@ class TrackSpec:
 
 @dataclasses.dataclass(frozen=True)
 class ControllerSpec:
-    kind: str = _spec_field(
+    """The controller that tracks the avoidance maneuver."""
+
+    kind: str = spec_field(
         "lpv",
         {"kind": "registry", "registry": CONTROLLERS},
         "the controller that tracks the avoidance maneuver (swerve.control.controllers): lpv, the paper's "
@@ -188,9 +209,11 @@ class ControllerSpec:
 
 @dataclasses.dataclass(frozen=True)
 class RatesSpec:
-    traffic_hz: int = _spec_field(15, _number(5, 60, integer=True), "traffic (engine) step rate [Hz]")
-    control_hz: int = _spec_field(120, _number(10, 2000, integer=True), "control law rate [Hz]")
-    integration_hz: int = _spec_field(960, _number(100, 10000, integer=True), "RK4 step rate of the ego [Hz]")
+    """The three nested rates of an episode [Hz]."""
+
+    traffic_hz: int = spec_field(15, number(5, 60, integer=True), "traffic (engine) step rate [Hz]")
+    control_hz: int = spec_field(120, number(10, 2000, integer=True), "control law rate [Hz]")
+    integration_hz: int = spec_field(960, number(100, 10000, integer=True), "RK4 step rate of the ego [Hz]")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -204,38 +227,38 @@ class AcceptanceSpec:
     lists it in `criteria_not_checked` with the reason, never as passed.
     """
 
-    no_collision: bool = _spec_field(
+    no_collision: bool = spec_field(
         True, {"kind": bool}, "no contact of the ego's body with an actor's or a traffic vehicle's"
     )
-    in_control: bool = _spec_field(
+    in_control: bool = spec_field(
         True, {"kind": bool}, "the ego's integration stays finite and its control is not lost (|d psi| <= 1 rad, "
         "within 10 m of its reference)",
     )  # fmt: skip
-    on_road: bool = _spec_field(True, {"kind": bool}, "no corner of the ego's body beyond an edge line of the road")
-    min_clearance_m: float | str = _spec_field(
-        0.0, _limit(0.0, 20.0),
+    on_road: bool = spec_field(True, {"kind": bool}, "no corner of the ego's body beyond an edge line of the road")
+    min_clearance_m: float | str = spec_field(
+        0.0, limit(0.0, 20.0),
         "the smallest gap between the ego's body and any actor's, sampled every traffic step, at least this [m] "
         "(0: no contact); not checked without actors",
     )  # fmt: skip
-    max_lateral_accel_mu_g: float | str = _spec_field(
-        0.85, _limit(0.0, 2.0, open_low=True),
+    max_lateral_accel_mu_g: float | str = spec_field(
+        0.85, limit(0.0, 2.0, open_low=True),
         "the peak |lateral acceleration| at most this fraction of road.mu x g [-]: 1 is the tires' own bound, 0.85 "
         "where a stability control stops asking for more yaw",
     )  # fmt: skip
-    max_sideslip_deg: float | str = _spec_field(
-        "auto", _limit(0.0, 90.0, open_low=True, words=("auto", "off")),
+    max_sideslip_deg: float | str = spec_field(
+        "auto", limit(0.0, 90.0, open_low=True, words=("auto", "off")),
         "the peak body sideslip |atan2(u, v)| at 15 km/h or faster at most this [deg]; 'auto': atan(0.02 road.mu g), "
         "the stability limit of the ESC literature (11.1 deg at mu 1, 6.7 at 0.6)",
     )  # fmt: skip
-    max_decel_mps2: float | str = _spec_field(
-        "off", _limit(0.0, 15.0, open_low=True),
+    max_decel_mps2: float | str = spec_field(
+        "off", limit(0.0, 15.0, open_low=True),
         "the peak longitudinal deceleration of the ego's body at most this [m/s^2]: no hard braking",
     )  # fmt: skip
-    max_cone_hits: int | str = _spec_field(0, _limit(0, 1000, integer=True), "cone track: the cones touched at most this")
-    gates_passed: bool = _spec_field(
+    max_cone_hits: int | str = spec_field(0, limit(0, 1000, integer=True), "cone track: the cones touched at most this")
+    gates_passed: bool = spec_field(
         True, {"kind": bool}, "cone track: the centre of gravity passes every row of cones between its pair"
     )
-    end_reached: bool = _spec_field(True, {"kind": bool}, "cone track: the car reaches the track's end")
+    end_reached: bool = spec_field(True, {"kind": bool}, "cone track: the car reaches the track's end")
 
 
 SECTIONS = {
@@ -287,84 +310,44 @@ class ScenarioSpec:
         return self.ego.lane if actor.lane == "ego" else int(actor.lane)
 
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        """The spec as plain data, as summary.json's `spec` and the episode identities hold it; `from_dict` reads it.
 
+        Sections are dicts of their keys, `actors` a tuple of `ActorSpec.to_dict`s.
+        """
+        data = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        for key, value in data.items():
+            if key == "actors":
+                data[key] = tuple(actor.to_dict() for actor in value)
+            elif dataclasses.is_dataclass(value):
+                data[key] = dataclasses.asdict(value)
+        return data
 
-def _check_value(key, value, rule):
-    kind = rule["kind"]
-    if kind is bool:
-        if not isinstance(value, bool):
-            raise SpecError(f"{key} must be true or false, got {value!r}")
-        return value
-    if kind == "period":
-        if value == "auto":
-            return value
-        if isinstance(value, str):
-            raise SpecError(f"{key} must be 'auto' or a number of seconds, got {value!r}")
-        return _check_value(key, value, _number(rule["low"], rule["high"]))
-    if kind == "lane":
-        if value == "ego" or (isinstance(value, int) and not isinstance(value, bool) and 0 <= value <= 5):
-            return value
-        raise SpecError(f"{key} must be 'ego' or a lane number 0-5, got {value!r}")
-    if kind == "registry":  # a name or a user's module:Class, loaded here so that a typo is caught before any run
-        registry = rule["registry"]
-        if not isinstance(value, str) or value not in registry:
-            raise SpecError(f"{key} must be one of {registry.describe()}, got {value!r}")
-        try:
-            registry.get(value)
-        except ValueError as error:
-            raise SpecError(f"{key}: {error}") from None
-        return value
-    if kind == "limit":  # an acceptance criterion's limit: a number or a word ("off", "auto")
-        if isinstance(value, str):
-            if value in rule["words"]:
-                return value
-            *others, last = ["a number", *(f"'{word}'" for word in rule["words"])]
-            raise SpecError(f"{key} must be {', '.join(others)} or {last}, got {value!r}")
-        return _check_value(key, value, _number(rule["low"], rule["high"], rule["integer"], rule["open_low"]))
-    if kind is str:
-        if value not in rule["choices"]:
-            raise SpecError(f"{key} must be one of {', '.join(rule['choices'])}, got {value!r}")
-        return value
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise SpecError(f"{key} must be a number, got {value!r}")
-    if kind is int:
-        if not isinstance(value, int):
-            raise SpecError(f"{key} must be an integer, got {value!r}")
-    else:
-        value = float(value)
-        if not math.isfinite(value):
-            raise SpecError(f"{key} must be finite, got {value!r}")
-    low, high = rule["low"], rule["high"]
-    below = value <= low if rule.get("open_low") else value < low
-    if below or value > high:
-        bracket = "(" if rule.get("open_low") else "["
-        raise SpecError(f"{key} must lie in {bracket}{low}, {high}], got {value!r}")
-    return value
+    @classmethod
+    def from_dict(cls, data: dict) -> "ScenarioSpec":
+        """The spec of a `to_dict` (or of its JSON, actors a list), validated as a document is.
+
+        A `FLAT_ACTOR_KEYS` key an actor's kind does not have is dropped: `to_dict`
+        writes them all, and so did the specs stored before issue 22, when every
+        kind had every key and ignored those it did not use.
+        """
+        actors = []
+        for table in data.get("actors", ()):
+            if isinstance(table, dict) and table.get("kind", "stopped-car") in ACTORS:
+                own = {f.name for f in dataclasses.fields(ACTORS.get(table.get("kind", "stopped-car")).Keys)}
+                table = {key: value for key, value in table.items() if key in own or key not in FLAT_ACTOR_KEYS}
+            actors.append(table)
+        return spec_from_dict({**data, "actors": actors})
 
 
 def _section(name, cls, data):
-    if not isinstance(data, dict):
-        raise SpecError(f"{name} must be a table, got {data!r}")
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    values = {}
-    for key, value in data.items():
-        if key not in fields:
-            raise SpecError(f"unknown key {name}.{key} (valid: {', '.join(fields)})")
-        values[key] = _check_value(f"{name}.{key}", value, fields[key].metadata["rule"])
-    return cls(**values)
+    return cls(**check_table(name, cls, data))
 
 
 def _cross_checks(spec: ScenarioSpec) -> None:
     if spec.ego.lane >= spec.road.lanes:
         raise SpecError(f"ego.lane must be below road.lanes = {spec.road.lanes}, got {spec.ego.lane}")
     for index, actor in enumerate(spec.actors):
-        target = spec.ego.lane if actor.to_lane == "ego" else int(actor.to_lane)
-        if actor.kind in ("cut-in", "cut-out") and (target >= spec.road.lanes or abs(target - spec.actor_lane(actor)) != 1):
-            raise SpecError(
-                f"actors.{index}.to_lane must be a lane next to actors.{index}.lane on a {spec.road.lanes}-lane road, "
-                f"got {actor.to_lane!r} from lane {spec.actor_lane(actor)}"
-            )
+        ACTORS.get(actor.kind).check(actor, spec, index)  # the kind's own cross-checks first, as they always came
         if spec.actor_lane(actor) >= spec.road.lanes:
             raise SpecError(
                 f"actors.{index}.lane must be below road.lanes = {spec.road.lanes}, got {spec.actor_lane(actor)}"
@@ -414,15 +397,40 @@ def _cross_checks(spec: ScenarioSpec) -> None:
             raise SpecError(f"traffic.{key} = {side}: there is no lane on that side of ego.lane = {spec.ego.lane}")
 
 
+def _actor(name: str, table) -> ActorSpec | None:
+    """One `[[actors]]` table: its kind, the common keys, then the kind's own keys; None for kind "none"."""
+    if not isinstance(table, dict):
+        raise SpecError(f"{name} must be a table, got {table!r}")
+    fields = {f.name: f for f in dataclasses.fields(ActorSpec)}
+    kind = check_value(f"{name}.kind", table.get("kind", fields["kind"].default), fields["kind"].metadata["rule"])
+    common = {key: value for key, value in table.items() if key in COMMON_ACTOR_KEYS}
+    values = check_table(name, ActorSpec, common)
+    rest = {key: value for key, value in table.items() if key not in COMMON_ACTOR_KEYS}
+    if kind == "none":
+        # The table stands for nothing, so another kind's keys left in it (an override that removes the actor)
+        # are not checked; a key no kind has is still a typo.
+        known = {f.name for name_ in ACTORS.names() for f in dataclasses.fields(ACTORS.get(name_).Keys)}
+        for key in rest:
+            if key not in known:
+                raise SpecError(f"unknown key {name}.{key} (valid: {', '.join([*COMMON_ACTOR_KEYS, *sorted(known)])})")
+        return None
+    keys = ACTORS.get(kind).Keys
+    own_keys = [f.name for f in dataclasses.fields(keys)]
+    for key in rest:
+        if key not in own_keys:
+            raise SpecError(f"unknown key {name}.{key} for kind {kind} (valid: {', '.join([*COMMON_ACTOR_KEYS, *own_keys])})")
+    return ActorSpec(**values, own=keys(**check_table(name, keys, rest)))
+
+
 def _actors(data) -> tuple[ActorSpec, ...]:
     if not isinstance(data, list):
         raise SpecError(f"actors must be an array of tables ([[actors]]), got {data!r}")
-    actors = (_section(f"actors.{i}", ActorSpec, table) for i, table in enumerate(data))
-    return tuple(actor for actor in actors if actor.kind != "none")
+    actors = (_actor(f"actors.{i}", table) for i, table in enumerate(data))
+    return tuple(actor for actor in actors if actor is not None)
 
 
 def spec_from_dict(data: dict) -> ScenarioSpec:
-    """Validate a parsed document (the `[obstacle]` shorthand already translated) into a `ScenarioSpec`."""
+    """Validate the parsed document `data` (the `[obstacle]` shorthand already translated) into a `ScenarioSpec`."""
     values = {}
     for key, value in data.items():
         if key in SECTIONS:
@@ -432,7 +440,7 @@ def spec_from_dict(data: dict) -> ScenarioSpec:
         elif key in TOP_LEVEL:
             kind = TOP_LEVEL[key]
             if kind is float:
-                values[key] = _check_value(key, value, _number(*DURATION_RANGE_S))
+                values[key] = check_value(key, value, number(*DURATION_RANGE_S))
             elif not isinstance(value, str):
                 raise SpecError(f"{key} must be a string, got {value!r}")
             else:

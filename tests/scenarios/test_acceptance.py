@@ -187,7 +187,7 @@ def test_an_actor_that_never_appeared_fails_a_clearance_limit():
 
 def test_the_verdict_takes_the_spec_from_the_summary_when_not_given():
     spec = load_scenario("highway-obstacle", ["acceptance.min_clearance_m=3"])
-    summary = _summary(spec=dataclasses.asdict(spec))
+    summary = _summary(spec=spec.to_dict())
     assert episode_verdict(summary)["verdict"] == "min_clearance_m: 2.00 m < 3.00 m"
     assert episode_verdict(summary, spec) == episode_verdict(summary)
 

@@ -238,14 +238,12 @@ def test_mirroring_the_road_swaps_the_sides():
         assert a.brake_margin_m == pytest.approx(b.brake_margin_m) and a.feasible == b.feasible
 
 
-@pytest.mark.parametrize("kind, speed_kmh", [("debris", 0.0), ("stopped-car", 0.0), ("slow-lead", 30.0), ("braking-lead", 40.0)])
+@pytest.mark.parametrize("kind, own", [("debris", {}), ("stopped-car", {}), ("slow-lead", {"speed_kmh": 30.0}),
+                                       ("braking-lead", {"speed_kmh": 40.0, "brake_after_s": 0.5})])  # fmt: skip
 @pytest.mark.parametrize("mu", [0.3, 1.0])
-def test_feasibility_never_appears_as_the_gap_shrinks(kind, speed_kmh, mu):
+def test_feasibility_never_appears_as_the_gap_shrinks(kind, own, mu):
     gaps = np.arange(5.0, 120.0, 0.5)
-    flags = [
-        feasibility(debris_spec(float(g), mu=mu, kind=kind, speed_kmh=speed_kmh, brake_after_s=0.5), PARAMS)
-        for g in gaps
-    ]
+    flags = [feasibility(debris_spec(float(g), mu=mu, kind=kind, **own), PARAMS) for g in gaps]
     feasible = np.array([f.feasible for f in flags])
     brake = np.array([f.can_brake for f in flags])
     steer = np.array([f.can_steer for f in flags])

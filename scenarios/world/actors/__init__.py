@@ -1,13 +1,16 @@
 """Actor behaviours by kind: the road users a scenario places beside the engine's traffic.
 
 `ACTORS.get(kind)(spec, index, scenario)` creates one from its `[[actors]]`
-table. To add a behaviour: a module here with an `Actor` subclass (base.py)
-and one `register` line below; the spec's `kind` choices follow.
+table. To add a kind: a module here with an `Actor` subclass (base.py says
+what it declares: its own keys as a `Keys` dataclass, its size, whether it is
+a static object, its script) and one `register` line below. The spec's `kind`
+choices, the validation of its keys, the reference of its keys and every
+engine follow from the class.
 """
 
 from swerve.common.registry import Registry
 
-ACTORS = Registry("actor kind")
+ACTORS = Registry("actor kind", base="swerve.scenarios.world.actors.base:Actor")
 ACTORS.register("stopped-car", "swerve.scenarios.world.actors.static:StoppedCar")
 ACTORS.register("debris", "swerve.scenarios.world.actors.static:Debris")
 ACTORS.register("slow-lead", "swerve.scenarios.world.actors.moving:SlowLead")
