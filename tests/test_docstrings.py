@@ -63,6 +63,8 @@ MODULES = (
     "swerve.scenarios.world.actors.base",
     "swerve.scenarios.world.actors.static",
     "swerve.scenarios.world.actors.moving",
+    "swerve.scenarios.episode.metrics",
+    "swerve.scenarios.drive.prediction",
 )
 
 #: Parameters documented once for the whole package (see the module docstring).

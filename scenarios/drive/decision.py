@@ -56,42 +56,15 @@ from swerve.vehicle.state import U, V, X, Y
 from swerve.scenarios.drive.ego import EgoModel
 from swerve.scenarios.world.geometry import Body, front_x, lane_of
 from swerve.scenarios.drive.planning import SIDES, Planner, target_lane
-from swerve.scenarios.drive.prediction import LATERAL_HORIZON_S, cannot_come_within, predicted_clearance
+from swerve.scenarios.drive.prediction import (
+    LATERAL_HORIZON_S, cannot_come_within, in_path, predicted_clearance, time_to_collision,
+)  # fmt: skip
 from swerve.scenarios.world.spec import ScenarioSpec
 
 STOP_MARGIN_M = 2.0  # [m] a brake in lane aims to stop this far behind the actor (the following law's s0)
 BRAKE_FRICTION_USE = 0.9  # a brake in lane decelerates at most at this share of mu g
 RECHECK_REACH_M = 80.0  # traffic farther than this along the road cannot meet the rest of a lane change
 RECHECK_MARGIN_M = 0.1  # [m] abort when the rest of the lane change is predicted to come closer than this
-
-
-def in_path(state, params, body: Body, margin_m=0.3) -> bool:
-    """The body is ahead of the ego's front and overlaps its width (plus a margin)."""
-    ahead = body.x + body.length / 2 > front_x(state, params)
-    return ahead and abs(body.y - state[Y]) < (params.width + body.width) / 2 + margin_m
-
-
-def time_to_collision(state, params, body: Body) -> float:
-    """When the ego's front, at its speed, meets the body's rear, the body keeping its acceleration [s] (inf: never).
-
-    The gap g closes as g + (v_o - v_e) t + a_o t^2 / 2, with the body's
-    acceleration a_o (a braking lead's, `Body.accel`) until it stands: the
-    smallest t > 0 where that is 0. With a_o = 0 it is g / (v_e - v_o), the
-    constant-speed time to collision.
-    """
-    gap = body.x - body.length / 2 - front_x(state, params)
-    if gap <= 0.0:
-        return 0.0
-    ego_speed, speed, accel = float(state[V]), body.speed, min(body.accel, 0.0)  # only braking is extrapolated
-    stop_s = speed / -accel if accel < 0.0 and speed > 0.0 else math.inf
-    closing, half = ego_speed - speed, -0.5 * accel  # gap(t) = g - closing t - half t^2
-    if half > 0.0:
-        root = (-closing + math.sqrt(closing**2 + 4.0 * half * gap)) / (2.0 * half)
-        if root <= stop_s:
-            return root
-        gap -= closing * stop_s + half * stop_s**2  # it has stopped: the ego closes at its own speed from there
-        return stop_s + gap / ego_speed if ego_speed > 1e-9 else math.inf
-    return gap / closing if closing > 1e-9 else math.inf
 
 
 def closest_approach(ego_x, ego_speed, other: Body, horizon_s: float, ego_decel_mps2=0.0, braking_s=0.0) -> float:

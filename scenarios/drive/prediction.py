@@ -1,5 +1,10 @@
 """Predicted clearance of a planned maneuver: the ego along its plan, the others at their speeds and accelerations.
 
+Also the kinematics of the ego against one body that the decision's trigger
+and any summary metric share: whether the body is in the ego's path
+(`in_path`) and when the ego would reach it (`time_to_collision`). They live
+here, below both, so that a metric needs no import of the decision.
+
 Used at the trigger to size the maneuver (`decision.AvoidanceDecision`): a
 lane change clears when the ego's body, placed on the plan's reference at
 each instant, keeps at least the spec's margin from every actor's body.
@@ -25,9 +30,9 @@ import math
 import numpy as np
 
 from swerve.vehicle import VehicleParams
-from swerve.vehicle.state import PSI, X, Y
+from swerve.vehicle.state import PSI, V, X, Y
 
-from swerve.scenarios.world.geometry import Body, body_centre_offset
+from swerve.scenarios.world.geometry import Body, body_centre_offset, front_x
 
 LATERAL_HORIZON_S = 1.0  # [s] how long a body's speed across the road is extrapolated (a lane change lasts 2-10 s)
 PREDICTION_STEP_S = 0.02  # [s] the ego moves at most 0.8 m between checks at 40 m/s; the margin covers it
@@ -47,7 +52,10 @@ def _axes(heading) -> np.ndarray:
 
 
 def separation(a: np.ndarray, a_heading, b: np.ndarray, b_heading) -> np.ndarray:
-    """(T,) largest gap [m] between rectangles a, b (T, 4, 2) over their four edge normals (< 0: they overlap)."""
+    """(T,) largest gap [m] between rectangles a, b (T, 4, 2) over their four edge normals (< 0: they overlap).
+
+    `a_heading`, `b_heading` (T,) are the rectangles' headings [rad].
+    """
     axes = np.concatenate([_axes(a_heading), _axes(b_heading)], axis=1)  # (T, 4, 2)
     pa = np.einsum("tkd,tad->tka", a, axes)
     pb = np.einsum("tkd,tad->tka", b, axes)
@@ -65,7 +73,9 @@ def travelled(body: Body, t) -> np.ndarray:
 
 
 def cannot_come_within(states, dt_s, speed_error_mps, params: VehicleParams, body: Body, margin_m: float) -> bool:
-    """True when `predicted_clearance` against `body` alone cannot be below `margin_m` (a broad phase).
+    """True when `predicted_clearance` against `body` alone cannot be below `margin_m` [m] (a broad phase).
+
+    `states`, `dt_s` [s] and `speed_error_mps` [m/s] are `predicted_clearance`'s.
 
     Along any of the separating axes the gap is at least |d| / sqrt(2) minus the two
     bounding radii (d the centres' offset; of the four axes two are orthonormal),
@@ -110,3 +120,33 @@ def predicted_clearance(states, dt_s, speed_error_mps, params: VehicleParams, bo
         other = rectangles(body.x + travelled(body, t), across, heading, body.length, body.width)
         smallest = min(smallest, float(separation(ego, psi, other, heading).min()))
     return smallest
+
+
+def in_path(state, params, body: Body, margin_m=0.3) -> bool:
+    """The body is ahead of the front of the ego at `state` (8,) and overlaps its width plus `margin_m` [m]."""
+    ahead = body.x + body.length / 2 > front_x(state, params)
+    return ahead and abs(body.y - state[Y]) < (params.width + body.width) / 2 + margin_m
+
+
+def time_to_collision(state, params, body: Body) -> float:
+    """When the front of the ego at `state` (8,), at its speed, meets the body's rear, the body keeping its
+    acceleration [s] (inf: never).
+
+    The gap g closes as g + (v_o - v_e) t + a_o t^2 / 2, with the body's
+    acceleration a_o (a braking lead's, `Body.accel`) until it stands: the
+    smallest t > 0 where that is 0. With a_o = 0 it is g / (v_e - v_o), the
+    constant-speed time to collision.
+    """
+    gap = body.x - body.length / 2 - front_x(state, params)
+    if gap <= 0.0:
+        return 0.0
+    ego_speed, speed, accel = float(state[V]), body.speed, min(body.accel, 0.0)  # only braking is extrapolated
+    stop_s = speed / -accel if accel < 0.0 and speed > 0.0 else math.inf
+    closing, half = ego_speed - speed, -0.5 * accel  # gap(t) = g - closing t - half t^2
+    if half > 0.0:
+        root = (-closing + math.sqrt(closing**2 + 4.0 * half * gap)) / (2.0 * half)
+        if root <= stop_s:
+            return root
+        gap -= closing * stop_s + half * stop_s**2  # it has stopped: the ego closes at its own speed from there
+        return stop_s + gap / ego_speed if ego_speed > 1e-9 else math.inf
+    return gap / closing if closing > 1e-9 else math.inf

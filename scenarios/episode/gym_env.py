@@ -53,7 +53,7 @@ from swerve.scenarios.episode.loop import Episode
 from swerve.scenarios.world.geometry import Body, ego_body, lane_centre, lane_of
 from swerve.scenarios.world.overlap import body_distance
 from swerve.scenarios.world.loader import load_scenario
-from swerve.scenarios.episode.metrics import STATUS_LABELS, TRAFFIC_REACH_M
+from swerve.scenarios.episode.metrics import TRAFFIC_REACH_M, live_values
 from swerve.scenarios.world.spec import ScenarioSpec
 
 META_ACTIONS = ("keep lane", "avoid left", "avoid right", "brake")
@@ -245,20 +245,18 @@ class SwerveEnv(gym.Env):
                 "comfort": -dt * COMFORT_PER_S * comfort}  # fmt: skip
 
     def _info(self, action: str | None, result: str | None, terms: dict, gap_m: float) -> dict:
-        """What the step did and measured (README, "Reinforcement learning: the gymnasium env")."""
+        """What the step did and measured (README, "Reinforcement learning: the gymnasium env").
+
+        The step's own keys, then the summary fields marked live (`metrics.summary_fields`: what
+        the episode measured so far, under the names summary.json gives them).
+        """
         episode, ego = self.episode, self.episode.ego
-        outcome, monitor = episode.decision.outcome, episode.monitor
         return {
             "time_s": episode.now, "action": action, "action_result": result, "plan": ego.plan.kind,
-            "crashed": episode.collided_with is not None, "collided_with": episode.collided_with,
-            "ego_status": STATUS_LABELS[ego.status], "interrupted": episode.interrupted,
-            "backend_error": episode.engine_error, "speed_mps": float(ego.state[V]),
+            "crashed": episode.collided_with is not None, "speed_mps": float(ego.state[V]),
             "lane": lane_of(ego.state[Y], self.scenario.road.lane_width_m, self.scenario.road.lanes),
             "lateral_error_m": float(ego.state[Y] - ego.plan.state_at(ego.time_s)[Y]), "clearance_m": _finite(gap_m),
-            "min_clearance_obstacle_m": _finite(monitor.min_clearance_actors),
-            "min_clearance_traffic_m": _finite(monitor.min_clearance_traffic),
-            "side": outcome["side"], "period_s": outcome["period_s"], "trigger_time_s": outcome["trigger_time_s"],
-            "aborted_at_s": outcome["aborted_at_s"], "reward_terms": terms,
+            "reward_terms": terms, **live_values(episode.measured()),
         }  # fmt: skip
 
     def render(self):

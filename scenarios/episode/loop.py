@@ -40,7 +40,9 @@ from swerve.scenarios.engines import ENGINES
 from swerve.scenarios.engines.base import EngineError
 from swerve.scenarios.engines.render import Overlay
 from swerve.scenarios.drive.following import FOLLOW_RANGE_M
-from swerve.scenarios.episode.metrics import STATUS_LABELS, TRAFFIC_REACH_M, EpisodeMonitor, episode_summary, episode_verdict
+from swerve.scenarios.episode.metrics import (
+    STATUS_LABELS, TRAFFIC_REACH_M, EpisodeMonitor, Measured, episode_summary, episode_verdict,
+)  # fmt: skip
 from swerve.scenarios.episode.overlay import episode_overlay
 from swerve.scenarios.drive.planning import Planner
 from swerve.scenarios.episode.record import VideoRecorder
@@ -212,12 +214,11 @@ class Episode:
     def result(self, overrides=()) -> EpisodeResult:
         """The record, events and summary so far (`overrides`: the `--set` strings, recorded in the summary).
 
-        Besides `episode_summary`'s fields: `controller_error` (None, or the
-        controller's fault: controller, phase "design" or "command", t_s, message,
-        traceback) and `controller_timing` (`ContainedController.timing`: calls,
-        median_us, p99_us, max_us, budget_us, over_budget; None when no law of the
-        controller was called from Python). An episode that ended before its
-        first tick (a design fault) records the ego's state at t = 0 alone.
+        The summary's fields are `metrics.summary_fields()`, in that order:
+        `episode_summary`'s (from `measured`), then the verdict
+        (`metrics.episode_verdict`), the measured times and the identity. An
+        episode that ended before its first tick (a design fault) records the
+        ego's state at t = 0 alone.
         """
         record = self.ego.record()
         if not record["t"].size:  # nothing ran: the ego as it stood at the start
@@ -225,25 +226,19 @@ class Episode:
             record = {"t": np.array([self.ego.time_s]), "states": state[None].copy(),
                       "commands": self.ego.actuator[None, :3].copy(), "reference": plan.state_at(self.ego.time_s)[None].copy(),
                       "plan": np.array([plan.kind])}  # fmt: skip
-        outcome = self.decision.outcome
-        summary = episode_summary(self.spec, self.backend_name, self.seed, record, self.params, self.decision,
-                                  self.collided_with, self.monitor, self.ego)  # fmt: skip
-        summary["period_s"] = outcome["period_s"]
-        summary["decision_time_ms"] = outcome["decision_time_ms"]
-        summary["aborted_at_s"] = outcome["aborted_at_s"]
-        summary["lane_change_brake_mps2"] = outcome["lane_change_brake_mps2"]
-        summary["library"] = self.planner.library_use
-        summary["backend_error"] = self.engine_error
-        summary["interrupted"] = self.interrupted
-        if self.course is not None:
-            summary.update(self.course.summary(record))
-        summary["controller_error"] = self.controller_error
-        summary["controller_timing"] = None if self.controller is None else self.controller.timing()
+        summary = episode_summary(self.measured(record))  # through controller_timing, in the registry's order
         summary.update(episode_verdict(summary, self.spec))  # passed, verdict, failed_criterion, criteria (metrics)
         summary["wall_time_s"] = time.perf_counter() - self.started
         summary["loop_time_s"] = None if self.loop_started is None else time.perf_counter() - self.loop_started
         summary.update(self.identity(overrides))
         return EpisodeResult(summary, record, self.events)
+
+    def measured(self, record: dict | None = None) -> Measured:
+        """What the summary fields are computed from now (`metrics.Measured`); `record` None during the run."""
+        return Measured(self.spec, self.backend_name, self.seed, self.params, self.decision, self.collided_with,
+                        self.monitor, self.ego, record, course=self.course, library=self.planner.library_use,
+                        backend_error=self.engine_error, interrupted=self.interrupted,
+                        controller_error=self.controller_error, controller=self.controller)  # fmt: skip
 
     def identity(self, overrides=()) -> dict:
         """What made this episode: software, resolved spec, overrides, controller, designs and the plans followed.

@@ -1,16 +1,30 @@
 """What an episode measures: collisions and clearances during the run, the summary and its verdict at the end.
 
-To add a summary metric: compute it in `episode_summary` from the record (or,
-for something only seen during the run, accumulate it in `EpisodeMonitor`) and
-document it in the README's list of summary fields. To add an acceptance
-criterion: a key in `spec.AcceptanceSpec`, its check in `_criteria` (in the
-order of `CRITERIA`), its line in docs/acceptance.md, and the key in the
-`[acceptance]` table of every library scenario it applies to.
+The summary's fields are registered once, in order, below (`summary_fields`):
+each with its name, unit, a doc line, where its value comes from and, for the
+fields this module computes, how (from the record, the monitor, the decision,
+the ego or the episode's own state, through `Measured`). `episode_summary`
+builds the summary from them; the `swerve run` printout, the gymnasium env's
+`info`, the campaign report and the docs' summary reference read names, units
+and labels from them. The fields computed elsewhere (the verdict, the measured
+times, the identity, the video) are registered too, without a computation, so
+that every key summary.json can hold is listed here.
+
+To add a summary metric: one `_field(...)` line in the table, with its
+computation (a function of `Measured`; something only seen during the run is
+accumulated in `EpisodeMonitor`); `printout=`, `report=True` and `live=True`
+show it in the printout, the report and the env's `info`. To add an
+acceptance criterion: a key in `spec.AcceptanceSpec`, its check in
+`_criteria` (in the order of `CRITERIA`), its line in docs/acceptance.md, and
+the key in the `[acceptance]` table of every library scenario it applies to.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
+from typing import Callable
 
 import numpy as np
 
@@ -85,59 +99,389 @@ def _peak(values: np.ndarray) -> float | None:
     return peak if math.isfinite(peak) else None
 
 
-def episode_summary(spec, engine_name, seed, record, params, decision, collided_with, monitor, ego) -> dict:
-    """The summary.json fields of an episode (README, "Traffic scenarios", outputs), before its verdict.
+class Measured:
+    """What the summary fields are computed from: an episode's parts, its record and what is derived from it once.
 
-    For the episode of `spec` on the engine `engine_name` with traffic seed
-    `seed`: `record` is the ego's time series (`EgoModel.record`), `decision`
-    the avoidance decision, `collided_with` what the ego hit (None,
-    "obstacle", "vehicle"), `monitor` the `EpisodeMonitor` and `ego` the
-    `EgoModel`. The peaks the acceptance criteria need are here:
-    `peak_lateral_accel_mu_g` (over `params.mu` g), `peak_sideslip_deg` (at
-    SIDESLIP_MIN_SPEED_MPS or faster; None if never) and `peak_decel_mps2`.
+    Parameters
+    ----------
+    spec : ScenarioSpec
+        The episode's scenario.
+    engine_name : str
+        The engine it ran on.
+    seed : int
+        Its traffic seed.
+    params : VehicleParams
+        The ego's parameters (`mu` the road's).
+    decision : AvoidanceDecision
+        The avoidance decision (its `triggered` and `outcome`).
+    collided_with : str or None
+        What the ego touched: "obstacle", "vehicle" or None.
+    monitor : EpisodeMonitor
+        The collision and clearance checks of the run.
+    ego : EgoModel
+        The ego (its status and actuator flags).
+    record : dict, optional
+        The ego's time series (`EgoModel.record`); None during the run, when
+        only the fields marked `live` are asked for.
+    course : TrackDrive, optional
+        The cone track driven, None without one.
+    library : dict, optional
+        The maneuver library's use (`Planner.library_use`).
+    backend_error, interrupted : str, optional
+        The engine's failure, the reason the episode was interrupted.
+    controller_error : dict, optional
+        The controller's fault (`ControllerFault.to_dict`).
+    controller : ContainedController, optional
+        The contained controller, whose `timing` is asked only when a field needs it.
     """
-    states, commands, reference = record["states"], record["commands"], record["reference"]
-    lateral = states[:, Y] - reference[:, Y]
-    xdot = derivatives(states, commands, params)
-    lateral_accel = xdot[:, 1] + states[:, R] * states[:, V]  # the body's, in its own frame: u' + r v and v' - r u
-    longitudinal_accel = xdot[:, 0] - states[:, R] * states[:, U]
-    moving = np.hypot(states[:, V], states[:, U]) >= SIDESLIP_MIN_SPEED_MPS
-    sideslip_deg = np.degrees(np.abs(np.arctan2(states[moving, U], states[moving, V])))
-    road_width = spec.road.lanes * spec.road.lane_width_m
-    # off the road: any corner of the body beyond an edge line
-    extent = 0.5 * (params.length * np.abs(np.sin(states[:, PSI])) + params.width * np.abs(np.cos(states[:, PSI])))
-    offroad = bool(np.any((states[:, Y] - extent < 0.0) | (states[:, Y] + extent > road_width)))
-    outcome = decision.outcome
-    return {
-        "scenario": spec.name,
-        "backend": engine_name,
-        "seed": seed,
-        "controller": spec.controller.kind,
-        "collided": collided_with is not None,
-        "collided_with": collided_with,
-        "offroad": offroad,
-        "diverged": ego.status == Status.DIVERGED,
-        "lost_control": ego.status == Status.LOST,
-        "ego_status": STATUS_LABELS[ego.status],
-        "triggered": decision.triggered,
-        "trigger_time_s": outcome["trigger_time_s"],
-        "side": outcome["side"],
-        "ttc_at_trigger_s": outcome["ttc_at_trigger_s"],
-        "min_clearance_obstacle_m": _finite_or_none(monitor.min_clearance_actors),
-        "max_lateral_error_m": float(np.max(np.abs(lateral))),
-        "rms_lateral_error_m": float(np.sqrt(np.mean(lateral**2))),
-        "max_abs_steer_rad": float(np.max(np.abs(commands[:, STEER]))),
-        "max_abs_torque_nm": float(np.max(np.abs(commands[:, 1:]))),
-        "actuator_limit_active": bool(ego.limit_hit),
-        "peak_lateral_accel_mps2": float(np.max(np.abs(lateral_accel))),
-        "peak_lateral_accel_mu_g": _peak(np.abs(lateral_accel) / (params.mu * params.g)),
-        "peak_sideslip_deg": _peak(sideslip_deg),
-        "peak_decel_mps2": _peak(np.maximum(-longitudinal_accel, 0.0)),
-        "final_lane": lane_of(states[-1, Y], spec.road.lane_width_m, spec.road.lanes),
-        "final_speed_kmh": float(states[-1, V] * 3.6),
-        "duration_s": round(float(record["t"][-1] + 1.0 / spec.rates.control_hz), 9),
-        "min_clearance_traffic_m": _finite_or_none(monitor.min_clearance_traffic),
-    }
+
+    def __init__(self, spec, engine_name, seed, params, decision, collided_with, monitor, ego, record=None, *,
+                 course=None, library=None, backend_error=None, interrupted=None, controller_error=None,
+                 controller=None):  # fmt: skip
+        self.spec, self.engine_name, self.seed, self.params = spec, engine_name, seed, params
+        self.decision, self.collided_with, self.monitor, self.ego, self.record = decision, collided_with, monitor, ego, record
+        self.course, self.library, self.backend_error, self.interrupted = course, library, backend_error, interrupted
+        self.controller_error, self.controller = controller_error, controller
+
+    @functools.cached_property
+    def controller_timing(self) -> dict | None:
+        """`ContainedController.timing` (calls, median_us, p99_us, ...), None without a controller."""
+        return None if self.controller is None else self.controller.timing()
+
+    @property
+    def outcome(self) -> dict:
+        """The decision's outcome (`AvoidanceDecision.outcome`)."""
+        return self.decision.outcome
+
+    @functools.cached_property
+    def states(self) -> np.ndarray:
+        return self.record["states"]
+
+    @functools.cached_property
+    def commands(self) -> np.ndarray:
+        return self.record["commands"]
+
+    @functools.cached_property
+    def lateral_error_m(self) -> np.ndarray:
+        """y - y_ref of the centre of gravity at every tick [m]."""
+        return self.states[:, Y] - self.record["reference"][:, Y]
+
+    @functools.cached_property
+    def xdot(self) -> np.ndarray:
+        return derivatives(self.states, self.commands, self.params)
+
+    @functools.cached_property
+    def lateral_accel_mps2(self) -> np.ndarray:
+        """The body's lateral acceleration in its own frame, u' + r v [m/s^2]."""
+        return self.xdot[:, 1] + self.states[:, R] * self.states[:, V]
+
+    @functools.cached_property
+    def longitudinal_accel_mps2(self) -> np.ndarray:
+        """The body's longitudinal acceleration in its own frame, v' - r u [m/s^2]."""
+        return self.xdot[:, 0] - self.states[:, R] * self.states[:, U]
+
+    @functools.cached_property
+    def sideslip_deg(self) -> np.ndarray:
+        """|atan2(u, v)| [deg] at the ticks at SIDESLIP_MIN_SPEED_MPS or faster."""
+        states = self.states
+        moving = np.hypot(states[:, V], states[:, U]) >= SIDESLIP_MIN_SPEED_MPS
+        return np.degrees(np.abs(np.arctan2(states[moving, U], states[moving, V])))
+
+    @functools.cached_property
+    def offroad(self) -> bool:
+        """Any corner of the body beyond an edge line of the road, at any tick."""
+        states, params, road = self.states, self.params, self.spec.road
+        extent = 0.5 * (params.length * np.abs(np.sin(states[:, PSI])) + params.width * np.abs(np.cos(states[:, PSI])))
+        return bool(np.any((states[:, Y] - extent < 0.0) | (states[:, Y] + extent > road.lanes * road.lane_width_m)))
+
+    @functools.cached_property
+    def track(self) -> dict | None:
+        """The cone track's summary fields (`TrackDrive.summary`), None without a track."""
+        return None if self.course is None else self.course.summary(self.record)
+
+
+ABSENT = object()  #: what an optional field's computation returns when the episode has no such value: the key is left out
+#: Where a field's value comes from (`SummaryField.source`); the first six are computed here, from `Measured`.
+SOURCES = {
+    "run": "the episode's settings: its spec, engine and seed",
+    "record": "the ego's time series (states, commands, reference at the control rate)",
+    "monitor": "the EpisodeMonitor's checks after every traffic step",
+    "decision": "the avoidance decision's outcome",
+    "ego": "the ego model's status and actuator flags",
+    "episode": "the episode loop: its planner, engine, containment and cone track",
+    "verdict": "episode_verdict, from the fields before it and the spec's acceptance",
+    "timing": "measured by the episode loop at its end",
+    "identity": "Episode.identity: what made the episode",
+    "runner": "runner.run_episode",
+    "sweep": "the sweep, when a failed episode was run again for its video",
+}
+#: The lines of the `swerve run` printout, in order; a field's `printout` names its line.
+PRINTOUT_LINES = ("trigger", "obstacle", "tracking", "commands", "episode")
+_SCALES = {("m", "cm"): 100.0}  # (unit, shown unit) -> factor
+
+
+@dataclasses.dataclass(frozen=True)
+class SummaryField:
+    """One key of summary.json: what it is, its unit, where it comes from and where it is shown.
+
+    Attributes
+    ----------
+    name : str
+        The key.
+    unit : str
+        Its unit ("m", "km/h", "m/s^2", ...); "" for none.
+    doc : str
+        One line saying what it is.
+    source : str
+        Where its value comes from, a key of `SOURCES`.
+    compute : callable or None
+        Its value from a `Measured` (`ABSENT`: left out); None for a field set
+        elsewhere (`source` says where).
+    label : str
+        A few words for tables, axes and the printout (the name when not given).
+    fmt : str
+        The format spec of a number shown (".2f"; "g", "d", ...).
+    shown_unit : str
+        The unit a number is shown in, when not `unit` ("cm" for a lateral error in m).
+    printout : str
+        The `swerve run` line it is printed on (`PRINTOUT_LINES`), "" for none.
+    report : bool
+        The campaign report shows its distribution and medians.
+    live : bool
+        The gymnasium env's `info` carries its value after every step (its
+        computation needs no record).
+    timing : bool
+        A measured time: it differs between two runs of the same episode.
+    optional : bool
+        Present only when the episode has it (a cone track's fields, a sweep's rerun).
+    """
+
+    name: str
+    unit: str
+    doc: str
+    source: str
+    compute: Callable[[Measured], object] | None = None
+    label: str = ""
+    fmt: str = ".2f"
+    shown_unit: str = ""
+    printout: str = ""
+    report: bool = False
+    live: bool = False
+    timing: bool = False
+    optional: bool = False
+
+    def __post_init__(self):
+        if self.source not in SOURCES:
+            raise ValueError(f"summary field {self.name}: unknown source {self.source!r} (sources: {', '.join(SOURCES)})")
+        if self.printout and self.printout not in PRINTOUT_LINES:
+            raise ValueError(f"summary field {self.name}: unknown printout line {self.printout!r}")
+        if self.live and self.compute is None:  # the env asks for it during the run, before any summary exists
+            raise ValueError(f"summary field {self.name}: a live field needs its computation here")
+        if not self.label:
+            object.__setattr__(self, "label", self.name.replace("_", " "))
+
+    @property
+    def display_unit(self) -> str:
+        """The unit a value is shown in: `shown_unit`, else `unit`."""
+        return self.shown_unit or self.unit
+
+    def scaled(self, value: float) -> float:
+        """`value` [unit] in the display unit."""
+        return value * _SCALES[(self.unit, self.shown_unit)] if self.shown_unit else value
+
+    def show(self, value) -> str:
+        """`value` as text: a number in its display unit with `fmt`, "none" for None, "yes"/"no" for a flag."""
+        if value is None:
+            return "none"
+        if isinstance(value, bool):
+            return "yes" if value else "no"
+        if isinstance(value, (int, float)):
+            text = format(self.scaled(value), self.fmt)
+            return f"{text} {self.display_unit}" if self.display_unit else text
+        return str(value)
+
+    def axis_label(self) -> str:
+        """"label [unit]" in the display unit (the label alone without a unit), for an axis or a column."""
+        return f"{self.label} [{self.display_unit}]" if self.display_unit else self.label
+
+
+_FIELDS: list[SummaryField] = []
+_BY_NAME: dict[str, SummaryField] = {}
+
+
+def _field(name: str, unit: str, doc: str, source: str, compute=None, **options) -> None:
+    """Register the summary field `name` after those before it (`SummaryField` says what each argument is)."""
+    if name in _BY_NAME:
+        raise ValueError(f"summary field {name} is registered already")
+    _BY_NAME[name] = SummaryField(name, unit, doc, source, compute, **options)
+    _FIELDS.append(_BY_NAME[name])
+
+
+def _outcome(key: str):
+    return lambda m: m.outcome[key]
+
+
+def _track(key: str):
+    return lambda m: ABSENT if m.track is None else m.track[key]
+
+
+# fmt: off
+# Every key of summary.json, in its order. `episode_summary` computes those with a computation, in this order: they
+# come first, the verdict's, the times and the identity after (set where the source says).
+_field("scenario", "", "the scenario's name", "run", lambda m: m.spec.name)
+_field("backend", "", "the traffic engine it ran on", "run", lambda m: m.engine_name, label="engine")
+_field("seed", "", "the traffic seed", "run", lambda m: m.seed)
+_field("controller", "", "the controller that tracked the maneuver (controller.kind)", "run",
+       lambda m: m.spec.controller.kind)
+_field("collided", "", "the ego's body touched an actor's or a traffic vehicle's", "monitor",
+       lambda m: m.collided_with is not None)
+_field("collided_with", "", '"obstacle" (an actor) or "vehicle" (the engine\'s traffic) it touched; null: none', "monitor",
+       lambda m: m.collided_with, live=True)
+_field("offroad", "", "a corner of the ego's body went beyond an edge line of the road", "record",
+       lambda m: m.offroad, label="left the road", printout="episode")
+_field("diverged", "", "the integration produced a non-finite state", "ego", lambda m: m.ego.status == Status.DIVERGED)
+_field("lost_control", "", "the car spun (|d psi| > 1 rad) or left its reference by 10 m: the episode ends there", "ego",
+       lambda m: m.ego.status == Status.LOST, label="lost control")
+_field("ego_status", "", '"ok", "diverged" or "lost control"', "ego", lambda m: STATUS_LABELS[m.ego.status],
+       label="ego status", live=True)
+_field("triggered", "", "the avoidance decision triggered", "decision", lambda m: m.decision.triggered)
+_field("trigger_time_s", "s", "when the decision triggered [s]; null: it did not", "decision",
+       _outcome("trigger_time_s"), label="trigger at", printout="trigger", live=True)
+_field("side", "", '"left", "right" or "brake" (braking in lane) at the trigger; null: no trigger', "decision",
+       _outcome("side"), printout="trigger", live=True)
+_field("ttc_at_trigger_s", "s", "the smallest time to collision over the actors in the ego's path at the trigger [s]",
+       "decision", _outcome("ttc_at_trigger_s"), label="TTC", printout="trigger")
+_field("min_clearance_obstacle_m", "m", "the smallest gap between the ego's body and any actor's, sampled every "
+       "traffic step [m]; null: no actor appeared", "monitor", lambda m: _finite_or_none(m.monitor.min_clearance_actors),
+       label="min clearance to the obstacle", printout="obstacle", report=True, live=True)
+_field("max_lateral_error_m", "m", "the largest |y - y_ref| of the centre of gravity from its reference [m]", "record",
+       lambda m: float(np.max(np.abs(m.lateral_error_m))), label="max |lateral error|", fmt=".1f", shown_unit="cm",
+       printout="tracking", report=True)
+_field("rms_lateral_error_m", "m", "the RMS of y - y_ref over the episode [m]", "record",
+       lambda m: float(np.sqrt(np.mean(m.lateral_error_m**2))), label="rms lateral error", fmt=".1f", shown_unit="cm",
+       printout="tracking")
+_field("max_abs_steer_rad", "rad", "the largest |front steering angle| commanded [rad]", "record",
+       lambda m: float(np.max(np.abs(m.commands[:, STEER]))), label="max |steer|", fmt=".3f", printout="commands")
+_field("max_abs_torque_nm", "N m", "the largest |wheel torque| commanded, front or rear [N m]", "record",
+       lambda m: float(np.max(np.abs(m.commands[:, 1:]))), label="max |torque|", fmt=".0f", printout="commands")
+_field("actuator_limit_active", "", "a steering or torque limit or the anti-lock changed a command at least once", "ego",
+       lambda m: bool(m.ego.limit_hit), label="actuator limit active")
+_field("peak_lateral_accel_mps2", "m/s^2", "the largest |lateral acceleration| of the body, u' + r v [m/s^2]", "record",
+       lambda m: float(np.max(np.abs(m.lateral_accel_mps2))), label="peak lateral acceleration", printout="commands")
+_field("peak_lateral_accel_mu_g", "", "the peak |lateral acceleration| over road.mu x g [-]; null: not finite "
+       "(acceptance.max_lateral_accel_mu_g)", "record",
+       lambda m: _peak(np.abs(m.lateral_accel_mps2) / (m.params.mu * m.params.g)), label="peak lateral acceleration / mu g")
+_field("peak_sideslip_deg", "deg", "the largest body sideslip |atan2(u, v)| at 15 km/h or faster [deg]; null: never that "
+       "fast (acceptance.max_sideslip_deg)", "record", lambda m: _peak(m.sideslip_deg), label="peak sideslip")
+_field("peak_decel_mps2", "m/s^2", "the largest longitudinal deceleration of the body, -(v' - r u) [m/s^2] "
+       "(acceptance.max_decel_mps2)", "record", lambda m: _peak(np.maximum(-m.longitudinal_accel_mps2, 0.0)),
+       label="peak deceleration")
+_field("final_lane", "", "the lane of the centre of gravity at the end, 0 = the rightmost", "record",
+       lambda m: lane_of(m.states[-1, Y], m.spec.road.lane_width_m, m.spec.road.lanes), label="final lane", fmt="d",
+       printout="episode")
+_field("final_speed_kmh", "km/h", "the speed at the end [km/h]", "record", lambda m: float(m.states[-1, V] * 3.6),
+       label="final speed", fmt=".1f", printout="episode")
+_field("duration_s", "s", "the simulated time: the record's last tick plus one control period [s]", "record",
+       lambda m: round(float(m.record["t"][-1] + 1.0 / m.spec.rates.control_hz), 9), label="simulated",
+       printout="episode")
+_field("min_clearance_traffic_m", "m", "the smallest gap between the ego's body and a traffic vehicle's within 30 m "
+       "along the road, every traffic step [m]; null: none came that near", "monitor",
+       lambda m: _finite_or_none(m.monitor.min_clearance_traffic), label="min clearance to the traffic", live=True)
+_field("period_s", "s", "the steering period of the lane change chosen [s]; null: braking or no trigger", "decision",
+       _outcome("period_s"), label="period", fmt="g", printout="trigger", live=True)
+_field("decision_time_ms", "ms", "the trigger's look-ups, predictions and plan, measured [ms]; null: no trigger",
+       "decision", _outcome("decision_time_ms"), label="decision time", timing=True)
+_field("aborted_at_s", "s", "when the re-check aborted the lane change to braking [s]; null: it did not", "decision",
+       _outcome("aborted_at_s"), label="aborted at", live=True)
+_field("lane_change_brake_mps2", "m/s^2", "the deceleration during the steering of the lane change taken [m/s^2] "
+       "(0: a coasting one); null: none taken", "decision", _outcome("lane_change_brake_mps2"),
+       label="lane-change braking")
+_field("library", "", "the maneuver library's use: identity (its hash), used (false: the laws were designed before the "
+       "episode), reason (why not, or null)", "episode", lambda m: m.library)
+_field("backend_error", "", "the engine's message when it failed; null: it did not", "episode", lambda m: m.backend_error,
+       label="engine error", live=True)
+_field("interrupted", "", "the signal that ended the episode early; null: it ran to its end", "episode",
+       lambda m: m.interrupted, live=True)
+_field("track", "", "the cone track's name (a cone track only)", "episode", _track("track"), optional=True)
+_field("cone_hits", "", "the cones whose base circle a body corner touched (a cone track only)", "episode",
+       _track("cone_hits"), label="cones hit", optional=True)
+_field("cones", "", "the cones of the track (a cone track only)", "episode", _track("cones"), optional=True)
+_field("gates_missed", "", "rows of cones the centre of gravity passed outside their pair (a cone track only)",
+       "episode", _track("gates_missed"), label="gates missed", optional=True)
+_field("gates_not_reached", "", "rows of cones it never reached (a cone track only)", "episode",
+       _track("gates_not_reached"), label="gates not reached", optional=True)
+_field("track_margin_m", "m", "the least distance of a body corner inside a lane of the track to its limits [m] "
+       "(< 0: outside); null: never inside one (a cone track only)", "episode", _track("track_margin_m"),
+       label="track margin", optional=True)
+_field("entry_speed_kmh", "km/h", "the speed at the end of section 1 [km/h]; null: not reached (a cone track only)",
+       "episode", _track("entry_speed_kmh"), label="entry speed", fmt=".1f", optional=True)
+_field("track_reference", "", "the fitted reference: its lane changes' timing_s, its own margin_m, the design tier and "
+       "the reason there is no plan, or null (a cone track only)", "episode", _track("track_reference"), optional=True)
+_field("controller_error", "", "the fault of the controller's code that ended the episode (phase, t_s, message, "
+       "traceback, where), or null (docs/controller-api.md)", "episode", lambda m: m.controller_error)
+_field("controller_timing", "", "calls of a law run from Python: median_us, p99_us, max_us against budget_us, "
+       "over_budget; null: a compiled static gain (measured)", "episode", lambda m: m.controller_timing)
+_field("passed", "", "the episode passed its acceptance criteria (docs/acceptance.md)", "verdict")
+_field("verdict", "", 'one line: the first failure as "criterion: value < limit", or what was shown', "verdict")
+_field("failed_criterion", "", "null, or the first failure: name, value, limit, message", "verdict",
+       label="failed criterion")
+_field("criteria", "", "name, value, limit, passed of every criterion checked, in a fixed order", "verdict")
+_field("criteria_not_checked", "", "name, reason of every criterion not checked (off, or nothing to measure)", "verdict",
+       label="criteria not checked")
+_field("wall_time_s", "s", "the episode's wall time, the law design before it included [s]", "timing",
+       label="wall time", fmt=".1f", printout="episode", timing=True)
+_field("loop_time_s", "s", "the wall time of its traffic steps alone [s]; null: it never started", "timing",
+       label="loop time", timing=True)
+_field("software", "", "the software identity: version, source_sha256", "identity")
+_field("spec", "", "the fully resolved scenario (ScenarioSpec.to_dict)", "identity")
+_field("overrides", "", "the --set strings as given", "identity")
+_field("controller_identity", "", "how the controller was selected and what it is: name, selected, path, distribution, "
+       "source SHA-256", "identity", label="controller identity")
+_field("designs", "", "every law prepared or used: its use, the controller, the library entry or the design_key",
+       "identity")
+_field("plans", "", "each plan the ego followed, from t_s, with its law's identity", "identity")
+_field("video", "", 'the video beside summary.json ("episode.mp4"), or null', "runner")
+_field("rerun_verdict", "", "the verdict of the rerun for the video, when it differed (runs are deterministic: it "
+       "should never)", "sweep", label="rerun verdict", optional=True)
+# fmt: on
+
+
+def summary_fields() -> tuple[SummaryField, ...]:
+    """Every field summary.json can hold, in its order, as `SummaryField`s (`.name`, `.unit`, `.doc`, ...)."""
+    return tuple(_FIELDS)
+
+
+def summary_field(name: str) -> SummaryField:
+    """The `SummaryField` of key `name`; KeyError naming it when there is none."""
+    try:
+        return _BY_NAME[name]
+    except KeyError:
+        raise KeyError(f"no summary field {name!r}") from None
+
+
+def episode_summary(measured: Measured) -> dict:
+    """The summary fields computed here (those with a `compute`), in order, before the verdict.
+
+    The fields after them (the verdict, the times, the identity, the video)
+    are set by the episode loop and the runner (`SummaryField.source`). The
+    peaks the acceptance criteria need are among them: `peak_lateral_accel_mu_g`,
+    `peak_sideslip_deg`, `peak_decel_mps2`.
+
+    Parameters
+    ----------
+    measured : Measured
+        The episode's parts and its record.
+    """
+    summary = {}
+    for field in _FIELDS:
+        if field.compute is not None and (value := field.compute(measured)) is not ABSENT:
+            summary[field.name] = value
+    return summary
+
+
+def live_values(measured: Measured) -> dict:
+    """The `live` fields' values now, in order (the gymnasium env's `info`); `measured` needs no record."""
+    return {field.name: field.compute(measured) for field in _FIELDS if field.live}
 
 
 def _printed(value: float, limit: float, unit: str) -> tuple[str, str]:

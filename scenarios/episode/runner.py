@@ -11,13 +11,14 @@ from __future__ import annotations
 from pathlib import Path
 
 from swerve.scenarios.episode.loop import Episode, EpisodeResult
+from swerve.scenarios.episode.metrics import summary_fields
 from swerve.scenarios.episode.record import write_episode
 from swerve.scenarios.world.spec import ScenarioSpec
 from swerve.scenarios.episode.summary_plot import plot_episode
 
 
-#: Summary fields that are measured times: they differ between two runs of the same episode.
-TIMING_FIELDS = ("wall_time_s", "loop_time_s", "decision_time_ms")
+#: Summary fields that are measured times: they differ between two runs of the same episode (`SummaryField.timing`).
+TIMING_FIELDS = tuple(field.name for field in summary_fields() if field.timing)
 
 __all__ = ["TIMING_FIELDS", "EpisodeResult", "run_episode"]
 

@@ -5,8 +5,10 @@ fetched from the network and no JavaScript runs. It shows the campaign's
 identity and success rates (over all episodes and over the feasible ones, per
 controller when there are several), the success rate per value of each axis,
 a heat map over two axes with the feasibility boundary drawn on top, the
-distributions of clearance and tracking error, and the worst cases with the
-`swerve run ...` command that replays each and a link to its video.
+distributions of the summary fields registered for the report
+(`SummaryField.report`: clearance and tracking error; their labels and units
+are the registry's), and the worst cases with the `swerve run ...` command
+that replays each and a link to its video.
 
 The database is read only (`mode=ro`): a sweep still writing it is not disturbed.
 matplotlib draws through its Agg canvas on `Figure` objects of its own (no pyplot).
@@ -26,10 +28,18 @@ from urllib.parse import quote
 
 import numpy as np
 
+from swerve.scenarios.episode.metrics import summary_field, summary_fields
+
 DATABASE = "results.sqlite"
 REPORT_FOLDER = "report"
 WORST_CASES = 20
+RANKED_BY = "min_clearance_obstacle_m"  # the summary field that orders the worst cases after the failures
 _DPI = 100
+
+
+def reported_fields() -> tuple:
+    """The summary fields the report shows (distributions, medians per controller), in the registry's order."""
+    return tuple(f for f in summary_fields() if f.report)
 
 
 class ReportError(ValueError):
@@ -308,15 +318,14 @@ def _heat_map(campaign: Campaign, axes: tuple, out: Path) -> str:
 
 
 def _distributions(campaign: Campaign, out: Path) -> str:
-    figure = _canvas(8.0, 3.0)
+    fields = reported_fields()
+    figure = _canvas(4.0 * len(fields), 3.0)
     done = [e for e in campaign.episodes if e.done]
-    for p, (key, title, scale) in enumerate(
-        [("min_clearance_obstacle_m", "min clearance to the obstacle [m]", 1.0),
-         ("max_lateral_error_m", "max |lateral error| [cm]", 100.0)]  # fmt: skip
-    ):
-        ax = figure.add_subplot(1, 2, p + 1)
-        groups = [("passed", [e.metric(key) * scale for e in done if e.passed], "tab:green"),
-                  ("failed", [e.metric(key) * scale for e in done if not e.passed], "tab:red")]  # fmt: skip
+    for p, metric in enumerate(fields):
+        key, title = metric.name, metric.axis_label()
+        ax = figure.add_subplot(1, len(fields), p + 1)
+        groups = [("passed", [metric.scaled(e.metric(key)) for e in done if e.passed], "tab:green"),
+                  ("failed", [metric.scaled(e.metric(key)) for e in done if not e.passed], "tab:red")]  # fmt: skip
         groups = [(name, [v for v in values if not math.isnan(v)], colour) for name, values, colour in groups]
         everything = [v for _, values, _ in groups for v in values]
         if everything:
@@ -338,7 +347,7 @@ def worst_cases(episodes, limit: int = WORST_CASES) -> list:
     smallest clearances to the obstacle; at most `limit`."""
 
     def clearance(e):
-        value = e.metric("min_clearance_obstacle_m")
+        value = e.metric(RANKED_BY)
         return math.inf if math.isnan(value) else value
 
     def key(e):
@@ -353,8 +362,9 @@ def _e(value) -> str:
     return html.escape(str(value), quote=True)
 
 
-def _number(value: float, unit: str, scale: float = 1.0, digits: int = 2) -> str:
-    return "-" if math.isnan(value) else f"{value * scale:.{digits}f} {unit}"
+def _shown(name: str, value: float) -> str:
+    """`value` of the summary field `name` as its registry shows it; "-" for NaN (absent)."""
+    return "-" if math.isnan(value) else summary_field(name).show(value)
 
 
 def _median(values) -> float:
@@ -452,16 +462,16 @@ def _page(folder: Path, campaign: Campaign, axes, out: Path) -> str:
     ]
     if len(names) > 1:
         parts += ["<h2>Controllers</h2>", "<table><tr><th>controller</th><th>episodes</th><th>errors</th>"
-                  "<th>success rate</th><th>success rate, feasible</th><th>median min clearance to the obstacle</th>"
-                  "<th>median max |lateral error|</th></tr>"]  # fmt: skip
+                  "<th>success rate</th><th>success rate, feasible</th>"
+                  + "".join(f"<th>median {_e(f.label)}</th>" for f in reported_fields()) + "</tr>"]  # fmt: skip
         for name in names:
             mine = [e for e in episodes if e.controller == name]
             done = [e for e in mine if e.done]
             parts.append(
                 f'<tr class="controller"><td>{_e(name)}</td><td>{len(mine)}</td><td>{len(mine) - len(done)}</td>'
                 f"<td>{success_rate(mine).text()}</td><td>{success_rate(mine, True).text()}</td>"
-                f"<td>{_number(_median([e.metric('min_clearance_obstacle_m') for e in done]), 'm')}</td>"
-                f"<td>{_number(_median([e.metric('max_lateral_error_m') for e in done]), 'cm', 100.0, 1)}</td></tr>"
+                + "".join(f"<td>{_e(_shown(f.name, _median([e.metric(f.name) for e in done])))}</td>" for f in reported_fields())
+                + "</tr>"
             )
         parts += ["</table>", f'<p class="figures"><img src="{_controller_chart(campaign, out)}" alt="success rate per controller"/></p>']
     parts.append("<h2>Success rate per axis value</h2>")
@@ -483,21 +493,23 @@ def _page(folder: Path, campaign: Campaign, axes, out: Path) -> str:
             "no episode of the cell was feasible; thick black line: the feasibility boundary.</p>",
             f'<p class="figures"><img src="{_heat_map(campaign, axes, out)}" alt="heat map over {_e(axes[0])} and {_e(axes[1])}"/></p>',
         ]
+    alt = ", ".join(f.label for f in reported_fields())
     parts += ["<h2>Distributions</h2>",
-              f'<p class="figures"><img src="{_distributions(campaign, out)}" alt="clearance and tracking error"/></p>']  # fmt: skip
+              f'<p class="figures"><img src="{_distributions(campaign, out)}" alt="{_e(alt)}"/></p>']  # fmt: skip
     worst = worst_cases(episodes)
     parts.append(f"<h2>Worst cases</h2><p>The failed episodes first (the feasible ones first), then the smallest "
                  f"clearances; {len(worst)} of {sum(e.done for e in episodes)}.</p>")  # fmt: skip
     if worst:
         parts.append("<table><tr><th>#</th><th>scenario</th><th>engine</th><th>controller</th><th>seed</th><th>axes</th>"
-                     "<th>outcome</th><th>feasible</th><th>min clearance</th><th>verdict</th><th>replay</th><th>video</th></tr>")  # fmt: skip
+                     f"<th>outcome</th><th>feasible</th><th>{_e(summary_field(RANKED_BY).label)}</th><th>verdict</th>"
+                     "<th>replay</th><th>video</th></tr>")  # fmt: skip
         for n, e in enumerate(worst, 1):
             outcome = "passed" if e.passed else "failed"
             feasible = {True: "yes", False: "no", None: "n/a"}[e.feasible]
             parts.append(
                 f'<tr class="worst"><td>{n}</td><td>{_e(e.scenario)}</td><td>{_e(e.engine)}</td><td>{_e(e.controller)}</td>'
                 f"<td>{_e(e.seed)}</td><td>{_e(_axes_text(e.axes))}</td><td class=\"{outcome}\">{outcome}</td>"
-                f"<td>{feasible}</td><td>{_number(e.metric('min_clearance_obstacle_m'), 'm')}</td><td>{_e(e.verdict)}</td>"
+                f"<td>{feasible}</td><td>{_e(_shown(RANKED_BY, e.metric(RANKED_BY)))}</td><td>{_e(e.verdict)}</td>"
                 f"<td><code>{_e(e.replay)}</code></td><td>{_video_link(folder, e)}</td></tr>"
             )
         parts.append("</table>")

@@ -40,6 +40,27 @@ def verdict(summary: dict) -> str:
     return ("PASSED: " if summary["passed"] else "FAILED: ") + summary["verdict"]
 
 
+def summary_lines(summary: dict) -> list[str]:
+    """The printout's lines of `summary` after its first: one per `metrics.PRINTOUT_LINES`, from the registry.
+
+    Each field registered on a line (`SummaryField.printout`) shows as "label value unit", in
+    the registry's order; a flag shows its label when true, a field without a value not at all,
+    and a line with nothing to show says "none".
+    """
+    from swerve.scenarios.episode.metrics import PRINTOUT_LINES, summary_fields
+
+    lines = []
+    for line in PRINTOUT_LINES:
+        parts = []
+        for field in summary_fields():
+            value = summary.get(field.name)
+            if field.printout != line or value is None or value is False:
+                continue
+            parts.append(field.label if value is True else f"{field.label} {field.show(value)}")
+        lines.append(f"  {line:<10} " + (", ".join(parts) or "none"))
+    return lines
+
+
 def run_scenario(args):
     from tqdm import tqdm
 
@@ -70,23 +91,8 @@ def run_scenario(args):
                 should_stop=stop.reason, progress=progress, library=library,
             )  # fmt: skip
     s = result.summary
-    clearance = s["min_clearance_obstacle_m"]
-    period = f", period {s['period_s']:g} s" if s["period_s"] is not None else ""
-    lines = [
-        f"{s['scenario']} on {s['backend']}, seed {s['seed']}, controller {s['controller']}: {verdict(s)}",
-        "  trigger    "
-        + (
-            f"at {s['trigger_time_s']:.2f} s, TTC {s['ttc_at_trigger_s']:.2f} s, side {s['side']}{period}"
-            if s["triggered"] and s["ttc_at_trigger_s"] is not None
-            else (f"at {s['trigger_time_s']:.2f} s, side {s['side']}{period}" if s["triggered"] else "none")
-        ),
-        "  obstacle   " + (f"closest {clearance:.2f} m" if clearance is not None else "none"),
-        f"  tracking   max |lateral error| {s['max_lateral_error_m'] * 100:.1f} cm, rms {s['rms_lateral_error_m'] * 100:.1f} cm",
-        f"  commands   max |steer| {s['max_abs_steer_rad']:.3f} rad, max |torque| {s['max_abs_torque_nm']:.0f} N m, "
-        f"peak lateral acceleration {s['peak_lateral_accel_mps2']:.2f} m/s^2",
-        f"  episode    {s['duration_s']:.2f} s simulated in {s['wall_time_s']:.1f} s; final lane {s['final_lane']}, "
-        f"{s['final_speed_kmh']:.1f} km/h" + ("; left the road" if s["offroad"] else ""),
-    ]
+    lines = [f"{s['scenario']} on {s['backend']}, seed {s['seed']}, controller {s['controller']}: {verdict(s)}",
+             *summary_lines(s)]  # fmt: skip
     timing = s.get("controller_timing")
     if timing is not None:
         budget = f" of a {timing['budget_us']:.0f} us budget ({timing['over_budget']} over)" if timing["budget_us"] else ""
