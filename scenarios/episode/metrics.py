@@ -155,10 +155,12 @@ class Measured:
 
     @functools.cached_property
     def states(self) -> np.ndarray:
+        """(T, 8) the ego's states at the control ticks (`swerve.vehicle.state` order)."""
         return self.record["states"]
 
     @functools.cached_property
     def commands(self) -> np.ndarray:
+        """(T, 3) the commands at the ticks: steering [rad], front and rear wheel torque [N m]."""
         return self.record["commands"]
 
     @functools.cached_property
@@ -168,6 +170,7 @@ class Measured:
 
     @functools.cached_property
     def xdot(self) -> np.ndarray:
+        """(T, 8) the states' time derivatives under the commands (the model's right-hand side)."""
         return derivatives(self.states, self.commands, self.params)
 
     @functools.cached_property

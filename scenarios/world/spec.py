@@ -409,7 +409,7 @@ def _actor(name: str, table) -> ActorSpec | None:
     if kind == "none":
         # The table stands for nothing, so another kind's keys left in it (an override that removes the actor)
         # are not checked; a key no kind has is still a typo.
-        known = {f.name for name_ in ACTORS.names() for f in dataclasses.fields(ACTORS.get(name_).Keys)}
+        known = {f.name for other in ACTORS.names() for f in dataclasses.fields(ACTORS.get(other).Keys)}
         for key in rest:
             if key not in known:
                 raise SpecError(f"unknown key {name}.{key} (valid: {', '.join([*COMMON_ACTOR_KEYS, *sorted(known)])})")
