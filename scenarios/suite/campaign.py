@@ -240,7 +240,7 @@ def episode_identity(spec: ScenarioSpec, seed: int, engine: str, controller: Con
         in the document only for a controller that is not built in.
     """
     document = {
-        "spec": dataclasses.asdict(spec),
+        "spec": spec.to_dict(),
         "seed": seed,
         "engine": engine,
         "controller": controller.name,
