@@ -34,13 +34,15 @@ def hook():
 
 def test_every_scenario_key_is_on_the_reference_page(hook):
     from swerve.scenarios import ScenarioSpec
+    from swerve.scenarios.world.actors import ACTORS
 
     page = hook.scenario_keys_markdown()
     expected = []
     for field in dataclasses.fields(ScenarioSpec):
         default = field.default
-        if isinstance(default, tuple):  # [[actors]]: an array of tables
-            expected += [f"`{field.name}.N.{f.name}`" for f in dataclasses.fields(type(default[0]))]
+        if isinstance(default, tuple):  # [[actors]]: an array of tables, the common keys then each kind's own
+            expected += [f"`{field.name}.N.{f.name}`" for f in dataclasses.fields(type(default[0])) if f.name != "own"]
+            expected += [f"`{field.name}.N.{f.name}`" for kind in ACTORS.names() for f in dataclasses.fields(ACTORS.get(kind).Keys)]
         elif dataclasses.is_dataclass(default):
             expected += [f"`{field.name}.{f.name}`" for f in dataclasses.fields(type(default))]
         else:
@@ -62,32 +64,12 @@ def test_a_field_without_its_metadata_fails_the_build(hook):
 
 
 def test_every_summary_field_is_on_the_reference_page(hook):
-    fields, _ = hook.summary_fields()
+    fields = hook.summary_fields()
     page = hook.summary_fields_markdown()
     names = [field.name for field in fields]
     assert len(names) == len(set(names)) and len(names) >= 20
     for field in fields:
         assert f"| `{field.name}` |" in page and isinstance(field.unit, str) and field.doc
-
-
-def test_the_fallback_summary_fields_are_those_episode_summary_writes(hook):
-    # Only while the registry is missing: the stub must list what the code writes today, no more and no fewer.
-    fields, stub = hook.summary_fields()
-    if not stub:
-        pytest.skip("the summary-field registry exists: the hook does not use its fallback")
-    import ast
-    import inspect
-
-    for name in ("swerve.scenarios.episode.metrics", "swerve.scenarios.metrics"):  # the new layout, then the old
-        try:
-            module = importlib.import_module(name)
-            break
-        except ModuleNotFoundError:
-            continue
-    source = inspect.getsource(module)
-    function = next(n for n in ast.walk(ast.parse(source)) if isinstance(n, ast.FunctionDef) and n.name == "episode_summary")
-    returned = next(n.value for n in ast.walk(function) if isinstance(n, ast.Return))
-    assert [key.value for key in returned.keys] == [field.name for field in fields]
 
 
 def test_readme_is_short_and_its_links_resolve():

@@ -28,16 +28,6 @@ LOG = logging.getLogger("mkdocs.hooks.reference_pages")  # info only: a warning 
 SCENARIO_KEYS_MARKER = "<!-- swerve:scenario-keys -->"
 SUMMARY_FIELDS_MARKER = "<!-- swerve:summary-fields -->"
 
-# The top-level keys of a scenario document carry no field metadata in the code (ScenarioSpec's name,
-# description and duration_s are plain defaults). Their words are the hook's, used only where a field has no "doc".
-# TODO(lead): give ScenarioSpec's top-level fields "rule" and "doc" metadata like the sections', then drop this.
-TOP_LEVEL_DOCS = {
-    "name": "the scenario's name, as `swerve list` and the summary show it",
-    "description": "one line saying what the scenario tests",
-    "duration_s": "the episode's length of simulated time [s]",
-}
-
-
 # --- scenario keys ------------------------------------------------------------------------------------------------
 
 
@@ -63,7 +53,7 @@ def _interval(low, high, open_low=False) -> str:
 
 
 def rule_text(rule: dict) -> str:
-    """What a field's "rule" metadata accepts, in words (the same rules `spec._check_value` applies)."""
+    """What a field's "rule" metadata accepts, in words (the same rules `swerve.scenarios.world.fields.check_value` applies)."""
     kind = rule.get("kind")
     if kind is bool:
         return "true or false"
@@ -81,7 +71,7 @@ def rule_text(rule: dict) -> str:
         kind_word = "integer" if rule.get("integer") else "number"
         words = " or ".join(f'"{word}"' for word in rule.get("words", ()))
         return f"{kind_word} in {_interval(rule['low'], rule['high'], rule.get('open_low', False))}, or {words}"
-    if kind == "registry":
+    if kind in ("registry", "controller"):
         registry = rule["registry"]
         text = "one of " + ", ".join(f'"{name}"' for name in registry.builtin_names())
         if getattr(registry, "group", None):
@@ -123,6 +113,8 @@ def section_keys(cls, prefix: str = "") -> list[Key]:
         if dataclasses.is_dataclass(default) and not isinstance(default, type):
             keys.extend(section_keys(type(default), f"{prefix}{field.name}."))
             continue
+        if field.name == "own" and hasattr(cls, "to_dict"):
+            continue  # an actor's own keys: its kind's `Keys`, listed kind by kind (`kind_keys_markdown`)
         if "rule" not in field.metadata or "doc" not in field.metadata:
             raise ValueError(f"{cls.__name__}.{field.name} has no 'rule' and 'doc' metadata: the reference needs both")
         keys.append(Key(prefix + field.name, rule_text(field.metadata["rule"]), _literal(default), field.metadata["doc"]))
@@ -179,7 +171,9 @@ def _top_level_rows(spec_cls, fields) -> list[Key]:
             rule = "a string"
         else:
             rule = kinds.get(field.name, type(field.default)).__name__
-        doc = field.metadata.get("doc") or TOP_LEVEL_DOCS.get(field.name, "")
+        if "doc" not in field.metadata:
+            raise ValueError(f"{spec_cls.__name__}.{field.name} has no 'doc' metadata: the reference needs it")
+        doc = field.metadata["doc"]
         rows.append(Key(field.name, rule, _literal(field.default), doc))
     return rows
 
@@ -219,85 +213,41 @@ def scenario_keys_markdown(spec_cls=None) -> str:
         elif intro:
             out += [intro, ""]
         out += _key_table(section_keys(table.cls), f"{table.name}.N" if table.array else table.name)
+        if table.name == "actors":
+            out += kind_keys_markdown(table.name)
     return "\n".join(out) + "\n"
+
+
+def kind_keys_markdown(table: str) -> list[str]:
+    """Each actor kind's own keys (its `Keys` dataclass), after the keys every actor table has."""
+    from swerve.scenarios.world.actors import ACTORS
+
+    out = ["", "Each kind takes its own keys besides those (a key the kind does not have is refused):"]
+    for kind in ACTORS.names():
+        cls = ACTORS.get(kind)
+        out += ["", f"### `kind = \"{kind}\"`", ""]
+        intro = _own_doc(cls)
+        if intro:
+            out += [intro, ""]
+        keys = section_keys(cls.Keys)
+        out += _key_table(keys, f"{table}.N") if keys else ["No keys of its own."]
+    return out
 
 
 # --- summary fields -----------------------------------------------------------------------------------------------
 
 
-@dataclasses.dataclass(frozen=True)
-class _StubField:
-    name: str
-    unit: str
-    doc: str
+def summary_fields() -> list:
+    """The summary fields, in summary.json's order, from the registry of `swerve.scenarios.episode.metrics`."""
+    from swerve.scenarios.episode.metrics import summary_fields as registered
 
-
-# FALLBACK STUB, to be deleted when the summary-field registry is merged: used only while
-# `swerve.scenarios.episode.metrics.summary_fields` cannot be imported. The fields of today's
-# `episode_summary` (scenarios/metrics.py), in its order, with the README's words for them.
-_FALLBACK_SUMMARY_FIELDS = (
-    _StubField("scenario", "", "the scenario's name"),
-    _StubField("backend", "", "the traffic engine that ran the episode: highway-env or sumo"),
-    _StubField("seed", "", "the traffic seed"),
-    _StubField("controller", "", "the controller's name (`controller.kind`)"),
-    _StubField("collided", "", "true when the ego touched an actor or a traffic vehicle"),
-    _StubField("collided_with", "", '"obstacle" (an actor), "vehicle" (the engine\'s traffic) or null'),
-    _StubField("offroad", "", "true when any corner of the ego's body went beyond an edge line"),
-    _StubField("diverged", "", "true when the integration produced a non-finite state"),
-    _StubField("lost_control", "", "true when the car spun (|d psi| > 1 rad) or left its reference by 10 m"),
-    _StubField("ego_status", "", 'the same as one word: "ok", "diverged", "lost control"'),
-    _StubField("triggered", "", "true when the avoidance decision fired"),
-    _StubField("trigger_time_s", "s", "when the avoidance decision fired; null if never"),
-    _StubField("side", "", 'the side of the avoidance ("left", "right") or "brake"; null if never triggered'),
-    _StubField("ttc_at_trigger_s", "s", "the smallest time-to-collision over the actors at the trigger"),
-    _StubField("min_clearance_obstacle_m", "m", "the least gap to any actor's body; null when none appeared"),
-    _StubField("max_lateral_error_m", "m", "the largest |lateral error| from the reference"),
-    _StubField("rms_lateral_error_m", "m", "the RMS lateral error from the reference"),
-    _StubField("max_abs_steer_rad", "rad", "the largest |steering angle| commanded after the actuator layer"),
-    _StubField("max_abs_torque_nm", "N m", "the largest |wheel torque| commanded after the actuator layer"),
-    _StubField("actuator_limit_active", "", "true when a steering or torque limit or the anti-lock changed a command"),
-    _StubField("peak_lateral_accel_mps2", "m/s^2", "the peak |lateral acceleration| of the body"),
-    _StubField("peak_lateral_accel_mu_g", "", "the same over road.mu x g (acceptance.max_lateral_accel_mu_g)"),
-    _StubField("peak_sideslip_deg", "deg", "the peak body sideslip |atan2(u, v)| at 15 km/h or faster; null if never"),
-    _StubField("peak_decel_mps2", "m/s^2", "the peak deceleration of the body (acceptance.max_decel_mps2)"),
-    _StubField("final_lane", "", "the lane the ego ends in, 0 = rightmost"),
-    _StubField("final_speed_kmh", "km/h", "the ego's speed at the end"),
-    _StubField("duration_s", "s", "the simulated time the episode ran"),
-    _StubField("min_clearance_traffic_m", "m", "the least gap to any traffic vehicle's body"),
-)
-
-
-def summary_fields() -> tuple[list, bool]:
-    """The summary fields, and whether they are the fallback stub (True) or the registry's (False).
-
-    Falls back only when the registry's module or function does not exist;
-    any other error while importing it fails the build.
-    """
-    try:
-        module = importlib.import_module("swerve.scenarios.episode.metrics")
-    except ModuleNotFoundError as error:
-        if error.name not in ("swerve.scenarios.episode", "swerve.scenarios.episode.metrics"):
-            raise
-        return list(_FALLBACK_SUMMARY_FIELDS), True
-    if not hasattr(module, "summary_fields"):
-        return list(_FALLBACK_SUMMARY_FIELDS), True
-    return list(module.summary_fields()), False
+    return list(registered())
 
 
 def summary_fields_markdown() -> str:
     """The generated part of the summary-fields page: one row per field."""
-    fields, stub = summary_fields()
-    out = []
-    if stub:
-        LOG.info("swerve.scenarios.episode.metrics.summary_fields is missing: the summary-fields page uses the stub")
-        out += [
-            "!!! note \"Fallback list\"",
-            "    `swerve.scenarios.episode.metrics.summary_fields()` does not exist in this version, so this table",
-            "    is the docs hook's own list of the fields `episode_summary` writes (docs/hooks/reference_pages.py).",
-            "",
-        ]
-    else:
-        out += ["Generated from `swerve.scenarios.episode.metrics.summary_fields()` when the site was built.", ""]
+    fields = summary_fields()
+    out = ["Generated from `swerve.scenarios.episode.metrics.summary_fields()` when the site was built.", ""]
     out += ["| field | unit | what |", "|---|---|---|"]
     for field in fields:
         unit = field.unit or "-"

@@ -312,12 +312,34 @@ _FIELDS: list[SummaryField] = []
 _BY_NAME: dict[str, SummaryField] = {}
 
 
-def _field(name: str, unit: str, doc: str, source: str, compute=None, **options) -> None:
-    """Register the summary field `name` after those before it (`SummaryField` says what each argument is)."""
+def register_summary_field(name: str, unit: str, doc: str, source: str, compute=None, **options) -> SummaryField:
+    """Register the summary field `name` after those registered before it; returns it.
+
+    This is how a metric is added, here or from another module (docs: Add a metric).
+
+    Parameters
+    ----------
+    name : str
+        The summary.json key; a name registered already raises ValueError.
+    unit : str
+        Its unit, "" for none.
+    doc : str
+        One line saying what it is (the docs' reference shows it).
+    source : str
+        Where its value comes from, a key of `SOURCES`.
+    compute : callable, optional
+        Its value from a `Measured` (`ABSENT` leaves the key out); None for a field set elsewhere.
+    **options
+        The other attributes of `SummaryField` (label, fmt, printout, report, live, ...).
+    """
     if name in _BY_NAME:
         raise ValueError(f"summary field {name} is registered already")
     _BY_NAME[name] = SummaryField(name, unit, doc, source, compute, **options)
     _FIELDS.append(_BY_NAME[name])
+    return _BY_NAME[name]
+
+
+_field = register_summary_field  # the table below, one line a field
 
 
 def _outcome(key: str):

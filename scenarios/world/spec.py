@@ -311,9 +311,10 @@ class ScenarioSpec:
     lane), as the first version's default `[obstacle]` did.
     """
 
-    name: str = "unnamed"
-    description: str = ""
-    duration_s: float = 12.0
+    # checked by `spec_from_dict` (TOP_LEVEL, DURATION_RANGE_S); the docs are the reference page's
+    name: str = dataclasses.field(default="unnamed", metadata={"doc": "the scenario's name, as `swerve list` and the summary show it"})
+    description: str = dataclasses.field(default="", metadata={"doc": "one line saying what the scenario tests"})
+    duration_s: float = dataclasses.field(default=12.0, metadata={"doc": "the episode's length of simulated time [s]"})
     road: RoadSpec = RoadSpec()
     ego: EgoSpec = EgoSpec()
     traffic: TrafficSpec = TrafficSpec()
