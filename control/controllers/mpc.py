@@ -267,6 +267,9 @@ class MpcLaw(Law):
     stats : MpcStats
     design_s : dict
         Wall times of the design's parts [s].
+    clock : callable
+        The clock a tick is timed on, against the deadline and into `stats` [s]:
+        `time.perf_counter`; a test may put its own (a virtual clock) in its place.
     """
 
     def __init__(self, reference: Reference, params: VehicleParams, options: MpcOptions, identity: dict):
@@ -304,6 +307,7 @@ class MpcLaw(Law):
         self.design_s["build"] = time.perf_counter() - mark
         mark = time.perf_counter()
         self.stats = MpcStats()
+        self.clock = time.perf_counter
         self.reset()
         self._solve_once()  # compile the problem now, not at the first tick
         self.design_s["compile"] = time.perf_counter() - mark
@@ -436,7 +440,8 @@ class MpcLaw(Law):
         return self.problem.status
 
     def command(self, time_s, state, reference_state, reference_input):
-        entered = time.perf_counter()
+        clock = self.clock
+        entered = clock()
         stats = self.stats
         stats.ticks += 1
         reference_input = np.asarray(reference_input, dtype=np.float64)
@@ -449,12 +454,12 @@ class MpcLaw(Law):
         try:
             self._set_window(grid_index, error, reference_input, previous_steer, self._last_deviation)
             stats.solves += 1
-            started = time.perf_counter()
+            started = clock()
             try:
                 status = self._solve()
             finally:
-                stats.solve_wall_s.append(time.perf_counter() - started)
-            computed = time.perf_counter() - entered
+                stats.solve_wall_s.append(clock() - started)
+            computed = clock() - entered
             stats.compute_s.append(computed)
             solved = status in SOLVED and self.w.value is not None and np.all(np.isfinite(self.w.value))
         except Exception:  # noqa: BLE001 - any solver or cvxpy error takes the fallback
@@ -487,7 +492,7 @@ class MpcLaw(Law):
         stats.times_s.append(float(time_s))
         stats.commands.append(command.copy())
         stats.sources.append(source)
-        stats.tick_wall_s.append(time.perf_counter() - entered)
+        stats.tick_wall_s.append(clock() - entered)
         return command
 
     def _violation(self) -> float:

@@ -6,12 +6,17 @@ come from the criterion and the limits, not from the code's output: the
 paper's case must end inside `CONVERGENCE_BOX`; every returned command must
 lie within the actuator limits (angle, rate between consecutive commands over
 one control period, both torque ranges); a zero-weight MPC must fail.
+
+Every law here is timed on a virtual clock (`VirtualClock`), not the wall
+clock: a tick's computation takes no time on it unless a test says it does,
+so that what is checked (the law, its fallback when a solve is declared late)
+does not depend on how fast or how loaded the machine is. How long a solve
+takes is measured in benchmarks/control.py.
 """
 
 from __future__ import annotations
 
 import math
-import time
 import warnings
 
 import cvxpy as cp
@@ -38,6 +43,25 @@ SOLVER_TOLERANCE = 1e-6
 LARGE_ERROR = np.array([2.0, -2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
 
 
+class VirtualClock:
+    """The law's clock (`MpcLaw.clock`) in a test: it stands still until `advance` moves it [s]."""
+
+    def __init__(self):
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+    def advance(self, seconds: float) -> None:
+        self.now += seconds
+
+
+def on_virtual_time(law):
+    """`law`, timed on a `VirtualClock` from now on (every tick's computation on time unless a test moves it)."""
+    law.clock = VirtualClock()
+    return law
+
+
 @pytest.fixture(scope="module")
 def params():
     return VehicleParams()
@@ -52,7 +76,7 @@ def reference(params):
 def law(reference, params):
     with warnings.catch_warnings():
         warnings.simplefilter("error", UserWarning)
-        return CONTROLLERS.get("mpc")().design(reference, params)
+        return on_virtual_time(CONTROLLERS.get("mpc")().design(reference, params))
 
 
 def run(law, reference, params, error):
@@ -102,7 +126,7 @@ def test_every_command_respects_every_constraint(law, reference, params):
 
 def test_zero_state_weights_fail_the_criterion(reference, params):
     # Negative control: with no state weight the optimum is du = 0, the reference's open loop.
-    blind = MpcController(MpcOptions(state_weight=0.0)).design(reference, params)
+    blind = on_virtual_time(MpcController(MpcOptions(state_weight=0.0)).design(reference, params))
     result = run(blind, reference, params, PAPER_CASE_ERROR)
     assert not converged(result)
     assert np.max(np.abs(result.errors[:, 6])) > 0.5  # drifts off laterally, not a near miss
@@ -121,10 +145,13 @@ def _row(reference, time_s):
     return int(round(time_s / reference.spec.dt_s))
 
 
-def _expected_fallback(reference, plan, time_s, previous_steer, node_s):
-    """The previous plan's deviation at the node holding `time_s` on this tick's reference input, or u0, within the limits."""
+def _expected_fallback(reference, plan, time_s, previous_steer, node_s, plan_start_s=0.0):
+    """The previous plan's deviation at the node holding `time_s` on this tick's reference input, or u0, within the limits.
+
+    `plan` was solved at `plan_start_s` (its first node starts there).
+    """
     u0 = reference.inputs[_row(reference, time_s)]
-    k = math.floor(time_s / node_s + 1e-9)
+    k = math.floor((time_s - plan_start_s) / node_s + 1e-9)
     wanted = u0 + plan[k] if k < plan.shape[0] else u0.copy()
     step = LIMITS.steer_rate_max_radps * CONTROL_DT
     wanted[0] = np.clip(np.clip(wanted[0], previous_steer - step, previous_steer + step), -LIMITS.steer_max_rad, LIMITS.steer_max_rad)
@@ -148,7 +175,8 @@ def test_a_failed_or_late_solve_takes_the_shifted_plan_then_the_feed_forward(law
         original = law._solve
 
         def slow():
-            time.sleep(2.5 * law.options.deadline)  # past the deadline, and too late for the next tick too
+            # the solve ends past the deadline on the law's clock, and too late for the next tick too (> 2 deadlines)
+            law.clock.advance(2.5 * law.options.deadline)
             return original()
 
         monkeypatch.setattr(law, "_solve", slow)
@@ -161,15 +189,44 @@ def test_a_failed_or_late_solve_takes_the_shifted_plan_then_the_feed_forward(law
         command = law.command(t, state, reference.states[row], reference.inputs[row])  # never raises
         assert np.allclose(command, _expected_fallback(reference, plan, t, previous, node_s), rtol=0, atol=1e-9)
         previous = float(command[0])
-        if failure == "late":
-            break  # slow ticks: one is enough
     stats = law.stats
     checked = stats.ticks - 1
-    assert stats.fallbacks == checked
+    assert checked == ticks and stats.fallbacks == checked
     assert (stats.late if failure == "late" else stats.failures) == checked
-    if failure != "late":
-        in_plan = sum(1 for tick in range(1, ticks + 1) if tick * CONTROL_DT < plan.shape[0] * node_s - 1e-9)
-        assert stats.sources[1:] == ["plan"] * in_plan + ["feed-forward"] * (ticks - in_plan)
+    assert (stats.failures if failure == "late" else stats.late) == 0
+    in_plan = sum(1 for tick in range(1, ticks + 1) if tick * CONTROL_DT < plan.shape[0] * node_s - 1e-9)
+    assert 0 < in_plan < ticks  # both fallbacks are reached
+    assert stats.sources[1:] == ["plan"] * in_plan + ["feed-forward"] * (ticks - in_plan)
+
+
+def test_a_solve_late_by_less_than_a_period_serves_the_next_tick(law, reference, monkeypatch):
+    # Late (past the deadline) but done within two deadlines: this tick takes the fallback, and the
+    # solution, ready before the next tick, is the plan that tick falls back on.
+    first, plan, state = _first_tick(law, reference)
+    original, plans = law._solve, [plan]  # each solve's planned deviations [SI]
+    ticks = 12
+
+    def late():
+        law.clock.advance(1.5 * law.options.deadline)
+        status = original()
+        plans.append(law.w.value * law.input_scale)
+        return status
+
+    monkeypatch.setattr(law, "_solve", late)
+    previous = float(first[0])
+    for tick in range(1, ticks + 1):
+        t = tick * CONTROL_DT
+        row = _row(reference, t)
+        command = law.command(t, state, reference.states[row], reference.inputs[row])
+        start = 0.0 if tick == 1 else (tick - 1) * CONTROL_DT  # the previous tick's solve
+        expected = _expected_fallback(reference, plans[tick - 1], t, previous, law.node_s, start)
+        assert np.allclose(command, expected, rtol=0, atol=1e-9), tick
+        previous = float(command[0])
+    stats = law.stats
+    assert (stats.late, stats.fallbacks, stats.failures) == (ticks, ticks, 0)
+    assert stats.sources[1:] == ["plan"] * ticks
+    # the plans differ from tick to tick (the check above tells them apart): the error evolves along the reference
+    assert not np.allclose(plans[1], plans[-1], rtol=0, atol=1e-6)
 
 
 @pytest.mark.parametrize("solver", ["CLARABEL", "OSQP"])
