@@ -11,7 +11,8 @@ Every law here is timed on a virtual clock (`VirtualClock`), not the wall
 clock: a tick's computation takes no time on it unless a test says it does,
 so that what is checked (the law, its fallback when a solve is declared late)
 does not depend on how fast or how loaded the machine is. How long a solve
-takes is measured in benchmarks/control.py.
+takes, and how many are late on the wall clock, is what `swerve compare`
+measures (its MPC solver and late columns).
 """
 
 from __future__ import annotations
