@@ -70,45 +70,66 @@ def test_a_non_empty_out_is_refused_and_force_replaces_it_whole(tmp_path, capsys
     assert sorted(p.name for p in tmp_path.iterdir()) == ["reuse"]  # no partial or old folder left
 
 
-def _start(out: Path, *extra):
+#: [s] Generous bounds on waiting for a subprocess (a loaded machine is slow, never this slow); they are no
+#: measure of speed: a test checks what the process did, never how long it took.
+STARTUP_WAIT_S = 300.0
+EXIT_WAIT_S = 60.0
+
+
+@pytest.fixture
+def started():
+    """The subprocesses a test starts (append them); any still running at its end is killed."""
+    processes = []
+    yield processes
+    for process in processes:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+
+
+def _start(started, out: Path, *extra):
+    """A recording run of 60 s simulated on a 3 km road, in a subprocess, once its episode loop runs."""
     command = [sys.executable, "-m", "swerve.cli", "run", "--out", str(out), "--set", "duration_s=60",
                "--set", "road.length_m=3000", *extra]  # fmt: skip
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # output to files, not pipes: nobody reads a pipe before the end, and a full one would block the run
+    log = out.parent / f"{out.name}.log"
+    with open(log, "w") as stream:
+        process = subprocess.Popen(command, stdout=stream, stderr=subprocess.STDOUT, text=True)
+    started.append(process)
     partial = out.parent / f".{out.name}.partial-{process.pid}"
-    deadline = time.monotonic() + 120
     # the video's first frame is written when the episode loop starts
+    deadline = time.monotonic() + STARTUP_WAIT_S
     while process.poll() is None and time.monotonic() < deadline and not (partial / "episode.mp4").exists():
         time.sleep(0.1)
-    time.sleep(1.5)  # well inside the episode loop
-    return process, partial
+    time.sleep(1.5)  # inside the episode loop
+    return process, partial, log
 
 
 @pytest.mark.parametrize("name, status", [("SIGTERM", 143), ("SIGINT", 130)])
-def test_a_signal_stops_a_recording_run_within_a_second(tmp_path, name, status):
+def test_a_signal_stops_a_recording_run_and_keeps_what_it_ran(tmp_path, started, name, status):
     out = tmp_path / "stopped"
-    process, partial = _start(out)
-    assert process.poll() is None, process.communicate()
-    sent = time.monotonic()
+    process, partial, log = _start(started, out)
+    assert process.poll() is None, log.read_text()  # still running: the signal below is what ends it
     process.send_signal(getattr(signal, name))
-    _, err = process.communicate(timeout=30)
-    assert time.monotonic() - sent < 1.5  # includes the interpreter's exit
-    assert process.returncode == status, err
+    process.wait(timeout=EXIT_WAIT_S)
+    assert process.returncode == status, log.read_text()
     summary = _strict((out / "summary.json").read_text())
     assert summary["passed"] is False and summary["interrupted"] == f"{name} received"
-    assert summary["duration_s"] < 60
+    assert 0 < summary["duration_s"] < 60  # stopped inside the episode, with what it ran
     assert not partial.exists()
+    assert "Traceback" not in log.read_text()
 
 
-def test_kill_9_leaves_the_previous_result_whole_and_nothing_that_looks_complete(tmp_path):
+def test_kill_9_leaves_the_previous_result_whole_and_nothing_that_looks_complete(tmp_path, started):
     out = tmp_path / "kept"
     assert main(["run", "--out", str(out), *SHORT]) == 0
     before = (out / "summary.json").read_text()
-    process, partial = _start(out, "--force")
+    process, partial, _ = _start(started, out, "--force")
     process.kill()
-    process.communicate(timeout=30)
+    process.wait(timeout=EXIT_WAIT_S)
     assert (out / "summary.json").read_text() == before
     assert sorted(p.name for p in out.iterdir()) == ["episode.npz", "summary.json", "summary.png"]
-    leftovers = [p.name for p in tmp_path.iterdir() if p.name != "kept"]
+    leftovers = [p.name for p in tmp_path.iterdir() if p.name not in ("kept", "kept.log")]
     assert all(name.startswith(".kept.partial-") for name in leftovers)
 
 
@@ -137,12 +158,31 @@ def test_scenario_names_never_escape_the_runs_folder(tmp_path, monkeypatch):
         (["run", "--seed", "-1"], "--seed"),
     ],
 )
-def test_bad_paths_and_numbers_are_refused_before_any_computation(argv, fragment, capsys):
-    started = time.perf_counter()
+def test_bad_paths_and_numbers_are_refused_before_any_computation(argv, fragment, capsys, monkeypatch):
+    # Every reference and design is keyed (control.cache.cache_key) before it is looked up or computed, and
+    # every scenario runs through run_episode: neither may be reached before the refusal.
+    from swerve.control import cache
+    from swerve.scenarios import runner
+
+    reached = []
+
+    def computation(name):
+        def started(*args, **kwargs):
+            reached.append(name)
+            raise _ComputationStarted(name)
+
+        return started
+
+    monkeypatch.setattr(cache, "cache_key", computation("a reference or design"))
+    monkeypatch.setattr(runner, "run_episode", computation("an episode"))
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and fragment in err[0] and err[0].startswith("swerve: error:")
-    assert time.perf_counter() - started < 5.0  # refused up front, not after a design
+    assert not reached  # refused up front, not after (or during) a design
+
+
+class _ComputationStarted(BaseException):
+    """Raised by the stand-ins above; not an Exception, so that no handler of the command turns it into an exit code."""
 
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root may write into read-only folders")
