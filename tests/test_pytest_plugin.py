@@ -85,14 +85,12 @@ def test_a_bad_marker_fails_the_test_in_one_line(pytester):
 
 
 def test_importing_the_plugin_is_cheap():
-    # it loads into every pytest session where swerve is installed: the standard library and pytest only
-    probe = (
-        "import sys, time; import pytest; t = time.perf_counter(); import swerve.pytest_plugin; "
-        "print(time.perf_counter() - t); print(' '.join(sorted(sys.modules)))"
-    )
+    # it loads into every pytest session where swerve is installed: the standard library and pytest only.
+    # What it imports is the check (its import time, about 0.01 s once pytest is imported, is no test's business).
+    probe = "import sys; import pytest; import swerve.pytest_plugin; print(' '.join(sorted(sys.modules)))"
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
-    seconds, modules = done.stdout.splitlines()
-    heavy = [m for m in modules.split() if m.split(".")[0] in ("numpy", "numba", "scipy", "distributed", "gymnasium")
+    modules = done.stdout.split()
+    assert "swerve.pytest_plugin" in modules
+    heavy = [m for m in modules if m.split(".")[0] in ("numpy", "numba", "scipy", "distributed", "gymnasium")
              or m.startswith(("swerve.scenarios", "swerve.control", "swerve.vehicle"))]  # fmt: skip
     assert not heavy, heavy
-    assert float(seconds) < 0.25, seconds  # measured: about 0.01 s once pytest is imported

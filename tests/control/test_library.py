@@ -2,10 +2,14 @@
 
 import math
 
+import clarabel
 import numpy as np
 import pytest
 
+from swerve.control import design as design_module, library as library_module
+from swerve.control.design import ERROR_STATE_NAMES, design_on_reference, plant_family, torque_split
 from swerve.control.library import (
+    DESIGN_TIERS,
     FRICTION_USE,
     LibraryError,
     LibraryGrid,
@@ -14,6 +18,8 @@ from swerve.control.library import (
     mirror_gain,
     mirror_states,
 )
+from swerve.control.linearize import linearize
+from swerve.control.polytope import TYPICAL_INPUT, TYPICAL_STATE
 from swerve.control.reference import reference_maneuver
 from swerve.scenarios import load_scenario
 from swerve.scenarios.world.loader import library_names
@@ -102,11 +108,56 @@ def test_an_entry_rebuilds_from_its_two_amplitudes(shipped):
 
 
 def test_rebuilding_an_entry_reproduces_the_shipped_one(shipped):
-    fresh = build_entry(shipped.grid, shipped.params, 70.0, 4.0, 3.0)
+    grid, params = shipped.grid, shipped.params
+    fresh = build_entry(grid, params, 70.0, 4.0, 3.0)
     stored = shipped.at(70.0, 4.0, 3.0)
     assert fresh["status"] == stored.status == "ok"
+    # the reference: a shooting solved to xtol 1e-12, on the same model (the test above): reproduced to round-off
     np.testing.assert_allclose(fresh["amplitudes_rad"], stored.amplitudes_rad, rtol=1e-8)
-    np.testing.assert_allclose(fresh["gain"], stored.gain, rtol=1e-4, atol=1e-6 * np.abs(stored.gain).max())
+
+    # The gain is not compared entry by entry. CLARABEL (default settings, as `synthesize` calls it first) stops
+    # at a relative duality gap of tol_gap_rel = 1e-8 with the LMIs met to tol_feas = 1e-8: that fixes the optimal
+    # bound ||R|| to 1e-8 and the constraints, not the minimiser (Q, R). Q enters only the constraints; how far
+    # a point at gap eps lies from the optimal set is bounded by c eps^(2^-d) (Sturm's error bound for LMIs), c
+    # and the singularity degree d unknown, so no tolerance on K follows from the solver's. It rounds
+    # differently on another machine: the rebuilt K differs from the shipped one by 7e-5 (relative, here) to
+    # 8e-4 (AMD EPYC). What the solver's tolerance does guarantee is checked instead, on the shipped gain
+    # against the problem posed afresh: the LMIs' certificate (every vertex's poles in the strip), the
+    # optimal bound, and everything the library accepts a gain by.
+    reference = reference_maneuver(grid.maneuver(70.0, 4.0, 3.0), params)  # the one just built (from the cache)
+    designs = [design_on_reference(reference, params, tier, check_paper_case=False) for tier in DESIGN_TIERS]
+    design = next(d for d in designs if d.report["cache_key"] == fresh["design_key"])  # the tier the entry took
+    tier, report = design.options, design.report
+    # the shipped gain has the design's structure: no wheel-speed feedback, torque rows in the static-load split
+    index = [ERROR_STATE_NAMES.index(name) for name in report["design_states"]]
+    split = torque_split(params) if tier.torque == "net" else np.eye(3)
+    k_design = np.linalg.lstsq(split, stored.gain[:, index], rcond=None)[0]
+    assert np.all(np.delete(stored.gain, index, axis=1) == 0.0)
+    np.testing.assert_allclose(split @ k_design, stored.gain[:, index], rtol=0, atol=1e-12 * np.abs(stored.gain).max())
+    # D-stability of the fresh polytope: He(A_i Q + B_i R) - 2 b Q <= -STRICTNESS I and the left edge's LMI
+    # held (to tol_feas = 1e-8, far inside that margin) for the shipped (Q, R), so its K = R Q^-1 puts
+    # every vertex's poles strictly inside the strip, as the fresh one does (a vertex model moves by round-off)
+    left, right = report["strip"]
+    for gain in (design.arrays["K_design"], k_design):
+        real = np.linalg.eigvals(design.arrays["A_vertices"] + design.arrays["B_vertices"] @ gain).real
+        assert left < real.min() and real.max() < right, (real.min(), real.max())
+    # no larger than the optimum allows: ||K_scaled|| = ||R Q^-1|| <= ||R|| / lambda_min(Q) <= t_shipped /
+    # (1 - tol_feas), and t_shipped <= t* (1 + tol_gap_rel) + tol_gap_abs, t* <= the fresh bound
+    settings = clarabel.DefaultSettings()
+    bound = report["gain_bound_scaled"]
+    allowed = (bound * (1 + settings.tol_gap_rel) + settings.tol_gap_abs) / (1 - settings.tol_feas)
+    input_scale = TYPICAL_INPUT[: k_design.shape[0]]
+    scaled = k_design * TYPICAL_STATE[index][None, :] / input_scale[:, None]
+    assert np.linalg.norm(scaled, 2) <= allowed
+    # and the library's acceptance of a gain, on the shipped one: the verification on every car of the design's
+    # family (with the 50 ms delay), convergence from the speed errors at the grid's margins, the mirror check
+    family = plant_family(params, tier)
+    linearizations = [linearize(reference, plant, stride=tier.stride) for _, plant in family]
+    verification, _ = design_module._verify(reference, family, linearizations, stored.gain, tier)
+    assert verification["passed"], verification["failed"]
+    margins = [m / 3.6 for m in grid.speed_margins_kmh(70.0)]
+    assert library_module._speed_error_check(reference, stored.gain, family, margins) is None
+    assert library_module._mirror_check(grid, grid.maneuver(70.0, 4.0, 3.0), reference, stored.gain, params) is None
 
 
 def test_the_right_lane_change_is_the_mirror_of_the_left(params):

@@ -20,13 +20,14 @@ from __future__ import annotations
 import math
 import warnings
 
+import clarabel
 import cvxpy as cp
 import numpy as np
 import pytest
 
 from swerve.control.actuators import ActuatorLimits
 from swerve.control.controllers import CONTROLLERS
-from swerve.control.controllers.mpc import MpcController, MpcLaw, MpcOptions
+from swerve.control.controllers.mpc import SOLVED, MpcController, MpcLaw, MpcOptions
 from swerve.control.design import PAPER_CASE_ERROR
 from swerve.control.reference import ManeuverSpec, reference_maneuver
 from swerve.control.roa import converged_mask
@@ -37,9 +38,12 @@ CONTROL_DT = 1.0 / 120.0
 LIMITS = ActuatorLimits()
 #: Slack on the returned commands: they are projected onto the limits, so only rounding remains.
 COMMAND_TOLERANCE = 1e-9
-#: Slack on the solver's own solution before that projection, as a fraction of each limit
-#: (CLARABEL's feasibility tolerance is 1e-8 on the scaled problem).
-SOLVER_TOLERANCE = 1e-6
+#: Slack on the solver's own solution before that projection, as a fraction of each limit (the constraints'
+#: scaled units), per tolerance of CLARABEL's (its default settings, as the law calls it): a solution it reports
+#: optimal meets its constraints to tol_feas = 1e-8, one it reports optimal_inaccurate (which the law also
+#: uses) to reduced_tol_feas = 1e-4; both relative to the norms of the data and the iterate, of order 10 on
+#: this problem scaled to order one, hence a factor 100.
+FEASIBILITY_FACTOR = 100.0
 #: An initial error that drives the steering rate and both brake torques to their limits.
 LARGE_ERROR = np.array([2.0, -2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
 
@@ -107,7 +111,15 @@ def test_tracks_the_paper_case_within_the_convergence_criterion(law, reference, 
     assert stats.solves == stats.ticks and stats.fallbacks == stats.failures + stats.late
 
 
-def test_every_command_respects_every_constraint(law, reference, params):
+def test_every_command_respects_every_constraint(law, reference, params, monkeypatch):
+    solved, original = [], law._solve
+
+    def recorded():
+        status = original()
+        solved.append((status, law._violation() if status in SOLVED else None))
+        return status
+
+    monkeypatch.setattr(law, "_solve", recorded)
     result = run(law, reference, params, LARGE_ERROR)
     assert result.status == Status.RAN
     times, commands = law.commands_array()
@@ -118,8 +130,14 @@ def test_every_command_respects_every_constraint(law, reference, params):
     assert np.all(np.abs(rate) <= LIMITS.steer_rate_max_radps + COMMAND_TOLERANCE / CONTROL_DT)
     assert np.all((front >= LIMITS.tau_front_nm[0] - COMMAND_TOLERANCE) & (front <= LIMITS.tau_front_nm[1] + COMMAND_TOLERANCE))
     assert np.all((rear >= LIMITS.tau_rear_nm[0] - COMMAND_TOLERANCE) & (rear <= LIMITS.tau_rear_nm[1] + COMMAND_TOLERANCE))
-    # The solver's own solutions met them too (before the projection), on every node.
-    assert law.stats.max_violation <= SOLVER_TOLERANCE
+    # The solver's own solutions met them too (before the projection), on every node, to its tolerance.
+    settings = clarabel.DefaultSettings()
+    tolerance = {cp.OPTIMAL: settings.tol_feas, cp.OPTIMAL_INACCURATE: settings.reduced_tol_feas}
+    solutions = [(status, violation) for status, violation in solved if status in SOLVED]
+    assert len(solved) == law.stats.solves and len(solutions) == law.stats.solves - law.stats.failures
+    for status, violation in solutions:
+        assert violation <= FEASIBILITY_FACTOR * tolerance[status], (status, violation)
+    assert law.stats.max_violation == max(violation for _, violation in solutions)
     # The case does reach the limits, so the checks above bite.
     assert np.max(np.abs(rate)) >= 0.99 * LIMITS.steer_rate_max_radps
     assert front.min() <= 0.99 * LIMITS.tau_front_nm[0] and rear.min() <= 0.99 * LIMITS.tau_rear_nm[0]

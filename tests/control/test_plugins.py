@@ -218,7 +218,9 @@ def test_timing_counts_every_call_against_the_budget():
         law.command(k / 120, x, x, np.zeros(3))
     timing = controller.timing()
     assert timing["calls"] == 5 and timing["over_budget"] == 5 and timing["budget_us"] == pytest.approx(1000.0)
-    assert 2000.0 <= timing["median_us"] <= timing["p99_us"] <= timing["max_us"] < 1e6
+    # each call sleeps 2 ms, at least (time.sleep's guarantee): the figures are in microseconds; no upper
+    # bound, which would measure the machine's load
+    assert 2000.0 <= timing["median_us"] <= timing["p99_us"] <= timing["max_us"] < math.inf
 
 
 def test_the_proxy_is_seen_as_the_controller_it_contains_and_pickles():

@@ -19,6 +19,10 @@ from swerve.scenarios.suite import results, sweep as sweep_module
 from swerve.scenarios.suite.campaign import load_campaign
 
 DASK = str(Path(sys.executable).parent / "dask")
+#: [s] Generous bounds on waiting for the cluster and the sweep's subprocesses: a loaded 2-core machine takes
+#: minutes where an idle one takes seconds; they catch a hang, they measure nothing.
+START_WAIT_S = 300.0
+SWEEP_WAIT_S = 900.0
 
 
 def _episodes(folder: Path) -> list[tuple]:
@@ -29,13 +33,23 @@ def _episodes(folder: Path) -> list[tuple]:
         db.close()
 
 
+def _committed(folder: Path) -> int:
+    """How many episodes the sweep writing into `folder` has stored so far (0 before its tables are made)."""
+    if not (folder / results.DB_NAME).is_file():
+        return 0
+    try:
+        return len(_episodes(folder))
+    except sqlite3.OperationalError:  # no table yet, or the writer holds the database longer than the busy timeout
+        return 0
+
+
 def _wait_for(predicate, timeout_s, what):
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if predicate():
             return
         time.sleep(0.2)
-    raise AssertionError(f"timed out waiting for {what}")
+    raise AssertionError(f"timed out waiting for {what} ({timeout_s:g} s)")
 
 
 @pytest.fixture
@@ -47,7 +61,7 @@ def dask_cluster(tmp_path):
         started.append(subprocess.Popen([DASK, "scheduler", "--port", "0", "--no-dashboard", "--scheduler-file",
                                          str(scheduler_file)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                                         start_new_session=True))  # fmt: skip
-        _wait_for(lambda: scheduler_file.is_file() and scheduler_file.stat().st_size > 0, 30, "the scheduler file")
+        _wait_for(lambda: scheduler_file.is_file() and scheduler_file.stat().st_size > 0, START_WAIT_S, "the scheduler file")
         address = json.loads(scheduler_file.read_text())["address"]
         for _ in range(2):
             started.append(subprocess.Popen([DASK, "worker", address, "--nworkers", "1", "--nthreads", "1",
@@ -55,8 +69,8 @@ def dask_cluster(tmp_path):
                                             start_new_session=True))  # fmt: skip
         from distributed import Client
 
-        with Client(address, timeout="20s") as client:
-            client.wait_for_workers(2, timeout=60)
+        with Client(address, timeout=f"{START_WAIT_S:g}s") as client:
+            client.wait_for_workers(2, timeout=START_WAIT_S)
         yield address, started[1:]
     finally:
         for process in reversed(started):
@@ -120,11 +134,20 @@ def test_a_worker_killed_with_sigkill_loses_no_episode_and_duplicates_none(tmp_p
     out = tmp_path / "sweep"
     command = [sys.executable, "-m", "swerve", "sweep", str(campaign), "--out", str(out), "--scheduler", address,
                "--videos", "none"]  # fmt: skip
-    client = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    _wait_for(lambda: (out / results.DB_NAME).is_file() and len(_episodes(out)) >= 1, 60, "a committed row")
-    os.killpg(workers[0].pid, signal.SIGKILL)  # one worker and its nanny, mid-sweep: its task goes to the other
-    stdout, stderr = client.communicate(timeout=180)
-    assert client.returncode == 0, stderr
+    # its output into files: a pipe nobody reads until the end fills with the cluster's warnings and blocks it
+    log, errors = tmp_path / "client.out", tmp_path / "client.err"
+    with open(log, "w") as stdout, open(errors, "w") as stderr:
+        client = subprocess.Popen(command, stdout=stdout, stderr=stderr, text=True)
+    try:
+        _wait_for(lambda: _committed(out) >= 1, START_WAIT_S, "a committed row")
+        os.killpg(workers[0].pid, signal.SIGKILL)  # one worker and its nanny, mid-sweep: its task goes to the other
+        client.wait(timeout=SWEEP_WAIT_S)
+    finally:
+        if client.poll() is None:
+            client.kill()
+            client.wait()
+    stdout = log.read_text()
+    assert client.returncode == 0, errors.read_text()
     stored = _episodes(out)
     identities = [row[0] for row in stored]
     assert len(identities) == len(set(identities)) == 8  # none lost, none twice
@@ -136,13 +159,13 @@ def test_a_sweep_killed_with_sigkill_resumes_without_rerunning_or_duplicating(tm
     command = [sys.executable, "-m", "swerve", "sweep", "smoke", "--out", str(out), "--workers", "1", "--videos", "none"]
     client = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
-        _wait_for(lambda: (out / results.DB_NAME).is_file() and len(_episodes(out)) >= 1, 60, "a committed row")
+        _wait_for(lambda: _committed(out) >= 1, START_WAIT_S, "a committed row")
     finally:
         os.killpg(client.pid, signal.SIGKILL)  # the client and the cluster it started: nothing ends cleanly
         client.wait()
     before = {row[0]: row[4] for row in _episodes(out)}
     assert 1 <= len(before) < 4, "the sweep finished before it could be killed"
-    done = subprocess.run(command, capture_output=True, text=True, timeout=120)
+    done = subprocess.run(command, capture_output=True, text=True, timeout=SWEEP_WAIT_S)
     assert done.returncode == 0, done.stderr
     after = _episodes(out)
     identities = [row[0] for row in after]
