@@ -14,9 +14,27 @@ Set before swerve is imported, and inherited by every subprocess the tests start
   MPLCONFIGDIR = .test-cache/matplotlib, which would otherwise be ~/.config.
 - SWERVE_CACHE_DIR: a fresh folder per session in .test-cache/tmp, removed at
   its end (`pytest_unconfigure`), so the tests never read or write the user's cache.
+  It starts with the entries (designs, references, track fits) that earlier
+  sessions made with this version of everything that makes them, kept in
+  .test-cache/designs-<digest> (`store_digest`): a second session designs
+  nothing it designed before, and a new version of the code, its data or any
+  installed package starts from nothing. What a session adds is kept there at
+  its end; other versions' folders are removed after a day.
+
+  Why a folder per version, and not the cache's own keys alone: a key
+  (`swerve.control.cache.cache_key`) hashes what the design is asked for and
+  the source of swerve.vehicle and swerve.control, not the versions of the
+  solver and the numerical libraries (cvxpy, CLARABEL, numpy, scipy, numba),
+  the shipped maneuver library (its stored amplitudes make the references the
+  planner designs on) or the scenario code that builds references. The
+  folder's digest adds all of those, so an entry is only ever read by the
+  code, data and packages that made it.
 """
 
+import hashlib
+import json
 import os
+import platform
 import shutil
 import sys
 import tempfile
@@ -95,29 +113,90 @@ def example_plugin(tmp_path_factory):
 
 
 _SESSION_CACHE = pytest.StashKey[str]()
+_STORE = pytest.StashKey[Path]()
+
+
+#: The packages whose files (source and data) make the cached entries; with the installed distributions.
+STORE_PACKAGES = ("swerve", "swerve.vehicle", "swerve.control", "swerve.scenarios")
+STORE_SUFFIXES = (".py", ".npz", ".toml")
+
+
+def store_digest() -> str:
+    """16 hex digits over everything a cache entry of the tests can depend on (module docstring): swerve's
+    source and data files, every installed distribution's name and version, the Python and the machine."""
+    from importlib import metadata
+
+    from swerve.common.digest import folder_digest, package_folder
+
+    source = folder_digest({name: package_folder(name) for name in STORE_PACKAGES}, STORE_SUFFIXES)
+    installed = sorted(f"{d.metadata['Name']}=={d.version}" for d in metadata.distributions())
+    identity = {"source": source, "installed": installed, "python": sys.version, "machine": platform.machine()}
+    return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def store_folder() -> Path:
+    """Where the cache entries of the sessions of this version are kept (.test-cache/designs-<digest>)."""
+    return TEST_CACHE / f"designs-{store_digest()}"
 
 
 def pytest_configure(config):
-    # Tests never read or write the user's cache; one fresh folder per test session.
-    config.stash[_SESSION_CACHE] = tempfile.mkdtemp(prefix="swerve-test-cache-", dir=TEST_TMP)
-    os.environ["SWERVE_CACHE_DIR"] = config.stash[_SESSION_CACHE]
-    _remove_stale_folders()
+    # Tests never read or write the user's cache; one fresh folder per test session, seeded from the store.
+    session = Path(tempfile.mkdtemp(prefix="swerve-test-cache-", dir=TEST_TMP))
+    config.stash[_SESSION_CACHE] = str(session)
+    os.environ["SWERVE_CACHE_DIR"] = str(session)
+    config.stash[_STORE] = store = store_folder()
+    _remove_stale_folders(store)
+    for entry in store.glob("*.npz") if store.is_dir() else ():
+        try:
+            shutil.copyfile(entry, session / entry.name)  # a copy: nothing a session does reaches the store
+        except OSError:  # removed meanwhile (another session's clean-up)
+            pass
 
 
 def pytest_unconfigure(config):
     if _SESSION_CACHE in config.stash:
-        shutil.rmtree(config.stash[_SESSION_CACHE], ignore_errors=True)
+        session = Path(config.stash[_SESSION_CACHE])
+        if config.stash[_STORE] == store_folder():  # else the code changed under the session: nothing is kept
+            _keep_new_entries(session, config.stash[_STORE])
+        shutil.rmtree(session, ignore_errors=True)
 
 
-def _remove_stale_folders():
-    """Kernels of other code versions and caches of killed sessions, untouched for `STALE_AGE_S`."""
+def _keep_new_entries(session: Path, store: Path) -> None:
+    """Copy the entries of `session` that `store` lacks into it, each whole (a temporary renamed into place).
+
+    Only whole entries exist under their names (`swerve.control.cache.store` writes them so; a writer's
+    temporary ends in .npz.tmp), and each is read once here before it is kept.
+    """
+    import numpy as np
+
+    store.mkdir(parents=True, exist_ok=True)
+    for entry in session.glob("*.npz"):
+        kept = store / entry.name
+        if kept.exists():
+            continue
+        try:
+            with np.load(entry, allow_pickle=False) as data:
+                data.files  # noqa: B018 - a readable archive
+        except Exception:  # noqa: BLE001 - whatever a damaged file raises: not kept
+            continue
+        temporary = store / f".{entry.name}.{os.getpid()}.part"
+        try:
+            shutil.copyfile(entry, temporary)
+            os.replace(temporary, kept)
+        except OSError:
+            temporary.unlink(missing_ok=True)
+
+
+def _remove_stale_folders(store: Path):
+    """Kernels and stores (`store` is this version's) of other versions, and caches of killed sessions,
+    untouched for `STALE_AGE_S`."""
     from swerve.common.digest import kernel_digest
 
-    current = TEST_CACHE / f"numba-{kernel_digest()}"
-    stale = [*TEST_CACHE.glob("numba-*"), *TEST_TMP.glob("swerve-test-cache-*")]
+    current = {TEST_CACHE / f"numba-{kernel_digest()}", store}
+    stale = [*TEST_CACHE.glob("numba-*"), *TEST_CACHE.glob("designs-*"), *TEST_TMP.glob("swerve-test-cache-*")]
     for folder in stale:
         try:
-            if folder != current and folder.is_dir() and time.time() - folder.stat().st_mtime > STALE_AGE_S:
+            if folder not in current and folder.is_dir() and time.time() - folder.stat().st_mtime > STALE_AGE_S:
                 shutil.rmtree(folder, ignore_errors=True)
         except OSError:  # removed meanwhile by another session
             pass

@@ -162,7 +162,7 @@ def test_bad_paths_and_numbers_are_refused_before_any_computation(argv, fragment
     # Every reference and design is keyed (control.cache.cache_key) before it is looked up or computed, and
     # every scenario runs through run_episode: neither may be reached before the refusal.
     from swerve.control import cache
-    from swerve.scenarios import runner
+    from swerve.scenarios.episode import runner
 
     reached = []
 
