@@ -16,7 +16,7 @@ Set before swerve is imported, and inherited by every subprocess the tests start
   its end (`pytest_unconfigure`), so the tests never read or write the user's cache.
   It starts with the entries (designs, references, track fits) that earlier
   sessions made with this version of everything that makes them, kept in
-  .test-cache/designs-<digest> (`store_digest`): a second session designs
+  .test-cache/designs-<digest> (`store_identity`): a second session designs
   nothing it designed before, and a new version of the code, its data or any
   installed package starts from nothing. What a session adds is kept there at
   its end; other versions' folders are removed after a day.
@@ -113,7 +113,7 @@ def example_plugin(tmp_path_factory):
 
 
 _SESSION_CACHE = pytest.StashKey[str]()
-_STORE = pytest.StashKey[Path]()
+_STORE = pytest.StashKey[dict]()
 
 
 #: The packages whose files (source and data) make the cached entries; with the installed distributions.
@@ -121,22 +121,24 @@ STORE_PACKAGES = ("swerve", "swerve.vehicle", "swerve.control", "swerve.scenario
 STORE_SUFFIXES = (".py", ".npz", ".toml")
 
 
-def store_digest() -> str:
-    """16 hex digits over everything a cache entry of the tests can depend on (module docstring): swerve's
-    source and data files, every installed distribution's name and version, the Python and the machine."""
+def store_identity() -> dict:
+    """Everything a cache entry of the tests can depend on besides its key (module docstring): a digest of
+    swerve's source and data files, every installed distribution's name and version, the Python, the machine."""
+    import sysconfig
     from importlib import metadata
 
     from swerve.common.digest import folder_digest, package_folder
 
     source = folder_digest({name: package_folder(name) for name in STORE_PACKAGES}, STORE_SUFFIXES)
-    installed = sorted(f"{d.metadata['Name']}=={d.version}" for d in metadata.distributions())
-    identity = {"source": source, "installed": installed, "python": sys.version, "machine": platform.machine()}
-    return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:16]
+    # the interpreter's site-packages, not sys.path: tests put dist-infos of their own on it for a while
+    sites = sorted({sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]})
+    installed = sorted(f"{d.metadata['Name']}=={d.version}" for d in metadata.distributions(path=sites))
+    return {"source": source, "installed": installed, "python": sys.version, "machine": platform.machine()}
 
 
-def store_folder() -> Path:
-    """Where the cache entries of the sessions of this version are kept (.test-cache/designs-<digest>)."""
-    return TEST_CACHE / f"designs-{store_digest()}"
+def store_folder(identity: dict) -> Path:
+    """Where the cache entries of the sessions of `identity` are kept (.test-cache/designs-<digest>)."""
+    return TEST_CACHE / f"designs-{hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:16]}"
 
 
 def pytest_configure(config):
@@ -144,7 +146,8 @@ def pytest_configure(config):
     session = Path(tempfile.mkdtemp(prefix="swerve-test-cache-", dir=TEST_TMP))
     config.stash[_SESSION_CACHE] = str(session)
     os.environ["SWERVE_CACHE_DIR"] = str(session)
-    config.stash[_STORE] = store = store_folder()
+    config.stash[_STORE] = identity = store_identity()
+    store = store_folder(identity)
     _remove_stale_folders(store)
     for entry in store.glob("*.npz") if store.is_dir() else ():
         try:
@@ -153,12 +156,23 @@ def pytest_configure(config):
             pass
 
 
+def pytest_sessionfinish(session):
+    config = session.config
+    if _SESSION_CACHE not in config.stash:
+        return
+    before, after = config.stash[_STORE], store_identity()
+    if before == after:
+        _keep_new_entries(Path(config.stash[_SESSION_CACHE]), store_folder(before))
+        return
+    changed = ", ".join(part for part in before if before[part] != after[part])
+    reporter = config.pluginmanager.get_plugin("terminalreporter")
+    if reporter is not None:  # the session's entries may come from two versions: none is kept
+        reporter.write_line(f"design cache: nothing kept in .test-cache/designs-*, the {changed} changed during the session")
+
+
 def pytest_unconfigure(config):
     if _SESSION_CACHE in config.stash:
-        session = Path(config.stash[_SESSION_CACHE])
-        if config.stash[_STORE] == store_folder():  # else the code changed under the session: nothing is kept
-            _keep_new_entries(session, config.stash[_STORE])
-        shutil.rmtree(session, ignore_errors=True)
+        shutil.rmtree(config.stash[_SESSION_CACHE], ignore_errors=True)
 
 
 def _keep_new_entries(session: Path, store: Path) -> None:
@@ -169,11 +183,11 @@ def _keep_new_entries(session: Path, store: Path) -> None:
     """
     import numpy as np
 
-    store.mkdir(parents=True, exist_ok=True)
     for entry in session.glob("*.npz"):
         kept = store / entry.name
         if kept.exists():
             continue
+        store.mkdir(parents=True, exist_ok=True)
         try:
             with np.load(entry, allow_pickle=False) as data:
                 data.files  # noqa: B018 - a readable archive

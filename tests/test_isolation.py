@@ -12,7 +12,7 @@ TEST_CACHE = ROOT / ".test-cache"
 PROBE = """
 import json, os, tempfile
 import numba
-import swerve.vehicle
+import swerve.vehicle.jit  # sets numba's cache folder, as every kernel module of swerve imports numba from it
 from swerve.control.cache import cache_dir
 print(json.dumps({
     "numba": numba.config.CACHE_DIR, "swerve": str(cache_dir()), "tmp": tempfile.gettempdir(),
@@ -26,6 +26,7 @@ def _places():
 
     import numba
 
+    import swerve.vehicle.jit  # noqa: F401 - sets numba's cache folder (see PROBE)
     from swerve.control.cache import cache_dir
 
     return {

@@ -40,7 +40,9 @@ class _Version(argparse.Action):
         from swerve import __version__
         from swerve.common.provenance import software_identity
 
-        parser.exit(message=f"swerve {__version__} (source {software_identity()['source_sha256']})\n")
+        # on stdout, as argparse's own version action prints (parser.exit's message goes to stderr)
+        parser._print_message(f"swerve {__version__} (source {software_identity()['source_sha256']})\n", sys.stdout)
+        parser.exit()
 
 
 def build_parser(command: str | None = None) -> Parser:
