@@ -11,19 +11,27 @@ import numpy as np
 import pytest
 
 from swerve.control import cache
+from swerve.control.design import NOMINAL_DESIGN, design_controller
 from swerve.control.reference import ManeuverSpec
 
 LOGGER = "swerve.control.cache"
 
 
+def _design(params):
+    """The design whose entry the tests below damage and have recomputed: the paper's case on the nominal car
+    alone (the cache treats every design alike; a fresh one verifies one car, the robust design nine)."""
+    return design_controller(params=params, options=NOMINAL_DESIGN, check_paper_case=False)
+
+
 @pytest.fixture(scope="module")
-def pristine_entries(default_design, params, tmp_path_factory):
-    """Copies of the cache files of the default design and of its reference (from the session's cache)."""
+def pristine_entries(params, tmp_path_factory):
+    """Copies of the cache files of the design and of its reference (from the session's cache)."""
+    design = _design(params)
     reference = cache.cache_key("reference", spec=ManeuverSpec(), params=params)
     copies = tmp_path_factory.mktemp("pristine")
-    for name in (default_design.report["cache_key"], reference):
+    for name in (design.report["cache_key"], reference):
         shutil.copy(cache.cache_dir() / f"{name}.npz", copies)
-    return [copies / f"{default_design.report['cache_key']}.npz", copies / f"{reference}.npz"]
+    return [copies / f"{design.report['cache_key']}.npz", copies / f"{reference}.npz"]
 
 
 def _tampered(arrays, change):
@@ -49,8 +57,6 @@ def _tampered(arrays, change):
 def test_a_tampered_design_entry_is_named_discarded_and_recomputed(
     change, problem, pristine_entries, params, tmp_path, monkeypatch, caplog
 ):
-    from swerve.control.design import design_controller
-
     monkeypatch.setenv("SWERVE_CACHE_DIR", str(tmp_path))
     for entry in pristine_entries:
         shutil.copy(entry, tmp_path)
@@ -61,7 +67,7 @@ def test_a_tampered_design_entry_is_named_discarded_and_recomputed(
     np.savez(entry, **arrays)
 
     with caplog.at_level("WARNING", logger=LOGGER):
-        design = design_controller(params=params, check_paper_case=False)
+        design = _design(params)
     named = [record.getMessage() for record in caplog.records if record.name == LOGGER]
     assert design.report["from_cache"] is (problem is None)
     assert np.all(np.isfinite(design.K)) and design.K.shape == (3, 8) and design.verified
@@ -72,7 +78,7 @@ def test_a_tampered_design_entry_is_named_discarded_and_recomputed(
     assert str(entry) in line and problem in line and "\n" not in line
     # The recomputed design replaced the bad entry: the next run takes it from the cache, silently.
     caplog.clear()
-    again = design_controller(params=params, check_paper_case=False)
+    again = _design(params)
     assert again.report["from_cache"] and not [r for r in caplog.records if r.name == LOGGER]
     np.testing.assert_array_equal(again.K, design.K)
     assert list(tmp_path.glob("*.npz.tmp")) == []

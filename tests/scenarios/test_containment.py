@@ -45,7 +45,7 @@ def _episode(controller, backend="highway-env", out_dir=None, video=False):
     return spec, run_episode(spec, backend, out_dir=out_dir, video=video)
 
 
-@pytest.mark.parametrize("backend", ["highway-env", "sumo"])
+@pytest.mark.parametrize("backend", ["highway-env", pytest.param("sumo", marks=pytest.mark.sumo)])
 def test_the_example_plug_in_avoids_the_default_scenario(installed, backend):
     spec, result = _episode("pure-pursuit", backend)
     s = result.summary
@@ -154,6 +154,7 @@ def test_swerve_run_with_a_broken_controller_exits_0_writes_everything_and_print
     assert (out / "episode.mp4").stat().st_size > 0
 
 
+@pytest.mark.sumo
 def test_swerve_test_passes_the_example_on_both_engines_and_fails_a_broken_one_with_exit_1(installed, tmp_path):
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([*installed, os.environ.get("PYTHONPATH", "")])}
 
@@ -173,6 +174,7 @@ def test_swerve_test_passes_the_example_on_both_engines_and_fails_a_broken_one_w
     assert case.find("error") is not None and case.find("failure") is None  # it could not run: an error, not a failure
 
 
+@pytest.mark.cluster
 def test_a_sweep_records_a_controller_fault_as_a_failed_episode_and_goes_on(installed, tmp_path):
     from distributed import Client, LocalCluster
 

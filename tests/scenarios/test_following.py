@@ -11,7 +11,7 @@ from swerve.scenarios.world.geometry import Body
 from swerve.scenarios.episode.runner import run_episode
 from swerve.vehicle import VehicleParams, free_rolling_state
 
-ENGINE_NAMES = ["highway-env", "sumo"]
+ENGINE_NAMES = ["highway-env", pytest.param("sumo", marks=pytest.mark.sumo)]
 
 
 @pytest.mark.parametrize("engine_name", ENGINE_NAMES)
@@ -27,7 +27,9 @@ def test_behind_a_steady_lead_the_ego_settles_at_the_idm_equilibrium_gap(engine_
     assert summary["final_speed_kmh"] == pytest.approx(60.0, abs=0.2)
 
 
-@pytest.mark.parametrize("engine_name, seeds", [("highway-env", range(3)), ("sumo", range(5))])
+@pytest.mark.parametrize(
+    "engine_name, seeds", [("highway-env", range(3)), pytest.param("sumo", range(5), marks=pytest.mark.sumo)]
+)
 def test_the_following_ego_never_rear_ends_in_60_s_of_dense_traffic(engine_name, seeds):
     for seed in seeds:
         summary = run_episode(load_scenario("dense-following"), engine_name, seed=seed, video=False).summary

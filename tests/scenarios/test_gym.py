@@ -151,6 +151,7 @@ def test_env_passes_the_gymnasium_checker(action_type):
     env.close()
 
 
+@pytest.mark.sumo
 def test_sumo_smoke():
     env = gym.make(ENV_ID, engine="sumo")
     for seed in (0, 1):  # the second reset closes the first simulation: libsumo runs one at a time

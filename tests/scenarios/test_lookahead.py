@@ -11,7 +11,7 @@ from swerve.scenarios.world.geometry import Body, front_x, lane_centre
 from swerve.scenarios.episode.runner import run_episode
 from swerve.vehicle import VehicleParams
 
-ENGINES = ("highway-env", "sumo")
+ENGINES = ("highway-env", pytest.param("sumo", marks=pytest.mark.sumo))
 
 
 def _ego(speed_mps):

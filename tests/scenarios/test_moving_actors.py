@@ -12,7 +12,7 @@ from swerve.scenarios.drive.planning import cruising_ego
 from swerve.scenarios.episode.runner import run_episode
 from swerve.vehicle import VehicleParams
 
-ENGINE_NAMES = ["highway-env", "sumo"]
+ENGINE_NAMES = ["highway-env", pytest.param("sumo", marks=pytest.mark.sumo)]
 
 
 def _actor_bodies(engine_name, scenario, overrides, steps):

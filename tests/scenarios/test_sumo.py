@@ -11,6 +11,8 @@ from swerve.scenarios.episode.metrics import EpisodeMonitor
 from swerve.scenarios.engines.sumo import SumoEngine
 from swerve.vehicle import VehicleParams
 
+pytestmark = pytest.mark.sumo  # every test here runs SUMO
+
 
 def _run(name, overrides=(), seed=None, backend="sumo"):
     return run_episode(load_scenario(name, list(overrides)), backend, seed=seed, video=False)

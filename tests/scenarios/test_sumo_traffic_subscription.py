@@ -13,6 +13,8 @@ from swerve.scenarios.episode.runner import run_episode
 from swerve.vehicle import VehicleParams
 from swerve.vehicle.state import X, Y
 
+pytestmark = pytest.mark.sumo  # every test here runs SUMO
+
 
 def test_every_call_of_an_episode_sees_what_the_getters_see(monkeypatch):
     """A whole avoidance episode in dense traffic (trigger, lane change, the stopped car), every traffic() compared."""

@@ -83,6 +83,7 @@ def dask_cluster(tmp_path):
                 process.wait()
 
 
+@pytest.mark.cluster
 def test_a_sweep_on_a_dask_scheduler_with_two_worker_processes(tmp_path, dask_cluster, capsys):
     dask_cluster, _ = dask_cluster
     out, table = tmp_path / "sweep", tmp_path / "smoke.csv"
@@ -126,6 +127,7 @@ def test_a_sweep_on_a_dask_scheduler_with_two_worker_processes(tmp_path, dask_cl
     assert len(err.splitlines()) == 1 and "campaign 'smoke'" in err
 
 
+@pytest.mark.cluster
 def test_a_worker_killed_with_sigkill_loses_no_episode_and_duplicates_none(tmp_path, dask_cluster):
     address, workers = dask_cluster
     campaign = tmp_path / "eight.toml"
@@ -154,6 +156,7 @@ def test_a_worker_killed_with_sigkill_loses_no_episode_and_duplicates_none(tmp_p
     assert all(row[1] == "done" for row in stored) and "8 episodes" in stdout  # the dead worker's task ran again
 
 
+@pytest.mark.cluster
 def test_a_sweep_killed_with_sigkill_resumes_without_rerunning_or_duplicating(tmp_path):
     out = tmp_path / "sweep"
     command = [sys.executable, "-m", "swerve", "sweep", "smoke", "--out", str(out), "--workers", "1", "--videos", "none"]
@@ -180,6 +183,7 @@ class _Result:
         self.summary = summary
 
 
+@pytest.mark.cluster
 def test_an_episode_that_raises_is_stored_as_an_error_and_the_sweep_goes_on(tmp_path, monkeypatch):
     from distributed import Client, LocalCluster
 

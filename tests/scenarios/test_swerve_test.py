@@ -63,6 +63,7 @@ def _summary_without_timing(summary: dict) -> dict:
     return {key: value for key, value in summary.items() if key not in MEASURED and key != "video"}
 
 
+@pytest.mark.sumo
 def test_the_default_scenario_passes_on_both_engines_and_a_rerun_resumes(tmp_path, capsys):
     out, report = tmp_path / "out", tmp_path / "junit.xml"
     argv = ["test", "--engines", "highway-env,sumo", "--out", str(out), "--junit", str(report)]
@@ -118,6 +119,7 @@ def test_the_negative_control_fails_and_its_replay_command_reproduces_the_failur
         assert np.array_equal(a["states"], b["states"]) and np.array_equal(a["commands"], b["commands"])
 
 
+@pytest.mark.cluster
 def test_in_process_and_on_the_cluster_the_runs_give_the_same_results(tmp_path):
     plan = testing.plan_for_scenarios(seeds=[0, 1], controller="none")
     here = testing.run_plan(plan, tmp_path / "here", videos="none", in_process=True, progress=False)
@@ -160,7 +162,7 @@ def test_a_campaign_runs_its_episodes_with_another_controller(tmp_path, capsys):
 @pytest.mark.parametrize(
     "options, runs, where",
     [(["--seeds", "0-9", "--set", "duration_s=6"], 10, "this process"),  # 60 s simulated: here (the hit is at 5.2 s)
-     (["--seeds", "0-11"], 12, "2 worker processes")],
+     pytest.param(["--seeds", "0-11"], 12, "2 worker processes", marks=pytest.mark.cluster)],
 )  # fmt: skip
 def test_ctrl_c_keeps_and_reports_what_ran(tmp_path, options, runs, where):
     out, report = tmp_path / "out", tmp_path / "junit.xml"

@@ -14,7 +14,7 @@ from swerve.scenarios.world.tracks import CONE_SPACING_M, iso3888_1, iso3888_2, 
 from swerve.vehicle import VehicleParams
 
 B = 1.8  # the car's width [m]: the widths below are the standard's formulas at b = 1.8 m, worked by hand
-ENGINES = ("highway-env", "sumo")
+ENGINES = ("highway-env", pytest.param("sumo", marks=pytest.mark.sumo))
 PASSING_SPEED_KMH = 50.0  # the entry speed the README states for the LPV controller on ISO 3888-2
 
 

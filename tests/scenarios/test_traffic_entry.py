@@ -56,7 +56,7 @@ def _check_entry(spec, spawns, bodies):
         assert speed <= spec.traffic.speed_max_kmh / 3.6 + 1e-6
 
 
-@pytest.mark.parametrize("backend", ["highway-env", "sumo"])
+@pytest.mark.parametrize("backend", ["highway-env", pytest.param("sumo", marks=pytest.mark.sumo)])
 def test_no_collision_before_the_obstacle_appears(backend, entries):
     spec = _until_the_obstacle()
     assert spec.duration_s > 0.5  # a stretch of traffic worth checking
@@ -76,6 +76,7 @@ def test_no_collision_before_the_obstacle_appears(backend, entries):
         _check_entry(spec, spawns, bodies)
 
 
+@pytest.mark.sumo
 def test_sumo_without_the_desired_speed_at_insertion_is_refused(monkeypatch, tmp_path):
     """Negative control: SUMO's "max" without the car's speed factor enters far above the desired speed (E15)."""
     from swerve.scenarios.engines import sumo

@@ -66,7 +66,7 @@ def _ego_extent(frame, chart_top):
     return cols[-1] - cols[0] + 1, 0.5 * (cols[0] + cols[-1])
 
 
-@pytest.mark.parametrize("backend", ["highway-env", "sumo"])
+@pytest.mark.parametrize("backend", ["highway-env", pytest.param("sumo", marks=pytest.mark.sumo)])
 def test_frames_size_zoom_and_strip_chart(backend, planners):
     spec, planner = planners["busy"]
     frames, ego = _frames(backend, spec, planner, steps=30, every=15)
@@ -87,6 +87,7 @@ def test_frames_size_zoom_and_strip_chart(backend, planners):
     assert np.abs(road[2] - road[0]).mean() > 0.5  # the traffic and the road marks move past
 
 
+@pytest.mark.sumo
 def test_both_engines_draw_the_same_frame(planners):
     spec, planner = planners["empty"]
     highway, _ = _frames("highway-env", spec, planner, steps=0)
