@@ -210,6 +210,22 @@ def store_folder(identity: dict) -> Path:
     return TEST_CACHE / f"designs-{hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:16]}"
 
 
+def pytest_generate_tests(metafunc):
+    """`@pytest.mark.each_engine("backend")`: the test runs once per engine of the registry, its name in `backend`.
+
+    The list is the registry's (`swerve.scenarios.engines.ENGINES`), so a new engine is tested by every such test;
+    an engine whose name is also a marker (sumo) carries that marker, so that `-m "not sumo"` leaves it out.
+    """
+    marker = metafunc.definition.get_closest_marker("each_engine")
+    if marker is None:
+        return
+    from swerve.scenarios.engines import ENGINES
+
+    markers = {line.split(":")[0].split("(")[0].strip() for line in metafunc.config.getini("markers")}
+    engines = [pytest.param(name, marks=getattr(pytest.mark, name)) if name in markers else name for name in ENGINES.names()]
+    metafunc.parametrize(marker.args[0], engines)
+
+
 def pytest_configure(config):
     # Tests never read or write the user's cache; one fresh folder per test session, seeded from the store.
     session = Path(tempfile.mkdtemp(prefix="swerve-test-cache-", dir=TEST_TMP))

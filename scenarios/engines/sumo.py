@@ -25,7 +25,7 @@ vehicle on a lane whose position (front bumper) lies within the range of the
 ego's position, the ego included, as a map sorted by id, the order of
 `getIDList` (libsumo's `Helper::collectObjectsInRange` and
 `LaneStoringVisitor`); `_near_traffic` says when that holds all the traffic
-asked for, and tests/scenarios/test_sumo_traffic_subscription.py compares the
+asked for, and tests/scenarios/engines/test_sumo_traffic_subscription.py compares the
 two ways at every step of an episode.
 """
 

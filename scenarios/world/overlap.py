@@ -5,7 +5,7 @@ The same tests as `swerve.scenarios.world.geometry`'s `polygons_overlap` and
 formulas, about 200 times faster (0.4 us against 80 us a pair, corners
 included). They agree to rounding, 1e-15 m: numpy's matrix product in
 `geometry.rectangle` rounds through a fused multiply-add where the CPU has one,
-the kernels' scalar products do not (tests/scenarios/test_geometry_fast.py
+the kernels' scalar products do not (tests/scenarios/world/test_overlap.py
 checks both against each other and against a brute force). The kernels call
 nothing outside this file, so numba's own check of this file's stamp keeps
 their cache valid (vehicle/jit.py explains why kernels that call other files'

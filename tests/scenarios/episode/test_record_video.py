@@ -66,7 +66,7 @@ def _ego_extent(frame, chart_top):
     return cols[-1] - cols[0] + 1, 0.5 * (cols[0] + cols[-1])
 
 
-@pytest.mark.parametrize("backend", ["highway-env", pytest.param("sumo", marks=pytest.mark.sumo)])
+@pytest.mark.each_engine("backend")
 def test_frames_size_zoom_and_strip_chart(backend, planners):
     spec, planner = planners["busy"]
     frames, ego = _frames(backend, spec, planner, steps=30, every=15)

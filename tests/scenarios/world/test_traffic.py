@@ -32,7 +32,7 @@ def _until_the_obstacle(name=SCENARIO):
 def entries(monkeypatch):
     """{backend: [(spawns, traffic bodies right after reset)]}, recorded around each engine's reset."""
     recorded = {}
-    for backend in ("highway-env", "sumo"):
+    for backend in ENGINES.names():
         engine = ENGINES.get(backend)
         original = engine.reset
 
@@ -56,7 +56,7 @@ def _check_entry(spec, spawns, bodies):
         assert speed <= spec.traffic.speed_max_kmh / 3.6 + 1e-6
 
 
-@pytest.mark.parametrize("backend", ["highway-env", pytest.param("sumo", marks=pytest.mark.sumo)])
+@pytest.mark.each_engine("backend")
 def test_no_collision_before_the_obstacle_appears(backend, entries):
     spec = _until_the_obstacle()
     assert spec.duration_s > 0.5  # a stretch of traffic worth checking

@@ -29,7 +29,7 @@ def no_design(monkeypatch):
     monkeypatch.setattr(reference_module, "_shoot", refuse)
 
 
-@pytest.mark.parametrize("backend", ["highway-env", pytest.param("sumo", marks=pytest.mark.sumo)])
+@pytest.mark.each_engine("backend")
 def test_a_trigger_between_grid_speeds_avoids_without_designing(no_design, backend):
     summary = _run(["ego.speed_kmh=73", "obstacle.distance_m=60"], backend)
     assert summary["library"]["used"], summary["library"]

@@ -1,7 +1,7 @@
 """A controller from outside swerve in episodes: the example plug-in passes, broken user code ends as a failed outcome.
 
 The example package (examples/swerve-pure-pursuit) is 'installed' without pip
-(its src/ and a generated dist-info on sys.path, as tests/control/test_plugins.py
+(its src/ and a generated dist-info on sys.path, as tests/control/controllers/test_plugins.py
 does); the broken controllers are examples/broken_controllers.py, selected by
 module:Class path. Episodes run without video except where the video is the
 point.
@@ -26,7 +26,7 @@ from swerve.control.controllers import CONTROLLERS
 from swerve.scenarios.world.loader import load_scenario
 from swerve.scenarios.episode.runner import run_episode
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = next(p for p in Path(__file__).resolve().parents if (p / "pyproject.toml").is_file())
 EXAMPLES = ROOT / "examples"
 PACKAGE = EXAMPLES / "swerve-pure-pursuit"
 SRC = PACKAGE / "src"
@@ -45,7 +45,7 @@ def _episode(controller, backend="highway-env", out_dir=None, video=False):
     return spec, run_episode(spec, backend, out_dir=out_dir, video=video)
 
 
-@pytest.mark.parametrize("backend", ["highway-env", pytest.param("sumo", marks=pytest.mark.sumo)])
+@pytest.mark.each_engine("backend")
 def test_the_example_plug_in_avoids_the_default_scenario(installed, backend):
     spec, result = _episode("pure-pursuit", backend)
     s = result.summary

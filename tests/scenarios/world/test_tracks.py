@@ -14,7 +14,6 @@ from swerve.scenarios.world.tracks import CONE_SPACING_M, iso3888_1, iso3888_2, 
 from swerve.vehicle import VehicleParams
 
 B = 1.8  # the car's width [m]: the widths below are the standard's formulas at b = 1.8 m, worked by hand
-ENGINES = ("highway-env", pytest.param("sumo", marks=pytest.mark.sumo))
 PASSING_SPEED_KMH = 50.0  # the entry speed the README states for the LPV controller on ISO 3888-2
 
 
@@ -89,7 +88,7 @@ def _track_run(engine, *overrides):
     return run_episode(spec, engine, video=False).summary
 
 
-@pytest.mark.parametrize("engine", ENGINES)
+@pytest.mark.each_engine("engine")
 def test_lpv_passes_iso3888_2_at_the_stated_speed(engine):
     summary = _track_run(engine)
     assert summary["passed"], summary["verdict"]
@@ -99,7 +98,7 @@ def test_lpv_passes_iso3888_2_at_the_stated_speed(engine):
     assert PASSING_SPEED_KMH - 3.6 * math.sqrt(2 * 1.0 * 10.0) < summary["entry_speed_kmh"] < PASSING_SPEED_KMH
 
 
-@pytest.mark.parametrize("engine", ENGINES)
+@pytest.mark.each_engine("engine")
 def test_lqr_passes_iso3888_1_at_its_library_speed(engine):
     # the LPV controller has no verified gain for this reference on a fresh design cache (README, "Known
     # limitations"); the scenario's outcome is covered with the time-varying LQR, designed on the same reference

@@ -19,7 +19,7 @@ from swerve.scenarios.world.fields import number, spec_field
 from swerve.scenarios.world.spec import FLAT_ACTOR_KEYS, ActorSpec, actor_key_docs
 from swerve.vehicle import VehicleParams
 
-SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
+SCENARIOS = next(p for p in Path(__file__).resolve().parents if (p / "pyproject.toml").is_file()) / "scenarios"
 SOFTWARE = {"version": "x", "source_sha256": "y"}  # a fixed software identity: the hash then depends on the spec alone
 #: Episode identities computed before issue 22 (the flat ActorSpec) with SOFTWARE, seed 0, highway-env, lpv.
 IDENTITIES_BEFORE = {

@@ -12,7 +12,6 @@ from swerve.scenarios.world.geometry import Body, front_x, lane_centre
 from swerve.scenarios.episode.runner import run_episode
 from swerve.vehicle import VehicleParams
 
-ENGINES = ("highway-env", pytest.param("sumo", marks=pytest.mark.sumo))
 
 
 def _ego(speed_mps):
@@ -41,7 +40,7 @@ def test_a_braking_lead_meets_the_ego_when_its_braking_has_closed_the_gap():
     assert math.isinf(time_to_collision(state, params, _lead(state, params, 30.0, v + 1.0, 0.0)))
 
 
-@pytest.mark.parametrize("engine_name", ENGINES)
+@pytest.mark.each_engine("engine_name")
 def test_the_trigger_sees_the_ccrb_lead_braking_before_the_gap_shrinks(engine_name):
     # the lead brakes from 2 s (6 m/s^2 reached over 0.5 s) 12 m ahead at the ego's speed: the constant-speed
     # time to collision is infinite then; with its braking it is sqrt(2 x 12 / 6) = 2 s < 2.6 s once at full
@@ -81,7 +80,7 @@ def test_a_brake_in_lane_brakes_fully_when_the_gentle_one_would_not_stop_in_time
     assert decision.braking_decel(Ego, [short]) == pytest.approx(BRAKE_FRICTION_USE * params.mu * params.g)
 
 
-@pytest.mark.parametrize("engine_name", ENGINES)
+@pytest.mark.each_engine("engine_name")
 def test_with_both_sides_closed_at_110_kmh_the_ego_still_stops(engine_name):
     # the stopped car appears 60 m ahead at 30.6 m/s (2 s to collision: the trigger fires at once); braking at
     # 6 m/s^2 needs 78 m, at 0.9 g 53 m. Full braking stops; the gentle one hits it at about 56 km/h (measured: 52.5).

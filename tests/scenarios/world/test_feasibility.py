@@ -254,7 +254,7 @@ def test_feasibility_never_appears_as_the_gap_shrinks(kind, own, mu):
 
 
 def test_the_public_functions_name_their_parameters():
-    path = Path(__file__).resolve().parents[1] / "test_docstrings.py"
+    path = next(p for p in Path(__file__).resolve().parents if (p / "pyproject.toml").is_file()) / "tests" / "test_docstrings.py"
     spec = importlib.util.spec_from_file_location("_docstring_rules", path)
     rules = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(rules)

@@ -11,10 +11,9 @@ from swerve.scenarios.world.geometry import Body
 from swerve.scenarios.episode.runner import run_episode
 from swerve.vehicle import VehicleParams, free_rolling_state
 
-ENGINE_NAMES = ["highway-env", pytest.param("sumo", marks=pytest.mark.sumo)]
 
 
-@pytest.mark.parametrize("engine_name", ENGINE_NAMES)
+@pytest.mark.each_engine("engine_name")
 def test_behind_a_steady_lead_the_ego_settles_at_the_idm_equilibrium_gap(engine_name):
     # IDM at v = v_lead, dv = 0: 0 = 1 - (v / v0)^4 - (s* / s)^2 with s* = s0 + v T, so s = s* / sqrt(1 - (v / v0)^4)
     spec = load_scenario("slow-lead", ["ego.follow=true", "duration_s=40", "road.length_m=3000", "traffic.vehicles=0"])
@@ -38,7 +37,7 @@ def test_the_following_ego_never_rear_ends_in_60_s_of_dense_traffic(engine_name,
         assert summary["final_speed_kmh"] < 100.0  # held back by the traffic: it did follow
 
 
-@pytest.mark.parametrize("engine_name", ENGINE_NAMES)
+@pytest.mark.each_engine("engine_name")
 def test_an_ego_that_holds_its_speed_rear_ends_the_traffic(engine_name):
     summary = run_episode(load_scenario("dense-following", ["ego.follow=false"]), engine_name, video=False).summary
     assert summary["collided"] and summary["collided_with"] == "vehicle"

@@ -31,7 +31,7 @@ from swerve.control.reference import ManeuverSpec, reference_maneuver, straight_
 from swerve.vehicle import VehicleParams
 from swerve.vehicle.state import PSI, STEER, TAU_F, TAU_R, V, X, Y
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = next(p for p in Path(__file__).resolve().parents if (p / "pyproject.toml").is_file())
 EXAMPLES = ROOT / "examples"
 PACKAGE = EXAMPLES / "swerve-pure-pursuit"
 SRC = PACKAGE / "src"

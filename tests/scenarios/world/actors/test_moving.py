@@ -12,7 +12,6 @@ from swerve.scenarios.drive.planning import cruising_ego
 from swerve.scenarios.episode.runner import run_episode
 from swerve.vehicle import VehicleParams
 
-ENGINE_NAMES = ["highway-env", pytest.param("sumo", marks=pytest.mark.sumo)]
 
 
 def _actor_bodies(engine_name, scenario, overrides, steps):
@@ -42,7 +41,7 @@ def _lead_speeds(engine_name, overrides, steps):
     return np.array([b.speed for b in bodies]), np.array([b.x for b in bodies]), dt
 
 
-@pytest.mark.parametrize("engine_name", ENGINE_NAMES)
+@pytest.mark.each_engine("engine_name")
 @pytest.mark.parametrize("decel", [2.0, 6.0])
 def test_the_braking_lead_brakes_as_specified(engine_name, decel):
     # CCRb: 50 km/h, braking after 2 s at decel to a stop; in the lane beside the ego's, so nothing touches it
@@ -60,7 +59,7 @@ def test_the_braking_lead_brakes_as_specified(engine_name, decel):
     np.testing.assert_allclose(np.diff(positions), 0.5 * (speeds[1:] + speeds[:-1]) * dt, atol=1e-6)
 
 
-@pytest.mark.parametrize("engine_name", ENGINE_NAMES)
+@pytest.mark.each_engine("engine_name")
 @pytest.mark.parametrize("lateral_speed", [0.5, 3.0])
 def test_the_cut_in_changes_lane_at_the_given_lateral_speed(engine_name, lateral_speed):
     # UN R157's range of peak lateral speeds; a sinusoidal lane change of dy takes T = 2 dy / v_peak
@@ -78,7 +77,7 @@ def test_the_cut_in_changes_lane_at_the_given_lateral_speed(engine_name, lateral
     assert (moving[-1] - moving[0] + 1) * dt == pytest.approx(2 * lane_width / lateral_speed, abs=dt)
 
 
-@pytest.mark.parametrize("engine_name", ENGINE_NAMES)
+@pytest.mark.each_engine("engine_name")
 @pytest.mark.parametrize("name", ["slow-lead", "braking-lead", "cut-in", "cut-out", "blocked-left", "steer-and-brake"])
 @pytest.mark.parametrize("seed", range(5))
 def test_the_lpv_controller_avoids_the_actor(engine_name, name, seed):
@@ -91,7 +90,7 @@ def test_the_lpv_controller_avoids_the_actor(engine_name, name, seed):
         assert summary["side"] == "right"
 
 
-@pytest.mark.parametrize("engine_name", ENGINE_NAMES)
+@pytest.mark.each_engine("engine_name")
 def test_blocking_cars_stay_beside_the_ego_and_forcing_their_side_hits_them(engine_name):
     # negative control: the left side forced, with a fixed period (no clearance check), no gap asked for
     # and no re-check; with the re-check the same lane change is aborted to braking
@@ -105,7 +104,7 @@ def test_blocking_cars_stay_beside_the_ego_and_forcing_their_side_hits_them(engi
     np.testing.assert_allclose(speeds, 70 / 3.6, rtol=1e-3)  # at the cruising ego's speed
 
 
-@pytest.mark.parametrize("engine_name", ENGINE_NAMES)
+@pytest.mark.each_engine("engine_name")
 def test_with_both_sides_blocked_the_ego_brakes_in_lane_and_without_it_hits(engine_name):
     summary = run_episode(load_scenario("blocked-both"), engine_name, video=False).summary
     assert summary["passed"], summary["verdict"]
@@ -114,7 +113,7 @@ def test_with_both_sides_blocked_the_ego_brakes_in_lane_and_without_it_hits(engi
     assert summary["collided_with"] == "obstacle"
 
 
-@pytest.mark.parametrize("engine_name", ENGINE_NAMES)
+@pytest.mark.each_engine("engine_name")
 def test_too_close_to_stop_behind_a_slower_car_it_changes_lanes_braking_and_without_it_hits(engine_name):
     # 40 m from 100 km/h: a brake at 0.9 g needs 44 m; the slower car in the left lane is closed to a coasting
     # lane change (the scenario's comments); only the lane change that brakes remains
@@ -130,7 +129,7 @@ def test_too_close_to_stop_behind_a_slower_car_it_changes_lanes_braking_and_with
     assert summary["side"] == "brake" and summary["collided_with"] == "obstacle"
 
 
-@pytest.mark.parametrize("engine_name", ENGINE_NAMES)
+@pytest.mark.each_engine("engine_name")
 @pytest.mark.parametrize("name", ["slow-lead", "braking-lead", "cut-in", "cut-out"])
 def test_without_avoidance_the_ego_runs_into_the_actor(engine_name, name):
     # cut-in: an ego that neither follows nor avoids; the others hold their speed already
@@ -171,7 +170,7 @@ ENTERING_CAR = [  # 4 lanes, the left lane forced; a 55 km/h car from lane 3 mov
 ]  # fmt: skip
 
 
-@pytest.mark.parametrize("engine_name", ENGINE_NAMES)
+@pytest.mark.each_engine("engine_name")
 @pytest.mark.parametrize("speed_kmh", [58, 62, 66])
 def test_a_car_entering_the_target_lane_is_never_hit(engine_name, speed_kmh):
     overrides = [*ENTERING_CAR, f"actors.1.speed_kmh={speed_kmh}"]
@@ -179,7 +178,7 @@ def test_a_car_entering_the_target_lane_is_never_hit(engine_name, speed_kmh):
     assert summary["passed"], summary["verdict"]
 
 
-@pytest.mark.parametrize("engine_name", ENGINE_NAMES)
+@pytest.mark.each_engine("engine_name")
 def test_the_recheck_aborts_to_braking_when_a_car_enters_the_target_lane(engine_name):
     result = run_episode(load_scenario("highway-obstacle", ENTERING_CAR), engine_name, video=False)
     summary = result.summary

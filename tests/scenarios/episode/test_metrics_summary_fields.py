@@ -19,7 +19,7 @@ from swerve.scenarios.episode.runner import TIMING_FIELDS, run_episode
 from swerve.scenarios.suite.report import reported_fields
 from swerve.vehicle.state import V
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = next(p for p in Path(__file__).resolve().parents if (p / "pyproject.toml").is_file())
 
 
 @pytest.fixture(scope="module")
