@@ -24,8 +24,8 @@ os.environ["SWERVE_CACHE_DIR"] = tempfile.mkdtemp(prefix="swerve-bench-")
 atexit.register(shutil.rmtree, os.environ["SWERVE_CACHE_DIR"], ignore_errors=True)  # a benchmark leaves nothing
 
 from swerve.control.design import PAPER_CASE_ERROR, design_controller  # noqa: E402
-from swerve.control.tracking import simulate_tracking  # noqa: E402
 from swerve.control.roa import region_of_attraction  # noqa: E402
+from swerve.control.tracking import simulate_tracking  # noqa: E402
 from swerve.vehicle import VehicleParams  # noqa: E402
 
 
@@ -40,7 +40,9 @@ def main():
     design_controller(params=params)  # warm up compilation and the reference cache
     _, fresh = timed(lambda: design_controller(params=params, use_cache=False))
     design, cached = timed(lambda: design_controller(params=params))
-    print(f"synthesis, 256 vertices, fresh     {fresh:7.2f} s  (target <= 5 s; LMIs {design.report['solve_time_s']:.2f} s)")
+    print(
+        f"synthesis, 256 vertices, fresh     {fresh:7.2f} s  (target <= 5 s; LMIs {design.report['solve_time_s']:.2f} s)"
+    )
     print(f"synthesis, from cache              {cached:7.3f} s  (target <= 0.2 s; {fresh / cached:.0f}x faster)")
     simulate_tracking(design.reference, design.K, PAPER_CASE_ERROR, params)
     _, closed = timed(lambda: simulate_tracking(design.reference, design.K, PAPER_CASE_ERROR, params))
@@ -60,7 +62,9 @@ def main():
     sequential = (time.perf_counter() - started) / sample.size * roa.dv0.size
     print(f"RoA 33 x 33, 6 s horizon, batched  {grid_time:7.2f} s  (target <= 8 s; {threads} threads)")
     print(f"RoA 33 x 33, on one core           {one_core:7.2f} s  (ratio {one_core / grid_time:.2f})")
-    print(f"RoA 33 x 33, point by point        {sequential:7.2f} s  (extrapolated from 40; batch is {sequential / grid_time:.1f}x faster)")
+    print(
+        f"RoA 33 x 33, point by point        {sequential:7.2f} s  (extrapolated from 40; batch is {sequential / grid_time:.1f}x faster)"
+    )
     print(f"RoA result: {roa.converged_fraction:.1%} converged, all within +-{roa.largest_converged_square_mps:g} m/s")
 
 

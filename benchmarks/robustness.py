@@ -37,13 +37,17 @@ def main():
     parser.add_argument("--grid", type=int, default=33)
     parser.add_argument("--range", type=float, default=4.0)
     parser.add_argument("--designs", default=",".join(DESIGNS), help="comma-separated names of DESIGNS")
-    parser.add_argument("--right-edges", type=float, nargs="*", default=[], help="robust design, strip right edge [1/s]")
+    parser.add_argument(
+        "--right-edges", type=float, nargs="*", default=[], help="robust design, strip right edge [1/s]"
+    )
     args = parser.parse_args()
     designs = {name: DESIGNS[name] for name in args.designs.split(",") if name}
     for edge in args.right_edges:
         designs[f"robust, right edge {edge:g}"] = dataclasses.replace(DESIGNS["robust"], strip=(-40.0, edge))
     params = VehicleParams()
-    print(f"| design | plant | paper case: max \\|y_L\\| after 2 s | all-converged square | converged on +-{args.range:g} m/s |")
+    print(
+        f"| design | plant | paper case: max \\|y_L\\| after 2 s | all-converged square | converged on +-{args.range:g} m/s |"
+    )
     print("|---|---|---|---|---|")
     started = time.perf_counter()
     for name, options in designs.items():

@@ -49,13 +49,13 @@ if "SWERVE_CACHE_DIR" not in os.environ:  # a fresh cache, removed at the end: a
 
 from highway_env.vehicle.kinematics import Vehicle  # noqa: E402
 
+from swerve.scenarios import load_scenario  # noqa: E402
 from swerve.scenarios.engines.highway_env import SwerveHighwayEnv  # noqa: E402
+from swerve.scenarios.engines.sumo import LATERAL_RESOLUTION_M, _routes_file, build_network  # noqa: E402
+from swerve.scenarios.episode.runner import run_episode  # noqa: E402
 from swerve.scenarios.world.actors.static import StoppedCar  # noqa: E402
 from swerve.scenarios.world.geometry import Body, lane_centre  # noqa: E402
 from swerve.scenarios.world.spec import EGO_START_X_M as EGO_X0_M  # noqa: E402
-from swerve.scenarios.engines.sumo import LATERAL_RESOLUTION_M, _routes_file, build_network  # noqa: E402
-from swerve.scenarios.episode.runner import run_episode  # noqa: E402
-from swerve.scenarios import load_scenario  # noqa: E402
 
 OVERRIDES = ["traffic.vehicles=50", "duration_s=10"]
 
@@ -96,13 +96,38 @@ def sumo_alone(spec, seed):
     routes, desired = _routes_file(spec, seed, EGO_X0_M)
     step = 1.0 / spec.rates.traffic_hz
     libsumo.start(
-        ["sumo", "-n", str(build_network(spec)), "-r", str(routes), "--step-length", f"{step:.10g}",
-         "--lateral-resolution", str(LATERAL_RESOLUTION_M), "--collision.action", "warn", "--seed", str(seed),
-         "--eager-insert", "true", "--no-step-log", "true", "--no-warnings", "true"]
-    )  # fmt: skip
+        [
+            "sumo",
+            "-n",
+            str(build_network(spec)),
+            "-r",
+            str(routes),
+            "--step-length",
+            f"{step:.10g}",
+            "--lateral-resolution",
+            str(LATERAL_RESOLUTION_M),
+            "--collision.action",
+            "warn",
+            "--seed",
+            str(seed),
+            "--eager-insert",
+            "true",
+            "--no-step-log",
+            "true",
+            "--no-warnings",
+            "true",
+        ]
+    )
     speed = spec.ego.speed_kmh / 3.6
-    libsumo.vehicle.add("ego", "along", typeID="car", depart="now", departLane=str(spec.ego.lane),
-                        departPos=str(EGO_X0_M + 2.5), departSpeed=str(speed))  # fmt: skip
+    libsumo.vehicle.add(
+        "ego",
+        "along",
+        typeID="car",
+        depart="now",
+        departLane=str(spec.ego.lane),
+        departPos=str(EGO_X0_M + 2.5),
+        departSpeed=str(speed),
+    )
     libsumo.simulationStep()  # the ego on the road, then the traffic (it departs one step later), as SumoEngine does
     libsumo.simulationStep()
     for vehicle, target in desired.items():
@@ -114,7 +139,9 @@ def sumo_alone(spec, seed):
     for k in range(steps):
         if k == appear:
             front = libsumo.vehicle.getLanePosition("ego")
-            libsumo.vehicle.add("obstacle", "along", typeID="car", depart="now", departLane=str(spec.ego.lane), departSpeed="0")
+            libsumo.vehicle.add(
+                "obstacle", "along", typeID="car", depart="now", departLane=str(spec.ego.lane), departSpeed="0"
+            )
             libsumo.vehicle.setSpeedMode("obstacle", 0)
             libsumo.vehicle.moveTo("obstacle", f"road_{spec.ego.lane}", front + 55.0)
             libsumo.vehicle.setSpeed("obstacle", 0.0)
@@ -182,8 +209,8 @@ def sumo_loop_parts(spec, repeats):
 
 def video_rows(spec, backend, repeats):
     """Best wall times without and with video over the same seeds, the drawing and hand-over times, frame counts."""
-    from swerve.scenarios.episode import runner
     from swerve.scenarios.engines import ENGINES
+    from swerve.scenarios.episode import runner
 
     engine, recorder = ENGINES.get(backend), runner.VideoRecorder
     without, with_video, parts = math.inf, math.inf, {}
@@ -203,11 +230,15 @@ def print_video_rows(name, rows):
     extra = with_video - without
     print(f"{name}: no video {without:6.2f} s, with video {with_video:6.2f} s, ratio {with_video / without:5.2f}")
     handing = parts.get("add", 0.0) + parts.get("close", 0.0)
-    print(f"  video cost per video frame (30 fps, {video_frames})   {extra / video_frames * 1e3:6.2f} ms  (target <= 3)")
+    print(
+        f"  video cost per video frame (30 fps, {video_frames})   {extra / video_frames * 1e3:6.2f} ms  (target <= 3)"
+    )
     print(f"  video cost per rendered frame ({rendered})       {extra / rendered * 1e3:6.2f} ms")
     print(f"    drawing (engine render) per rendered frame  {parts.get('render', 0.0) / rendered * 1e3:6.2f} ms")
-    print(f"    handing to the encoder (add, close)         {handing / rendered * 1e3:6.2f} ms"
-          f"  (close alone {parts.get('close', 0.0) * 1e3:.0f} ms)")  # fmt: skip
+    print(
+        f"    handing to the encoder (add, close)         {handing / rendered * 1e3:6.2f} ms"
+        f"  (close alone {parts.get('close', 0.0) * 1e3:.0f} ms)"
+    )
 
 
 def start_up() -> tuple[float, float, float]:
@@ -264,13 +295,17 @@ def main():
     sumo_rows = video_rows(spec, "sumo", repeats)
     sumo_video = sumo_rows[1]
     print(f"SUMO alone, ordinary car as ego        {alone:6.2f} s  ({duration / alone:5.1f}x real time)")
-    print(f"SUMO + nonlinear ego + runner          {sumo_no_video:6.2f} s  ({duration / sumo_no_video:5.1f}x real time; target >= 20x)")
+    print(
+        f"SUMO + nonlinear ego + runner          {sumo_no_video:6.2f} s  ({duration / sumo_no_video:5.1f}x real time; target >= 20x)"
+    )
     print(f"  of which the stepping loop           {sumo_loop:6.2f} s  (the rest: start-up, designs from cache)")
     print(f"SUMO + nonlinear ego, with video       {sumo_video:6.2f} s  ({duration / sumo_video:5.1f}x real time)")
     print(f"ratio ours / SUMO alone, loops only    {sumo_loop / alone:6.3f}  (target <= 1.15)")
     steps = round(spec.duration_s * spec.rates.traffic_hz)
-    print(f"  per traffic step: SUMO alone {alone / steps * 1e3:.3f} ms, our loop {parts['loop'] * 1e3:.3f} ms"
-          " (the best timed episode):")
+    print(
+        f"  per traffic step: SUMO alone {alone / steps * 1e3:.3f} ms, our loop {parts['loop'] * 1e3:.3f} ms"
+        " (the best timed episode):"
+    )
     for name, label in (
         ("simulationStep", "SUMO's step inside our loop"),
         ("advance", f"ego integration ({spec.rates.integration_hz // spec.rates.traffic_hz} RK4 steps)"),

@@ -96,14 +96,20 @@ def shell_loop(campaign, folder: Path) -> float:
     for k, episode in enumerate(campaign.episodes()):
         words = replay_command(episode).split()  # no quoting needed for these overrides
         words[0:1] = [sys.executable, "-m", "swerve"]
-        subprocess.run([*words, "--no-video", "--out", str(folder / f"run-{k}")], check=True,
-                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+        subprocess.run(
+            [*words, "--no-video", "--out", str(folder / f"run-{k}")],
+            check=True,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
     return time.perf_counter() - start
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--speeds", type=int, default=8, help="entry speeds: the campaign has twice as many episodes (8)")
+    parser.add_argument(
+        "--speeds", type=int, default=8, help="entry speeds: the campaign has twice as many episodes (8)"
+    )
     parser.add_argument("--skip-shell", action="store_true", help="skip the swerve run loop (the slowest part)")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
@@ -117,19 +123,29 @@ def main() -> None:
         print(f"sweep, 2 workers: {two:7.2f} s ({two / n:.2f} s/episode)")
         print(f"throughput ratio 2 vs 1 workers: {one / two:.2f} (target >= 1.7)", flush=True)
         alone = sequential(campaign)
-        print(f"run_episode loop in one process: {alone:7.2f} s; sweep (1 worker) overhead over it: "
-              f"{100 * (one / alone - 1):+.1f} % (target <= 5 %)", flush=True)  # fmt: skip
+        print(
+            f"run_episode loop in one process: {alone:7.2f} s; sweep (1 worker) overhead over it: "
+            f"{100 * (one / alone - 1):+.1f} % (target <= 5 %)",
+            flush=True,
+        )
         startup = cluster_start(1)
         tasks = task_seconds(folder / "w1")
-        print(f"  of which: cluster start and stop {startup:.2f} s; the tasks themselves {tasks:.2f} s "
-              f"(episode + feasibility, in the worker); the rest (scheduling, transfer, SQLite commits) "
-              f"{one - startup - tasks:.2f} s = {1e3 * (one - startup - tasks) / n:.0f} ms/episode")  # fmt: skip
-        print(f"  sweep overhead over the run_episode loop without the cluster start: "
-              f"{100 * ((one - startup) / alone - 1):+.1f} %", flush=True)  # fmt: skip
+        print(
+            f"  of which: cluster start and stop {startup:.2f} s; the tasks themselves {tasks:.2f} s "
+            f"(episode + feasibility, in the worker); the rest (scheduling, transfer, SQLite commits) "
+            f"{one - startup - tasks:.2f} s = {1e3 * (one - startup - tasks) / n:.0f} ms/episode"
+        )
+        print(
+            f"  sweep overhead over the run_episode loop without the cluster start: "
+            f"{100 * ((one - startup) / alone - 1):+.1f} %",
+            flush=True,
+        )
         if not args.skip_shell:
             loop = shell_loop(campaign, folder)
-            print(f"swerve run --no-video, one command per episode: {loop:7.2f} s; sweep (1 worker) over it: "
-                  f"{100 * (one / loop - 1):+.1f} % ({loop / n - one / n:+.2f} s/episode saved)")  # fmt: skip
+            print(
+                f"swerve run --no-video, one command per episode: {loop:7.2f} s; sweep (1 worker) over it: "
+                f"{100 * (one / loop - 1):+.1f} % ({loop / n - one / n:+.2f} s/episode saved)"
+            )
 
 
 if __name__ == "__main__":

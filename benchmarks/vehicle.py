@@ -88,10 +88,16 @@ def main():
     print(f"derivatives(), one state (incl. Python call)  {results['derivatives_call_single_us']:8.2f} us")
     print(f"derivatives(), batch of 1000, per state       {results['derivatives_call_batch1000_us_per_state']:8.3f} us")
     print(f"one RK4 stage inside the compiled loop        {results['rk4_stage_in_loop_us']:8.3f} us")
-    print(f"6 s steering run at 1 ms, single              {single_run:8.4f} s  (target <= 0.1 s; {DURATION / single_run:.0f}x real time)")
+    print(
+        f"6 s steering run at 1 ms, single              {single_run:8.4f} s  (target <= 0.1 s; {DURATION / single_run:.0f}x real time)"
+    )
     print(f"6 s steering run at 1 ms, batch of 1000       {batch_run:8.2f} s  (target <= 6 s; {threads} threads)")
-    print(f"same batch on one core                        {batch_one_core:8.2f} s  (ratio {batch_one_core / batch_run:.2f})")
-    print(f"same run interpreted (NUMBA_DISABLE_JIT=1)    {baseline_step * steps:8.2f} s  (extrapolated from 300 steps)")
+    print(
+        f"same batch on one core                        {batch_one_core:8.2f} s  (ratio {batch_one_core / batch_run:.2f})"
+    )
+    print(
+        f"same run interpreted (NUMBA_DISABLE_JIT=1)    {baseline_step * steps:8.2f} s  (extrapolated from 300 steps)"
+    )
     print(f"ratio interpreted / compiled                  {results['speedup_vs_interpreted']:8.0f}x")
     if "--json" in sys.argv:
         print(json.dumps(results))

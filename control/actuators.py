@@ -13,11 +13,11 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from swerve.vehicle.jit import numba
 import numpy as np
 
 from swerve.vehicle.dynamics import _LF, _RE, _VFLOOR
-from swerve.vehicle.state import OMEGA_F, R, STEER, TAU_F, TAU_R, U, V
+from swerve.vehicle.jit import numba
+from swerve.vehicle.state import OMEGA_F, STEER, TAU_F, TAU_R, R, U, V
 
 ABS_SLIP_START, ABS_SLIP_FULL = 0.10, 0.20  # braking slip magnitudes where the anti-lock acts
 
@@ -75,7 +75,7 @@ class ActuatorLimits:
         )
 
     @classmethod
-    def unlimited(cls) -> "ActuatorLimits":
+    def unlimited(cls) -> ActuatorLimits:
         """No limits and no anti-lock: the command reaches the car as computed."""
         big = 1e12
         return cls(big, big, (-big, big), (-big, big), False, False)

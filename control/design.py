@@ -16,6 +16,7 @@ the region of attraction shrinks from +-4 m/s to +-1.25 m/s at -2
 (`benchmarks/robustness.py`, README "Robustness"). Every design is checked by
 `swerve.control.verify` on each car of its family before it is cached.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -180,7 +181,11 @@ def plant_family(params: VehicleParams, options: DesignOptions) -> list[tuple[st
     adds no corner. Labels say how each car differs ("mu x0.6, mass x1.2, ...").
     """
     family = [("nominal", params)]
-    axes = [("mu", "mu", options.mu_scale), ("mass", "mass", options.mass_scale), ("Izz", "yaw_inertia", options.inertia_scale)]
+    axes = [
+        ("mu", "mu", options.mu_scale),
+        ("mass", "mass", options.mass_scale),
+        ("Izz", "yaw_inertia", options.inertia_scale),
+    ]
     for corner in itertools.product(*[sorted(set(scale)) for _, _, scale in axes]):
         if all(factor == 1.0 for factor in corner):
             continue
@@ -308,12 +313,17 @@ def _synthesize_fresh(reference, params, options):
         "design_time_s": time.perf_counter() - started,
         "gain_bound_scaled": synthesis.gain_bound,
         "gain_norm": float(np.linalg.norm(gain, 2)),
-        "torque": {"front_share": float(split[1, 1]) if options.torque == "net" else None,
-                   **torque_components(gain, params)},
-        "vertex_poles": {"real_min": float(vertex_poles.real.min()), "real_max": float(vertex_poles.real.max()),
-                         "in_strip": vertices_in_strip},
+        "torque": {
+            "front_share": float(split[1, 1]) if options.torque == "net" else None,
+            **torque_components(gain, params),
+        },
+        "vertex_poles": {
+            "real_min": float(vertex_poles.real.min()),
+            "real_max": float(vertex_poles.real.max()),
+            "in_strip": vertices_in_strip,
+        },
         "verification": verification,
-    }  # fmt: skip
+    }
     arrays = {
         "K": gain,
         "K_design": synthesis.K,
@@ -331,7 +341,10 @@ def _synthesize_fresh(reference, params, options):
 
 
 def _paper_case(reference, gain, params, limits):
-    return {"initial_error": {"dv0_mps": 0.3, "du0_mps": 0.3}, **verify.nonlinear_check(reference, gain, params, limits)}
+    return {
+        "initial_error": {"dv0_mps": 0.3, "du0_mps": 0.3},
+        **verify.nonlinear_check(reference, gain, params, limits),
+    }
 
 
 def design_controller(

@@ -126,8 +126,9 @@ def build(spec: DoubleLaneChangeSpec, params: VehicleParams, amplitudes) -> Refe
     run = simulate(_start(spec, params), held_inputs, spec.dt_s, params)
     held = np.vstack([held_inputs, held_inputs[-1:]])
     terms = lft_terms(run.states, held, params)
-    return Reference(spec, np.asarray(amplitudes), run.t, run.states, held, terms["sigma"], terms["h"],
-                     terms["xdot"], kind=KIND)  # fmt: skip
+    return Reference(
+        spec, np.asarray(amplitudes), run.t, run.states, held, terms["sigma"], terms["h"], terms["xdot"], kind=KIND
+    )
 
 
 def double_lane_change(spec: DoubleLaneChangeSpec, params: VehicleParams, guess=None) -> Reference:

@@ -62,7 +62,14 @@ from swerve.common.atomic import open_written_whole
 from swerve.vehicle import VehicleParams, derivatives, free_rolling_state, lft_terms, simulate
 
 from .actuators import ActuatorLimits
-from .design import CRUISE_REFERENCE_S, DEFAULT_DESIGN, ERROR_STATE_NAMES, DesignOptions, design_on_reference, plant_family
+from .design import (
+    CRUISE_REFERENCE_S,
+    DEFAULT_DESIGN,
+    ERROR_STATE_NAMES,
+    DesignOptions,
+    design_on_reference,
+    plant_family,
+)
 from .linearize import linearize
 from .reference import ManeuverSpec, Reference, build_reference, reference_maneuver, straight_reference
 from .synthesis import SynthesisInfeasible
@@ -159,8 +166,13 @@ class LibraryGrid:
     def points(self) -> list[tuple[float, float, float, float]]:
         """Every (speed [km/h], offset [m], period [s], brake [m/s^2]) entry of the grid, coasting ones first."""
         coasting = [(s, o, p, 0.0) for s in self.speeds_kmh for o in self.offsets_m for p in self.periods_s]
-        braking = [(s, o, p, b) for b in self.braking_mps2 for s in self.speeds_kmh for o in self.braking_offsets_m
-                   for p in self.periods_s]  # fmt: skip
+        braking = [
+            (s, o, p, b)
+            for b in self.braking_mps2
+            for s in self.speeds_kmh
+            for o in self.braking_offsets_m
+            for p in self.periods_s
+        ]
         return coasting + braking
 
     def speed_margins_kmh(self, speed_kmh) -> tuple[float, float]:
@@ -187,9 +199,15 @@ class LibraryGrid:
     def maneuver(self, speed_kmh, offset_m, period_s, side="left", brake_mps2=0.0) -> ManeuverSpec:
         """The `ManeuverSpec` of a grid point: steering (and braking) from t = 0, `settle_s` of straight driving after it."""
         return ManeuverSpec(
-            speed_kmh=speed_kmh, offset_m=offset_m, side=side, start_s=0.0, period_s=period_s,
-            duration_s=period_s + self.settle_s, dt_s=self.dt_s, brake_mps2=brake_mps2,
-        )  # fmt: skip
+            speed_kmh=speed_kmh,
+            offset_m=offset_m,
+            side=side,
+            start_s=0.0,
+            period_s=period_s,
+            duration_s=period_s + self.settle_s,
+            dt_s=self.dt_s,
+            brake_mps2=brake_mps2,
+        )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -246,14 +264,20 @@ def model_probe(params: VehicleParams) -> np.ndarray:
     states[:, 2] = rng.uniform(-0.5, 0.5, speeds.size)  # yaw rate [rad/s]
     states[:, 3:5] *= rng.uniform(0.9, 1.1, (speeds.size, 2))  # wheel slip
     inputs = np.stack(
-        [rng.uniform(-0.08, 0.08, speeds.size), rng.uniform(-2000, 1000, speeds.size), rng.uniform(-2000, 0, speeds.size)],
+        [
+            rng.uniform(-0.08, 0.08, speeds.size),
+            rng.uniform(-2000, 1000, speeds.size),
+            rng.uniform(-2000, 0, speeds.size),
+        ],
         axis=1,
     )
     terms = lft_terms(states, inputs, params)
     pulse = np.zeros((480, 3))
     pulse[:240, 0] = 0.03
     end = simulate(free_rolling_state(20.0, params), pulse, 1.0 / 960.0, params).states[-1]
-    return np.concatenate([derivatives(states, inputs, params).ravel(), terms["sigma"].ravel(), terms["h"].ravel(), end])
+    return np.concatenate(
+        [derivatives(states, inputs, params).ravel(), terms["sigma"].ravel(), terms["h"].ravel(), end]
+    )
 
 
 def _speed_error_check(reference, gain, family, margins_mps) -> str | None:
@@ -286,13 +310,24 @@ def _mirror_check(grid, entry_spec, reference, gain, params) -> str | None:
 
 def _failed_entry(point, status, reason, peak=math.nan) -> dict:
     speed, offset, period, brake = point
-    return {"speed_kmh": speed, "offset_m": offset, "period_s": period, "brake_mps2": brake, "status": status,
-            "reason": reason, "amplitudes_rad": [math.nan] * 2, "gain": None, "mu_low": math.nan,
-            "peak_accel_mps2": peak, "design_key": None}  # fmt: skip
+    return {
+        "speed_kmh": speed,
+        "offset_m": offset,
+        "period_s": period,
+        "brake_mps2": brake,
+        "status": status,
+        "reason": reason,
+        "amplitudes_rad": [math.nan] * 2,
+        "gain": None,
+        "mu_low": math.nan,
+        "peak_accel_mps2": peak,
+        "design_key": None,
+    }
 
 
-def build_entry(grid: LibraryGrid, params: VehicleParams, speed_kmh, offset_m, period_s, brake_mps2=0.0,
-                tiers=DESIGN_TIERS) -> dict:  # fmt: skip
+def build_entry(
+    grid: LibraryGrid, params: VehicleParams, speed_kmh, offset_m, period_s, brake_mps2=0.0, tiers=DESIGN_TIERS
+) -> dict:
     """Reference, designs tier by tier and the library's checks for one lane change (module docstring).
 
     The entry of `grid` at `speed_kmh` [km/h], `offset_m` [m], `period_s` [s]
@@ -302,7 +337,9 @@ def build_entry(grid: LibraryGrid, params: VehicleParams, speed_kmh, offset_m, p
     point = (speed_kmh, offset_m, period_s, brake_mps2)
     spec = grid.maneuver(speed_kmh, offset_m, period_s, brake_mps2=brake_mps2)
     if brake_mps2 * period_s >= speed_kmh / 3.6:
-        return _failed_entry(point, "no-reference", f"braking at {brake_mps2:g} m/s^2 stops the car within the {period_s:g} s period")
+        return _failed_entry(
+            point, "no-reference", f"braking at {brake_mps2:g} m/s^2 stops the car within the {period_s:g} s period"
+        )
     try:
         reference = reference_maneuver(spec, params)
     except RuntimeError as error:
@@ -331,11 +368,19 @@ def build_entry(grid: LibraryGrid, params: VehicleParams, speed_kmh, offset_m, p
         if failure:
             reasons.append(f"{name}: {failure}")
             continue
-        return {"speed_kmh": speed_kmh, "offset_m": offset_m, "period_s": period_s, "brake_mps2": brake_mps2,
-                "status": "ok", "reason": "; ".join(reasons),
-                "amplitudes_rad": [float(a) for a in reference.amplitudes_rad], "gain": design.K.tolist(),
-                "mu_low": tier.mu_scale[0] * params.mu, "peak_accel_mps2": peak,
-                "design_key": design.report["cache_key"]}  # fmt: skip
+        return {
+            "speed_kmh": speed_kmh,
+            "offset_m": offset_m,
+            "period_s": period_s,
+            "brake_mps2": brake_mps2,
+            "status": "ok",
+            "reason": "; ".join(reasons),
+            "amplitudes_rad": [float(a) for a in reference.amplitudes_rad],
+            "gain": design.K.tolist(),
+            "mu_low": tier.mu_scale[0] * params.mu,
+            "peak_accel_mps2": peak,
+            "design_key": design.report["cache_key"],
+        }
     return _failed_entry(point, status, " | ".join(reasons), peak)
 
 
@@ -452,7 +497,9 @@ class ManeuverLibrary:
         self.entries = entries
         self.cruise = cruise
         self.probe = probe
-        self.grid = LibraryGrid(**{k: tuple(v) if isinstance(v, list) else v for k, v in meta["determinants"]["grid"].items()})
+        self.grid = LibraryGrid(
+            **{k: tuple(v) if isinstance(v, list) else v for k, v in meta["determinants"]["grid"].items()}
+        )
         self.params = VehicleParams(**meta["determinants"]["params"])
         self.identity = hashlib.sha256(json.dumps(meta["determinants"], sort_keys=True).encode()).hexdigest()[:16]
         self._index = {e.key: e for e in entries}
@@ -462,9 +509,19 @@ class ManeuverLibrary:
     @classmethod
     def from_rows(cls, meta, entry_rows, cruise_rows, probe):
         entries = [
-            Entry(float(r["speed_kmh"]), float(r["offset_m"]), float(r["period_s"]), float(r["brake_mps2"]),
-                  r["status"], r["reason"], np.asarray(r["amplitudes_rad"], dtype=np.float64), _gain_array(r),
-                  float(r["mu_low"]), float(r["peak_accel_mps2"]), r["design_key"])  # fmt: skip
+            Entry(
+                float(r["speed_kmh"]),
+                float(r["offset_m"]),
+                float(r["period_s"]),
+                float(r["brake_mps2"]),
+                r["status"],
+                r["reason"],
+                np.asarray(r["amplitudes_rad"], dtype=np.float64),
+                _gain_array(r),
+                float(r["mu_low"]),
+                float(r["peak_accel_mps2"]),
+                r["design_key"],
+            )
             for r in entry_rows
         ]
         cruise = [{**row, "gain": _gain_array(row)} for row in cruise_rows]
@@ -489,7 +546,7 @@ class ManeuverLibrary:
             )
 
     @classmethod
-    def load(cls, path: Path | None = None) -> "ManeuverLibrary":
+    def load(cls, path: Path | None = None) -> ManeuverLibrary:
         """The library at `path` (default: the one shipped with the package, `DEFAULT_PATH`).
 
         Raises LibraryError naming what is wrong with the file.
@@ -500,12 +557,16 @@ class ManeuverLibrary:
                 document = json.loads(str(data["meta_json"]))
                 gains, cruise_gains, probe = data["gains"], data["cruise_gains"], data["probe"]
         except FileNotFoundError:
-            raise LibraryError(f"no maneuver library at {path} (build one with `swerve precompute --out {path}`)") from None
+            raise LibraryError(
+                f"no maneuver library at {path} (build one with `swerve precompute --out {path}`)"
+            ) from None
         except (OSError, KeyError, ValueError) as error:
             raise LibraryError(f"{path} is not a maneuver library: {error}") from None
         if document.get("determinants", {}).get("format") != LIBRARY_FORMAT:
-            raise LibraryError(f"{path} has library format {document.get('determinants', {}).get('format')!r}, "
-                               f"this version reads {LIBRARY_FORMAT}")  # fmt: skip
+            raise LibraryError(
+                f"{path} has library format {document.get('determinants', {}).get('format')!r}, "
+                f"this version reads {LIBRARY_FORMAT}"
+            )
         entries, cruise = document.pop("entries"), document.pop("cruise")
         if gains.shape != (len(entries), 3, 8) or cruise_gains.shape != (len(cruise), 3, 8):
             raise LibraryError(f"{path}: the gain arrays do not match the entry lists")
@@ -524,8 +585,10 @@ class ManeuverLibrary:
         if not hasattr(self, "_stale"):
             now = model_probe(self.params)
             same = now.shape == self.probe.shape and np.allclose(now, self.probe, rtol=1e-9, atol=1e-12)
-            self._stale = None if same else (
-                "the vehicle model's code has changed since the library was built (rebuild: swerve precompute)"
+            self._stale = (
+                None
+                if same
+                else ("the vehicle model's code has changed since the library was built (rebuild: swerve precompute)")
             )
         return self._stale
 
@@ -609,7 +672,8 @@ class ManeuverLibrary:
             "each entry is verified from the speed errors that brings)",
             f"  offsets {', '.join(f'{v:g}' for v in grid.offsets_m)} m; periods {', '.join(f'{v:g}' for v in grid.periods_s)} s; "
             f"settle {grid.settle_s:g} s; left and right (mirrored)",
-            f"  {len(self.entries)} lane changes: " + ", ".join(f"{n} {status}" for status, n in counts.items() if n)
+            f"  {len(self.entries)} lane changes: "
+            + ", ".join(f"{n} {status}" for status, n in counts.items() if n)
             + (f" ({dry} of the ok ones for dry roads only)" if dry else ""),
             f"  {sum(r['status'] == 'ok' for r in self.cruise)} of {len(self.cruise)} lane-keeping gains ok "
             f"({grid.cruise_speeds_mps[0]:g}-{grid.cruise_speeds_mps[-1]:g} m/s)",
@@ -631,8 +695,10 @@ class ManeuverLibrary:
         for item in failed:
             if isinstance(item, Entry):
                 braking = f", braking {item.brake_mps2:g} m/s^2" if item.brake_mps2 else ""
-                lines.append(f"    {item.speed_kmh:g} km/h, {item.offset_m:g} m, {item.period_s:g} s{braking}: "
-                             f"{item.status}: {item.reason}")  # fmt: skip
+                lines.append(
+                    f"    {item.speed_kmh:g} km/h, {item.offset_m:g} m, {item.period_s:g} s{braking}: "
+                    f"{item.status}: {item.reason}"
+                )
             else:
                 lines.append(f"    cruise {item['speed_mps']:g} m/s: {item['status']}: {item['reason']}")
         return lines

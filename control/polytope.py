@@ -59,7 +59,7 @@ class Polytope:
 
 
 def _label(entry, state_names, input_names):
-    """"y_L'/dpsi": the entry of row y_L' that multiplies dpsi."""
+    """ "y_L'/dpsi": the entry of row y_L' that multiplies dpsi."""
     row, column = entry
     names = list(state_names) + list(input_names)
     return f"{state_names[row]}'/{names[column]}"

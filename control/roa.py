@@ -13,10 +13,10 @@ from __future__ import annotations
 import dataclasses
 import time
 
-from swerve.vehicle.jit import numba
 import numpy as np
 
 from swerve.vehicle import VehicleParams
+from swerve.vehicle.jit import numba
 
 from .actuators import ActuatorLimits
 from .tracking import DIVERGED, LOST, RAN, _ticks, delay_ticks, simulate_tracking, track_batch
@@ -225,9 +225,19 @@ def _runs(task) -> list[tuple]:
     return out
 
 
-def controller_region_of_attraction(controller, reference, design_params: VehicleParams, plant: VehicleParams,
-                                    grid=33, range_mps=3.0, limits=None, control_dt=None, delay_s=0.0, workers=1,
-                                    progress=None) -> RegionOfAttraction:  # fmt: skip
+def controller_region_of_attraction(
+    controller,
+    reference,
+    design_params: VehicleParams,
+    plant: VehicleParams,
+    grid=33,
+    range_mps=3.0,
+    limits=None,
+    control_dt=None,
+    delay_s=0.0,
+    workers=1,
+    progress=None,
+) -> RegionOfAttraction:
     """`region_of_attraction` for any controller (`swerve.control.controllers`), by the same criterion.
 
     The controller designs its law on `reference` for the car `design_params`;
@@ -243,8 +253,9 @@ def controller_region_of_attraction(controller, reference, design_params: Vehicl
     started = time.perf_counter()
     law = controller.design(reference, design_params)
     if law.static_gain is not None:
-        return region_of_attraction(reference, law.static_gain, plant, grid, range_mps, limits, control_dt,
-                                    progress, delay_s)  # fmt: skip
+        return region_of_attraction(
+            reference, law.static_gain, plant, grid, range_mps, limits, control_dt, progress, delay_s
+        )
     dv0, du0 = _grid(grid, range_mps)
     limits = limits or ActuatorLimits()
     points = list(zip(dv0, du0))
@@ -265,6 +276,13 @@ def controller_region_of_attraction(controller, reference, design_params: Vehicl
     status = np.array([o[0] for o in outcome])
     final_error = np.array([o[2] for o in outcome])
     return RegionOfAttraction(
-        dv0, du0, converged_mask(final_error, status), status == DIVERGED, status == LOST,
-        np.array([o[1] for o in outcome]), final_error, float(reference.t[-1]), time.perf_counter() - started,
-    )  # fmt: skip
+        dv0,
+        du0,
+        converged_mask(final_error, status),
+        status == DIVERGED,
+        status == LOST,
+        np.array([o[1] for o in outcome]),
+        final_error,
+        float(reference.t[-1]),
+        time.perf_counter() - started,
+    )

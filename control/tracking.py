@@ -13,11 +13,11 @@ import dataclasses
 import enum
 import math
 
-from swerve.vehicle.jit import numba
 import numpy as np
 
 from swerve.vehicle import N_INPUTS, N_SATURATIONS, N_STATES, VehicleParams
 from swerve.vehicle.integrate import rk4_step_inplace
+from swerve.vehicle.jit import numba
 from swerve.vehicle.state import PSI, Y
 
 from .actuators import ActuatorLimits, actuate, delay_command, init_actuator
@@ -137,7 +137,16 @@ def track_batch(
         no_states = np.empty((1, N_STATES))
         no_commands = np.empty((1, N_INPUTS))
         status[n], _, limit_hit[n], final_error[n] = track(
-            x_inits[n], ref_states, ref_inputs, gain, limits, per_tick, dt, p, no_states, no_commands,
+            x_inits[n],
+            ref_states,
+            ref_inputs,
+            gain,
+            limits,
+            per_tick,
+            dt,
+            p,
+            no_states,
+            no_commands,
             init_actuator(ref_inputs[0], delay_ticks),
         )
 
@@ -165,7 +174,9 @@ def run_law(x_init, ref_states, ref_inputs, law: Law, start_s, limits, per_tick,
         The law returned something other than 3 finite numbers.
     """
     if law.static_gain is not None:
-        return track(x_init, ref_states, ref_inputs, law.static_gain, limits, per_tick, dt, p, states, commands, actuator)
+        return track(
+            x_init, ref_states, ref_inputs, law.static_gain, limits, per_tick, dt, p, states, commands, actuator
+        )
     steps = ref_inputs.shape[0] - 1
     record = states.shape[0] == steps + 1
     x = np.array(x_init, dtype=np.float64)
@@ -174,14 +185,27 @@ def run_law(x_init, ref_states, ref_inputs, law: Law, start_s, limits, per_tick,
     limit_hit = False
     for k in range(0, steps, per_tick):
         block = min(per_tick, steps - k)
-        raw = np.asarray(law.command(start_s + k * dt, x.copy(), ref_states[k].copy(), ref_inputs[k].copy()), dtype=np.float64)
+        raw = np.asarray(
+            law.command(start_s + k * dt, x.copy(), ref_states[k].copy(), ref_inputs[k].copy()), dtype=np.float64
+        )
         if raw.shape != (N_INPUTS,) or not np.all(np.isfinite(raw)):
-            raise ValueError(f"the control law returned {raw!r} at t = {start_s + k * dt:.3f} s; expected 3 finite numbers")
+            raise ValueError(
+                f"the control law returned {raw!r} at t = {start_s + k * dt:.3f} s; expected 3 finite numbers"
+            )
         block_states, block_commands = np.empty((block + 1, N_STATES)), np.empty((block, N_INPUTS))
         status, stop, hit, error = track(
-            x, ref_states[k : k + block + 1], np.repeat(raw[None], block + 1, axis=0), _ZERO_GAIN, limits,
-            per_tick, dt, p, block_states, block_commands, actuator,
-        )  # fmt: skip
+            x,
+            ref_states[k : k + block + 1],
+            np.repeat(raw[None], block + 1, axis=0),
+            _ZERO_GAIN,
+            limits,
+            per_tick,
+            dt,
+            p,
+            block_states,
+            block_commands,
+            actuator,
+        )
         limit_hit |= bool(hit)
         if record:
             states[k + 1 : k + block + 1] = block_states[1:]
@@ -261,7 +285,9 @@ def delay_ticks(delay_s, control_dt):
         raise ValueError(f"the actuator delay must lie in [0, {MAX_DELAY_S * 1e3:g}] ms, got {delay_s * 1e3:g} ms")
     ticks = int(round(delay_s / control_dt))
     if abs(ticks * control_dt - delay_s) > 1e-9:
-        raise ValueError(f"the delay {delay_s * 1e3:g} ms must be a whole number of control periods ({control_dt * 1e3:g} ms)")
+        raise ValueError(
+            f"the delay {delay_s * 1e3:g} ms must be a whole number of control periods ({control_dt * 1e3:g} ms)"
+        )
     return ticks
 
 
@@ -300,9 +326,19 @@ def simulate_tracking(reference, law, initial_error, params: VehicleParams, limi
     states = np.empty((steps + 1, N_STATES))
     commands = np.empty((steps, N_INPUTS))
     status, stop, hit, _ = run_law(
-        initial, reference.states, reference.inputs, as_law(law), float(reference.t[0]), limits.as_array(),
-        per_tick, dt, params.kernel_array, states, commands, init_actuator(reference.inputs[0], ticks),
-    )  # fmt: skip
+        initial,
+        reference.states,
+        reference.inputs,
+        as_law(law),
+        float(reference.t[0]),
+        limits.as_array(),
+        per_tick,
+        dt,
+        params.kernel_array,
+        states,
+        commands,
+        init_actuator(reference.inputs[0], ticks),
+    )
     status = Status(int(status))
     stopped_at = stop * dt if status != Status.RAN else math.nan
     return ClosedLoopRun(reference.t, states, reference.states, commands, status, stopped_at, bool(hit))

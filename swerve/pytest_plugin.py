@@ -51,16 +51,21 @@ _RUNS = pytest.StashKey[list]()
 def pytest_addoption(parser):
     """--swerve-out DIR (pytest hook; `parser` is pytest's)."""
     group = parser.getgroup("swerve", "swerve scenario runs (swerve_run fixture)")
-    group.addoption("--swerve-out", metavar="DIR", default=None,
-                    help="write swerve_run outputs to DIR/<test>/ (kept) instead of each test's tmp_path")  # fmt: skip
+    group.addoption(
+        "--swerve-out",
+        metavar="DIR",
+        default=None,
+        help="write swerve_run outputs to DIR/<test>/ (kept) instead of each test's tmp_path",
+    )
 
 
 def pytest_configure(config):
     """Register the `swerve` marker (pytest hook; `config` is the session's)."""
     config.addinivalue_line(
-        "markers", "swerve(**kwargs): default keyword arguments of the swerve_run fixture in this test "
+        "markers",
+        "swerve(**kwargs): default keyword arguments of the swerve_run fixture in this test "
         "(scenario, controller, engine, seed, overrides, video)",
-    )  # fmt: skip
+    )
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -115,13 +120,17 @@ class SwerveResult:
 
     def explain(self) -> str:
         """The run in a few lines: outcome, failed criterion, controller error, summary path, replay command."""
-        lines = [f"swerve run {'PASSED' if self.passed else 'FAILED'}: {self.verdict}",
-                 f"  run:      {self.scenario} on {self.engine}, seed {self.seed}, controller {self.controller}"]  # fmt: skip
+        lines = [
+            f"swerve run {'PASSED' if self.passed else 'FAILED'}: {self.verdict}",
+            f"  run:      {self.scenario} on {self.engine}, seed {self.seed}, controller {self.controller}",
+        ]
         if self.message:
             lines.append(f"  failed:   {self.message}")
         if self.controller_error:
             fault = self.controller_error
-            lines.append(f"  controller error in {fault.get('phase')}: {fault.get('message')} (traceback in summary.json)")
+            lines.append(
+                f"  controller error in {fault.get('phase')}: {fault.get('message')} (traceback in summary.json)"
+            )
         lines += [f"  summary:  {self.summary_path}", f"  replay:   {self.replay}"]
         return "\n".join(lines)
 
@@ -150,7 +159,9 @@ class SwerveRunner:
                 pytest.fail("@pytest.mark.swerve takes keyword arguments only", pytrace=False)
             for key, value in marker.kwargs.items():
                 if key not in _KWARGS:
-                    pytest.fail(f"@pytest.mark.swerve: unknown argument {key!r} (valid: {', '.join(_KWARGS)})", pytrace=False)
+                    pytest.fail(
+                        f"@pytest.mark.swerve: unknown argument {key!r} (valid: {', '.join(_KWARGS)})", pytrace=False
+                    )
                 merged[key] = value
         return merged
 
@@ -165,12 +176,26 @@ class SwerveRunner:
                 self._base = self._request.getfixturevalue("tmp_path")
         return self._base
 
-    def __call__(self, scenario: str | None = None, *, controller: str | None = None, engine: str | None = None,
-                 seed: int | None = None, overrides=None, video: bool | None = None) -> SwerveResult:  # fmt: skip
+    def __call__(
+        self,
+        scenario: str | None = None,
+        *,
+        controller: str | None = None,
+        engine: str | None = None,
+        seed: int | None = None,
+        overrides=None,
+        video: bool | None = None,
+    ) -> SwerveResult:
         """Run `scenario` once and return its `SwerveResult` (arguments: module docstring; None takes the marker's or the default)."""
         __tracebackhide__ = True
-        given = {"scenario": scenario, "controller": controller, "engine": engine, "seed": seed,
-                 "overrides": overrides, "video": video}  # fmt: skip
+        given = {
+            "scenario": scenario,
+            "controller": controller,
+            "engine": engine,
+            "seed": seed,
+            "overrides": overrides,
+            "video": video,
+        }
         kwargs = {**self._defaults(), **{k: v for k, v in given.items() if v is not None}}
         scenario = kwargs.get("scenario", DEFAULT_SCENARIO)
         engine = kwargs.get("engine", "highway-env")
@@ -190,21 +215,30 @@ class SwerveRunner:
             problem = str(error)
         if problem is not None:  # outside the except: the report shows the one line, no exception chain
             pytest.fail(f"swerve_run: {problem}", pytrace=False)
-        name = f"{len(self.results):02d}-{_safe(testing.suite_name(episode.scenario))}-{episode.engine}-seed{episode.seed}"
+        name = (
+            f"{len(self.results):02d}-{_safe(testing.suite_name(episode.scenario))}-{episode.engine}-seed{episode.seed}"
+        )
         folder = self._folder() / name
         summary = testing.run_case(episode, folder, video=bool(kwargs.get("video", False)))
         passed = bool(summary.get("passed"))
         criterion = testing.failed_criterion(summary)
         result = SwerveResult(
-            scenario=testing.suite_name(episode.scenario), engine=episode.engine, seed=episode.seed,
-            controller=episode.controller.name, passed=passed, verdict=summary.get("verdict", ""),
-            failed_criterion=criterion, criteria=list(summary.get("criteria") or []),
-            controller_error=summary.get("controller_error"), summary=summary,
-            summary_path=folder / "summary.json", record_path=folder / "episode.npz",
+            scenario=testing.suite_name(episode.scenario),
+            engine=episode.engine,
+            seed=episode.seed,
+            controller=episode.controller.name,
+            passed=passed,
+            verdict=summary.get("verdict", ""),
+            failed_criterion=criterion,
+            criteria=list(summary.get("criteria") or []),
+            controller_error=summary.get("controller_error"),
+            summary=summary,
+            summary_path=folder / "summary.json",
+            record_path=folder / "episode.npz",
             video_path=folder / "episode.mp4" if (folder / "episode.mp4").is_file() else None,
             replay=testing.replay_command(episode),
             message="" if criterion is None else testing.failure_message(criterion, summary.get("verdict", "")),
-        )  # fmt: skip
+        )
         self.results.append(result)
         return result
 

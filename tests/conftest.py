@@ -222,7 +222,9 @@ def pytest_generate_tests(metafunc):
     from swerve.scenarios.engines import ENGINES
 
     markers = {line.split(":")[0].split("(")[0].strip() for line in metafunc.config.getini("markers")}
-    engines = [pytest.param(name, marks=getattr(pytest.mark, name)) if name in markers else name for name in ENGINES.names()]
+    engines = [
+        pytest.param(name, marks=getattr(pytest.mark, name)) if name in markers else name for name in ENGINES.names()
+    ]
     metafunc.parametrize(marker.args[0], engines)
 
 
@@ -252,7 +254,9 @@ def pytest_sessionfinish(session):
     changed = ", ".join(part for part in before if before[part] != after[part])
     reporter = config.pluginmanager.get_plugin("terminalreporter")
     if reporter is not None:  # the session's entries may come from two versions: none is kept
-        reporter.write_line(f"design cache: nothing kept in .test-cache/designs-*, the {changed} changed during the session")
+        reporter.write_line(
+            f"design cache: nothing kept in .test-cache/designs-*, the {changed} changed during the session"
+        )
 
 
 def pytest_unconfigure(config):
@@ -266,7 +270,6 @@ def _keep_new_entries(session: Path, store: Path) -> None:
     Only whole entries exist under their names (`swerve.control.cache.store` writes them so; a writer's
     temporary ends in .npz.tmp), and each is read once here before it is kept.
     """
-    import numpy as np
 
     for entry in session.glob("*.npz"):
         kept = store / entry.name
@@ -313,5 +316,3 @@ def default_design(params):
     from swerve.control.design import design_controller
 
     return design_controller(params=params)
-
-

@@ -19,7 +19,12 @@ import pytest
 import swerve
 
 ROOT = Path(swerve.__file__).resolve().parents[1]
-FOLDERS = {"swerve": "swerve", "vehicle": "swerve.vehicle", "control": "swerve.control", "scenarios": "swerve.scenarios"}
+FOLDERS = {
+    "swerve": "swerve",
+    "vehicle": "swerve.vehicle",
+    "control": "swerve.control",
+    "scenarios": "swerve.scenarios",
+}
 #: Bottom up; a module belongs to the layer of the longest prefix that names it; each imports only its own layer and
 #: those before it. `swerve` and `swerve.scenarios` are the packages' own __init__ files (the version; the gym
 #: registration and the spec's names).
@@ -94,7 +99,9 @@ def test_no_import_circle_anywhere():
     modules = project_modules()
     assert len(modules) > 40 and "swerve.scenarios.engines.sumo" in modules
     graph = import_graph(modules)
-    assert "swerve.scenarios.world.geometry" in graph["swerve.scenarios.episode.metrics"]  # the parser sees relative imports
+    assert (
+        "swerve.scenarios.world.geometry" in graph["swerve.scenarios.episode.metrics"]
+    )  # the parser sees relative imports
     cycle = find_cycle(graph)
     assert cycle is None, f"import circle: {' -> '.join(cycle)}"
 
@@ -125,7 +132,9 @@ def private_imports(graph: dict[str, set[str]]) -> list[str]:
     for name, targets in sorted(graph.items()):
         for target in sorted(targets):
             parts = target.split(".")
-            private = next((i for i, part in enumerate(parts) if part.startswith("_") and not part.startswith("__")), None)
+            private = next(
+                (i for i, part in enumerate(parts) if part.startswith("_") and not part.startswith("__")), None
+            )
             package = ".".join(parts[:private])
             if private is not None and not (name == package or name.startswith(package + ".")):
                 found.append(f"{name} -> {target}")
@@ -203,9 +212,9 @@ def test_importing_the_scenarios_registers_the_env_once():
 def test_seams_are_registries_whose_names_reach_spec_and_cli():
     from swerve.cli import build_parser
     from swerve.control.controllers import CONTROLLERS, Controller
+    from swerve.scenarios.engines import ENGINES
     from swerve.scenarios.world.actors import ACTORS
     from swerve.scenarios.world.actors.base import Actor
-    from swerve.scenarios.engines import ENGINES
     from swerve.scenarios.world.spec import ActorSpec, ControllerSpec
 
     for name in CONTROLLERS.names():
@@ -219,6 +228,10 @@ def test_seams_are_registries_whose_names_reach_spec_and_cli():
     actor_rule = ActorSpec.__dataclass_fields__["kind"].metadata["rule"]
     assert actor_rule["registry"] is ACTORS and actor_rule["extra"] == ("none",)
     run = build_parser().parse_args(["run", "--controller", CONTROLLERS.names()[-1], "--backend", ENGINES.names()[-1]])
-    assert run.controller.name == CONTROLLERS.names()[-1] and run.controller.cls is CONTROLLERS.get(CONTROLLERS.names()[-1])
-    with pytest.raises(ValueError, match=r"unknown controller 'lqr-not-yet' \(available: lpv.*, or a module:Class path\)"):
+    assert run.controller.name == CONTROLLERS.names()[-1] and run.controller.cls is CONTROLLERS.get(
+        CONTROLLERS.names()[-1]
+    )
+    with pytest.raises(
+        ValueError, match=r"unknown controller 'lqr-not-yet' \(available: lpv.*, or a module:Class path\)"
+    ):
         CONTROLLERS.get("lqr-not-yet")

@@ -42,7 +42,11 @@ def test_every_scenario_key_is_on_the_reference_page(hook):
         default = field.default
         if isinstance(default, tuple):  # [[actors]]: an array of tables, the common keys then each kind's own
             expected += [f"`{field.name}.N.{f.name}`" for f in dataclasses.fields(type(default[0])) if f.name != "own"]
-            expected += [f"`{field.name}.N.{f.name}`" for kind in ACTORS.names() for f in dataclasses.fields(ACTORS.get(kind).Keys)]
+            expected += [
+                f"`{field.name}.N.{f.name}`"
+                for kind in ACTORS.names()
+                for f in dataclasses.fields(ACTORS.get(kind).Keys)
+            ]
         elif dataclasses.is_dataclass(default):
             expected += [f"`{field.name}.{f.name}`" for f in dataclasses.fields(type(default))]
         else:

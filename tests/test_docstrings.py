@@ -174,7 +174,9 @@ def test_public_api_is_documented(module_name):
     assert objects, f"{module_name} has no public function or class: is the list of modules stale?"
     problems = [problem for name, obj in objects for problem in docstring_problems(obj, f"{module_name}.{name}")]
     if problems:
-        pytest.fail(f"{len(problems)} docstring problem(s) in {module_name}:\n  " + "\n  ".join(problems), pytrace=False)
+        pytest.fail(
+            f"{len(problems)} docstring problem(s) in {module_name}:\n  " + "\n  ".join(problems), pytrace=False
+        )
 
 
 # ---------------------------------------------------------------------------------------------

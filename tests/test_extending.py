@@ -127,8 +127,13 @@ def run_with(tmp_path_factory):
     (folder / "run.py").write_text(RUN)
 
     def run(controller: str) -> dict:
-        done = subprocess.run([sys.executable, str(folder / "run.py"), controller], cwd=folder,
-                              capture_output=True, text=True, timeout=600)  # fmt: skip
+        done = subprocess.run(
+            [sys.executable, str(folder / "run.py"), controller],
+            cwd=folder,
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
         assert done.returncode == 0, done.stderr[-3000:]
         return json.loads(done.stdout.strip().splitlines()[-1])
 

@@ -10,7 +10,7 @@ import sys
 
 pytest_plugins = ["pytester"]
 
-USER_TESTS = '''
+USER_TESTS = """
 import pytest
 
 
@@ -32,7 +32,7 @@ def test_assert_passed_says_why(swerve_run):
 
 def test_a_bad_scenario_is_one_line(swerve_run):
     swerve_run("no-such-scenario")
-'''
+"""
 
 
 def _plugin_args() -> list[str]:
@@ -48,16 +48,23 @@ def test_a_user_test_session_with_passing_and_failing_runs(pytester, tmp_path):
     # no:warnings: run from a checkout, pytest finds swerve's egg-info there and marks its top-level folders
     # (control, vehicle, ...) for assertion rewriting, and warns that python-control's `control` is imported
     # already; a warning of pytest's own is not what this test is about
-    result = pytester.runpytest(*_plugin_args(), "--swerve-out", str(out), "-p", "no:cacheprovider", "-p", "no:warnings")
+    result = pytester.runpytest(
+        *_plugin_args(), "--swerve-out", str(out), "-p", "no:cacheprovider", "-p", "no:warnings"
+    )
     result.assert_outcomes(passed=1, failed=3)
     text = result.stdout.str()
     replay = "swerve run highway-obstacle --backend highway-env --seed 0 --controller none"
     # `assert result.passed`: the result's one-line repr, then the runs' section with the verdict and the replay command
     # (the verdict names the failed criterion first where the summary has acceptance criteria: "no_collision: ...")
-    assert re.search(r"where False = <SwerveResult FAILED highway-obstacle on highway-env, seed 0, none: "
-                     r"[^>\n]*collision with the obstacle>\.passed", text)  # fmt: skip
+    assert re.search(
+        r"where False = <SwerveResult FAILED highway-obstacle on highway-env, seed 0, none: "
+        r"[^>\n]*collision with the obstacle>\.passed",
+        text,
+    )
     section = text.split("swerve runs", 1)[1].split("test_assert_passed_says_why", 1)[0]
-    assert re.search(r"swerve run FAILED: [^\n]*collision with the obstacle", section) and f"replay:   {replay}" in section
+    assert (
+        re.search(r"swerve run FAILED: [^\n]*collision with the obstacle", section) and f"replay:   {replay}" in section
+    )
     # assert_passed(): the same text as the assertion's message, and the section not repeated
     failure = text.split("test_assert_passed_says_why", 1)[1].split("test_a_bad_scenario_is_one_line", 1)[0]
     assert re.search(r"E       AssertionError: swerve run FAILED: [^\n]*collision with the obstacle", failure)
@@ -77,13 +84,15 @@ def test_a_user_test_session_with_passing_and_failing_runs(pytester, tmp_path):
 def test_swerve_run_resolves_its_controller_once(pytester, counted_controller):
     # the plan resolves the name; the run, its identity and the result take that object (conftest `counted_controller`)
     pytester.makeini("[pytest]\n")
-    pytester.makepyfile(test_counted=f"""
+    pytester.makepyfile(
+        test_counted=f"""
 def test_it(swerve_run):
     result = swerve_run(controller={counted_controller.path!r},
                         overrides={{"duration_s": 2, "acceptance.min_clearance_m": "off"}})
     assert result.passed and result.controller == {counted_controller.path!r}
     assert result.summary["controller_identity"]["selected"] == "path"
-""")
+"""
+    )
     result = pytester.runpytest(*_plugin_args(), "-p", "no:cacheprovider", "-p", "no:warnings")
     result.assert_outcomes(passed=1)
     assert counted_controller.count("lookup") == 1
@@ -96,7 +105,10 @@ def test_a_bad_marker_fails_the_test_in_one_line(pytester):
     )
     result = pytester.runpytest(*_plugin_args(), "-p", "no:cacheprovider")
     result.assert_outcomes(failed=1)
-    assert "@pytest.mark.swerve: unknown argument 'engin'" in result.stdout.str() and "Traceback" not in result.stdout.str()
+    assert (
+        "@pytest.mark.swerve: unknown argument 'engin'" in result.stdout.str()
+        and "Traceback" not in result.stdout.str()
+    )
 
 
 def test_importing_the_plugin_is_cheap():
@@ -106,6 +118,10 @@ def test_importing_the_plugin_is_cheap():
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
     modules = done.stdout.split()
     assert "swerve.pytest_plugin" in modules
-    heavy = [m for m in modules if m.split(".")[0] in ("numpy", "numba", "scipy", "distributed", "gymnasium")
-             or m.startswith(("swerve.scenarios", "swerve.control", "swerve.vehicle"))]  # fmt: skip
+    heavy = [
+        m
+        for m in modules
+        if m.split(".")[0] in ("numpy", "numba", "scipy", "distributed", "gymnasium")
+        or m.startswith(("swerve.scenarios", "swerve.control", "swerve.vehicle"))
+    ]
     assert not heavy, heavy

@@ -29,8 +29,9 @@ from __future__ import annotations
 
 import math
 
-from swerve.vehicle.jit import numba
 import numpy as np
+
+from swerve.vehicle.jit import numba
 
 from .loads import saturated_load, unsaturated_loads
 from .state import INPUT_NAMES, N_INPUTS, N_STATES, STATE_NAMES  # noqa: F401 (re-exported)

@@ -20,21 +20,22 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Callable
+from collections.abc import Callable
 
-from swerve.vehicle.jit import numba
 import numpy as np
 
+from swerve.vehicle.jit import numba
+
 from .dynamics import (
-    AX_MAX_ITERATIONS,
-    N_INPUTS,
-    N_SATURATIONS,
-    N_STATES,
     _CK,
     _IW,
     _RE,
     _VFLOOR,
     _WLOCK,
+    AX_MAX_ITERATIONS,
+    N_INPUTS,
+    N_SATURATIONS,
+    N_STATES,
     _evaluate,
     check_state_input,
 )

@@ -27,7 +27,6 @@ import math
 from swerve.vehicle.jit import numba
 
 
-
 @numba.njit(cache=True, error_model="numpy")
 def unsaturated_loads(ax, f_aero, delta, rolling_switch, mass, g, lf, lr, cg_height, wheel_radius, rolling_coeff):
     """(N^_f, N^_r) per tire [N] for body acceleration `ax` [m/s^2]; see the module docstring.

@@ -146,6 +146,6 @@ class VehicleParams:
         array.setflags(write=False)
         return array
 
-    def replace(self, **changes: float) -> "VehicleParams":
+    def replace(self, **changes: float) -> VehicleParams:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)

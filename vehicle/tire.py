@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import math
 
-from swerve.vehicle.jit import numba
 import numpy as np
+
+from swerve.vehicle.jit import numba
 
 _TINY_FORCE = 1e-9  # [N] below this a force vector has no direction
 
@@ -95,15 +96,13 @@ def kissai_stiffnesses(kappa, alpha, load, mu, c_kappa, c_alpha):
     grip = load * mu
     if grip <= _TINY_FORCE:
         return 0.0, 0.0
-    kappa_star = grip * (4.0 * c_kappa + math.sqrt(grip * grip + 8.0 * c_kappa * grip) + grip) / (
-        8.0 * c_kappa * c_kappa
+    kappa_star = (
+        grip * (4.0 * c_kappa + math.sqrt(grip * grip + 8.0 * c_kappa * grip) + grip) / (8.0 * c_kappa * c_kappa)
     )
     alpha_star = grip / (2.0 * c_alpha)
     tan_alpha = math.tan(alpha)
     s_kappa_sq = c_alpha * c_alpha * tan_alpha * tan_alpha + c_kappa * c_kappa * kappa_star * kappa_star
-    c_kappa_star = (
-        load * c_kappa * mu * (4.0 * math.sqrt(s_kappa_sq) + grip * (kappa_star - 1.0)) / (4.0 * s_kappa_sq)
-    )
+    c_kappa_star = load * c_kappa * mu * (4.0 * math.sqrt(s_kappa_sq) + grip * (kappa_star - 1.0)) / (4.0 * s_kappa_sq)
     s_alpha_sq = alpha_star * alpha_star * c_alpha * c_alpha + c_kappa * c_kappa * kappa * kappa
     # Eq. 5b is Dugoff's reduction written in his slip s, positive when braking (the
     # paper's prose); our kappa is positive when driving (eq. 4), so s = -kappa here

@@ -82,7 +82,10 @@ class ControllerRef:
     @functools.cached_property
     def _digests(self) -> tuple[str | None, str | None, str | None]:
         # read once per ref: an episode, a campaign's thousand identities and a JUnit file share the hashes
-        return (*_source_digest(self.cls), None if self.cls.__module__.split(".")[0] == "swerve" else _package_digest(self.cls))
+        return (
+            *_source_digest(self.cls),
+            None if self.cls.__module__.split(".")[0] == "swerve" else _package_digest(self.cls),
+        )
 
     @property
     def source_file(self) -> str | None:
@@ -117,10 +120,18 @@ class ControllerRef:
             "distribution" ({"name", "version"} or None), "source_file",
             "source_sha256" and "package_sha256" (the properties of the same names).
         """
-        distribution = None if self.distribution is None else {"name": self.distribution[0], "version": self.distribution[1]}
-        return {"name": self.name, "selected": self.selected, "path": self.path, "distribution": distribution,
-                "source_file": self.source_file, "source_sha256": self.source_sha256,
-                "package_sha256": self.package_sha256}  # fmt: skip
+        distribution = (
+            None if self.distribution is None else {"name": self.distribution[0], "version": self.distribution[1]}
+        )
+        return {
+            "name": self.name,
+            "selected": self.selected,
+            "path": self.path,
+            "distribution": distribution,
+            "source_file": self.source_file,
+            "source_sha256": self.source_sha256,
+            "package_sha256": self.package_sha256,
+        }
 
 
 def resolve_controller(name: str | ControllerRef) -> ControllerRef:
@@ -151,7 +162,9 @@ def resolve_controller(name: str | ControllerRef) -> ControllerRef:
     cls = CONTROLLERS.get(name)
     origin = CONTROLLERS.origin(name)
     dist = origin["distribution"]
-    return ControllerRef(name, cls, origin["selected"], origin["path"], None if dist is None else (dist["name"], dist["version"]))
+    return ControllerRef(
+        name, cls, origin["selected"], origin["path"], None if dist is None else (dist["name"], dist["version"])
+    )
 
 
 def _source_digest(cls: type) -> tuple[str | None, str | None]:

@@ -70,8 +70,15 @@ class ControllerFault(Exception):
         or of the method that returned the wrong result.
     """
 
-    def __init__(self, controller: str, phase: str, message: str, traceback: str | None = None,
-                 time_s: float | None = None, where: str | None = None):  # fmt: skip
+    def __init__(
+        self,
+        controller: str,
+        phase: str,
+        message: str,
+        traceback: str | None = None,
+        time_s: float | None = None,
+        where: str | None = None,
+    ):
         if phase not in PHASES:
             raise ValueError(f"phase must be one of {PHASES}, got {phase!r}")
         self.controller, self.phase, self.message = controller, phase, message
@@ -114,12 +121,18 @@ class ControllerFault(Exception):
 
     def to_dict(self, t_s: float | None) -> dict:
         """The summary's `controller_error`: controller, phase, t_s (the episode's time [s], given), message, traceback, where."""
-        return {"controller": self.controller, "phase": self.phase, "t_s": t_s, "message": self.message,
-                "traceback": self.traceback, "where": self.where}  # fmt: skip
+        return {
+            "controller": self.controller,
+            "phase": self.phase,
+            "t_s": t_s,
+            "message": self.message,
+            "traceback": self.traceback,
+            "where": self.where,
+        }
 
 
 def _where(function) -> str | None:
-    """"file:line" of a function's source, None when it has none (a builtin, a compiled extension)."""
+    """ "file:line" of a function's source, None when it has none (a builtin, a compiled extension)."""
     try:
         return f"{inspect.getsourcefile(function)}:{inspect.getsourcelines(function)[1]}"
     except (OSError, TypeError):
@@ -171,27 +184,34 @@ class ContainedLaw(Law):
         if identity is None:
             identity = {}
         if not isinstance(identity, dict):
-            raise ControllerFault(controller, "design", f"the law's identity is {type(identity).__name__}, not a dict",
-                                  where=_where(type(inner)))  # fmt: skip
+            raise ControllerFault(
+                controller,
+                "design",
+                f"the law's identity is {type(identity).__name__}, not a dict",
+                where=_where(type(inner)),
+            )
         try:
             identity = json.loads(jsonio.dumps(identity, indent=None))
         except (TypeError, ValueError) as error:
-            raise ControllerFault(controller, "design", f"the law's identity is not JSON-ready: {error}",
-                                  where=_where(type(inner))) from None  # fmt: skip
+            raise ControllerFault(
+                controller, "design", f"the law's identity is not JSON-ready: {error}", where=_where(type(inner))
+            ) from None
         self.identity = {"controller": controller, **identity}
         gain = getattr(inner, "static_gain", None)
         if gain is not None:
             try:
                 gain = np.array(gain, dtype=np.float64)
             except (TypeError, ValueError) as error:
-                raise ControllerFault(controller, "design", f"the law's static_gain is not numeric: {error}",
-                                      where=_where(type(inner))) from None  # fmt: skip
+                raise ControllerFault(
+                    controller, "design", f"the law's static_gain is not numeric: {error}", where=_where(type(inner))
+                ) from None
             if gain.shape != (N_INPUTS, N_STATES) or not np.all(np.isfinite(gain)):
                 raise ControllerFault(
-                    controller, "design",
+                    controller,
+                    "design",
                     f"the law's static_gain must be a finite ({N_INPUTS}, {N_STATES}) array, got shape {gain.shape}",
                     where=_where(type(inner)),
-                )  # fmt: skip
+                )
             gain.setflags(write=False)
         self.static_gain = gain
 
@@ -218,10 +238,12 @@ class ContainedLaw(Law):
             good = False
         if not good:
             raise ControllerFault(
-                self.controller, "command",
+                self.controller,
+                "command",
                 f"returned {_short(raw)}; expected 3 finite numbers [delta_f rad, tau_f N m, tau_r N m]",
-                time_s=float(time_s), where=_where(type(self.inner).command),
-            )  # fmt: skip
+                time_s=float(time_s),
+                where=_where(type(self.inner).command),
+            )
         return np.array(values)
 
     def _time(self, started: float) -> None:
@@ -268,7 +290,9 @@ class ContainedController(Controller):
         return type(self.inner)
 
     def __getattr__(self, attribute):
-        if attribute.startswith("__") or attribute == "inner":  # nothing of the proxy's own: no recursion while unpickling
+        if (
+            attribute.startswith("__") or attribute == "inner"
+        ):  # nothing of the proxy's own: no recursion while unpickling
             raise AttributeError(attribute)
         return getattr(self.inner, attribute)
 
@@ -298,8 +322,12 @@ class ContainedController(Controller):
         except Exception as error:  # noqa: BLE001 - user code
             raise ControllerFault.from_exception(self.name, "design", error) from None
         if not isinstance(law, Law):
-            raise ControllerFault(self.name, "design", f"design returned {_short(law)}, not a swerve.control.laws.Law",
-                                  where=_where(type(self.inner).design))  # fmt: skip
+            raise ControllerFault(
+                self.name,
+                "design",
+                f"design returned {_short(law)}, not a swerve.control.laws.Law",
+                where=_where(type(self.inner).design),
+            )
         contained = ContainedLaw(law, self.name, self.timed)
         self.laws.append(contained)
         return contained
@@ -353,7 +381,9 @@ def contain(controller: ControllerRef, period_s: float | None = None, timed: boo
         Creating it raised (phase "design").
     """
     if not isinstance(controller, ControllerRef):
-        raise TypeError(f"contain takes a ControllerRef (resolve_controller), got {type(controller).__name__} {controller!r}")
+        raise TypeError(
+            f"contain takes a ControllerRef (resolve_controller), got {type(controller).__name__} {controller!r}"
+        )
     try:
         inner = controller.cls()
     except Exception as error:  # noqa: BLE001 - user code

@@ -7,9 +7,9 @@ import dataclasses
 from swerve.vehicle import VehicleParams
 
 from ..design import DEFAULT_DESIGN, DesignOptions, design_on_reference
-from ..synthesis import SynthesisInfeasible
 from ..laws import StaticGainLaw
 from ..reference import Reference
+from ..synthesis import SynthesisInfeasible
 from .base import Controller
 
 

@@ -52,7 +52,7 @@ import numpy as np
 import scipy.linalg
 
 from swerve.vehicle import N_INPUTS, N_STATES, VehicleParams
-from swerve.vehicle.state import OMEGA_F, OMEGA_R, PSI, R, STEER, TAU_F, TAU_R, U, V, X, Y
+from swerve.vehicle.state import OMEGA_F, OMEGA_R, PSI, STEER, TAU_F, TAU_R, R, U, V, X, Y
 
 from ..actuators import ActuatorLimits
 from ..laws import Law
@@ -248,13 +248,19 @@ class MpcStats:
             return float(np.percentile(values, q) * 1e3) if values else None
 
         return {
-            "ticks": self.ticks, "solves": self.solves, "failures": self.failures,
-            "late": self.late, "fallbacks": self.fallbacks,
-            "solve_ms_median": pct(self.solve_wall_s, 50), "solve_ms_p99": pct(self.solve_wall_s, 99),
-            "solver_ms_median": pct(self.solver_s, 50), "solver_ms_p99": pct(self.solver_s, 99),
-            "tick_ms_median": pct(self.tick_wall_s, 50), "tick_ms_p99": pct(self.tick_wall_s, 99),
+            "ticks": self.ticks,
+            "solves": self.solves,
+            "failures": self.failures,
+            "late": self.late,
+            "fallbacks": self.fallbacks,
+            "solve_ms_median": pct(self.solve_wall_s, 50),
+            "solve_ms_p99": pct(self.solve_wall_s, 99),
+            "solver_ms_median": pct(self.solver_s, 50),
+            "solver_ms_p99": pct(self.solver_s, 99),
+            "tick_ms_median": pct(self.tick_wall_s, 50),
+            "tick_ms_p99": pct(self.tick_wall_s, 99),
             "max_violation_scaled": self.max_violation,
-        }  # fmt: skip
+        }
 
 
 class MpcLaw(Law):
@@ -358,7 +364,9 @@ class MpcLaw(Law):
             cp.abs(absolute[0, STEER] - self.p_prev) <= lim.steer_rate_max_radps * opt.control_dt_s / su[STEER],
         ]
         if n > 1:
-            constraints.append(cp.abs(cp.diff(absolute[:, STEER])) <= lim.steer_rate_max_radps * self.node_s / su[STEER])
+            constraints.append(
+                cp.abs(cp.diff(absolute[:, STEER])) <= lim.steer_rate_max_radps * self.node_s / su[STEER]
+            )
         weighted = np.flatnonzero(q > 0)
         cost = cp.sum_squares(w) + cp.sum_squares(self.p_terminal @ z[n])
         if opt.rate_weight > 0.0:

@@ -48,7 +48,7 @@ import math
 import numpy as np
 
 from swerve.vehicle import VehicleParams
-from swerve.vehicle.state import PSI, R, STEER, TAU_F, TAU_R, V, X, Y
+from swerve.vehicle.state import PSI, STEER, TAU_F, TAU_R, R, V, X, Y
 
 from ..actuators import ActuatorLimits
 from ..design import torque_split

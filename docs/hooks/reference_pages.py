@@ -117,7 +117,9 @@ def section_keys(cls, prefix: str = "") -> list[Key]:
             continue  # an actor's own keys: its kind's `Keys`, listed kind by kind (`kind_keys_markdown`)
         if "rule" not in field.metadata or "doc" not in field.metadata:
             raise ValueError(f"{cls.__name__}.{field.name} has no 'rule' and 'doc' metadata: the reference needs both")
-        keys.append(Key(prefix + field.name, rule_text(field.metadata["rule"]), _literal(default), field.metadata["doc"]))
+        keys.append(
+            Key(prefix + field.name, rule_text(field.metadata["rule"]), _literal(default), field.metadata["doc"])
+        )
     return keys
 
 
@@ -153,7 +155,9 @@ def document_layout(spec_cls) -> tuple[list, list[Table]]:
     if sections is not None:
         found = {table.name: table.cls for table in tables if not table.array}
         if found != dict(sections):
-            raise ValueError(f"the spec's SECTIONS {sorted(sections)} differ from ScenarioSpec's tables {sorted(found)}")
+            raise ValueError(
+                f"the spec's SECTIONS {sorted(sections)} differ from ScenarioSpec's tables {sorted(found)}"
+            )
     return top, tables
 
 
@@ -225,7 +229,7 @@ def kind_keys_markdown(table: str) -> list[str]:
     out = ["", "Each kind takes its own keys besides those (a key the kind does not have is refused):"]
     for kind in ACTORS.names():
         cls = ACTORS.get(kind)
-        out += ["", f"### `kind = \"{kind}\"`", ""]
+        out += ["", f'### `kind = "{kind}"`', ""]
         intro = _own_doc(cls)
         if intro:
             out += [intro, ""]

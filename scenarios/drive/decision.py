@@ -50,16 +50,19 @@ import time
 
 import numpy as np
 
-from swerve.vehicle import VehicleParams
-from swerve.vehicle.state import U, V, X, Y
-
 from swerve.scenarios.drive.ego import EgoModel
-from swerve.scenarios.world.geometry import Body, front_x, lane_of
 from swerve.scenarios.drive.planning import SIDES, Planner, target_lane
 from swerve.scenarios.drive.prediction import (
-    LATERAL_HORIZON_S, cannot_come_within, in_path, predicted_clearance, time_to_collision,
-)  # fmt: skip
+    LATERAL_HORIZON_S,
+    cannot_come_within,
+    in_path,
+    predicted_clearance,
+    time_to_collision,
+)
+from swerve.scenarios.world.geometry import Body, front_x, lane_of
 from swerve.scenarios.world.spec import ScenarioSpec
+from swerve.vehicle import VehicleParams
+from swerve.vehicle.state import U, V, X, Y
 
 STOP_MARGIN_M = 2.0  # [m] a brake in lane aims to stop this far behind the actor (the following law's s0)
 BRAKE_FRICTION_USE = 0.9  # a brake in lane decelerates at most at this share of mu g
@@ -88,8 +91,9 @@ def closest_approach(ego_x, ego_speed, other: Body, horizon_s: float, ego_decel_
     return min(abs(p) for p in points)
 
 
-def free_sides(spec: ScenarioSpec, ego_x, ego_speed, ego_length, lane, others, maneuver_s, ego_decel_mps2=0.0,
-               braking_s=0.0) -> list[str]:  # fmt: skip
+def free_sides(
+    spec: ScenarioSpec, ego_x, ego_speed, ego_length, lane, others, maneuver_s, ego_decel_mps2=0.0, braking_s=0.0
+) -> list[str]:
     """The sides whose target lane is free (module docstring), best first; spec.avoidance.side restricts them.
 
     `others` includes the actors; every lane the maneuver crosses must be free.
@@ -131,9 +135,16 @@ class AvoidanceDecision:
         self.planner = planner
         self.rule_since: float | None = None  # when the rule first held; the maneuver starts reaction_s later
         self.triggered = False
-        self.outcome = {"side": None, "period_s": None, "trigger_time_s": None, "ttc_at_trigger_s": None,
-                        "decision_time_ms": None, "candidates": [], "aborted_at_s": None,
-                        "lane_change_brake_mps2": None}  # fmt: skip
+        self.outcome = {
+            "side": None,
+            "period_s": None,
+            "trigger_time_s": None,
+            "ttc_at_trigger_s": None,
+            "decision_time_ms": None,
+            "candidates": [],
+            "aborted_at_s": None,
+            "lane_change_brake_mps2": None,
+        }
 
     def _rule_holds(self, now, ego: EgoModel, hazards: list[Body]) -> bool:
         a = self.spec.avoidance
@@ -142,9 +153,10 @@ class AvoidanceDecision:
         in_the_way = [body for body in hazards if in_path(ego.state, self.params, body)]
         if not in_the_way:
             return False
-        return a.trigger == "immediate" or min(
-            time_to_collision(ego.state, self.params, body) for body in in_the_way
-        ) <= a.ttc_s
+        return (
+            a.trigger == "immediate"
+            or min(time_to_collision(ego.state, self.params, body) for body in in_the_way) <= a.ttc_s
+        )
 
     def update(self, now, ego: EgoModel, hazards: list[Body], traffic) -> dict | None:
         """Check the rule at `now`; at the trigger, give the ego its new plan and return the outcome.
@@ -185,8 +197,12 @@ class AvoidanceDecision:
         lane = max(braking, key=lambda k: braking[k][1])
         ego.set_plan(braking[lane][0])
         self.outcome["aborted_at_s"] = now
-        return {"event": "abort", "predicted_clearance_m": gap, "lane": lane,
-                "braking_clearance_m": {str(k): v[1] for k, v in braking.items()}}  # fmt: skip
+        return {
+            "event": "abort",
+            "predicted_clearance_m": gap,
+            "lane": lane,
+            "braking_clearance_m": {str(k): v[1] for k, v in braking.items()},
+        }
 
     def _sides(self, ego, lane, others, brake_mps2=0.0) -> list[str]:
         spec = self.spec
@@ -195,8 +211,9 @@ class AvoidanceDecision:
         longest = max(self.planner.periods()) + spec.avoidance.settle_s
         # a braking lane change brakes for its period: the shortest one slows the car least
         braking_s = min(self.planner.periods()) if brake_mps2 else 0.0
-        return free_sides(spec, ego.state[X], ego.state[V], self.params.length, lane, others, longest, brake_mps2,
-                          braking_s)  # fmt: skip
+        return free_sides(
+            spec, ego.state[X], ego.state[V], self.params.length, lane, others, longest, brake_mps2, braking_s
+        )
 
     def take(self, now, ego: EgoModel, hazards: list[Body], traffic: list[Body], sides=None, fallback="brake") -> dict:
         """Give the ego its avoidance plan from `now` (module docstring) and return the outcome.
@@ -316,6 +333,13 @@ class AvoidanceDecision:
     @staticmethod
     def _outcome(now, side, period, ttc, candidates, started) -> dict:
         ttc = None if math.isinf(ttc) else ttc
-        return {"side": side, "period_s": period, "trigger_time_s": now, "ttc_at_trigger_s": ttc,
-                "decision_time_ms": (time.perf_counter() - started) * 1e3, "candidates": candidates,
-                "aborted_at_s": None, "lane_change_brake_mps2": None}  # fmt: skip
+        return {
+            "side": side,
+            "period_s": period,
+            "trigger_time_s": now,
+            "ttc_at_trigger_s": ttc,
+            "decision_time_ms": (time.perf_counter() - started) * 1e3,
+            "candidates": candidates,
+            "aborted_at_s": None,
+            "lane_change_brake_mps2": None,
+        }

@@ -22,10 +22,9 @@ from __future__ import annotations
 
 import math
 
+from swerve.scenarios.world.geometry import Body, front_x
 from swerve.vehicle import VehicleParams
 from swerve.vehicle.state import Y
-
-from swerve.scenarios.world.geometry import Body, front_x
 
 MAX_ACCEL_MPS2 = 1.5
 COMFORT_DECEL_MPS2 = 2.0
@@ -55,6 +54,8 @@ def following_accel(speed_mps: float, desired_mps: float, time_gap_s: float, ahe
     if ahead is not None:
         body, gap = ahead
         closing = speed_mps - body.speed
-        wanted = STANDSTILL_GAP_M + max(speed_mps * time_gap_s + speed_mps * closing / (2 * math.sqrt(MAX_ACCEL_MPS2 * COMFORT_DECEL_MPS2)), 0.0)
+        wanted = STANDSTILL_GAP_M + max(
+            speed_mps * time_gap_s + speed_mps * closing / (2 * math.sqrt(MAX_ACCEL_MPS2 * COMFORT_DECEL_MPS2)), 0.0
+        )
         interaction = (wanted / max(gap, 0.1)) ** 2
     return min(max(MAX_ACCEL_MPS2 * (free - interaction), -MAX_DECEL_MPS2), MAX_ACCEL_MPS2)

@@ -25,13 +25,12 @@ from swerve.control.design import CRUISE_REFERENCE_S
 from swerve.control.laws import StaticGainLaw
 from swerve.control.library import LibraryError, LibraryGrid, ManeuverLibrary
 from swerve.control.reference import ManeuverSpec, cruise_inputs, reference_maneuver, straight_reference
-from swerve.vehicle import VehicleParams
-from swerve.vehicle.state import OMEGA_F, OMEGA_R, V, X, Y
-
 from swerve.scenarios.drive.ego import EgoModel, Plan
 from swerve.scenarios.drive.following import following_accel, leader
 from swerve.scenarios.world.geometry import lane_centre, lane_of
 from swerve.scenarios.world.spec import EGO_START_X_M, ScenarioSpec
+from swerve.vehicle import VehicleParams
+from swerve.vehicle.state import OMEGA_F, OMEGA_R, V, X, Y
 
 CRUISE_HORIZON_S = 3.0  # a cruise plan is renewed before it runs out
 FOLLOW_PLAN_STEPS = 4  # traffic steps a following plan covers (it is replanned every step)
@@ -80,8 +79,8 @@ class Planner:
             "reason": reason,
         }
         # the library's gains are the nominal controller's design: an LPV controller with its options takes them
-        self._library_gains = self.use_library and isinstance(controller, LpvController) and (
-            controller.options == self.nominal.options
+        self._library_gains = (
+            self.use_library and isinstance(controller, LpvController) and (controller.options == self.nominal.options)
         )
         self._cruise_laws: dict[float, object] = {}
         self._cruise_trims: dict[float, tuple] = {}
@@ -139,8 +138,12 @@ class Planner:
         gain, row = found
         key = row["speed_mps"]
         if key not in self._cruise_laws:
-            identity = {"controller": self.nominal.name, "library": self.library.identity,
-                        "cruise_speed_mps": key, "design_key": row["design_key"]}  # fmt: skip
+            identity = {
+                "controller": self.nominal.name,
+                "library": self.library.identity,
+                "cruise_speed_mps": key,
+                "design_key": row["design_key"],
+            }
             self._cruise_laws[key] = StaticGainLaw(gain, identity)
         return self._cruise_laws[key]
 
@@ -167,11 +170,14 @@ class Planner:
         """What made each law prepared or used (`Law.identity`), with the use it was made for; JSON-ready."""
         cruise = [{"use": f"cruise at {key:g} m/s", **law.identity} for key, law in sorted(self._cruise_laws.items())]
         maneuvers = [
-            {"use": f"avoid {side} at {speed:g} km/h in {period:g} s" + (f" braking {brake:g} m/s^2" if brake else ""),
-             **made[1].identity}
+            {
+                "use": f"avoid {side} at {speed:g} km/h in {period:g} s"
+                + (f" braking {brake:g} m/s^2" if brake else ""),
+                **made[1].identity,
+            }
             for (speed, period, side, brake), made in sorted(self._maneuvers.items())
             if made is not None
-        ]  # fmt: skip
+        ]
         return cruise + maneuvers
 
     # -- laws: from the library, or designed before the episode -------------------------------
@@ -194,10 +200,18 @@ class Planner:
                 return None if entry is None else self._maneuvers[key]
             reference = self.library.reference(entry, side, self.dt_s)
             if self._library_gains:
-                identity = {"controller": self.controller.name, "library": self.library.identity,
-                            "entry": {"speed_kmh": entry.speed_kmh, "offset_m": entry.offset_m,
-                                      "period_s": entry.period_s, "brake_mps2": entry.brake_mps2, "side": side},
-                            "design_key": entry.design_key}  # fmt: skip
+                identity = {
+                    "controller": self.controller.name,
+                    "library": self.library.identity,
+                    "entry": {
+                        "speed_kmh": entry.speed_kmh,
+                        "offset_m": entry.offset_m,
+                        "period_s": entry.period_s,
+                        "brake_mps2": entry.brake_mps2,
+                        "side": side,
+                    },
+                    "design_key": entry.design_key,
+                }
                 law = StaticGainLaw(self.library.gain(entry, side), identity)
             else:
                 law = self.controller.design(reference, self.params)

@@ -29,10 +29,9 @@ import math
 
 import numpy as np
 
+from swerve.scenarios.world.geometry import Body, body_centre_offset, front_x
 from swerve.vehicle import VehicleParams
 from swerve.vehicle.state import PSI, V, X, Y
-
-from swerve.scenarios.world.geometry import Body, body_centre_offset, front_x
 
 LATERAL_HORIZON_S = 1.0  # [s] how long a body's speed across the road is extrapolated (a lane change lasts 2-10 s)
 PREDICTION_STEP_S = 0.02  # [s] the ego moves at most 0.8 m between checks at 40 m/s; the margin covers it
@@ -111,8 +110,9 @@ def predicted_clearance(states, dt_s, speed_error_mps, params: VehicleParams, bo
     psi = rows[:, PSI]
     offset = body_centre_offset(params)
     lead = max(float(speed_error_mps), 0.0) * t
-    ego = rectangles(rows[:, X] + lead - offset * np.cos(psi), rows[:, Y] - offset * np.sin(psi), psi,
-                     params.length, params.width)  # fmt: skip
+    ego = rectangles(
+        rows[:, X] + lead - offset * np.cos(psi), rows[:, Y] - offset * np.sin(psi), psi, params.length, params.width
+    )
     smallest = np.inf
     for body in bodies:
         heading = np.full_like(t, body.heading)

@@ -20,15 +20,14 @@ from swerve.control import cache
 from swerve.control.actuators import ActuatorLimits
 from swerve.control.controllers.lpv import LpvController
 from swerve.control.design import DEFAULT_DESIGN
-from swerve.control.library import DRY_ROAD_DESIGN
-from swerve.control.synthesis import SynthesisInfeasible
 from swerve.control.double_lane_change import DoubleLaneChangeSpec, build, shoot
+from swerve.control.library import DRY_ROAD_DESIGN
 from swerve.control.reference import ManeuverSpec, cruise_inputs, reference_maneuver
-from swerve.vehicle import VehicleParams
-from swerve.vehicle.state import STEER, U, V, X
-
+from swerve.control.synthesis import SynthesisInfeasible
 from swerve.scenarios.world.geometry import front_ahead_m, lane_centre
 from swerve.scenarios.world.tracks import CourseMonitor, Track, corners, gate_margin, track_for
+from swerve.vehicle import VehicleParams
+from swerve.vehicle.state import STEER, U, V, X
 
 #: The fitting's search grid: where in its free section (share of the section's length) each lane change's
 #: steering is centred, and its period as a multiple of the friction-limited estimate `shortest_period_s`.
@@ -78,9 +77,25 @@ def fit_reference(track: Track, speed_kmh: float, side: str, params: VehiclePara
     """
     # the cache key hashes vehicle/ and control/; the search is this file's: its source is part of the key too
     source = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()[:16]
-    key = cache.cache_key("track-fit", track=track, speed_kmh=speed_kmh, side=side, params=params, dt_s=dt_s,
-                          limits=limits, grid=(CENTRE_SHARES, PERIOD_FACTORS), source=source)  # fmt: skip
-    stored = cache.load(key, {"fit": cache.Field(shape=(), kind="json", json_keys=("spec", "amplitudes_rad", "start_x_m", "margin_m", "reason"))})
+    key = cache.cache_key(
+        "track-fit",
+        track=track,
+        speed_kmh=speed_kmh,
+        side=side,
+        params=params,
+        dt_s=dt_s,
+        limits=limits,
+        grid=(CENTRE_SHARES, PERIOD_FACTORS),
+        source=source,
+    )
+    stored = cache.load(
+        key,
+        {
+            "fit": cache.Field(
+                shape=(), kind="json", json_keys=("spec", "amplitudes_rad", "start_x_m", "margin_m", "reason")
+            )
+        },
+    )
     if stored is not None:
         return _fit_from_json(str(stored["fit"]))
     fit = _search(track, speed_kmh, side, params, dt_s, limits)
@@ -130,8 +145,15 @@ def _search(track: Track, speed_kmh, side, params, dt_s, limits) -> TrackFit:
 
     best = (-math.inf, None)
     for start, period in timings(first, middle, 0.0):
-        spec = ManeuverSpec(speed_kmh=speed_kmh, offset_m=track.offset_m, side=side, start_s=start, period_s=period,
-                            duration_s=max((middle.x_end_m + params.length - cg_start) / v, start + period), dt_s=dt_s)  # fmt: skip
+        spec = ManeuverSpec(
+            speed_kmh=speed_kmh,
+            offset_m=track.offset_m,
+            side=side,
+            start_s=start,
+            period_s=period,
+            duration_s=max((middle.x_end_m + params.length - cg_start) / v, start + period),
+            dt_s=dt_s,
+        )
         try:
             reference = reference_maneuver(spec, params, use_cache=False)
         except RuntimeError:
@@ -139,14 +161,29 @@ def _search(track: Track, speed_kmh, side, params, dt_s, limits) -> TrackFit:
         if _steering_fits(reference, limits):
             best = max(best, (margin(reference, (first, middle)), reference), key=lambda b: b[0])
     if best[1] is None:
-        return TrackFit(None, None, start_x, -math.inf,
-                        f"no lane change into the middle lane within the tires and the steering limits at {speed_kmh:g} km/h")  # fmt: skip
+        return TrackFit(
+            None,
+            None,
+            start_x,
+            -math.inf,
+            f"no lane change into the middle lane within the tires and the steering limits at {speed_kmh:g} km/h",
+        )
     out = best[1]
     guess = np.concatenate([out.amplitudes_rad, -out.amplitudes_rad])
     best = (-math.inf, None)
     for back, period in timings(middle, last, out.spec.start_s + out.spec.period_s):
-        spec = DoubleLaneChangeSpec(speed_kmh, track.offset_m, side, out.spec.start_s, out.spec.period_s, back, period,
-                                    max((track.length_m + params.length - cg_start) / v, back + period), torque, dt_s)  # fmt: skip
+        spec = DoubleLaneChangeSpec(
+            speed_kmh,
+            track.offset_m,
+            side,
+            out.spec.start_s,
+            out.spec.period_s,
+            back,
+            period,
+            max((track.length_m + params.length - cg_start) / v, back + period),
+            torque,
+            dt_s,
+        )
         try:
             amplitudes = shoot(spec, params, guess)
         except RuntimeError:
@@ -155,15 +192,26 @@ def _search(track: Track, speed_kmh, side, params, dt_s, limits) -> TrackFit:
         if _steering_fits(reference, limits):
             best = max(best, (margin(reference, track.gates), (spec, amplitudes)), key=lambda b: b[0])
     if best[1] is None:
-        return TrackFit(None, None, start_x, -math.inf,
-                        f"no lane change back within the tires and the steering limits at {speed_kmh:g} km/h")  # fmt: skip
+        return TrackFit(
+            None,
+            None,
+            start_x,
+            -math.inf,
+            f"no lane change back within the tires and the steering limits at {speed_kmh:g} km/h",
+        )
     return TrackFit(best[1][0], tuple(float(a) for a in best[1][1]), start_x, best[0], None)
 
 
 def _fit_to_json(fit: TrackFit) -> str:
-    return json.dumps({"spec": None if fit.spec is None else dataclasses.asdict(fit.spec), "amplitudes_rad": fit.amplitudes_rad,
-                       "start_x_m": fit.start_x_m, "margin_m": fit.margin_m if math.isfinite(fit.margin_m) else None,
-                       "reason": fit.reason})  # fmt: skip
+    return json.dumps(
+        {
+            "spec": None if fit.spec is None else dataclasses.asdict(fit.spec),
+            "amplitudes_rad": fit.amplitudes_rad,
+            "start_x_m": fit.start_x_m,
+            "margin_m": fit.margin_m if math.isfinite(fit.margin_m) else None,
+            "reason": fit.reason,
+        }
+    )
 
 
 def _fit_from_json(text: str) -> TrackFit:
@@ -174,7 +222,9 @@ def _fit_from_json(text: str) -> TrackFit:
     return TrackFit(spec, amplitudes, data["start_x_m"], margin, data["reason"])
 
 
-def fixed_reference(track: Track, speed_kmh: float, side: str, params: VehicleParams, dt_s: float, period_s: float) -> TrackFit:
+def fixed_reference(
+    track: Track, speed_kmh: float, side: str, params: VehicleParams, dt_s: float, period_s: float
+) -> TrackFit:
     """Both lane changes with steering period `period_s` [s], meeting in the middle of the middle gate (no search).
 
     For `track` at `speed_kmh` [km/h], first to `side`, on the car `params`, integrated every `dt_s` [s].
@@ -190,8 +240,18 @@ def fixed_reference(track: Track, speed_kmh: float, side: str, params: VehiclePa
     try:
         if turn_s < period_s:
             raise ValueError(f"at {speed_kmh:g} km/h its first lane change would start before the track")
-        spec = DoubleLaneChangeSpec(speed_kmh, track.offset_m, side, turn_s - period_s, period_s, turn_s, period_s,
-                                    max((track.length_m + params.length - cg_start) / v, turn_s + period_s), torque, dt_s)  # fmt: skip
+        spec = DoubleLaneChangeSpec(
+            speed_kmh,
+            track.offset_m,
+            side,
+            turn_s - period_s,
+            period_s,
+            turn_s,
+            period_s,
+            max((track.length_m + params.length - cg_start) / v, turn_s + period_s),
+            torque,
+            dt_s,
+        )
         amplitudes = shoot(spec, params)
     except (ValueError, RuntimeError) as error:
         return TrackFit(None, None, start_x, -math.inf, f"no {period_s:g} s lane changes on this track: {error}")
@@ -268,10 +328,18 @@ class TrackDrive:
     def summary(self, record: dict) -> dict:
         """The track's summary fields: the monitor's, and the reference's timing or why there is none."""
         fit = self.fit
-        timing = None if fit.spec is None else {
-            key: getattr(fit.spec, key) for key in ("out_start_s", "out_period_s", "back_start_s", "back_period_s")
-        }  # fmt: skip
+        timing = (
+            None
+            if fit.spec is None
+            else {
+                key: getattr(fit.spec, key) for key in ("out_start_s", "out_period_s", "back_start_s", "back_period_s")
+            }
+        )
         margin = None if math.isinf(fit.margin_m) else fit.margin_m
-        reference = {"timing_s": timing, "margin_m": margin, "design": self.design_tier,
-                     "reason": fit.reason or self.design_reason}  # fmt: skip
+        reference = {
+            "timing_s": timing,
+            "margin_m": margin,
+            "design": self.design_tier,
+            "reason": fit.reason or self.design_reason,
+        }
         return {**self.monitor.summary(record), "track_reference": reference}

@@ -15,10 +15,10 @@ from typing import Protocol
 import numpy as np
 
 from swerve.scenarios.drive.ego import EgoModel
+from swerve.scenarios.engines.render import Overlay
 from swerve.scenarios.world.actors.base import Actor
 from swerve.scenarios.world.geometry import Body
 from swerve.scenarios.world.spec import ScenarioSpec
-from swerve.scenarios.engines.render import Overlay
 
 
 class EngineError(RuntimeError):

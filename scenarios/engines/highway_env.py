@@ -21,18 +21,17 @@ from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import Obstacle
 
 from swerve.control.tracking import Status
-from swerve.vehicle import VehicleParams
-from swerve.vehicle.state import PSI, U, V, X, Y
-
 from swerve.scenarios.drive.ego import EgoModel
+from swerve.scenarios.drive.planning import cruising_ego
+from swerve.scenarios.engines.render import ACTOR_COLOR, Overlay
 from swerve.scenarios.world.actors.base import Actor
 from swerve.scenarios.world.geometry import Body, body_centre_offset, ego_body, lane_centre
-from swerve.scenarios.world.overlap import first_overlap
 from swerve.scenarios.world.loader import load_scenario
-from swerve.scenarios.drive.planning import cruising_ego
+from swerve.scenarios.world.overlap import first_overlap
 from swerve.scenarios.world.spec import ScenarioSpec
 from swerve.scenarios.world.traffic import layout
-from swerve.scenarios.engines.render import ACTOR_COLOR, Overlay
+from swerve.vehicle import VehicleParams
+from swerve.vehicle.state import PSI, U, V, X, Y
 
 
 class RoadFrame:
@@ -298,8 +297,8 @@ class HighwayEnvEngine:
 
     def render(self, overlay: Overlay) -> np.ndarray:
         """Our renderer (the one SUMO's frames use) from the bodies in the road frame, not highway-env's viewer."""
-        from swerve.scenarios.world.geometry import body_corners
         from swerve.scenarios.engines.render import draw_road, visible_reach_m
+        from swerve.scenarios.world.geometry import body_corners
 
         env = self.env
         road = env.scenario.road

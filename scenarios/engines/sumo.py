@@ -41,21 +41,22 @@ from traci import constants as tc  # the TraCI protocol's numbers, which libsumo
 
 from swerve.common.atomic import open_written_whole, path_written_whole
 from swerve.control.cache import cache_dir
-from swerve.vehicle.state import PSI, V, X
-
 from swerve.scenarios.drive.ego import EgoModel
+from swerve.scenarios.engines.base import EngineError
+from swerve.scenarios.engines.render import Overlay, draw_road, visible_reach_m
 from swerve.scenarios.world.actors.base import Actor
 from swerve.scenarios.world.geometry import Body, body_corners, front_bumper
 from swerve.scenarios.world.spec import ScenarioSpec
 from swerve.scenarios.world.traffic import layout
-from swerve.scenarios.engines.base import EngineError
-from swerve.scenarios.engines.render import Overlay, draw_road, visible_reach_m
+from swerve.vehicle.state import PSI, V, X
 
 EGO_ID, ACTOR_PREFIX = "ego", "actor"
 CAR_LENGTH_M, CAR_WIDTH_M = 5.0, 2.0
 LATERAL_RESOLUTION_M = 0.8
 EDGE_SPEED_MPS = 40.0  # the speed limit of the edge that build_network writes
-NEAR_RANGE_M = 160.0  # radius of the context subscription around the ego's SUMO position (its front bumper): the following range
+NEAR_RANGE_M = (
+    160.0  # radius of the context subscription around the ego's SUMO position (its front bumper): the following range
+)
 ROAD_SIDE_MARGIN_M = 1.0  # how far beyond the road's edge a SUMO vehicle's position is allowed for, to be safe
 # What the context subscription returns for each vehicle: the values of the very getters `_body` calls.
 _SPEED, _POSITION, _ANGLE, _LENGTH, _WIDTH = tc.VAR_SPEED, tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_LENGTH, tc.VAR_WIDTH
@@ -94,12 +95,22 @@ def build_network(spec: ScenarioSpec) -> Path:
     with path_written_whole(network, suffix=".net.xml") as partial:
         command = [
             sumolib.checkBinary("netconvert"),
-            "--node-files", str(nodes), "--edge-files", str(edges),
-            "--no-turnarounds", "true", "--output-file", str(partial), "--no-warnings", "true",
-        ]  # fmt: skip
+            "--node-files",
+            str(nodes),
+            "--edge-files",
+            str(edges),
+            "--no-turnarounds",
+            "true",
+            "--output-file",
+            str(partial),
+            "--no-warnings",
+            "true",
+        ]
         done = subprocess.run(command, capture_output=True, text=True)
         if done.returncode != 0:
-            raise SumoError(f"netconvert failed: {done.stderr.strip().splitlines()[-1] if done.stderr else done.returncode}")
+            raise SumoError(
+                f"netconvert failed: {done.stderr.strip().splitlines()[-1] if done.stderr else done.returncode}"
+            )
     return network
 
 
@@ -158,11 +169,31 @@ class SumoEngine:
         network = build_network(spec)
         routes, desired = _routes_file(spec, seed, float(ego.state[X]))
         options = [
-            "-n", str(network), "-r", str(routes),
-            "--step-length", _step_length(spec), "--lateral-resolution", str(LATERAL_RESOLUTION_M),
-            "--collision.action", "warn", "--collision.mingap-factor", "0", "--collision.check-junctions", "true",
-            "--seed", str(seed), "--eager-insert", "true", "--no-step-log", "true", "--no-warnings", "true", "--duration-log.disable", "true",
-        ]  # fmt: skip
+            "-n",
+            str(network),
+            "-r",
+            str(routes),
+            "--step-length",
+            _step_length(spec),
+            "--lateral-resolution",
+            str(LATERAL_RESOLUTION_M),
+            "--collision.action",
+            "warn",
+            "--collision.mingap-factor",
+            "0",
+            "--collision.check-junctions",
+            "true",
+            "--seed",
+            str(seed),
+            "--eager-insert",
+            "true",
+            "--no-step-log",
+            "true",
+            "--no-warnings",
+            "true",
+            "--duration-log.disable",
+            "true",
+        ]
         try:
             libsumo.start(["sumo", *options])
         except Exception as error:  # libsumo raises its own TraCIException
@@ -338,9 +369,13 @@ class SumoEngine:
         reach = visible_reach_m()
         actors = [self._body(name) for name in self._actors]
         return draw_road(
-            self.spec.road.lanes, self.spec.road.lane_width_m, body_corners(self.ego.state, self.ego.params),
-            self.traffic(within_m=reach), actors, overlay,
-        )  # fmt: skip
+            self.spec.road.lanes,
+            self.spec.road.lane_width_m,
+            body_corners(self.ego.state, self.ego.params),
+            self.traffic(within_m=reach),
+            actors,
+            overlay,
+        )
 
     def close(self) -> None:
         if self._running:

@@ -45,16 +45,15 @@ import numpy as np
 from swerve.control.actuators import ActuatorLimits
 from swerve.control.laws import StaticGainLaw
 from swerve.control.tracking import Status
-from swerve.vehicle.state import PSI, R, STEER, TAU_F, TAU_R, U, V, X, Y
-
 from swerve.scenarios.drive.ego import EgoModel, Plan
 from swerve.scenarios.engines import ENGINES
 from swerve.scenarios.episode.loop import Episode
-from swerve.scenarios.world.geometry import Body, ego_body, lane_centre, lane_of
-from swerve.scenarios.world.overlap import body_distance
-from swerve.scenarios.world.loader import load_scenario
 from swerve.scenarios.episode.metrics import TRAFFIC_REACH_M, live_values
+from swerve.scenarios.world.geometry import Body, ego_body, lane_centre, lane_of
+from swerve.scenarios.world.loader import load_scenario
+from swerve.scenarios.world.overlap import body_distance
 from swerve.scenarios.world.spec import ScenarioSpec
+from swerve.vehicle.state import PSI, STEER, TAU_F, TAU_R, R, U, V, X, Y
 
 META_ACTIONS = ("keep lane", "avoid left", "avoid right", "brake")
 # highway-env's KinematicObservation (normalize=True) ranges, Vehicle.MAX_SPEED = 40 m/s:
@@ -124,9 +123,15 @@ def observation(spec: ScenarioSpec, ego: EgoModel, bodies: list[Body], count: in
         row[:] = 1.0, *np.divide(relative, (X_RANGE_M, lanes * width, SPEED_RANGE_MPS, SPEED_RANGE_MPS))
     y = state[Y]
     offset = y - lane_centre(lane_of(y, width, lanes), width)
-    mine = [state[V] / EGO_SPEED_MPS, state[U] / EGO_LATERAL_MPS, state[R] / EGO_YAW_RATE_RADPS,
-            state[PSI] / (math.pi / 2), offset / (width / 2), ego.actuator[STEER] / steer_max_rad,
-            y / (lanes * width)]  # fmt: skip
+    mine = [
+        state[V] / EGO_SPEED_MPS,
+        state[U] / EGO_LATERAL_MPS,
+        state[R] / EGO_YAW_RATE_RADPS,
+        state[PSI] / (math.pi / 2),
+        offset / (width / 2),
+        ego.actuator[STEER] / steer_max_rad,
+        y / (lanes * width),
+    ]
     return np.clip(np.concatenate([rows.ravel(), mine]), -1.0, 1.0).astype(np.float32)
 
 
@@ -135,8 +140,15 @@ class SwerveEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 15}
 
-    def __init__(self, scenario="highway-obstacle", overrides=(), engine="highway-env", action_type="meta",
-                 neighbours=5, render_mode=None):  # fmt: skip
+    def __init__(
+        self,
+        scenario="highway-obstacle",
+        overrides=(),
+        engine="highway-env",
+        action_type="meta",
+        neighbours=5,
+        render_mode=None,
+    ):
         if isinstance(scenario, ScenarioSpec):
             if overrides:
                 raise ValueError("overrides apply to a scenario name or path, not to a ScenarioSpec")
@@ -241,8 +253,11 @@ class SwerveEnv(gym.Env):
         # lateral acceleration in the body frame, du/dt + r v, over the step
         lateral = (state[U] - before[U]) / dt + 0.5 * (state[R] * state[V] + before[R] * before[V])
         comfort = min(abs(lateral) / (episode.params.mu * episode.params.g), 1.0)
-        return {"progress": dt * PROGRESS_PER_S * progress, "clearance": -dt * CLEARANCE_PER_S * near,
-                "comfort": -dt * COMFORT_PER_S * comfort}  # fmt: skip
+        return {
+            "progress": dt * PROGRESS_PER_S * progress,
+            "clearance": -dt * CLEARANCE_PER_S * near,
+            "comfort": -dt * COMFORT_PER_S * comfort,
+        }
 
     def _info(self, action: str | None, result: str | None, terms: dict, gap_m: float) -> dict:
         """What the step did and measured (README, "Reinforcement learning: the gymnasium env").
@@ -252,12 +267,18 @@ class SwerveEnv(gym.Env):
         """
         episode, ego = self.episode, self.episode.ego
         return {
-            "time_s": episode.now, "action": action, "action_result": result, "plan": ego.plan.kind,
-            "crashed": episode.collided_with is not None, "speed_mps": float(ego.state[V]),
+            "time_s": episode.now,
+            "action": action,
+            "action_result": result,
+            "plan": ego.plan.kind,
+            "crashed": episode.collided_with is not None,
+            "speed_mps": float(ego.state[V]),
             "lane": lane_of(ego.state[Y], self.scenario.road.lane_width_m, self.scenario.road.lanes),
-            "lateral_error_m": float(ego.state[Y] - ego.plan.state_at(ego.time_s)[Y]), "clearance_m": _finite(gap_m),
-            "reward_terms": terms, **live_values(episode.measured()),
-        }  # fmt: skip
+            "lateral_error_m": float(ego.state[Y] - ego.plan.state_at(ego.time_s)[Y]),
+            "clearance_m": _finite(gap_m),
+            "reward_terms": terms,
+            **live_values(episode.measured()),
+        }
 
     def render(self):
         """The engine's frame (H, W, 3) uint8 with the runner's video overlay; None without render_mode.

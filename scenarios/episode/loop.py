@@ -26,28 +26,32 @@ from pathlib import Path
 
 import numpy as np
 
+from swerve.common.provenance import software_identity
 from swerve.control.controllers.contained import ContainedController, ControllerFault, contain
 from swerve.control.controllers.open_loop import NoAvoidance
 from swerve.control.tracking import Status
-from swerve.common.provenance import software_identity
-from swerve.vehicle import VehicleParams
-
-from swerve.scenarios.episode import warmup
-from swerve.scenarios.world.actors import ACTORS
-from swerve.scenarios.world.actors.base import World
 from swerve.scenarios.drive.decision import AvoidanceDecision
+from swerve.scenarios.drive.following import FOLLOW_RANGE_M
+from swerve.scenarios.drive.planning import Planner
+from swerve.scenarios.drive.track_drive import TrackDrive
 from swerve.scenarios.engines import ENGINES
 from swerve.scenarios.engines.base import EngineError
 from swerve.scenarios.engines.render import Overlay
-from swerve.scenarios.drive.following import FOLLOW_RANGE_M
+from swerve.scenarios.episode import warmup
 from swerve.scenarios.episode.metrics import (
-    STATUS_LABELS, TRAFFIC_REACH_M, EpisodeMonitor, Measured, episode_summary, episode_verdict,
-)  # fmt: skip
+    STATUS_LABELS,
+    TRAFFIC_REACH_M,
+    EpisodeMonitor,
+    Measured,
+    episode_summary,
+    episode_verdict,
+)
 from swerve.scenarios.episode.overlay import episode_overlay
-from swerve.scenarios.drive.planning import Planner
 from swerve.scenarios.episode.record import VideoRecorder
+from swerve.scenarios.world.actors import ACTORS
+from swerve.scenarios.world.actors.base import World
 from swerve.scenarios.world.spec import ScenarioSpec
-from swerve.scenarios.drive.track_drive import TrackDrive
+from swerve.vehicle import VehicleParams
 
 
 @dataclasses.dataclass
@@ -68,8 +72,14 @@ class Episode:
     during the steps.
     """
 
-    def __init__(self, spec: ScenarioSpec, backend_name="highway-env", seed=None, video_path: Path | None = None,
-                 library="default"):  # fmt: skip
+    def __init__(
+        self,
+        spec: ScenarioSpec,
+        backend_name="highway-env",
+        seed=None,
+        video_path: Path | None = None,
+        library="default",
+    ):
         self.started = time.perf_counter()
         compiling = warmup.start()  # a fresh machine compiles the closed loop on the other core meanwhile
         self.spec = spec
@@ -138,8 +148,16 @@ class Episode:
             for actor in self.actors:
                 if actor.due(now):
                     body = actor.appear(engine, ego.state, self.params)
-                    self.events.append({"t_s": now, "event": "actor", "name": actor.name, "kind": actor.kind,
-                                        "x_m": body.x, "lane": actor.lane})  # fmt: skip
+                    self.events.append(
+                        {
+                            "t_s": now,
+                            "event": "actor",
+                            "name": actor.name,
+                            "kind": actor.kind,
+                            "x_m": body.x,
+                            "lane": actor.lane,
+                        }
+                    )
                 actor.act(now, engine, world)
             if follow and self.spec.ego.follow and ego.plan.kind == "cruise":  # before an avoidance and after it
                 self.planner.follow(now, ego, engine.traffic(within_m=FOLLOW_RANGE_M) + self.hazards())
@@ -179,8 +197,16 @@ class Episode:
     def _controller_fault(self, fault: ControllerFault, t_s: float) -> None:
         """End on a controller fault at episode time `t_s` [s]: the summary's `controller_error` and an event."""
         self.controller_error = fault.to_dict(round(float(t_s), 9))
-        self.events.append({"t_s": self.controller_error["t_s"], "event": "controller error", "controller": fault.controller,
-                            "phase": fault.phase, "message": fault.message, "where": fault.where})  # fmt: skip
+        self.events.append(
+            {
+                "t_s": self.controller_error["t_s"],
+                "event": "controller error",
+                "controller": fault.controller,
+                "phase": fault.phase,
+                "message": fault.message,
+                "where": fault.where,
+            }
+        )
 
     def note(self, fired: dict | None) -> None:
         """Record a decision's outcome (a trigger or an abort) as an event."""
@@ -224,9 +250,13 @@ class Episode:
         record = self.ego.record()
         if not record["t"].size:  # nothing ran: the ego as it stood at the start
             plan, state = self.ego.plan, self.ego.state
-            record = {"t": np.array([self.ego.time_s]), "states": state[None].copy(),
-                      "commands": self.ego.actuator[None, :3].copy(), "reference": plan.state_at(self.ego.time_s)[None].copy(),
-                      "plan": np.array([plan.kind])}  # fmt: skip
+            record = {
+                "t": np.array([self.ego.time_s]),
+                "states": state[None].copy(),
+                "commands": self.ego.actuator[None, :3].copy(),
+                "reference": plan.state_at(self.ego.time_s)[None].copy(),
+                "plan": np.array([plan.kind]),
+            }
         summary = episode_summary(self.measured(record))  # through controller_timing, in the registry's order
         summary.update(episode_verdict(summary, self.spec))  # passed, verdict, failed_criterion, criteria (metrics)
         summary["wall_time_s"] = time.perf_counter() - self.started
@@ -236,10 +266,23 @@ class Episode:
 
     def measured(self, record: dict | None = None) -> Measured:
         """What the summary fields are computed from now (`metrics.Measured`); `record` None during the run."""
-        return Measured(self.spec, self.backend_name, self.seed, self.params, self.decision, self.collided_with,
-                        self.monitor, self.ego, record, course=self.course, library=self.planner.library_use,
-                        backend_error=self.engine_error, interrupted=self.interrupted,
-                        controller_error=self.controller_error, controller=self.controller)  # fmt: skip
+        return Measured(
+            self.spec,
+            self.backend_name,
+            self.seed,
+            self.params,
+            self.decision,
+            self.collided_with,
+            self.monitor,
+            self.ego,
+            record,
+            course=self.course,
+            library=self.planner.library_use,
+            backend_error=self.engine_error,
+            interrupted=self.interrupted,
+            controller_error=self.controller_error,
+            controller=self.controller,
+        )
 
     def identity(self, overrides=()) -> dict:
         """What made this episode: software, resolved spec, overrides, controller, designs and the plans followed.

@@ -24,18 +24,17 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
 from swerve.control.tracking import Status
-from swerve.vehicle import VehicleParams, derivatives
-from swerve.vehicle.state import PSI, R, STEER, U, V, X, Y
-
 from swerve.scenarios.drive.ego import EgoModel
 from swerve.scenarios.world.geometry import Body, ego_body, ego_reach, lane_of
 from swerve.scenarios.world.overlap import body_distance, first_overlap, load_kernels
 from swerve.scenarios.world.spec import ScenarioSpec
+from swerve.vehicle import VehicleParams, derivatives
+from swerve.vehicle.state import PSI, STEER, R, U, V, X, Y
 
 STATUS_LABELS = {Status.RAN: "ok", Status.DIVERGED: "diverged", Status.LOST: "lost control"}
 TRAFFIC_REACH_M = 30.0  # traffic farther than this along x is neither near-missed nor hit this step
@@ -47,8 +46,19 @@ SIDESLIP_RULE_S2_PER_M = 0.02
 #: The outcome errors, checked before the criteria: what ended or spoiled the episode, whatever the acceptance says.
 OUTCOME_ERRORS = ("interrupted", "backend_error", "controller_error")
 #: Every criterion in the order it is checked: `spec.AcceptanceSpec`'s keys, and track_plan, which has none.
-CRITERIA = ("no_collision", "in_control", "on_road", "min_clearance_m", "max_lateral_accel_mu_g", "max_sideslip_deg",
-            "max_decel_mps2", "track_plan", "max_cone_hits", "gates_passed", "end_reached")  # fmt: skip
+CRITERIA = (
+    "no_collision",
+    "in_control",
+    "on_road",
+    "min_clearance_m",
+    "max_lateral_accel_mu_g",
+    "max_sideslip_deg",
+    "max_decel_mps2",
+    "track_plan",
+    "max_cone_hits",
+    "gates_passed",
+    "end_reached",
+)
 
 
 class EpisodeMonitor:
@@ -135,11 +145,33 @@ class Measured:
         The contained controller, whose `timing` is asked only when a field needs it.
     """
 
-    def __init__(self, spec, engine_name, seed, params, decision, collided_with, monitor, ego, record=None, *,
-                 course=None, library=None, backend_error=None, interrupted=None, controller_error=None,
-                 controller=None):  # fmt: skip
+    def __init__(
+        self,
+        spec,
+        engine_name,
+        seed,
+        params,
+        decision,
+        collided_with,
+        monitor,
+        ego,
+        record=None,
+        *,
+        course=None,
+        library=None,
+        backend_error=None,
+        interrupted=None,
+        controller_error=None,
+        controller=None,
+    ):
         self.spec, self.engine_name, self.seed, self.params = spec, engine_name, seed, params
-        self.decision, self.collided_with, self.monitor, self.ego, self.record = decision, collided_with, monitor, ego, record
+        self.decision, self.collided_with, self.monitor, self.ego, self.record = (
+            decision,
+            collided_with,
+            monitor,
+            ego,
+            record,
+        )
         self.course, self.library, self.backend_error, self.interrupted = course, library, backend_error, interrupted
         self.controller_error, self.controller = controller_error, controller
 
@@ -203,7 +235,9 @@ class Measured:
         return None if self.course is None else self.course.summary(self.record)
 
 
-ABSENT = object()  #: what an optional field's computation returns when the episode has no such value: the key is left out
+ABSENT = (
+    object()
+)  #: what an optional field's computation returns when the episode has no such value: the key is left out
 #: Where a field's value comes from (`SummaryField.source`); the first six are computed here, from `Measured`.
 SOURCES = {
     "run": "the episode's settings: its spec, engine and seed",
@@ -275,7 +309,9 @@ class SummaryField:
 
     def __post_init__(self):
         if self.source not in SOURCES:
-            raise ValueError(f"summary field {self.name}: unknown source {self.source!r} (sources: {', '.join(SOURCES)})")
+            raise ValueError(
+                f"summary field {self.name}: unknown source {self.source!r} (sources: {', '.join(SOURCES)})"
+            )
         if self.printout and self.printout not in PRINTOUT_LINES:
             raise ValueError(f"summary field {self.name}: unknown printout line {self.printout!r}")
         if self.live and self.compute is None:  # the env asks for it during the run, before any summary exists
@@ -304,7 +340,7 @@ class SummaryField:
         return str(value)
 
     def axis_label(self) -> str:
-        """"label [unit]" in the display unit (the label alone without a unit), for an axis or a column."""
+        """ "label [unit]" in the display unit (the label alone without a unit), for an axis or a column."""
         return f"{self.label} [{self.display_unit}]" if self.display_unit else self.label
 
 
@@ -350,125 +386,421 @@ def _track(key: str):
     return lambda m: ABSENT if m.track is None else m.track[key]
 
 
-# fmt: off
 # Every key of summary.json, in its order. `episode_summary` computes those with a computation, in this order: they
 # come first, the verdict's, the times and the identity after (set where the source says).
 _field("scenario", "", "the scenario's name", "run", lambda m: m.spec.name)
 _field("backend", "", "the traffic engine it ran on", "run", lambda m: m.engine_name, label="engine")
 _field("seed", "", "the traffic seed", "run", lambda m: m.seed)
-_field("controller", "", "the controller that tracked the maneuver (controller.kind)", "run",
-       lambda m: m.spec.controller.kind)
-_field("collided", "", "the ego's body touched an actor's or a traffic vehicle's", "monitor",
-       lambda m: m.collided_with is not None)
-_field("collided_with", "", '"obstacle" (an actor) or "vehicle" (the engine\'s traffic) it touched; null: none', "monitor",
-       lambda m: m.collided_with, live=True)
-_field("offroad", "", "a corner of the ego's body went beyond an edge line of the road", "record",
-       lambda m: m.offroad, label="left the road", printout="episode")
+_field(
+    "controller",
+    "",
+    "the controller that tracked the maneuver (controller.kind)",
+    "run",
+    lambda m: m.spec.controller.kind,
+)
+_field(
+    "collided",
+    "",
+    "the ego's body touched an actor's or a traffic vehicle's",
+    "monitor",
+    lambda m: m.collided_with is not None,
+)
+_field(
+    "collided_with",
+    "",
+    '"obstacle" (an actor) or "vehicle" (the engine\'s traffic) it touched; null: none',
+    "monitor",
+    lambda m: m.collided_with,
+    live=True,
+)
+_field(
+    "offroad",
+    "",
+    "a corner of the ego's body went beyond an edge line of the road",
+    "record",
+    lambda m: m.offroad,
+    label="left the road",
+    printout="episode",
+)
 _field("diverged", "", "the integration produced a non-finite state", "ego", lambda m: m.ego.status == Status.DIVERGED)
-_field("lost_control", "", "the car spun (|d psi| > 1 rad) or left its reference by 10 m: the episode ends there", "ego",
-       lambda m: m.ego.status == Status.LOST, label="lost control")
-_field("ego_status", "", '"ok", "diverged" or "lost control"', "ego", lambda m: STATUS_LABELS[m.ego.status],
-       label="ego status", live=True)
+_field(
+    "lost_control",
+    "",
+    "the car spun (|d psi| > 1 rad) or left its reference by 10 m: the episode ends there",
+    "ego",
+    lambda m: m.ego.status == Status.LOST,
+    label="lost control",
+)
+_field(
+    "ego_status",
+    "",
+    '"ok", "diverged" or "lost control"',
+    "ego",
+    lambda m: STATUS_LABELS[m.ego.status],
+    label="ego status",
+    live=True,
+)
 _field("triggered", "", "the avoidance decision triggered", "decision", lambda m: m.decision.triggered)
-_field("trigger_time_s", "s", "when the decision triggered [s]; null: it did not", "decision",
-       _outcome("trigger_time_s"), label="trigger at", printout="trigger", live=True)
-_field("side", "", '"left", "right" or "brake" (braking in lane) at the trigger; null: no trigger', "decision",
-       _outcome("side"), printout="trigger", live=True)
-_field("ttc_at_trigger_s", "s", "the smallest time to collision over the actors in the ego's path at the trigger [s]",
-       "decision", _outcome("ttc_at_trigger_s"), label="TTC", printout="trigger")
-_field("min_clearance_obstacle_m", "m", "the smallest gap between the ego's body and any actor's, sampled every "
-       "traffic step [m]; null: no actor appeared", "monitor", lambda m: _finite_or_none(m.monitor.min_clearance_actors),
-       label="min clearance to the obstacle", printout="obstacle", report=True, live=True)
-_field("max_lateral_error_m", "m", "the largest |y - y_ref| of the centre of gravity from its reference [m]", "record",
-       lambda m: float(np.max(np.abs(m.lateral_error_m))), label="max |lateral error|", fmt=".1f", shown_unit="cm",
-       printout="tracking", report=True)
-_field("rms_lateral_error_m", "m", "the RMS of y - y_ref over the episode [m]", "record",
-       lambda m: float(np.sqrt(np.mean(m.lateral_error_m**2))), label="rms lateral error", fmt=".1f", shown_unit="cm",
-       printout="tracking")
-_field("max_abs_steer_rad", "rad", "the largest |front steering angle| commanded [rad]", "record",
-       lambda m: float(np.max(np.abs(m.commands[:, STEER]))), label="max |steer|", fmt=".3f", printout="commands")
-_field("max_abs_torque_nm", "N m", "the largest |wheel torque| commanded, front or rear [N m]", "record",
-       lambda m: float(np.max(np.abs(m.commands[:, 1:]))), label="max |torque|", fmt=".0f", printout="commands")
-_field("actuator_limit_active", "", "a steering or torque limit or the anti-lock changed a command at least once", "ego",
-       lambda m: bool(m.ego.limit_hit), label="actuator limit active")
-_field("peak_lateral_accel_mps2", "m/s^2", "the largest |lateral acceleration| of the body, u' + r v [m/s^2]", "record",
-       lambda m: float(np.max(np.abs(m.lateral_accel_mps2))), label="peak lateral acceleration", printout="commands")
-_field("peak_lateral_accel_mu_g", "", "the peak |lateral acceleration| over road.mu x g [-]; null: not finite "
-       "(acceptance.max_lateral_accel_mu_g)", "record",
-       lambda m: _peak(np.abs(m.lateral_accel_mps2) / (m.params.mu * m.params.g)), label="peak lateral acceleration / mu g")
-_field("peak_sideslip_deg", "deg", "the largest body sideslip |atan2(u, v)| at 15 km/h or faster [deg]; null: never that "
-       "fast (acceptance.max_sideslip_deg)", "record", lambda m: _peak(m.sideslip_deg), label="peak sideslip")
-_field("peak_decel_mps2", "m/s^2", "the largest longitudinal deceleration of the body, -(v' - r u) [m/s^2] "
-       "(acceptance.max_decel_mps2)", "record", lambda m: _peak(np.maximum(-m.longitudinal_accel_mps2, 0.0)),
-       label="peak deceleration")
-_field("final_lane", "", "the lane of the centre of gravity at the end, 0 = the rightmost", "record",
-       lambda m: lane_of(m.states[-1, Y], m.spec.road.lane_width_m, m.spec.road.lanes), label="final lane", fmt="d",
-       printout="episode")
-_field("final_speed_kmh", "km/h", "the speed at the end [km/h]", "record", lambda m: float(m.states[-1, V] * 3.6),
-       label="final speed", fmt=".1f", printout="episode")
-_field("duration_s", "s", "the simulated time: the record's last tick plus one control period [s]", "record",
-       lambda m: round(float(m.record["t"][-1] + 1.0 / m.spec.rates.control_hz), 9), label="simulated",
-       printout="episode")
-_field("min_clearance_traffic_m", "m", "the smallest gap between the ego's body and a traffic vehicle's within 30 m "
-       "along the road, every traffic step [m]; null: none came that near", "monitor",
-       lambda m: _finite_or_none(m.monitor.min_clearance_traffic), label="min clearance to the traffic", live=True)
-_field("period_s", "s", "the steering period of the lane change chosen [s]; null: braking or no trigger", "decision",
-       _outcome("period_s"), label="period", fmt="g", printout="trigger", live=True)
-_field("decision_time_ms", "ms", "the trigger's look-ups, predictions and plan, measured [ms]; null: no trigger",
-       "decision", _outcome("decision_time_ms"), label="decision time", timing=True)
-_field("aborted_at_s", "s", "when the re-check aborted the lane change to braking [s]; null: it did not", "decision",
-       _outcome("aborted_at_s"), label="aborted at", live=True)
-_field("lane_change_brake_mps2", "m/s^2", "the deceleration during the steering of the lane change taken [m/s^2] "
-       "(0: a coasting one); null: none taken", "decision", _outcome("lane_change_brake_mps2"),
-       label="lane-change braking")
-_field("library", "", "the maneuver library's use: identity (its hash), used (false: the laws were designed before the "
-       "episode), reason (why not, or null)", "episode", lambda m: m.library)
-_field("backend_error", "", "the engine's message when it failed; null: it did not", "episode", lambda m: m.backend_error,
-       label="engine error", live=True)
-_field("interrupted", "", "the signal that ended the episode early; null: it ran to its end", "episode",
-       lambda m: m.interrupted, live=True)
+_field(
+    "trigger_time_s",
+    "s",
+    "when the decision triggered [s]; null: it did not",
+    "decision",
+    _outcome("trigger_time_s"),
+    label="trigger at",
+    printout="trigger",
+    live=True,
+)
+_field(
+    "side",
+    "",
+    '"left", "right" or "brake" (braking in lane) at the trigger; null: no trigger',
+    "decision",
+    _outcome("side"),
+    printout="trigger",
+    live=True,
+)
+_field(
+    "ttc_at_trigger_s",
+    "s",
+    "the smallest time to collision over the actors in the ego's path at the trigger [s]",
+    "decision",
+    _outcome("ttc_at_trigger_s"),
+    label="TTC",
+    printout="trigger",
+)
+_field(
+    "min_clearance_obstacle_m",
+    "m",
+    "the smallest gap between the ego's body and any actor's, sampled every traffic step [m]; null: no actor appeared",
+    "monitor",
+    lambda m: _finite_or_none(m.monitor.min_clearance_actors),
+    label="min clearance to the obstacle",
+    printout="obstacle",
+    report=True,
+    live=True,
+)
+_field(
+    "max_lateral_error_m",
+    "m",
+    "the largest |y - y_ref| of the centre of gravity from its reference [m]",
+    "record",
+    lambda m: float(np.max(np.abs(m.lateral_error_m))),
+    label="max |lateral error|",
+    fmt=".1f",
+    shown_unit="cm",
+    printout="tracking",
+    report=True,
+)
+_field(
+    "rms_lateral_error_m",
+    "m",
+    "the RMS of y - y_ref over the episode [m]",
+    "record",
+    lambda m: float(np.sqrt(np.mean(m.lateral_error_m**2))),
+    label="rms lateral error",
+    fmt=".1f",
+    shown_unit="cm",
+    printout="tracking",
+)
+_field(
+    "max_abs_steer_rad",
+    "rad",
+    "the largest |front steering angle| commanded [rad]",
+    "record",
+    lambda m: float(np.max(np.abs(m.commands[:, STEER]))),
+    label="max |steer|",
+    fmt=".3f",
+    printout="commands",
+)
+_field(
+    "max_abs_torque_nm",
+    "N m",
+    "the largest |wheel torque| commanded, front or rear [N m]",
+    "record",
+    lambda m: float(np.max(np.abs(m.commands[:, 1:]))),
+    label="max |torque|",
+    fmt=".0f",
+    printout="commands",
+)
+_field(
+    "actuator_limit_active",
+    "",
+    "a steering or torque limit or the anti-lock changed a command at least once",
+    "ego",
+    lambda m: bool(m.ego.limit_hit),
+    label="actuator limit active",
+)
+_field(
+    "peak_lateral_accel_mps2",
+    "m/s^2",
+    "the largest |lateral acceleration| of the body, u' + r v [m/s^2]",
+    "record",
+    lambda m: float(np.max(np.abs(m.lateral_accel_mps2))),
+    label="peak lateral acceleration",
+    printout="commands",
+)
+_field(
+    "peak_lateral_accel_mu_g",
+    "",
+    "the peak |lateral acceleration| over road.mu x g [-]; null: not finite (acceptance.max_lateral_accel_mu_g)",
+    "record",
+    lambda m: _peak(np.abs(m.lateral_accel_mps2) / (m.params.mu * m.params.g)),
+    label="peak lateral acceleration / mu g",
+)
+_field(
+    "peak_sideslip_deg",
+    "deg",
+    "the largest body sideslip |atan2(u, v)| at 15 km/h or faster [deg]; null: never that "
+    "fast (acceptance.max_sideslip_deg)",
+    "record",
+    lambda m: _peak(m.sideslip_deg),
+    label="peak sideslip",
+)
+_field(
+    "peak_decel_mps2",
+    "m/s^2",
+    "the largest longitudinal deceleration of the body, -(v' - r u) [m/s^2] (acceptance.max_decel_mps2)",
+    "record",
+    lambda m: _peak(np.maximum(-m.longitudinal_accel_mps2, 0.0)),
+    label="peak deceleration",
+)
+_field(
+    "final_lane",
+    "",
+    "the lane of the centre of gravity at the end, 0 = the rightmost",
+    "record",
+    lambda m: lane_of(m.states[-1, Y], m.spec.road.lane_width_m, m.spec.road.lanes),
+    label="final lane",
+    fmt="d",
+    printout="episode",
+)
+_field(
+    "final_speed_kmh",
+    "km/h",
+    "the speed at the end [km/h]",
+    "record",
+    lambda m: float(m.states[-1, V] * 3.6),
+    label="final speed",
+    fmt=".1f",
+    printout="episode",
+)
+_field(
+    "duration_s",
+    "s",
+    "the simulated time: the record's last tick plus one control period [s]",
+    "record",
+    lambda m: round(float(m.record["t"][-1] + 1.0 / m.spec.rates.control_hz), 9),
+    label="simulated",
+    printout="episode",
+)
+_field(
+    "min_clearance_traffic_m",
+    "m",
+    "the smallest gap between the ego's body and a traffic vehicle's within 30 m "
+    "along the road, every traffic step [m]; null: none came that near",
+    "monitor",
+    lambda m: _finite_or_none(m.monitor.min_clearance_traffic),
+    label="min clearance to the traffic",
+    live=True,
+)
+_field(
+    "period_s",
+    "s",
+    "the steering period of the lane change chosen [s]; null: braking or no trigger",
+    "decision",
+    _outcome("period_s"),
+    label="period",
+    fmt="g",
+    printout="trigger",
+    live=True,
+)
+_field(
+    "decision_time_ms",
+    "ms",
+    "the trigger's look-ups, predictions and plan, measured [ms]; null: no trigger",
+    "decision",
+    _outcome("decision_time_ms"),
+    label="decision time",
+    timing=True,
+)
+_field(
+    "aborted_at_s",
+    "s",
+    "when the re-check aborted the lane change to braking [s]; null: it did not",
+    "decision",
+    _outcome("aborted_at_s"),
+    label="aborted at",
+    live=True,
+)
+_field(
+    "lane_change_brake_mps2",
+    "m/s^2",
+    "the deceleration during the steering of the lane change taken [m/s^2] (0: a coasting one); null: none taken",
+    "decision",
+    _outcome("lane_change_brake_mps2"),
+    label="lane-change braking",
+)
+_field(
+    "library",
+    "",
+    "the maneuver library's use: identity (its hash), used (false: the laws were designed before the "
+    "episode), reason (why not, or null)",
+    "episode",
+    lambda m: m.library,
+)
+_field(
+    "backend_error",
+    "",
+    "the engine's message when it failed; null: it did not",
+    "episode",
+    lambda m: m.backend_error,
+    label="engine error",
+    live=True,
+)
+_field(
+    "interrupted",
+    "",
+    "the signal that ended the episode early; null: it ran to its end",
+    "episode",
+    lambda m: m.interrupted,
+    live=True,
+)
 _field("track", "", "the cone track's name (a cone track only)", "episode", _track("track"), optional=True)
-_field("cone_hits", "", "the cones whose base circle a body corner touched (a cone track only)", "episode",
-       _track("cone_hits"), label="cones hit", optional=True)
+_field(
+    "cone_hits",
+    "",
+    "the cones whose base circle a body corner touched (a cone track only)",
+    "episode",
+    _track("cone_hits"),
+    label="cones hit",
+    optional=True,
+)
 _field("cones", "", "the cones of the track (a cone track only)", "episode", _track("cones"), optional=True)
-_field("gates_missed", "", "rows of cones the centre of gravity passed outside their pair (a cone track only)",
-       "episode", _track("gates_missed"), label="gates missed", optional=True)
-_field("gates_not_reached", "", "rows of cones it never reached (a cone track only)", "episode",
-       _track("gates_not_reached"), label="gates not reached", optional=True)
-_field("track_margin_m", "m", "the least distance of a body corner inside a lane of the track to its limits [m] "
-       "(< 0: outside); null: never inside one (a cone track only)", "episode", _track("track_margin_m"),
-       label="track margin", optional=True)
-_field("entry_speed_kmh", "km/h", "the speed at the end of section 1 [km/h]; null: not reached (a cone track only)",
-       "episode", _track("entry_speed_kmh"), label="entry speed", fmt=".1f", optional=True)
-_field("track_reference", "", "the fitted reference: its lane changes' timing_s, its own margin_m, the design tier and "
-       "the reason there is no plan, or null (a cone track only)", "episode", _track("track_reference"), optional=True)
-_field("controller_error", "", "the fault of the controller's code that ended the episode (phase, t_s, message, "
-       "traceback, where), or null (docs/controller-api.md)", "episode", lambda m: m.controller_error)
-_field("controller_timing", "", "calls of a law run from Python: median_us, p99_us, max_us against budget_us, "
-       "over_budget; null: a compiled static gain (measured)", "episode", lambda m: m.controller_timing)
+_field(
+    "gates_missed",
+    "",
+    "rows of cones the centre of gravity passed outside their pair (a cone track only)",
+    "episode",
+    _track("gates_missed"),
+    label="gates missed",
+    optional=True,
+)
+_field(
+    "gates_not_reached",
+    "",
+    "rows of cones it never reached (a cone track only)",
+    "episode",
+    _track("gates_not_reached"),
+    label="gates not reached",
+    optional=True,
+)
+_field(
+    "track_margin_m",
+    "m",
+    "the least distance of a body corner inside a lane of the track to its limits [m] "
+    "(< 0: outside); null: never inside one (a cone track only)",
+    "episode",
+    _track("track_margin_m"),
+    label="track margin",
+    optional=True,
+)
+_field(
+    "entry_speed_kmh",
+    "km/h",
+    "the speed at the end of section 1 [km/h]; null: not reached (a cone track only)",
+    "episode",
+    _track("entry_speed_kmh"),
+    label="entry speed",
+    fmt=".1f",
+    optional=True,
+)
+_field(
+    "track_reference",
+    "",
+    "the fitted reference: its lane changes' timing_s, its own margin_m, the design tier and "
+    "the reason there is no plan, or null (a cone track only)",
+    "episode",
+    _track("track_reference"),
+    optional=True,
+)
+_field(
+    "controller_error",
+    "",
+    "the fault of the controller's code that ended the episode (phase, t_s, message, "
+    "traceback, where), or null (docs/controller-api.md)",
+    "episode",
+    lambda m: m.controller_error,
+)
+_field(
+    "controller_timing",
+    "",
+    "calls of a law run from Python: median_us, p99_us, max_us against budget_us, "
+    "over_budget; null: a compiled static gain (measured)",
+    "episode",
+    lambda m: m.controller_timing,
+)
 _field("passed", "", "the episode passed its acceptance criteria (docs/acceptance.md)", "verdict")
 _field("verdict", "", 'one line: the first failure as "criterion: value < limit", or what was shown', "verdict")
-_field("failed_criterion", "", "null, or the first failure: name, value, limit, message", "verdict",
-       label="failed criterion")
+_field(
+    "failed_criterion",
+    "",
+    "null, or the first failure: name, value, limit, message",
+    "verdict",
+    label="failed criterion",
+)
 _field("criteria", "", "name, value, limit, passed of every criterion checked, in a fixed order", "verdict")
-_field("criteria_not_checked", "", "name, reason of every criterion not checked (off, or nothing to measure)", "verdict",
-       label="criteria not checked")
-_field("wall_time_s", "s", "the episode's wall time, the law design before it included [s]", "timing",
-       label="wall time", fmt=".1f", printout="episode", timing=True)
-_field("loop_time_s", "s", "the wall time of its traffic steps alone [s]; null: it never started", "timing",
-       label="loop time", timing=True)
+_field(
+    "criteria_not_checked",
+    "",
+    "name, reason of every criterion not checked (off, or nothing to measure)",
+    "verdict",
+    label="criteria not checked",
+)
+_field(
+    "wall_time_s",
+    "s",
+    "the episode's wall time, the law design before it included [s]",
+    "timing",
+    label="wall time",
+    fmt=".1f",
+    printout="episode",
+    timing=True,
+)
+_field(
+    "loop_time_s",
+    "s",
+    "the wall time of its traffic steps alone [s]; null: it never started",
+    "timing",
+    label="loop time",
+    timing=True,
+)
 _field("software", "", "the software identity: version, source_sha256", "identity")
 _field("spec", "", "the fully resolved scenario (ScenarioSpec.to_dict)", "identity")
 _field("overrides", "", "the --set strings as given", "identity")
-_field("controller_identity", "", "how the controller was selected and what it is: name, selected, path, distribution, "
-       "source SHA-256", "identity", label="controller identity")
-_field("designs", "", "every law prepared or used: its use, the controller, the library entry or the design_key",
-       "identity")
+_field(
+    "controller_identity",
+    "",
+    "how the controller was selected and what it is: name, selected, path, distribution, source SHA-256",
+    "identity",
+    label="controller identity",
+)
+_field(
+    "designs",
+    "",
+    "every law prepared or used: its use, the controller, the library entry or the design_key",
+    "identity",
+)
 _field("plans", "", "each plan the ego followed, from t_s, with its law's identity", "identity")
 _field("video", "", 'the video beside summary.json ("episode.mp4"), or null', "runner")
-_field("rerun_verdict", "", "the verdict of the rerun for the video, when it differed (runs are deterministic: it "
-       "should never)", "sweep", label="rerun verdict", optional=True)
-# fmt: on
+_field(
+    "rerun_verdict",
+    "",
+    "the verdict of the rerun for the video, when it differed (runs are deterministic: it should never)",
+    "sweep",
+    label="rerun verdict",
+    optional=True,
+)
 
 
 def summary_fields() -> tuple[SummaryField, ...]:
@@ -551,7 +883,9 @@ def _outcome_error(summary: dict) -> dict | None:
     fault = summary.get("controller_error")
     if fault:
         at = f" at {fault['t_s']:.3f} s" if isinstance(fault.get("t_s"), (int, float)) else ""
-        words = f"the {fault.get('controller')} controller failed in its {fault.get('phase')}{at}: {fault.get('message')}"
+        words = (
+            f"the {fault.get('controller')} controller failed in its {fault.get('phase')}{at}: {fault.get('message')}"
+        )
         return {"name": "controller_error", "value": fault.get("message"), "limit": None, "message": words}
     return None
 
@@ -567,7 +901,9 @@ def _criteria(summary: dict, spec) -> tuple[list[tuple[dict, str | None]], list[
     checked, not_checked = [], []
 
     def check(name, value, limit, passed, words):
-        checked.append(({"name": name, "value": value, "limit": limit, "passed": bool(passed)}, None if passed else words))
+        checked.append(
+            ({"name": name, "value": value, "limit": limit, "passed": bool(passed)}, None if passed else words)
+        )
 
     def skip(name, reason):
         not_checked.append({"name": name, "reason": reason})
@@ -594,8 +930,13 @@ def _criteria(summary: dict, spec) -> tuple[list[tuple[dict, str | None]], list[
     elif not spec.actors:
         skip("min_clearance_m", "no actors in this scenario")
     elif summary["min_clearance_obstacle_m"] is None:  # the scenario's test did not happen: no pass
-        check("min_clearance_m", None, a.min_clearance_m, False,
-              f"no actor appeared before the episode ended: no clearance measured (limit {a.min_clearance_m:.2f} m)")  # fmt: skip
+        check(
+            "min_clearance_m",
+            None,
+            a.min_clearance_m,
+            False,
+            f"no actor appeared before the episode ended: no clearance measured (limit {a.min_clearance_m:.2f} m)",
+        )
     else:
         bound("min_clearance_m", summary["min_clearance_obstacle_m"], a.min_clearance_m, " m", at_least=True)
 
@@ -603,7 +944,9 @@ def _criteria(summary: dict, spec) -> tuple[list[tuple[dict, str | None]], list[
         skip("max_lateral_accel_mu_g", "acceptance.max_lateral_accel_mu_g = off")
     else:
         context = f" (peak {summary['peak_lateral_accel_mps2']:.2f} m/s^2 on a road of mu {spec.road.mu:g})"
-        bound("max_lateral_accel_mu_g", summary["peak_lateral_accel_mu_g"], a.max_lateral_accel_mu_g, "", False, context)
+        bound(
+            "max_lateral_accel_mu_g", summary["peak_lateral_accel_mu_g"], a.max_lateral_accel_mu_g, "", False, context
+        )
 
     sideslip = sideslip_limit_deg(a, spec.road.mu)
     if sideslip is None:
@@ -633,9 +976,14 @@ def _criteria(summary: dict, spec) -> tuple[list[tuple[dict, str | None]], list[
         if a.max_cone_hits == "off":
             skip("max_cone_hits", "acceptance.max_cone_hits = off")
         else:
-            bound("max_cone_hits", summary["cone_hits"], a.max_cone_hits, "", False, f" (cones of the {track} track hit)")
-        flag("gates_passed", summary["gates_missed"] == 0,
-             f"passed {summary['gates_missed']} row(s) of cones of the {track} track outside the pair")  # fmt: skip
+            bound(
+                "max_cone_hits", summary["cone_hits"], a.max_cone_hits, "", False, f" (cones of the {track} track hit)"
+            )
+        flag(
+            "gates_passed",
+            summary["gates_missed"] == 0,
+            f"passed {summary['gates_missed']} row(s) of cones of the {track} track outside the pair",
+        )
         flag("end_reached", summary["gates_not_reached"] == 0, f"did not reach the end of the {track} track")
     return checked, not_checked
 
@@ -643,7 +991,9 @@ def _criteria(summary: dict, spec) -> tuple[list[tuple[dict, str | None]], list[
 def _passed_words(summary: dict, checked_names: set, count: int) -> str:
     """The verdict of a passed episode: what was shown, in words, and how many criteria were met."""
     if "track_plan" in checked_names:
-        words = f"through the {summary['track']} track" + (" without a cone hit" if "max_cone_hits" in checked_names else "")
+        words = f"through the {summary['track']} track" + (
+            " without a cone hit" if "max_cone_hits" in checked_names else ""
+        )
         words += ", in control" if "in_control" in checked_names else ""
     else:
         parts = (("no_collision", "no collision"), ("on_road", "on the road"), ("in_control", "in control"))
@@ -693,5 +1043,10 @@ def episode_verdict(summary: dict, spec=None) -> dict:
         verdict = _passed_words(summary, {row["name"] for row, _ in checked}, len(checked))
     else:
         verdict = f"{failed['name']}: {failed['message']}"
-    return {"passed": failed is None, "verdict": verdict, "failed_criterion": failed,
-            "criteria": [row for row, _ in checked], "criteria_not_checked": not_checked}  # fmt: skip
+    return {
+        "passed": failed is None,
+        "verdict": verdict,
+        "failed_criterion": failed,
+        "criteria": [row for row, _ in checked],
+        "criteria_not_checked": not_checked,
+    }

@@ -16,10 +16,9 @@ import weakref
 
 import numpy as np
 
-from swerve.vehicle.state import STEER, TAU_F, TAU_R, V, X, Y
-
 from swerve.scenarios.drive.ego import EgoModel
 from swerve.scenarios.engines.render import CHART_SPAN_S, Channel, Chart, Overlay
+from swerve.vehicle.state import STEER, TAU_F, TAU_R, V, X, Y
 
 PATH_POINTS = 60  # points of the reference path drawn ahead
 LATERAL_COLOR, STEER_COLOR, SPEED_COLOR = (200, 40, 160), (220, 110, 0), (30, 100, 220)
@@ -114,12 +113,25 @@ class _History:
         lateral, steer, speed = values_now
         speed_range = (min(self.speed_range[0], speed_now_kmh), max(self.speed_range[1], speed_now_kmh))
         channels = (
-            Channel("lateral error", lateral, window[LATERAL_CM], *symmetric_axis(self.lateral_max, 1.0), "cm",
-                    LATERAL_COLOR),
+            Channel(
+                "lateral error",
+                lateral,
+                window[LATERAL_CM],
+                *symmetric_axis(self.lateral_max, 1.0),
+                "cm",
+                LATERAL_COLOR,
+            ),
             Channel("steering", steer, window[STEER_DEG], *symmetric_axis(self.steer_max, 1.0), "deg", STEER_COLOR),
-            Channel("speed, reference", speed, window[SPEED_KMH], *covering_axis(*speed_range, 10.0), "km/h",
-                    SPEED_COLOR, reference=window[REF_SPEED_KMH]),
-        )  # fmt: skip
+            Channel(
+                "speed, reference",
+                speed,
+                window[SPEED_KMH],
+                *covering_axis(*speed_range, 10.0),
+                "km/h",
+                SPEED_COLOR,
+                reference=window[REF_SPEED_KMH],
+            ),
+        )
         markers = tuple(m for m in self.markers if m[0] >= now_s - CHART_SPAN_S - 0.5)
         return Chart(self.serial, window[TIME], channels, markers)
 

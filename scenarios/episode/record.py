@@ -53,11 +53,33 @@ class VideoRecorder:
 
         height, width = shape[:2]
         command = [
-            imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-loglevel", "error",
-            "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{width}x{height}", "-r", str(VIDEO_FPS), "-i", "-",
-            "-an", "-c:v", "libx264", "-preset", self.PRESET, "-crf", str(self.CRF), "-threads", "1",
-            "-pix_fmt", "yuv420p", str(self.path),
-        ]  # fmt: skip
+            imageio_ffmpeg.get_ffmpeg_exe(),
+            "-y",
+            "-loglevel",
+            "error",
+            "-f",
+            "rawvideo",
+            "-pix_fmt",
+            "rgb24",
+            "-s",
+            f"{width}x{height}",
+            "-r",
+            str(VIDEO_FPS),
+            "-i",
+            "-",
+            "-an",
+            "-c:v",
+            "libx264",
+            "-preset",
+            self.PRESET,
+            "-crf",
+            str(self.CRF),
+            "-threads",
+            "1",
+            "-pix_fmt",
+            "yuv420p",
+            str(self.path),
+        ]
         group = {"creationflags": 0x00000200} if sys.platform.startswith("win") else {"process_group": 0}
         self._process = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, **group)
         try:  # Linux: a pipe that holds a whole frame, so a write is one copy rather than 16 waits
@@ -124,8 +146,6 @@ class VideoRecorder:
     @property
     def frames_written(self) -> int:
         return self._written
-
-
 
 
 def write_episode(out_dir: Path, record: dict, events: list, summary: dict, identity: dict | None = None) -> None:

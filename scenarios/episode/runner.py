@@ -13,9 +13,8 @@ from pathlib import Path
 from swerve.scenarios.episode.loop import Episode, EpisodeResult
 from swerve.scenarios.episode.metrics import summary_fields
 from swerve.scenarios.episode.record import write_episode
-from swerve.scenarios.world.spec import ScenarioSpec
 from swerve.scenarios.episode.summary_plot import plot_episode
-
+from swerve.scenarios.world.spec import ScenarioSpec
 
 #: Summary fields that are measured times: they differ between two runs of the same episode (`SummaryField.timing`).
 TIMING_FIELDS = tuple(field.name for field in summary_fields() if field.timing)

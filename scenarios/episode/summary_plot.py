@@ -127,8 +127,13 @@ def plot_episode(record: dict, summary: dict, path) -> Path:
     if road is not None:
         lanes, width = road
         for i in range(lanes + 1):
-            path_ax.axhline(i * width, color="0.3" if i in (0, lanes) else "0.7", lw=1 if i in (0, lanes) else 0.8,
-                            ls="-" if i in (0, lanes) else "--", zorder=0)  # fmt: skip
+            path_ax.axhline(
+                i * width,
+                color="0.3" if i in (0, lanes) else "0.7",
+                lw=1 if i in (0, lanes) else 0.8,
+                ls="-" if i in (0, lanes) else "--",
+                zorder=0,
+            )
     path_ax.plot(states[:, X], states[:, Y], color=EGO_COLOR, lw=2.0, label="ego (centre of gravity)")
     path_ax.plot(reference[:, X], reference[:, Y], color=REFERENCE_COLOR, lw=1.0, ls="--", label="reference")
     for name, color, marker in (("trigger", TRIGGER_COLOR, "o"), ("collision", COLLISION_COLOR, "X")):
@@ -170,9 +175,15 @@ def plot_episode(record: dict, summary: dict, path) -> Path:
                 ax.axvline(events[name], color=color, lw=1.4, ls="--" if name == "trigger" else "-")
             left = name == "collision"  # it is at the end: its label goes left of the line
             lateral_ax.annotate(
-                name, (events[name], 1.0), xycoords=("data", "axes fraction"), xytext=(-3 if left else 3, -12),
-                textcoords="offset points", color=color, fontsize="small", ha="right" if left else "left",
-            )  # fmt: skip
+                name,
+                (events[name], 1.0),
+                xycoords=("data", "axes fraction"),
+                xytext=(-3 if left else 3, -12),
+                textcoords="offset points",
+                color=color,
+                fontsize="small",
+                ha="right" if left else "left",
+            )
     for ax in [path_ax, *series]:
         ax.grid(True, color="0.9", lw=0.6)
     end = max(t[-1], events.get("collision", t[-1]))

@@ -52,9 +52,8 @@ def one_tick() -> None:
 
     from swerve.control.actuators import ActuatorLimits
     from swerve.control.laws import StaticGainLaw
-    from swerve.vehicle import VehicleParams, free_rolling_state
-
     from swerve.scenarios.drive.ego import EgoModel, Plan
+    from swerve.vehicle import VehicleParams, free_rolling_state
 
     params = VehicleParams()
     dt, per_tick = 1.0 / 960.0, 8

@@ -68,7 +68,6 @@ import numpy as np
 
 from swerve.common import provenance
 from swerve.control.controllers import ControllerRef, resolve_controller
-
 from swerve.scenarios.engines import ENGINES
 from swerve.scenarios.world.loader import library_names, load_scenario
 from swerve.scenarios.world.spec import ScenarioSpec, SpecError
@@ -105,7 +104,9 @@ class Sample:
             unit = rng.random((self.count, d))
         else:
             offsets = rng.random((self.count, d))
-            strata = np.column_stack([rng.permutation(self.count) for _ in range(d)]) if d else np.zeros((self.count, 0))
+            strata = (
+                np.column_stack([rng.permutation(self.count) for _ in range(d)]) if d else np.zeros((self.count, 0))
+            )
             unit = (strata + offsets) / self.count
         lows = np.array([low for _, low, _ in self.axes])
         highs = np.array([high for _, _, high in self.axes])
@@ -162,7 +163,12 @@ class Campaign:
         grid = math.prod(len(values) for _, values in self.axes)
         samples = self.sample.count if self.sample is not None else 1
         return (
-            len(self.scenarios) * grid * samples * max(len(self.seeds), 1) * len(self.engines) * max(len(self.controllers), 1)
+            len(self.scenarios)
+            * grid
+            * samples
+            * max(len(self.seeds), 1)
+            * len(self.engines)
+            * max(len(self.controllers), 1)
         )
 
     def episodes(self) -> list[EpisodeSpec]:
@@ -193,7 +199,9 @@ class Campaign:
                                 if controller not in code:
                                     code[controller] = controller_code(controller)
                                 identity = episode_identity(spec, seed, engine, controller, software, code[controller])
-                                episodes.append(EpisodeSpec(scenario, overrides, values, seed, engine, controller, identity))
+                                episodes.append(
+                                    EpisodeSpec(scenario, overrides, values, seed, engine, controller, identity)
+                                )
         return episodes
 
 
@@ -219,8 +227,14 @@ def controller_code(controller: ControllerRef) -> dict | None:
     return {key: identity[key] for key in ("path", "distribution", "package_sha256")}
 
 
-def episode_identity(spec: ScenarioSpec, seed: int, engine: str, controller: ControllerRef, software: dict | None = None,
-                     code: dict | None = None) -> str:  # fmt: skip
+def episode_identity(
+    spec: ScenarioSpec,
+    seed: int,
+    engine: str,
+    controller: ControllerRef,
+    software: dict | None = None,
+    code: dict | None = None,
+) -> str:
     """SHA-256 hex digest of the canonical JSON of `spec`, `seed`, `engine`, the controller's name, `software` and `code`.
 
     Parameters
@@ -346,10 +360,10 @@ def _seeds(data: dict) -> tuple[int, ...]:
     if isinstance(value, str):
         low, dash, high = value.partition("-")
         if not (dash and low.strip().isdigit() and high.strip().isdigit()) or int(low) > int(high):
-            raise CampaignError(f"seeds must be a list of integers or a range \"LOW-HIGH\" (LOW <= HIGH), got {value!r}")
+            raise CampaignError(f'seeds must be a list of integers or a range "LOW-HIGH" (LOW <= HIGH), got {value!r}')
         value = list(range(int(low), int(high) + 1))
     if not isinstance(value, list) or not all(isinstance(v, int) and not isinstance(v, bool) for v in value):
-        raise CampaignError(f"seeds must be a list of integers or a range \"LOW-HIGH\", got {value!r}")
+        raise CampaignError(f'seeds must be a list of integers or a range "LOW-HIGH", got {value!r}')
     if not value:
         raise CampaignError("seeds must not be empty")
     if any(not 0 <= v < _SEED_LIMIT for v in value):
@@ -427,8 +441,11 @@ def _sample(data: dict, grid_keys) -> Sample | None:
     if method not in SAMPLE_METHODS:
         raise CampaignError(f"sample.method must be one of {', '.join(SAMPLE_METHODS)}, got {method!r}")
     integers = {}
-    for key, low, high, default in (("count", 1, MAX_EPISODES, None), ("seed", 0, _SEED_LIMIT - 1, None),
-                                    ("decimals", 0, 12, DEFAULT_DECIMALS)):  # fmt: skip
+    for key, low, high, default in (
+        ("count", 1, MAX_EPISODES, None),
+        ("seed", 0, _SEED_LIMIT - 1, None),
+        ("decimals", 0, 12, DEFAULT_DECIMALS),
+    ):
         value = table.get(key, default)
         if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
             raise CampaignError(f"sample.{key} must be an integer in [{low}, {high}], got {value!r}")

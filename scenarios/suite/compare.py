@@ -35,11 +35,10 @@ from swerve.control.laws import Law
 from swerve.control.reference import ManeuverSpec, reference_maneuver
 from swerve.control.roa import controller_region_of_attraction, converged_mask
 from swerve.control.tracking import Status, simulate_tracking
+from swerve.scenarios.episode.runner import run_episode
+from swerve.scenarios.world.loader import library_names, load_scenario
 from swerve.vehicle import VehicleParams
 from swerve.vehicle.state import PSI, STEER, Y
-
-from swerve.scenarios.world.loader import library_names, load_scenario
-from swerve.scenarios.episode.runner import run_episode
 
 CONTROL_HZ, INTEGRATION_HZ = 120, 960  # the scenario runner's rates
 COMPARED = ("lpv", "lqr", "stanley", "mpc")
@@ -127,9 +126,11 @@ def _step_cost(controller, reference, params) -> dict:
         ticks = int(round(reference.t[-1] * CONTROL_HZ))
         python = TimedLaw(_PythonGain(law.static_gain))
         simulate_tracking(reference, python, PAPER_CASE_ERROR, params, control_dt=dt)
-        return {"compiled_loop_per_step_us": timings["law"] / ticks * 1e6,
-                "compiled_law_per_step_us": max(timings["law"] - timings["zero"], 0.0) / ticks * 1e6,
-                **_percentiles(python.durations_s, "python_call")}  # fmt: skip
+        return {
+            "compiled_loop_per_step_us": timings["law"] / ticks * 1e6,
+            "compiled_law_per_step_us": max(timings["law"] - timings["zero"], 0.0) / ticks * 1e6,
+            **_percentiles(python.durations_s, "python_call"),
+        }
     timed = TimedLaw(law)
     simulate_tracking(reference, timed, PAPER_CASE_ERROR, params, control_dt=dt)
     cost = _percentiles(timed.durations_s, "python_call")
@@ -174,8 +175,9 @@ def _episode(task) -> dict:
     """
     controller, scenario, overrides, engine, seed = task
     try:
-        summary = run_episode(load_scenario(scenario, list(overrides), controller=controller), engine,
-                              seed=seed, video=False).summary  # fmt: skip
+        summary = run_episode(
+            load_scenario(scenario, list(overrides), controller=controller), engine, seed=seed, video=False
+        ).summary
         return {"passed": bool(summary["passed"]), "verdict": summary["verdict"]}
     except Exception as error:  # noqa: BLE001 - one failed episode is an outcome of the table, not its end
         return {"passed": False, "verdict": f"error: {type(error).__name__}: {error}"}
@@ -214,24 +216,45 @@ def compare(options: CompareOptions, progress=None) -> dict:
         results[name]["step_cost"] = _step_cost(controller, reference, params)
         cases = {}
         for plant_name, (plant, delay_s) in PLANTS.items():
-            run = simulate_tracking(reference, controller.design(reference, params), PAPER_CASE_ERROR, plant,
-                                    control_dt=1.0 / CONTROL_HZ, delay_s=delay_s)  # fmt: skip
+            run = simulate_tracking(
+                reference,
+                controller.design(reference, params),
+                PAPER_CASE_ERROR,
+                plant,
+                control_dt=1.0 / CONTROL_HZ,
+                delay_s=delay_s,
+            )
             cases[plant_name] = tracking_figures(run)
             if plant_name == "nominal":
-                results[name]["trace"] = {"t_s": run.t[:: INTEGRATION_HZ // CONTROL_HZ].tolist(),
-                                          "lateral_error_m": run.errors[:: INTEGRATION_HZ // CONTROL_HZ, Y].tolist()}  # fmt: skip
+                results[name]["trace"] = {
+                    "t_s": run.t[:: INTEGRATION_HZ // CONTROL_HZ].tolist(),
+                    "lateral_error_m": run.errors[:: INTEGRATION_HZ // CONTROL_HZ, Y].tolist(),
+                }
         results[name]["paper_case"] = cases
     for ref in controllers:
         name = ref.name
         say(f"{name}: region of attraction, {options.roa_grid} x {options.roa_grid}")
-        roa = controller_region_of_attraction(ref.cls(), reference, params, params, options.roa_grid,
-                                              options.roa_range_mps, control_dt=1.0 / CONTROL_HZ,
-                                              workers=options.workers)  # fmt: skip
-        results[name]["roa"] = {**roa.summary(), "dv0": roa.dv0.tolist(), "du0": roa.du0.tolist(),
-                                "converged": roa.converged.tolist()}  # fmt: skip
+        roa = controller_region_of_attraction(
+            ref.cls(),
+            reference,
+            params,
+            params,
+            options.roa_grid,
+            options.roa_range_mps,
+            control_dt=1.0 / CONTROL_HZ,
+            workers=options.workers,
+        )
+        results[name]["roa"] = {
+            **roa.summary(),
+            "dv0": roa.dv0.tolist(),
+            "du0": roa.du0.tolist(),
+            "converged": roa.converged.tolist(),
+        }
     tasks = _episode_tasks(options, controllers)
     say(f"{len(tasks)} episodes (ISO 3888-2 speeds and the scenario library) on {options.workers} processes")
-    with concurrent.futures.ProcessPoolExecutor(options.workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+    with concurrent.futures.ProcessPoolExecutor(
+        options.workers, mp_context=multiprocessing.get_context("spawn")
+    ) as pool:
         outcomes = list(pool.map(_episode, tasks))
     for name in results:
         results[name]["iso3888_2"] = {"speeds_kmh": list(options.iso_speeds_kmh), "passed": [], "verdicts": []}
@@ -248,5 +271,10 @@ def compare(options: CompareOptions, progress=None) -> dict:
         passed = [speed for speed, ok in zip(iso["speeds_kmh"], iso["passed"]) if ok]
         iso["highest_passed_kmh"] = max(passed) if passed else None
     recorded = dataclasses.replace(options, controllers=tuple(ref.name for ref in controllers))  # names, as given
-    return {"options": dataclasses.asdict(recorded), "control_hz": CONTROL_HZ, "integration_hz": INTEGRATION_HZ,
-            "controllers": results, "wall_time_s": time.perf_counter() - started}  # fmt: skip
+    return {
+        "options": dataclasses.asdict(recorded),
+        "control_hz": CONTROL_HZ,
+        "integration_hz": INTEGRATION_HZ,
+        "controllers": results,
+        "wall_time_s": time.perf_counter() - started,
+    }

@@ -11,7 +11,11 @@ from swerve.scenarios.suite.compare import PLANTS
 
 def _case_cell(case: dict) -> str:
     if not case["converged"]:
-        return f"{case['status']}, not converged" if case["status"] != "ran" else f"not converged ({case['max_lateral_error_m'] * 100:.1f} cm)"
+        return (
+            f"{case['status']}, not converged"
+            if case["status"] != "ran"
+            else f"not converged ({case['max_lateral_error_m'] * 100:.1f} cm)"
+        )
     return f"{case['max_lateral_error_m'] * 100:.1f} cm"
 
 
@@ -38,20 +42,31 @@ def markdown(result: dict) -> str:
             f"{c['max_heading_error_rad'] * 1e3:.1f} mrad | {c['peak_steer_rate_radps']:.2f} rad/s | {c['peak_torque_nm']:.0f} N m |"
         )
     robust = [p for p in PLANTS if p != "nominal"]
-    lines += ["", "| controller | " + " | ".join(f"paper case, {p}" for p in robust)
-              + " | RoA converged | RoA all-converged square | ISO 3888-2 highest speed | "
-              + " | ".join(f"library, {e}" for e in engines) + " |",
-              "|---|" + "---|" * (len(robust) + 3 + len(engines))]  # fmt: skip
+    lines += [
+        "",
+        "| controller | "
+        + " | ".join(f"paper case, {p}" for p in robust)
+        + " | RoA converged | RoA all-converged square | ISO 3888-2 highest speed | "
+        + " | ".join(f"library, {e}" for e in engines)
+        + " |",
+        "|---|" + "---|" * (len(robust) + 3 + len(engines)),
+    ]
     for name, r in controllers.items():
         roa, iso = r["roa"], r["iso3888_2"]
         speed = "none passed" if iso["highest_passed_kmh"] is None else f"{iso['highest_passed_kmh']:g} km/h"
         lines.append(
-            f"| {name} | " + " | ".join(_case_cell(r["paper_case"][p]) for p in robust)
+            f"| {name} | "
+            + " | ".join(_case_cell(r["paper_case"][p]) for p in robust)
             + f" | {roa['converged_fraction']:.0%} of {roa['grid_points']} | +-{roa['largest_converged_square_mps']:g} m/s"
-            + f" | {speed} | " + " | ".join(_library_cell(r["library"].get(e, [])) for e in engines) + " |"
+            + f" | {speed} | "
+            + " | ".join(_library_cell(r["library"].get(e, [])) for e in engines)
+            + " |"
         )
-    lines += ["", "| controller | design time | law call, median | law call, p99 | real-time margin | solver, median | solver, p99 | late or failed | compiled loop per step | law's share of it |",
-              "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    lines += [
+        "",
+        "| controller | design time | law call, median | law call, p99 | real-time margin | solver, median | solver, p99 | late or failed | compiled loop per step | law's share of it |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for name, r in controllers.items():
         cost = r["step_cost"]
 
@@ -59,17 +74,27 @@ def markdown(result: dict) -> str:
             return f"{cost[key]:.1f} us" if key in cost else "-"
 
         period_us = 1e6 / result["control_hz"]
-        margin = 1.0 - cost["python_call_p99_us"] / period_us  # what is left of the control period at the 99th percentile
+        margin = (
+            1.0 - cost["python_call_p99_us"] / period_us
+        )  # what is left of the control period at the 99th percentile
         missed = f"{cost['late'] + cost['failures']} of {cost['ticks']}" if "ticks" in cost else "-"
         lines.append(
             f"| {name} | {r['design_time_s'] * 1e3:.0f} ms | {us('python_call_median_us')} | {us('python_call_p99_us')} | "
             f"{margin:.0%} | {us('solver_median_us')} | {us('solver_p99_us')} | {missed} | "
             f"{us('compiled_loop_per_step_us')} | {us('compiled_law_per_step_us')} |"
         )
-    failures = [(name, e, run) for name, r in controllers.items() for e, runs in r["library"].items() for run in runs if not run["passed"]]
+    failures = [
+        (name, e, run)
+        for name, r in controllers.items()
+        for e, runs in r["library"].items()
+        for run in runs
+        if not run["passed"]
+    ]
     if failures:
         lines += ["", "Library runs that failed:", ""]
-        lines += [f"- {name} on {e}: {run['scenario']} (seed {run['seed']}): {run['verdict']}" for name, e, run in failures]
+        lines += [
+            f"- {name} on {e}: {run['scenario']} (seed {run['seed']}): {run['verdict']}" for name, e, run in failures
+        ]
     return "\n".join(lines) + "\n"
 
 
@@ -83,9 +108,13 @@ def figures(result: dict, folder: Path) -> list[Path]:
     controllers = result["controllers"]
     names = list(controllers)
     written = []
-    columns = [("max_lateral_error_m", "max |lateral error| [cm]", 100.0), ("rms_lateral_error_m", "RMS lateral error [cm]", 100.0),
-               ("max_heading_error_rad", "max |heading error| [mrad]", 1e3), ("peak_steer_rate_radps", "peak steering rate [rad/s]", 1.0),
-               ("peak_torque_nm", "peak |torque| [N m]", 1.0)]  # fmt: skip
+    columns = [
+        ("max_lateral_error_m", "max |lateral error| [cm]", 100.0),
+        ("rms_lateral_error_m", "RMS lateral error [cm]", 100.0),
+        ("max_heading_error_rad", "max |heading error| [mrad]", 1e3),
+        ("peak_steer_rate_radps", "peak steering rate [rad/s]", 1.0),
+        ("peak_torque_nm", "peak |torque| [N m]", 1.0),
+    ]
     fig, axes = plt.subplots(1, len(columns), figsize=(3.2 * len(columns), 3.2))
     for ax, (key, label, scale) in zip(axes, columns):
         ax.bar(names, [controllers[n]["paper_case"]["nominal"][key] * scale for n in names], color="tab:blue")

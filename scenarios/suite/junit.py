@@ -47,9 +47,8 @@ import socket
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-from swerve.common.atomic import open_written_whole
 from swerve.common import provenance
-
+from swerve.common.atomic import open_written_whole
 from swerve.scenarios.suite.testing import Case, Outcome, format_value
 
 # characters XML 1.0 does not allow (C0 controls but tab, newline and return; surrogates; U+FFFE, U+FFFF)
@@ -88,7 +87,9 @@ def _failure_text(case: Case, store: Path) -> str:
         lines.append(f"criterion: {criterion['message']}")
     for item in case.criteria:
         mark = "passed" if item.get("passed") else "FAILED"
-        lines.append(f"  {item.get('name')}: {format_value(item.get('value'))} vs {format_value(item.get('limit'))} {mark}")
+        lines.append(
+            f"  {item.get('name')}: {format_value(item.get('value'))} vs {format_value(item.get('limit'))} {mark}"
+        )
     lines.append(f"summary: {case.summary_path or f'{store} (identity {case.identity})'}")
     lines.append(f"replay: {case.replay}")
     return "\n".join(lines)
@@ -107,8 +108,11 @@ def _error_text(case: Case, store: Path) -> str:
 def _properties(suite: ET.Element, cases: list[Case], outcome: Outcome) -> None:
     properties = _add(suite, "properties")
     software = provenance.software_identity()
-    values = [("swerve.version", software["version"]), ("swerve.source_sha256", software["source_sha256"]),
-              ("scenario", cases[0].scenario)]  # fmt: skip
+    values = [
+        ("swerve.version", software["version"]),
+        ("swerve.source_sha256", software["source_sha256"]),
+        ("scenario", cases[0].scenario),
+    ]
     plan = outcome.plan
     fixed = [o for o in cases[0].overrides if o.split("=", 1)[0] in plan.fixed]
     if fixed:
@@ -146,9 +150,20 @@ def junit_document(outcome: Outcome) -> ET.Element:
         }
         for key, value in counts.items():
             total[key] += value
-        suite = _add(root, "testsuite", name=cases[0].suite, id=str(index), package="swerve", tests=str(counts["tests"]),
-                     failures=str(counts["failures"]), errors=str(counts["errors"]), skipped=str(counts["skipped"]),
-                     time=_seconds(counts["time"]), timestamp=timestamp, hostname=hostname)  # fmt: skip
+        suite = _add(
+            root,
+            "testsuite",
+            name=cases[0].suite,
+            id=str(index),
+            package="swerve",
+            tests=str(counts["tests"]),
+            failures=str(counts["failures"]),
+            errors=str(counts["errors"]),
+            skipped=str(counts["skipped"]),
+            time=_seconds(counts["time"]),
+            timestamp=timestamp,
+            hostname=hostname,
+        )
         _properties(suite, cases, outcome)
         for case in cases:
             classname = "swerve." + case.suite.replace(".", "_")

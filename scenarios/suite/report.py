@@ -132,10 +132,23 @@ def load(folder: Path) -> Campaign:
     )
     for r in rows:
         campaign.episodes.append(
-            Episode(identity=r[0], position=r[1], scenario=r[2] or "", engine=r[3] or "", controller=r[4] or "",
-                    seed=r[5], overrides=_json(r[6], []), axes=_json(r[7], {}) or {}, status=r[8] or "",
-                    passed=_flag(r[9]), verdict=r[10] or "", feasible=_flag(r[11]), summary=_json(r[12], {}) or {},
-                    replay=r[13] or "", artefacts=r[14])  # fmt: skip
+            Episode(
+                identity=r[0],
+                position=r[1],
+                scenario=r[2] or "",
+                engine=r[3] or "",
+                controller=r[4] or "",
+                seed=r[5],
+                overrides=_json(r[6], []),
+                axes=_json(r[7], {}) or {},
+                status=r[8] or "",
+                passed=_flag(r[9]),
+                verdict=r[10] or "",
+                feasible=_flag(r[11]),
+                summary=_json(r[12], {}) or {},
+                replay=r[13] or "",
+                artefacts=r[14],
+            )
         )
     return campaign
 
@@ -228,7 +241,11 @@ def _axis_chart(campaign: Campaign, key: str, index: int, out: Path) -> str:
     for g, name in enumerate(groups):
         rates = []
         for v in values:
-            cell = [e for e in campaign.episodes if key in e.axes and label(e.axes[key]) == v and name in (None, e.controller)]
+            cell = [
+                e
+                for e in campaign.episodes
+                if key in e.axes and label(e.axes[key]) == v and name in (None, e.controller)
+            ]
             rates.append(success_rate(cell).fraction)
         ax.bar(x - 0.4 + width * (g + 0.5), rates, width, label=name or "all")
     ax.set_xticks(x, values, fontsize=7, rotation=30 if len(values) > 6 else 0)
@@ -299,7 +316,9 @@ def _heat_map(campaign: Campaign, axes: tuple, out: Path) -> str:
         for j in range(len(ys)):
             for i in range(len(xs)):
                 if feasible[j, i] == 0.0:  # no episode of the cell was feasible: hatched
-                    ax.add_patch(Rectangle((i - 0.5, j - 0.5), 1, 1, fill=False, hatch="///", edgecolor="0.35", linewidth=0))
+                    ax.add_patch(
+                        Rectangle((i - 0.5, j - 0.5), 1, 1, fill=False, hatch="///", edgecolor="0.35", linewidth=0)
+                    )
                 if not math.isnan(rate[j, i]):
                     ax.text(i, j, f"{rate[j, i]:.0%}", ha="center", va="center", fontsize=7)
         segments = boundary_segments(feasible)
@@ -325,8 +344,10 @@ def _distributions(campaign: Campaign, out: Path) -> str:
     for p, metric in enumerate(fields):
         key, title = metric.name, metric.axis_label()
         ax = figure.add_subplot(1, len(fields), p + 1)
-        groups = [("passed", [metric.scaled(e.metric(key)) for e in done if e.passed], "tab:green"),
-                  ("failed", [metric.scaled(e.metric(key)) for e in done if not e.passed], "tab:red")]  # fmt: skip
+        groups = [
+            ("passed", [metric.scaled(e.metric(key)) for e in done if e.passed], "tab:green"),
+            ("failed", [metric.scaled(e.metric(key)) for e in done if not e.passed], "tab:red"),
+        ]
         groups = [(name, [v for v in values if not math.isnan(v)], colour) for name, values, colour in groups]
         everything = [v for _, values, _ in groups for v in values]
         if everything:
@@ -416,8 +437,10 @@ def write_report(folder, axes=None) -> Path:
         axes = tuple(axes)
         unknown = [a for a in axes if a not in campaign.axes]
         if unknown:
-            raise ReportError(f"--axes: {', '.join(map(repr, unknown))} {'is not an axis' if len(unknown) == 1 else 'are not axes'} of the campaign "
-                              f"(axes: {', '.join(campaign.axes) or 'none'})")  # fmt: skip
+            raise ReportError(
+                f"--axes: {', '.join(map(repr, unknown))} {'is not an axis' if len(unknown) == 1 else 'are not axes'} of the campaign "
+                f"(axes: {', '.join(campaign.axes) or 'none'})"
+            )
         if len(axes) != 2 or axes[0] == axes[1]:
             raise ReportError(f"--axes: expected two different axes, got {','.join(axes)!r}")
     elif len(campaign.axes) >= 2:
@@ -456,35 +479,55 @@ def _page(folder: Path, campaign: Campaign, axes, out: Path) -> str:
         f"<tr><th>axes</th><td>{_e(', '.join(campaign.axes) or 'none')}</td></tr>",
         "</table>",
         "<h2>Software</h2><table>",
-        *(f"<tr><th>{_e(k)}</th><td><code>{_e(v if isinstance(v, str) else json.dumps(v))}</code></td></tr>"
-          for k, v in campaign.software.items()),  # fmt: skip
+        *(
+            f"<tr><th>{_e(k)}</th><td><code>{_e(v if isinstance(v, str) else json.dumps(v))}</code></td></tr>"
+            for k, v in campaign.software.items()
+        ),
         "</table>" if campaign.software else '</table><p class="note">no software identity stored</p>',
     ]
     if len(names) > 1:
-        parts += ["<h2>Controllers</h2>", "<table><tr><th>controller</th><th>episodes</th><th>errors</th>"
-                  "<th>success rate</th><th>success rate, feasible</th>"
-                  + "".join(f"<th>median {_e(f.label)}</th>" for f in reported_fields()) + "</tr>"]  # fmt: skip
+        parts += [
+            "<h2>Controllers</h2>",
+            "<table><tr><th>controller</th><th>episodes</th><th>errors</th>"
+            "<th>success rate</th><th>success rate, feasible</th>"
+            + "".join(f"<th>median {_e(f.label)}</th>" for f in reported_fields())
+            + "</tr>",
+        ]
         for name in names:
             mine = [e for e in episodes if e.controller == name]
             done = [e for e in mine if e.done]
             parts.append(
                 f'<tr class="controller"><td>{_e(name)}</td><td>{len(mine)}</td><td>{len(mine) - len(done)}</td>'
                 f"<td>{success_rate(mine).text()}</td><td>{success_rate(mine, True).text()}</td>"
-                + "".join(f"<td>{_e(_shown(f.name, _median([e.metric(f.name) for e in done])))}</td>" for f in reported_fields())
+                + "".join(
+                    f"<td>{_e(_shown(f.name, _median([e.metric(f.name) for e in done])))}</td>"
+                    for f in reported_fields()
+                )
                 + "</tr>"
             )
-        parts += ["</table>", f'<p class="figures"><img src="{_controller_chart(campaign, out)}" alt="success rate per controller"/></p>']
+        parts += [
+            "</table>",
+            f'<p class="figures"><img src="{_controller_chart(campaign, out)}" alt="success rate per controller"/></p>',
+        ]
     parts.append("<h2>Success rate per axis value</h2>")
     if campaign.axes and episodes:
         images = [_axis_chart(campaign, key, i, out) for i, key in enumerate(campaign.axes)]
-        parts.append('<p class="figures">' + "".join(
-            f'<img src="{_e(src)}" alt="success rate per value of {_e(key)}"/>' for src, key in zip(images, campaign.axes)) + "</p>")  # fmt: skip
+        parts.append(
+            '<p class="figures">'
+            + "".join(
+                f'<img src="{_e(src)}" alt="success rate per value of {_e(key)}"/>'
+                for src, key in zip(images, campaign.axes)
+            )
+            + "</p>"
+        )
     else:
         parts.append('<p class="note">the campaign has no axes</p>')
     parts.append("<h2>Heat map</h2>")
     if axes is None:
-        parts.append(f'<p class="note" id="no-heat-map">no heat map: the campaign has {len(campaign.axes)} '
-                     f"ax{'is' if len(campaign.axes) == 1 else 'es'}, a heat map needs two</p>")  # fmt: skip
+        parts.append(
+            f'<p class="note" id="no-heat-map">no heat map: the campaign has {len(campaign.axes)} '
+            f"ax{'is' if len(campaign.axes) == 1 else 'es'}, a heat map needs two</p>"
+        )
     elif not episodes:
         parts.append('<p class="note" id="no-heat-map">no heat map: no episodes stored yet</p>')
     else:
@@ -494,31 +537,41 @@ def _page(folder: Path, campaign: Campaign, axes, out: Path) -> str:
             f'<p class="figures"><img src="{_heat_map(campaign, axes, out)}" alt="heat map over {_e(axes[0])} and {_e(axes[1])}"/></p>',
         ]
     alt = ", ".join(f.label for f in reported_fields())
-    parts += ["<h2>Distributions</h2>",
-              f'<p class="figures"><img src="{_distributions(campaign, out)}" alt="{_e(alt)}"/></p>']  # fmt: skip
+    parts += [
+        "<h2>Distributions</h2>",
+        f'<p class="figures"><img src="{_distributions(campaign, out)}" alt="{_e(alt)}"/></p>',
+    ]
     worst = worst_cases(episodes)
-    parts.append(f"<h2>Worst cases</h2><p>The failed episodes first (the feasible ones first), then the smallest "
-                 f"clearances; {len(worst)} of {sum(e.done for e in episodes)}.</p>")  # fmt: skip
+    parts.append(
+        f"<h2>Worst cases</h2><p>The failed episodes first (the feasible ones first), then the smallest "
+        f"clearances; {len(worst)} of {sum(e.done for e in episodes)}.</p>"
+    )
     if worst:
-        parts.append("<table><tr><th>#</th><th>scenario</th><th>engine</th><th>controller</th><th>seed</th><th>axes</th>"
-                     f"<th>outcome</th><th>feasible</th><th>{_e(summary_field(RANKED_BY).label)}</th><th>verdict</th>"
-                     "<th>replay</th><th>video</th></tr>")  # fmt: skip
+        parts.append(
+            "<table><tr><th>#</th><th>scenario</th><th>engine</th><th>controller</th><th>seed</th><th>axes</th>"
+            f"<th>outcome</th><th>feasible</th><th>{_e(summary_field(RANKED_BY).label)}</th><th>verdict</th>"
+            "<th>replay</th><th>video</th></tr>"
+        )
         for n, e in enumerate(worst, 1):
             outcome = "passed" if e.passed else "failed"
             feasible = {True: "yes", False: "no", None: "n/a"}[e.feasible]
             parts.append(
                 f'<tr class="worst"><td>{n}</td><td>{_e(e.scenario)}</td><td>{_e(e.engine)}</td><td>{_e(e.controller)}</td>'
-                f"<td>{_e(e.seed)}</td><td>{_e(_axes_text(e.axes))}</td><td class=\"{outcome}\">{outcome}</td>"
+                f'<td>{_e(e.seed)}</td><td>{_e(_axes_text(e.axes))}</td><td class="{outcome}">{outcome}</td>'
                 f"<td>{feasible}</td><td>{_e(_shown(RANKED_BY, e.metric(RANKED_BY)))}</td><td>{_e(e.verdict)}</td>"
                 f"<td><code>{_e(e.replay)}</code></td><td>{_video_link(folder, e)}</td></tr>"
             )
         parts.append("</table>")
     if errors:
-        parts.append(f"<h2>Errors</h2><p>{len(errors)} episodes ended in an error (not counted in the rates).</p>"
-                     "<table><tr><th>scenario</th><th>engine</th><th>controller</th><th>seed</th><th>axes</th><th>replay</th></tr>")  # fmt: skip
+        parts.append(
+            f"<h2>Errors</h2><p>{len(errors)} episodes ended in an error (not counted in the rates).</p>"
+            "<table><tr><th>scenario</th><th>engine</th><th>controller</th><th>seed</th><th>axes</th><th>replay</th></tr>"
+        )
         for e in errors[:WORST_CASES]:
-            parts.append(f'<tr class="error"><td>{_e(e.scenario)}</td><td>{_e(e.engine)}</td><td>{_e(e.controller)}</td>'
-                         f"<td>{_e(e.seed)}</td><td>{_e(_axes_text(e.axes))}</td><td><code>{_e(e.replay)}</code></td></tr>")  # fmt: skip
+            parts.append(
+                f'<tr class="error"><td>{_e(e.scenario)}</td><td>{_e(e.engine)}</td><td>{_e(e.controller)}</td>'
+                f"<td>{_e(e.seed)}</td><td>{_e(_axes_text(e.axes))}</td><td><code>{_e(e.replay)}</code></td></tr>"
+            )
         parts.append("</table>")
     parts.append("</body></html>")
     return "\n".join(parts) + "\n"

@@ -110,7 +110,9 @@ def campaign_info(db: sqlite3.Connection) -> dict:
 def write_campaign(db: sqlite3.Connection, info: dict) -> None:
     """Store the campaign rows `info` (key -> text) in the database `db`, in one transaction."""
     with _transaction(db):
-        db.executemany("INSERT OR REPLACE INTO campaign(key, value) VALUES (?, ?)", [(k, str(v)) for k, v in info.items()])
+        db.executemany(
+            "INSERT OR REPLACE INTO campaign(key, value) VALUES (?, ?)", [(k, str(v)) for k, v in info.items()]
+        )
 
 
 def done_identities(db: sqlite3.Connection) -> set[str]:

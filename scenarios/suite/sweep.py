@@ -37,9 +37,8 @@ import sys
 import time
 from pathlib import Path
 
-from swerve.common.atomic import FolderWrittenWhole
 from swerve.common import jsonio, provenance
-
+from swerve.common.atomic import FolderWrittenWhole
 from swerve.scenarios.suite import results
 from swerve.scenarios.suite.campaign import Campaign, EpisodeSpec
 
@@ -65,7 +64,9 @@ class SweepReport:
 
     def line(self) -> str:
         """The one-line summary the command prints."""
-        rate = f"{self.passed}/{self.done} passed ({100.0 * self.passed / self.done:.1f} %)" if self.done else "none done"
+        rate = (
+            f"{self.passed}/{self.done} passed ({100.0 * self.passed / self.done:.1f} %)" if self.done else "none done"
+        )
         feasible = (
             f"{self.feasible_passed}/{self.feasible} of the feasible ({100.0 * self.feasible_passed / self.feasible:.1f} %)"
             if self.feasible
@@ -79,8 +80,17 @@ class SweepReport:
 
 def replay_command(episode: EpisodeSpec) -> str:
     """The `swerve run` command that replays `episode` (shell-quoted)."""
-    words = ["swerve", "run", episode.scenario, "--backend", episode.engine, "--seed", str(episode.seed),
-             "--controller", episode.controller.name]  # fmt: skip
+    words = [
+        "swerve",
+        "run",
+        episode.scenario,
+        "--backend",
+        episode.engine,
+        "--seed",
+        str(episode.seed),
+        "--controller",
+        episode.controller.name,
+    ]
     for override in episode.overrides:
         words += ["--set", override]
     return shlex.join(words)
@@ -94,7 +104,9 @@ def artefact_folder(episode: EpisodeSpec) -> str:
 def _run(spec, episode: EpisodeSpec, out_dir: Path | None, video: bool):
     from swerve.scenarios.episode.runner import run_episode
 
-    return run_episode(spec, episode.engine, seed=episode.seed, out_dir=out_dir, video=video, overrides=episode.overrides)
+    return run_episode(
+        spec, episode.engine, seed=episode.seed, out_dir=out_dir, video=video, overrides=episode.overrides
+    )
 
 
 def _run_into(spec, episode: EpisodeSpec, folder: Path, video: bool):
@@ -116,9 +128,8 @@ def run_task(episode: EpisodeSpec, out: str, videos: str, software: dict | None 
     """
     from threadpoolctl import threadpool_limits
 
-    from swerve.vehicle import VehicleParams
-
     from swerve.scenarios.world.feasibility import feasibility
+    from swerve.vehicle import VehicleParams
 
     if software is not None and software != provenance.software_identity():
         raise SoftwareMismatch(f"worker runs swerve {provenance.software_identity()}, the client {software}")
@@ -150,7 +161,7 @@ def run_task(episode: EpisodeSpec, out: str, videos: str, software: dict | None 
 
 
 def _now() -> str:
-    return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="milliseconds")
+    return datetime.datetime.now(datetime.UTC).isoformat(timespec="milliseconds")
 
 
 def _base_row(episode: EpisodeSpec, position: int, attempts: int) -> dict:
@@ -171,18 +182,35 @@ def _base_row(episode: EpisodeSpec, position: int, attempts: int) -> dict:
 def done_row(episode: EpisodeSpec, position: int, attempts: int, outcome: dict) -> dict:
     """The stored row of an episode that ran (`position` in the expansion, `attempts` so far): `outcome` is what `run_task` returned."""
     feasible = outcome["feasibility"].get("feasible") if outcome["feasibility"].get("applicable") else None
-    return {**_base_row(episode, position, attempts), "status": "done", "passed": outcome["passed"],
-            "verdict": outcome["verdict"], "feasible": feasible, "feasibility": outcome["feasibility"],
-            "summary": outcome["summary"], "artefacts": outcome["artefacts"], "wall_time_s": outcome["wall_time_s"],
-            "finished_at": _now()}  # fmt: skip
+    return {
+        **_base_row(episode, position, attempts),
+        "status": "done",
+        "passed": outcome["passed"],
+        "verdict": outcome["verdict"],
+        "feasible": feasible,
+        "feasibility": outcome["feasibility"],
+        "summary": outcome["summary"],
+        "artefacts": outcome["artefacts"],
+        "wall_time_s": outcome["wall_time_s"],
+        "finished_at": _now(),
+    }
 
 
 def error_row(episode: EpisodeSpec, position: int, attempts: int, error: BaseException) -> dict:
     """The stored row of an episode (`position` in the expansion, `attempts` so far) whose task raised `error` (after the retries)."""
     message = f"error: {type(error).__name__}: {error}".splitlines()[0][:2000]
-    return {**_base_row(episode, position, attempts), "status": "error", "passed": None, "verdict": message,
-            "feasible": None, "feasibility": None, "summary": None, "artefacts": None, "wall_time_s": None,
-            "finished_at": _now()}  # fmt: skip
+    return {
+        **_base_row(episode, position, attempts),
+        "status": "error",
+        "passed": None,
+        "verdict": message,
+        "feasible": None,
+        "feasibility": None,
+        "summary": None,
+        "artefacts": None,
+        "wall_time_s": None,
+        "finished_at": _now(),
+    }
 
 
 def campaign_rows(campaign: Campaign, count: int) -> dict:
@@ -261,8 +289,15 @@ def _tally(db, episodes) -> tuple[int, int, int, int]:
     return passed, done, feasible_passed, feasible
 
 
-def sweep(campaign: Campaign, out: Path, workers: int = DEFAULT_WORKERS, scheduler: str | None = None,
-          videos: str = "failures", client=None, progress: bool = True) -> SweepReport:  # fmt: skip
+def sweep(
+    campaign: Campaign,
+    out: Path,
+    workers: int = DEFAULT_WORKERS,
+    scheduler: str | None = None,
+    videos: str = "failures",
+    client=None,
+    progress: bool = True,
+) -> SweepReport:
     """Run every episode of `campaign` not yet done in `out` (module docstring); returns the `SweepReport`.
 
     `workers` is the LocalCluster size when neither `scheduler` (an address,
@@ -288,8 +323,16 @@ def sweep(campaign: Campaign, out: Path, workers: int = DEFAULT_WORKERS, schedul
             try:
                 futures = {}
                 for position, episode in todo:
-                    future = client.submit(run_task, episode, str(out), videos, software, pure=False, retries=1,
-                                           key=f"episode-{episode.identity[:16]}-{time.time_ns()}")  # fmt: skip
+                    future = client.submit(
+                        run_task,
+                        episode,
+                        str(out),
+                        videos,
+                        software,
+                        pure=False,
+                        retries=1,
+                        key=f"episode-{episode.identity[:16]}-{time.time_ns()}",
+                    )
                     futures[future] = (position, episode)
                 with tqdm(total=len(todo), unit="episode", desc="sweep", file=sys.stderr, disable=not progress) as bar:
                     for future in as_completed(futures):
@@ -309,7 +352,8 @@ def sweep(campaign: Campaign, out: Path, workers: int = DEFAULT_WORKERS, schedul
                     if cluster is not None:
                         cluster.close()
         passed, total, feasible_passed, feasible = _tally(db, episodes)
-        return SweepReport(len(episodes), len(todo), len(episodes) - len(todo), errors, passed, total,
-                           feasible_passed, feasible)  # fmt: skip
+        return SweepReport(
+            len(episodes), len(todo), len(episodes) - len(todo), errors, passed, total, feasible_passed, feasible
+        )
     finally:
         db.close()

@@ -51,15 +51,22 @@ import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from swerve.common.atomic import FolderWrittenWhole
 from swerve.common import provenance
+from swerve.common.atomic import FolderWrittenWhole
 from swerve.control.controllers import ControllerRef, resolve_controller
-
+from swerve.scenarios.engines import ENGINES
 from swerve.scenarios.suite import results
 from swerve.scenarios.suite.campaign import NOT_AXES, Campaign, EpisodeSpec, _literal, load_campaign
-from swerve.scenarios.engines import ENGINES
+from swerve.scenarios.suite.sweep import (
+    DEFAULT_WORKERS,
+    VIDEO_CHOICES,
+    done_row,
+    error_row,
+    pending,
+    replay_command,
+    run_task,
+)
 from swerve.scenarios.world.loader import _parse_value, library_names, load_scenario
-from swerve.scenarios.suite.sweep import DEFAULT_WORKERS, VIDEO_CHOICES, done_row, error_row, pending, replay_command, run_task
 
 #: The scenario `swerve test` runs when none is given.
 DEFAULT_SCENARIO = "highway-obstacle"
@@ -112,7 +119,9 @@ def parse_seeds(text: str) -> tuple[int, ...]:
         elif item.isdigit():
             values = range(int(item), int(item) + 1)
         else:
-            raise ValueError(f"--seeds: expected seeds like 0-4 or 0,2,5 (integers in [0, 2^31), LOW <= HIGH), got {text!r}")
+            raise ValueError(
+                f"--seeds: expected seeds like 0-4 or 0,2,5 (integers in [0, 2^31), LOW <= HIGH), got {text!r}"
+            )
         if values.stop > _SEED_LIMIT or len(values) + len(seeds) > _MAX_RUNS:
             raise ValueError(f"--seeds: expected at most {_MAX_RUNS} seeds in [0, 2^31), got {text!r}")
         seeds.extend(values)
@@ -167,9 +176,13 @@ def _scenario_argument(name: str) -> str:
     return name
 
 
-def plan_for_scenarios(scenarios: Sequence[str] = (), engines: Sequence[str] = ("highway-env",),
-                       seeds: Sequence[int] | None = None, controller: str | ControllerRef | None = None,
-                       overrides: Sequence[str] | Mapping = ()) -> Plan:  # fmt: skip
+def plan_for_scenarios(
+    scenarios: Sequence[str] = (),
+    engines: Sequence[str] = ("highway-env",),
+    seeds: Sequence[int] | None = None,
+    controller: str | ControllerRef | None = None,
+    overrides: Sequence[str] | Mapping = (),
+) -> Plan:
     """The plan of every scenario x seed x engine, checked (ValueError, one line).
 
     Parameters
@@ -198,12 +211,21 @@ def plan_for_scenarios(scenarios: Sequence[str] = (), engines: Sequence[str] = (
         controller = _controller(controller)
     axes = _override_axes(overrides)
     strings = [f"{key}={_literal(value)}" for key, (value,) in axes]
-    for name in names:  # the scenario alone, then with the overrides: the spec's rules say what is wrong, naming the key
+    for (
+        name
+    ) in names:  # the scenario alone, then with the overrides: the spec's rules say what is wrong, naming the key
         load_scenario(name)
         load_scenario(name, strings)
-    plan = Plan(name=PLAN_NAME, description=" ".join(["swerve test", *names, *strings]),
-                scenarios=names, engines=tuple(dict.fromkeys(engines)), controllers=(controller,) if controller else (),
-                seeds=tuple(dict.fromkeys(seeds)), axes=axes, fixed=tuple(key for key, _ in axes))  # fmt: skip
+    plan = Plan(
+        name=PLAN_NAME,
+        description=" ".join(["swerve test", *names, *strings]),
+        scenarios=names,
+        engines=tuple(dict.fromkeys(engines)),
+        controllers=(controller,) if controller else (),
+        seeds=tuple(dict.fromkeys(seeds)),
+        axes=axes,
+        fixed=tuple(key for key, _ in axes),
+    )
     if plan.count > _MAX_RUNS:
         raise ValueError(f"the test expands to {plan.count} runs, more than the {_MAX_RUNS} allowed")
     return plan
@@ -307,14 +329,19 @@ class Outcome:
         def counted(count: int, word: str) -> str:
             return f"{count} {word}{'s' if count != 1 and word in ('run', 'error') else ''}"
 
-        counts = [counted(self.count("passed"), "passed"), counted(self.count("failed"), "failed"),
-                  counted(self.count("error"), "error")]  # fmt: skip
+        counts = [
+            counted(self.count("passed"), "passed"),
+            counted(self.count("failed"), "failed"),
+            counted(self.count("error"), "error"),
+        ]
         if self.count("not run"):
             counts.append(f"{self.count('not run')} not run")
         where = "this process" if self.in_process else f"{self.workers} worker processes"
         now = f"{self.ran} run now" + (f" in {where}" if self.ran else "")
-        return (f"swerve test: {counted(len(self.cases), 'run')}: {', '.join(counts)}; {now}, "
-                f"{self.stored_before} done before; results in {self.store}")  # fmt: skip
+        return (
+            f"swerve test: {counted(len(self.cases), 'run')}: {', '.join(counts)}; {now}, "
+            f"{self.stored_before} done before; results in {self.store}"
+        )
 
 
 def runs_in_process(episodes: Sequence[EpisodeSpec], force: bool | None = None) -> bool:
@@ -334,8 +361,15 @@ def runs_in_process(episodes: Sequence[EpisodeSpec], force: bool | None = None) 
     return True
 
 
-def run_plan(plan: Plan, out: Path, workers: int = DEFAULT_WORKERS, videos: str = "failures",
-             in_process: bool | None = None, progress: bool = True, signalled=None) -> Outcome:  # fmt: skip
+def run_plan(
+    plan: Plan,
+    out: Path,
+    workers: int = DEFAULT_WORKERS,
+    videos: str = "failures",
+    in_process: bool | None = None,
+    progress: bool = True,
+    signalled=None,
+) -> Outcome:
     """Run every run of `plan` not yet done in the folder `out` (module docstring) and return the `Outcome`.
 
     Parameters
@@ -362,7 +396,7 @@ def run_plan(plan: Plan, out: Path, workers: int = DEFAULT_WORKERS, videos: str 
     """
     if videos not in VIDEO_CHOICES:
         raise ValueError(f"videos must be one of {', '.join(VIDEO_CHOICES)}, got {videos!r}")
-    started_at = datetime.datetime.now(datetime.timezone.utc)
+    started_at = datetime.datetime.now(datetime.UTC)
     start = time.perf_counter()
     out = Path(out).resolve()
     episodes = plan.episodes()
@@ -399,9 +433,22 @@ def run_plan(plan: Plan, out: Path, workers: int = DEFAULT_WORKERS, videos: str 
     finally:
         db.close()
     cases = [case_of(plan, episode, stored.get(episode.identity), out) for episode in episodes]
-    ran = sum(1 for _, e in todo if e.identity in stored and stored[e.identity]["attempts"] > attempts.get(e.identity, 0))
-    return Outcome(plan, out, cases, ran, len(episodes) - len(todo), local, workers, videos, interrupted, started_at,
-                   time.perf_counter() - start)  # fmt: skip
+    ran = sum(
+        1 for _, e in todo if e.identity in stored and stored[e.identity]["attempts"] > attempts.get(e.identity, 0)
+    )
+    return Outcome(
+        plan,
+        out,
+        cases,
+        ran,
+        len(episodes) - len(todo),
+        local,
+        workers,
+        videos,
+        interrupted,
+        started_at,
+        time.perf_counter() - start,
+    )
 
 
 def _cluster_client(workers: int):
@@ -478,7 +525,7 @@ def format_value(value) -> str:
 
 
 def failure_message(criterion: dict, verdict: str) -> str:
-    """"<criterion>: <value> vs <limit>" when both are known, else "<criterion>: <message or verdict>"."""
+    """ "<criterion>: <value> vs <limit>" when both are known, else "<criterion>: <message or verdict>"."""
     name = criterion.get("name") or "verdict"
     if criterion.get("value") is not None and criterion.get("limit") is not None:
         return f"{name}: {format_value(criterion['value'])} vs {format_value(criterion['limit'])}"
@@ -494,8 +541,11 @@ def _error_of(row: dict | None, summary: dict | None) -> dict | None:
     fault = summary.get("controller_error")
     if fault:
         where = f" in {fault.get('phase')}" + (f" at {fault['t_s']:.3f} s" if fault.get("t_s") is not None else "")
-        return {"type": "controller_error", "message": f"controller {fault.get('controller')}{where}: {fault.get('message')}",
-                "traceback": fault.get("traceback")}  # fmt: skip
+        return {
+            "type": "controller_error",
+            "message": f"controller {fault.get('controller')}{where}: {fault.get('message')}",
+            "traceback": fault.get("traceback"),
+        }
     if summary.get("backend_error"):
         return {"type": "engine_error", "message": f"engine: {summary['backend_error']}", "traceback": None}
     if summary.get("interrupted"):
@@ -526,10 +576,30 @@ def case_of(plan: Plan, episode: EpisodeSpec, row: dict | None, out: Path) -> Ca
         return folder / name if folder is not None and (folder / name).is_file() else None
 
     time_s = row["wall_time_s"] if row is not None and row["wall_time_s"] is not None else 0.0
-    return Case(episode.scenario, suite_name(episode.scenario), episode.engine, episode.seed, episode.controller,
-                episode.overrides, plan.varying(episode), episode.identity, replay_command(episode), status, verdict,
-                message, criterion, criteria, error, (summary or {}).get("min_clearance_obstacle_m"), float(time_s),
-                summary, folder, present("summary.json"), present("episode.npz"), present("episode.mp4"))  # fmt: skip
+    return Case(
+        episode.scenario,
+        suite_name(episode.scenario),
+        episode.engine,
+        episode.seed,
+        episode.controller,
+        episode.overrides,
+        plan.varying(episode),
+        episode.identity,
+        replay_command(episode),
+        status,
+        verdict,
+        message,
+        criterion,
+        criteria,
+        error,
+        (summary or {}).get("min_clearance_obstacle_m"),
+        float(time_s),
+        summary,
+        folder,
+        present("summary.json"),
+        present("episode.npz"),
+        present("episode.mp4"),
+    )
 
 
 def table(cases: Sequence[Case]) -> str:
@@ -542,7 +612,17 @@ def table(cases: Sequence[Case]) -> str:
         if len(detail) > 72:
             detail = detail[:71] + "…"
         clearance = f"{case.min_clearance_m:.2f} m" if case.min_clearance_m is not None else "-"
-        rows.append((case.suite, case.engine, str(case.seed), case.controller.name, labels[case.status], detail or "-", clearance))
+        rows.append(
+            (
+                case.suite,
+                case.engine,
+                str(case.seed),
+                case.controller.name,
+                labels[case.status],
+                detail or "-",
+                clearance,
+            )
+        )
     widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
     lines = ["  ".join(cell.ljust(width) for cell, width in zip(r, widths)).rstrip() for r in [header, *rows]]
     return "\n".join(lines)
@@ -554,10 +634,10 @@ def run_case(episode: EpisodeSpec, folder: Path, video: bool = False) -> dict:
     Written whole (`swerve.common.atomic.FolderWrittenWhole`: an old `folder` is replaced only at the end).
     """
     from swerve.common import jsonio
-
     from swerve.scenarios.episode.runner import run_episode
 
     with FolderWrittenWhole(folder) as work:
-        result = run_episode(episode.spec(), episode.engine, seed=episode.seed, out_dir=work, video=video,
-                             overrides=episode.overrides)  # fmt: skip
+        result = run_episode(
+            episode.spec(), episode.engine, seed=episode.seed, out_dir=work, video=video, overrides=episode.overrides
+        )
     return jsonio.json_ready(result.summary)

@@ -53,11 +53,10 @@ import dataclasses
 
 import numpy as np
 
-from swerve.vehicle import VehicleParams
-
 from swerve.scenarios.world.actors import ACTORS
 from swerve.scenarios.world.geometry import body_centre_offset, lane_centre
 from swerve.scenarios.world.spec import ActorSpec, ScenarioSpec
+from swerve.vehicle import VehicleParams
 
 SIDES = ("left", "right")
 
@@ -116,8 +115,9 @@ def _lead_v(t, lead_speed, lead_decel, lead_brake_after):
     return np.maximum(lead_speed - lead_decel * np.maximum(t - lead_brake_after, 0.0), 0.0)
 
 
-def lateral_clear_distance_m(speed_mps, offset_m, mu, g, reaction_s, lead_speed_mps=0.0, lead_decel_mps2=0.0,
-                             lead_brake_after_s=0.0):  # fmt: skip
+def lateral_clear_distance_m(
+    speed_mps, offset_m, mu, g, reaction_s, lead_speed_mps=0.0, lead_decel_mps2=0.0, lead_brake_after_s=0.0
+):
     """Gap the ego needs to clear an obstacle sideways by `offset_m` at the friction limit [m].
 
     The ego keeps its speed v and moves sideways at a_y = mu g after the
@@ -141,13 +141,16 @@ def lateral_clear_distance_m(speed_mps, offset_m, mu, g, reaction_s, lead_speed_
         A moving lead's speed v_o [m/s], its deceleration a_o [m/s^2] (0: it
         keeps its speed) from `lead_brake_after_s` [s] after it appears, to a stop.
     """
-    v, vo, ao, tb = (np.asarray(x, dtype=float) for x in (speed_mps, lead_speed_mps, lead_decel_mps2, lead_brake_after_s))
+    v, vo, ao, tb = (
+        np.asarray(x, dtype=float) for x in (speed_mps, lead_speed_mps, lead_decel_mps2, lead_brake_after_s)
+    )
     t_c = np.asarray(reaction_s, dtype=float) + lateral_time_s(offset_m, mu, g)
     return _out(np.maximum(v * t_c - _lead_x(t_c, vo, ao, tb), 0.0))
 
 
-def relative_stopping_distance_m(speed_mps, decel_mps2, reaction_s, lead_speed_mps=0.0, lead_decel_mps2=0.0,
-                                 lead_brake_after_s=0.0):  # fmt: skip
+def relative_stopping_distance_m(
+    speed_mps, decel_mps2, reaction_s, lead_speed_mps=0.0, lead_decel_mps2=0.0, lead_brake_after_s=0.0
+):
     """Gap the ego needs to avoid a lead (or a standing obstacle) by braking alone [m].
 
     The ego drives at v for t_r, then brakes at a to a stop; the lead drives at
@@ -179,10 +182,12 @@ def _max_shrink(speed, decel, reaction, lead_speed, lead_decel, lead_brake_after
     """max over 0 <= t <= until of x_e(t) - x_o(t), at least 0 (`relative_stopping_distance_m`'s method)."""
     v, a, tr, vo, ao, tb, until = np.broadcast_arrays(
         *(np.asarray(x, dtype=float) for x in (speed, decel, reaction, lead_speed, lead_decel, lead_brake_after, until))
-    )  # fmt: skip
+    )
     ego_stop = np.where(a > 0, tr + v / np.where(a > 0, a, 1.0), np.inf)
     lead_stop = np.where(ao > 0, tb + vo / np.where(ao > 0, ao, 1.0), np.inf)
-    finite = np.maximum(np.where(np.isfinite(ego_stop), ego_stop, 0.0), np.where(np.isfinite(lead_stop), lead_stop, 0.0))
+    finite = np.maximum(
+        np.where(np.isfinite(ego_stop), ego_stop, 0.0), np.where(np.isfinite(lead_stop), lead_stop, 0.0)
+    )
     end = np.where(np.isfinite(until), until, np.maximum(np.maximum(finite, tr), tb))
     breaks = np.stack([np.zeros_like(v), tr, ego_stop, tb, lead_stop, end], axis=-1)
     breaks = np.sort(np.minimum(breaks, end[..., None]), axis=-1)
@@ -207,8 +212,9 @@ def _max_shrink(speed, decel, reaction, lead_speed, lead_decel, lead_brake_after
 ANGLES_RAD = np.radians(np.linspace(0.0, 89.9, 900))  # braking share of the friction circle, for the search
 
 
-def combined_clear_distance_m(speed_mps, offset_m, mu, g, reaction_s, lead_speed_mps=0.0, lead_decel_mps2=0.0,
-                              lead_brake_after_s=0.0):  # fmt: skip
+def combined_clear_distance_m(
+    speed_mps, offset_m, mu, g, reaction_s, lead_speed_mps=0.0, lead_decel_mps2=0.0, lead_brake_after_s=0.0
+):
     """Gap the ego needs to clear sideways by `offset_m` while also braking, on the friction circle [m].
 
     A point mass with |a| <= mu g that must reach the offset h before the gap
@@ -449,9 +455,17 @@ def feasibility(spec: ScenarioSpec, params: VehicleParams, traffic_beside_blocks
         distance = lateral_clear_distance_m(v, offset, mu, g, reaction, **lead)
         combined = combined_clear_distance_m(v, offset, mu, g, reaction, **lead)
         sides.append(
-            SideFeasibility(side, free, why, float(offset), float(distance), float(gap - distance), float(combined),
-                            float(gap - combined))
-        )  # fmt: skip
+            SideFeasibility(
+                side,
+                free,
+                why,
+                float(offset),
+                float(distance),
+                float(gap - distance),
+                float(combined),
+                float(gap - combined),
+            )
+        )
     can_steer = any(s.free and s.margin_m > 0 for s in sides)
     can_combine = any(s.free and s.combined_margin_m > 0 for s in sides)
     feasible = bool(can_brake or can_steer or can_combine)
@@ -465,9 +479,24 @@ def feasibility(spec: ScenarioSpec, params: VehicleParams, traffic_beside_blocks
         + (f"{best:.2f} m)" if best == best else "none: no free side)")
     )
     return Feasibility(
-        applicable=True, feasible=feasible, reason=reason, actor_index=assessed, actor_kind=actor.kind,
-        speed_mps=v, lead_speed_mps=vo, gap_m=float(gap), reaction_s=reaction, detection_s=detection, mu=mu,
-        stopping_distance_m=float(stop), brake_margin_m=float(gap - stop), can_brake=bool(can_brake),
-        spec_brake_mps2=spec_brake, spec_stopping_distance_m=float(spec_stop), spec_brake_margin_m=float(gap - spec_stop),
-        sides=tuple(sides), can_steer=can_steer, can_combine=can_combine,
-    )  # fmt: skip
+        applicable=True,
+        feasible=feasible,
+        reason=reason,
+        actor_index=assessed,
+        actor_kind=actor.kind,
+        speed_mps=v,
+        lead_speed_mps=vo,
+        gap_m=float(gap),
+        reaction_s=reaction,
+        detection_s=detection,
+        mu=mu,
+        stopping_distance_m=float(stop),
+        brake_margin_m=float(gap - stop),
+        can_brake=bool(can_brake),
+        spec_brake_mps2=spec_brake,
+        spec_stopping_distance_m=float(spec_stop),
+        spec_brake_margin_m=float(gap - spec_stop),
+        sides=tuple(sides),
+        can_steer=can_steer,
+        can_combine=can_combine,
+    )

@@ -16,7 +16,6 @@ import tomllib
 from pathlib import Path
 
 from swerve.control.controllers import ControllerRef
-
 from swerve.scenarios.world.spec import SECTIONS, TOP_LEVEL, ScenarioSpec, SpecError, spec_from_dict
 
 LIBRARY = Path(__file__).resolve().parents[1] / "library"  # data beside the rooms: scenarios/library/
@@ -116,7 +115,9 @@ def _read_document(name_or_path: str) -> dict:
         raise SpecError(f"{name_or_path}: not valid TOML: {error}") from None
 
 
-def load_scenario(name_or_path: str, overrides: list[str] | None = None, controller: ControllerRef | None = None) -> ScenarioSpec:
+def load_scenario(
+    name_or_path: str, overrides: list[str] | None = None, controller: ControllerRef | None = None
+) -> ScenarioSpec:
     """A library scenario by name, or a TOML file by path, with optional --set overrides.
 
     Parameters

@@ -18,8 +18,8 @@ import math
 
 import numpy as np
 
-from swerve.vehicle.jit import numba
 from swerve.scenarios.world.geometry import Body
+from swerve.vehicle.jit import numba
 
 
 @numba.njit(cache=True, error_model="numpy")

@@ -17,14 +17,20 @@ import dataclasses
 import math
 
 from swerve.control.controllers import CONTROLLERS, ControllerRef, resolve_controller
-
-from swerve.vehicle import VehicleParams
-
 from swerve.scenarios.world.actors import ACTORS
 from swerve.scenarios.world.fields import (
-    KeyDoc, SpecError, check_table, check_value, choice, key_docs, limit, number, spec_field,
-)  # fmt: skip
+    KeyDoc,
+    SpecError,
+    check_table,
+    check_value,
+    choice,
+    key_docs,
+    limit,
+    number,
+    spec_field,
+)
 from swerve.scenarios.world.tracks import lateral_extent_m, track_for
+from swerve.vehicle import VehicleParams
 
 EGO_START_X_M = 200.0  # where the ego starts along the road: room for traffic behind it
 ROAD_END_MARGIN_M = 200.0
@@ -76,8 +82,15 @@ class TrafficSpec:
 #: The keys of every actor kind before each kind declared its own (issue 22), with their defaults. `ActorSpec.to_dict`
 #: writes each of them for every actor, a kind without the key with this default, so that the dict of a spec, and
 #: the episode identities hashed from it, stay what they were. Frozen: a kind added later adds only its own keys.
-FLAT_ACTOR_KEYS = {"speed_kmh": 0.0, "decel_mps2": 6.0, "brake_after_s": 2.0, "lateral_speed_mps": 1.5,
-                   "change_gap_m": 20.0, "to_lane": "ego", "offset_m": 0.0}  # fmt: skip
+FLAT_ACTOR_KEYS = {
+    "speed_kmh": 0.0,
+    "decel_mps2": 6.0,
+    "brake_after_s": 2.0,
+    "lateral_speed_mps": 1.5,
+    "change_gap_m": 20.0,
+    "to_lane": "ego",
+    "offset_m": 0.0,
+}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,7 +103,11 @@ class ActorSpec:
 
     kind: str = spec_field(
         "stopped-car",
-        {"kind": "registry", "registry": ACTORS, "extra": ("none",)},  # read when checked: a kind registered later counts
+        {
+            "kind": "registry",
+            "registry": ACTORS,
+            "extra": ("none",),
+        },  # read when checked: a kind registered later counts
         "what appears ('none': nothing); see swerve.scenarios.world.actors",
     )
     lane: str = spec_field("ego", {"kind": "lane"}, "lane of the actor: 'ego' (the ego's lane) or a lane number")
@@ -141,7 +158,9 @@ class AvoidanceSpec:
     at_s: float = spec_field(1.0, number(0.0, 600.0), "trigger time for 'time' [s]")
     lanes: int = spec_field(1, number(1, 3, integer=True), "how many lanes the maneuver moves over")
     ttc_s: float = spec_field(2.6, number(0.5, 10.0, open_low=True), "trigger threshold for 'ttc' [s]")
-    reaction_s: float = spec_field(0.0, number(0.0, 2.0), "delay from the trigger rule first holding to the maneuver [s]")
+    reaction_s: float = spec_field(
+        0.0, number(0.0, 2.0), "delay from the trigger rule first holding to the maneuver [s]"
+    )
     side: str = spec_field("auto", choice("auto", "left", "right"), "avoidance side")
     min_gap_m: float = spec_field(15.0, number(0.0, 200.0), "free gap a target lane needs behind and ahead [m]")
     period_s: float | str = spec_field(
@@ -158,10 +177,11 @@ class AvoidanceSpec:
         True, {"kind": bool}, "re-check the lane change every step and abort to braking when it would no longer clear"
     )
     steer_and_brake: bool = spec_field(
-        True, {"kind": bool},
+        True,
+        {"kind": bool},
         "when no lane change alone clears, try the library's lane changes that brake during the steering before "
         "braking in lane",
-    )  # fmt: skip
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -169,19 +189,24 @@ class TrackSpec:
     """A cone track of ISO 3888 on the road ahead (`swerve.scenarios.world.tracks`); kind "none": no track."""
 
     kind: str = spec_field(
-        "none", choice("none", "iso3888-1", "iso3888-2"), "a cone track on the road ahead (swerve.scenarios.world.tracks)"
+        "none",
+        choice("none", "iso3888-1", "iso3888-2"),
+        "a cone track on the road ahead (swerve.scenarios.world.tracks)",
     )
     start_m: float = spec_field(
-        30.0, number(5.0, 500.0), "from the ego's front at the start to the track's section 1, about (to a traffic step) [m]"
+        30.0,
+        number(5.0, 500.0),
+        "from the ego's front at the start to the track's section 1, about (to a traffic step) [m]",
     )
     side: str = spec_field("left", choice("left", "right"), "side of the track's first lane change")
     offset_reference: str = spec_field(
         "same-side", choice("same-side", "centre"), "iso3888-1: what its 3.5 m offset is measured between"
     )
     exit_width: str = spec_field(
-        "at-least-3", choice("at-least-3", "3", "formula", "at-most-3"),
+        "at-least-3",
+        choice("at-least-3", "3", "formula", "at-most-3"),
         "iso3888-2: exit lane width, max(1.3 b + 0.25, 3), 3, 1.3 b + 0.25 or min(1.3 b + 0.25, 3) [m]",
-    )  # fmt: skip
+    )
     exit_alignment: str = spec_field(
         "same-side", choice("same-side", "centre"), "iso3888-2: exit lane's right-hand limit at lane 1's, or centred"
     )
@@ -259,29 +284,35 @@ class AcceptanceSpec:
         True, {"kind": bool}, "no contact of the ego's body with an actor's or a traffic vehicle's"
     )
     in_control: bool = spec_field(
-        True, {"kind": bool}, "the ego's integration stays finite and its control is not lost (|d psi| <= 1 rad, "
+        True,
+        {"kind": bool},
+        "the ego's integration stays finite and its control is not lost (|d psi| <= 1 rad, "
         "within 10 m of its reference)",
-    )  # fmt: skip
+    )
     on_road: bool = spec_field(True, {"kind": bool}, "no corner of the ego's body beyond an edge line of the road")
     min_clearance_m: float | str = spec_field(
-        0.0, limit(0.0, 20.0),
+        0.0,
+        limit(0.0, 20.0),
         "the smallest gap between the ego's body and any actor's, sampled every traffic step, at least this [m] "
         "(0: no contact); not checked without actors",
-    )  # fmt: skip
+    )
     max_lateral_accel_mu_g: float | str = spec_field(
-        0.85, limit(0.0, 2.0, open_low=True),
+        0.85,
+        limit(0.0, 2.0, open_low=True),
         "the peak |lateral acceleration| at most this fraction of road.mu x g [-]: 1 is the tires' own bound, 0.85 "
         "where a stability control stops asking for more yaw",
-    )  # fmt: skip
+    )
     max_sideslip_deg: float | str = spec_field(
-        "auto", limit(0.0, 90.0, open_low=True, words=("auto", "off")),
+        "auto",
+        limit(0.0, 90.0, open_low=True, words=("auto", "off")),
         "the peak body sideslip |atan2(u, v)| at 15 km/h or faster at most this [deg]; 'auto': atan(0.02 road.mu g), "
         "the stability limit of the ESC literature (11.1 deg at mu 1, 6.7 at 0.6)",
-    )  # fmt: skip
+    )
     max_decel_mps2: float | str = spec_field(
-        "off", limit(0.0, 15.0, open_low=True),
+        "off",
+        limit(0.0, 15.0, open_low=True),
         "the peak longitudinal deceleration of the ego's body at most this [m/s^2]: no hard braking",
-    )  # fmt: skip
+    )
     max_cone_hits: int | str = spec_field(0, limit(0, 1000, integer=True), "cone track: the cones touched at most this")
     gates_passed: bool = spec_field(
         True, {"kind": bool}, "cone track: the centre of gravity passes every row of cones between its pair"
@@ -312,7 +343,9 @@ class ScenarioSpec:
     """
 
     # checked by `spec_from_dict` (TOP_LEVEL, DURATION_RANGE_S); the docs are the reference page's
-    name: str = dataclasses.field(default="unnamed", metadata={"doc": "the scenario's name, as `swerve list` and the summary show it"})
+    name: str = dataclasses.field(
+        default="unnamed", metadata={"doc": "the scenario's name, as `swerve list` and the summary show it"}
+    )
     description: str = dataclasses.field(default="", metadata={"doc": "one line saying what the scenario tests"})
     duration_s: float = dataclasses.field(default=12.0, metadata={"doc": "the episode's length of simulated time [s]"})
     road: RoadSpec = RoadSpec()
@@ -352,7 +385,7 @@ class ScenarioSpec:
         return data
 
     @classmethod
-    def from_dict(cls, data: dict) -> "ScenarioSpec":
+    def from_dict(cls, data: dict) -> ScenarioSpec:
         """The spec of a `to_dict` (or of its JSON, actors a list), validated as a document is.
 
         A `FLAT_ACTOR_KEYS` key an actor's kind does not have is dropped: `to_dict`
@@ -413,7 +446,9 @@ def _cross_checks(spec: ScenarioSpec) -> None:
             f"on a {spec.road.lanes}-lane road"
         )
     if a.side == "auto" and a.lanes > max(lanes_left, spec.ego.lane):
-        raise SpecError(f"avoidance.lanes = {a.lanes} leaves no target lane on either side of ego.lane = {spec.ego.lane}")
+        raise SpecError(
+            f"avoidance.lanes = {a.lanes} leaves no target lane on either side of ego.lane = {spec.ego.lane}"
+        )
     if spec.track.kind != "none":
         low, high = lateral_extent_m(track_for(spec.track, VehicleParams()))
         if spec.track.side == "right":
@@ -451,7 +486,9 @@ def _actor(name: str, table) -> ActorSpec | None:
     own_keys = [f.name for f in dataclasses.fields(keys)]
     for key in rest:
         if key not in own_keys:
-            raise SpecError(f"unknown key {name}.{key} for kind {kind} (valid: {', '.join([*COMMON_ACTOR_KEYS, *own_keys])})")
+            raise SpecError(
+                f"unknown key {name}.{key} for kind {kind} (valid: {', '.join([*COMMON_ACTOR_KEYS, *own_keys])})"
+            )
     return ActorSpec(**values, own=keys(**check_table(name, keys, rest)))
 
 
@@ -483,5 +520,3 @@ def spec_from_dict(data: dict) -> ScenarioSpec:
     spec = ScenarioSpec(**values)
     _cross_checks(spec)
     return spec
-
-

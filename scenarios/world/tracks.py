@@ -21,9 +21,9 @@ import math
 
 import numpy as np
 
+from swerve.scenarios.world.geometry import body_centre_offset, front_ahead_m
 from swerve.vehicle.params import VehicleParams
 from swerve.vehicle.state import PSI, V, X, Y
-from swerve.scenarios.world.geometry import body_centre_offset, front_ahead_m
 
 CONE_SPACING_M = 3.0  # the standard's Figure 3 was not available: no more than 3 m between cones of a row
 
@@ -89,7 +89,11 @@ def iso3888_1(car_width_m: float, offset_reference="same-side", cone_diameter_m=
     b = car_width_m
     w1, w3, w5 = 1.1 * b + 0.25, 1.2 * b + 0.25, 1.3 * b + 0.25
     low3 = -w1 / 2 + 3.5 if offset_reference == "same-side" else 3.5 - w3 / 2
-    gates = (Gate(0.0, 15.0, -w1 / 2, w1 / 2), Gate(45.0, 70.0, low3, low3 + w3), Gate(95.0, 125.0, -w1 / 2, -w1 / 2 + w5))
+    gates = (
+        Gate(0.0, 15.0, -w1 / 2, w1 / 2),
+        Gate(45.0, 70.0, low3, low3 + w3),
+        Gate(95.0, 125.0, -w1 / 2, -w1 / 2 + w5),
+    )
     return Track("iso3888-1", gates, low3 + w3 / 2, -math.inf, cone_diameter_m / 2)
 
 
@@ -109,8 +113,11 @@ def iso3888_2(car_width_m: float, exit_width="at-least-3", exit_alignment="same-
     formula = 1.3 * b + 0.25
     w5 = {"at-least-3": max(formula, 3.0), "3": 3.0, "formula": formula, "at-most-3": min(formula, 3.0)}[exit_width]
     low5 = -w1 / 2 if exit_alignment == "same-side" else -w5 / 2
-    gates = (Gate(0.0, 12.0, -w1 / 2, w1 / 2), Gate(25.5, 36.5, w1 / 2 + 1.0, w1 / 2 + 1.0 + w3),
-             Gate(49.0, 61.0, low5, low5 + w5))  # fmt: skip
+    gates = (
+        Gate(0.0, 12.0, -w1 / 2, w1 / 2),
+        Gate(25.5, 36.5, w1 / 2 + 1.0, w1 / 2 + 1.0 + w3),
+        Gate(49.0, 61.0, low5, low5 + w5),
+    )
     return Track("iso3888-2", gates, w1 / 2 + 1.0 + w3 / 2, 2.0, cone_diameter_m / 2)
 
 
@@ -121,8 +128,13 @@ def corners(states: np.ndarray, params: VehicleParams) -> np.ndarray:
     centre = np.stack([states[:, X] - offset * c, states[:, Y] - offset * s], axis=1)
     half = np.array([[1, 1], [1, -1], [-1, -1], [-1, 1]]) * [params.length / 2, params.width / 2]
     along, across = half[:, 0], half[:, 1]
-    return np.stack([centre[:, None, 0] + along * c[:, None] - across * s[:, None],
-                     centre[:, None, 1] + along * s[:, None] + across * c[:, None]], axis=2)  # fmt: skip
+    return np.stack(
+        [
+            centre[:, None, 0] + along * c[:, None] - across * s[:, None],
+            centre[:, None, 1] + along * s[:, None] + across * c[:, None],
+        ],
+        axis=2,
+    )
 
 
 def gate_margin(track_corners: np.ndarray, gates) -> float:
@@ -195,7 +207,10 @@ class CourseMonitor:
         entries = ego.log_since(self.read)
         self.read += len(entries)
         states = np.array([entry[1] for entry in entries] + [ego.state])
-        near = np.abs(states[:, X] - self.origin[0] - self.track.length_m / 2) < self.track.length_m / 2 + self.params.length
+        near = (
+            np.abs(states[:, X] - self.origin[0] - self.track.length_m / 2)
+            < self.track.length_m / 2 + self.params.length
+        )
         if self.last_state is not None:
             states = np.vstack([self.last_state[None], states])
             near = np.concatenate([[near[0]], near])

@@ -14,9 +14,16 @@ import signal
 import sys
 import traceback
 
-from swerve.cli import compare_commands, control_commands, library_commands, report_commands, scenario_commands, sweep_commands, test_commands
-from swerve.cli.common import EXIT_BAD_INPUT, EXIT_OK, EXIT_INTERNAL, EXIT_NUMERICAL, Parser, UsageError
-
+from swerve.cli import (
+    compare_commands,
+    control_commands,
+    library_commands,
+    report_commands,
+    scenario_commands,
+    sweep_commands,
+    test_commands,
+)
+from swerve.cli.common import EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_NUMERICAL, EXIT_OK, Parser, UsageError
 
 #: The command modules, in the order of `swerve --help`.
 MODULES = (
@@ -108,5 +115,8 @@ def _exit_status(error: Exception) -> int:
         return EXIT_OK
     if os.environ.get("SWERVE_DEBUG"):
         traceback.print_exception(error)
-    print(f"swerve: error: internal: {type(error).__name__}: {error} (SWERVE_DEBUG=1 shows the traceback)", file=sys.stderr)
+    print(
+        f"swerve: error: internal: {type(error).__name__}: {error} (SWERVE_DEBUG=1 shows the traceback)",
+        file=sys.stderr,
+    )
     return EXIT_INTERNAL

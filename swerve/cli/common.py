@@ -53,9 +53,23 @@ def bounded(low, high, low_inclusive=True, unit=""):
 
 def add_plant_options(parser):
     """--plant-mu, --plant-mass-scale, --delay-ms: the car differs from the one the gain was designed for."""
-    parser.add_argument("--plant-mu", type=bounded(0.0, 2.0, low_inclusive=False), help="road friction of the simulated car (the design's, 1.0)")
-    parser.add_argument("--plant-mass-scale", type=bounded(0.5, 2.0), default=1.0, help="simulated mass / design mass; yaw inertia kept (1.0)")
-    parser.add_argument("--delay-ms", type=bounded(0.0, 500.0), default=0.0, help="transport delay between controller and actuators [ms] (0)")
+    parser.add_argument(
+        "--plant-mu",
+        type=bounded(0.0, 2.0, low_inclusive=False),
+        help="road friction of the simulated car (the design's, 1.0)",
+    )
+    parser.add_argument(
+        "--plant-mass-scale",
+        type=bounded(0.5, 2.0),
+        default=1.0,
+        help="simulated mass / design mass; yaw inertia kept (1.0)",
+    )
+    parser.add_argument(
+        "--delay-ms",
+        type=bounded(0.0, 500.0),
+        default=0.0,
+        help="transport delay between controller and actuators [ms] (0)",
+    )
 
 
 def plant_from_args(args, params):
@@ -68,8 +82,12 @@ def plant_from_args(args, params):
 
 
 def add_maneuver_options(parser):
-    parser.add_argument("--speed-kmh", type=bounded(10.0, 200.0), default=70.0, help="entry speed [km/h], 10 to 200 (70)")
-    parser.add_argument("--offset-m", type=bounded(0.0, 12.0), default=6.0, help="lateral offset [m], 0 (straight) to 12 (6)")
+    parser.add_argument(
+        "--speed-kmh", type=bounded(10.0, 200.0), default=70.0, help="entry speed [km/h], 10 to 200 (70)"
+    )
+    parser.add_argument(
+        "--offset-m", type=bounded(0.0, 12.0), default=6.0, help="lateral offset [m], 0 (straight) to 12 (6)"
+    )
     parser.add_argument("--side", choices=("left", "right"), default="left", help="avoidance side (left)")
     parser.add_argument(
         "--design",
@@ -195,7 +213,7 @@ class StopRequest:
         self.looping = False
         self._previous = {}
 
-    def __enter__(self) -> "StopRequest":
+    def __enter__(self) -> StopRequest:
         for number in (signal.SIGINT, signal.SIGTERM):
             self._previous[number] = signal.signal(number, self._handle)
         return self
@@ -226,5 +244,3 @@ def design_from_args(args):
     options = DEFAULT_DESIGN if args.design == "default" else DESIGNS[args.design]
     spec = ManeuverSpec(speed_kmh=args.speed_kmh, offset_m=args.offset_m, side=args.side)
     return design_controller(spec, options=options, use_cache=not args.no_cache)
-
-

@@ -5,10 +5,17 @@ from __future__ import annotations
 import argparse
 import sys
 
-from swerve.cli.common import EXIT_OK, OutputFolder, add_out_options, bounded_int, output_file, target_folder, write_json
+from swerve.cli.common import (
+    EXIT_OK,
+    OutputFolder,
+    add_out_options,
+    bounded_int,
+    output_file,
+    target_folder,
+    write_json,
+)
 from swerve.cli.control_commands import controller_choices, controller_failed
 from swerve.cli.library_commands import number_list, whole_list
-
 
 #: The commands of this module and their one-line help, listed by `swerve --help` without building them.
 COMMANDS = {
@@ -24,7 +31,9 @@ def name_list(choices, what):
         valid = choices()
         unknown = [name for name in names if name not in valid]
         if not names or unknown:
-            raise argparse.ArgumentTypeError(f"unknown {what} {', '.join(map(repr, unknown)) or 'list'} (valid: {', '.join(valid)})")
+            raise argparse.ArgumentTypeError(
+                f"unknown {what} {', '.join(map(repr, unknown)) or 'list'} (valid: {', '.join(valid)})"
+            )
         if len(set(names)) != len(names):
             raise argparse.ArgumentTypeError(f"{what}s repeat in {text!r}")
         return names
@@ -67,16 +76,35 @@ def add_commands(commands) -> None:
 
     default = CompareOptions()
     compare = commands.add_parser("compare", help=COMMANDS["compare"])
-    compare.add_argument("--controllers", type=controller_list, default=COMPARED, metavar="NAME,...",
-                         help=f"controllers to compare, each {controller_choices()} ({','.join(COMPARED)})")  # fmt: skip
-    compare.add_argument("--roa-grid", type=bounded_int(2, 33), default=default.roa_grid,
-                         help=f"region-of-attraction grid points per axis, 2 to 33 ({default.roa_grid})")  # fmt: skip
-    compare.add_argument("--iso-speeds", type=number_list, default=default.iso_speeds_kmh,
-                         help="ISO 3888-2 entry speeds [km/h], e.g. 40:64:4 (40:64:4)")  # fmt: skip
+    compare.add_argument(
+        "--controllers",
+        type=controller_list,
+        default=COMPARED,
+        metavar="NAME,...",
+        help=f"controllers to compare, each {controller_choices()} ({','.join(COMPARED)})",
+    )
+    compare.add_argument(
+        "--roa-grid",
+        type=bounded_int(2, 33),
+        default=default.roa_grid,
+        help=f"region-of-attraction grid points per axis, 2 to 33 ({default.roa_grid})",
+    )
+    compare.add_argument(
+        "--iso-speeds",
+        type=number_list,
+        default=default.iso_speeds_kmh,
+        help="ISO 3888-2 entry speeds [km/h], e.g. 40:64:4 (40:64:4)",
+    )
     compare.add_argument("--scenarios", type=name_list(_scenarios, "scenario"), help="library scenarios (all)")
-    compare.add_argument("--engines", type=name_list(_engines, "engine"), default=default.engines,
-                         help="engines of the library runs (highway-env,sumo)")  # fmt: skip
-    compare.add_argument("--seeds", type=whole_list, default=default.seeds, help="traffic seeds of the library runs (0)")
+    compare.add_argument(
+        "--engines",
+        type=name_list(_engines, "engine"),
+        default=default.engines,
+        help="engines of the library runs (highway-env,sumo)",
+    )
+    compare.add_argument(
+        "--seeds", type=whole_list, default=default.seeds, help="traffic seeds of the library runs (0)"
+    )
     compare.add_argument("--workers", type=bounded_int(1, 64), default=default.workers, help="processes (2)")
     add_out_options(compare, "compare.md, compare.json and the figures")
     compare.add_argument("--json", type=output_file, help="write the result as JSON here too")
@@ -92,8 +120,15 @@ def run_compare(args):
         if not 30.0 <= speed <= 130.0:
             raise ValueError(f"--iso-speeds: {speed:g} km/h is outside the scenario speeds [30, 130]")
     outputs = OutputFolder(target_folder(args.out, "compare", args.force))
-    options = CompareOptions(controllers=args.controllers, roa_grid=args.roa_grid, iso_speeds_kmh=tuple(args.iso_speeds),
-                             scenarios=args.scenarios, engines=args.engines, seeds=args.seeds, workers=args.workers)  # fmt: skip
+    options = CompareOptions(
+        controllers=args.controllers,
+        roa_grid=args.roa_grid,
+        iso_speeds_kmh=tuple(args.iso_speeds),
+        scenarios=args.scenarios,
+        engines=args.engines,
+        seeds=args.seeds,
+        workers=args.workers,
+    )
     try:
         result = compare(options, progress=lambda what: print(f"compare: {what}", file=sys.stderr, flush=True))
     except ControllerFault as fault:  # a contained controller's code failed outside an episode: one line, exit 1

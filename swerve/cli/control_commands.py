@@ -96,7 +96,9 @@ def print_synth(report):
         f" -> {'inside' if poles['in_strip'] else 'OUTSIDE'} the strip",
         f"gain         ||K||_2 = {report['gain_norm']:.4g} (mixed units), scaled bound {report['gain_bound_scaled']:.4g}",
         f"torque       net part {torque['net_gain_norm']:.4g}, opposed (front against rear) {torque['opposed_gain_norm']:.3g}"
-        + (f"; split {torque['front_share']:.2f} front" if torque["front_share"] is not None else "; independent axles"),
+        + (
+            f"; split {torque['front_share']:.2f} front" if torque["front_share"] is not None else "; independent axles"
+        ),
     ]
     verification = report["verification"]
     limits = verification["thresholds"]
@@ -154,8 +156,10 @@ def controller_choices() -> str:
     from swerve.control.controllers import CONTROLLERS
 
     plugins = ", ".join(CONTROLLERS.plugin_names()) or "none installed"
-    text = (f"a built-in controller ({', '.join(CONTROLLERS.builtin_names())}), an installed plug-in ({plugins}) "
-            "or a module:Class path (docs/controller-api.md)")  # fmt: skip
+    text = (
+        f"a built-in controller ({', '.join(CONTROLLERS.builtin_names())}), an installed plug-in ({plugins}) "
+        "or a module:Class path (docs/controller-api.md)"
+    )
     if CONTROLLERS.shadowed:
         text += f"; ignored, their name is a built-in one: {'; '.join(CONTROLLERS.shadowed)}"
     return text.replace("%", "%%")
@@ -163,10 +167,20 @@ def controller_choices() -> str:
 
 def add_controller_options(parser) -> None:
     """--controller (any controller the registry resolves) and --control-hz (the rate its law runs at)."""
-    parser.add_argument("--controller", type=controller_argument, default="lpv", metavar="NAME",
-                        help=f"the controller tracking the maneuver: {controller_choices()}; lpv takes --design (lpv)")  # fmt: skip
-    parser.add_argument("--control-hz", type=int, choices=CONTROL_RATES_HZ, default=1000,
-                        help="control rate [Hz]; the reference is integrated at 1 kHz (1000)")  # fmt: skip
+    parser.add_argument(
+        "--controller",
+        type=controller_argument,
+        default="lpv",
+        metavar="NAME",
+        help=f"the controller tracking the maneuver: {controller_choices()}; lpv takes --design (lpv)",
+    )
+    parser.add_argument(
+        "--control-hz",
+        type=int,
+        choices=CONTROL_RATES_HZ,
+        default=1000,
+        help="control rate [Hz]; the reference is integrated at 1 kHz (1000)",
+    )
 
 
 CONTROL_RATES_HZ = (100, 125, 200, 250, 500, 1000)  # divide the reference's 1 kHz
@@ -257,18 +271,40 @@ def run_roa(args):
         with tqdm(total=args.grid**2, unit="run", desc="region of attraction", file=sys.stderr) as bar:
             progress = lambda done, total: bar.update(done - bar.n)  # noqa: E731
             if is_lpv(args):
-                roa = region_of_attraction(design.reference, design.K, plant, grid=args.grid, range_mps=args.range,
-                                           progress=progress, delay_s=delay_s, control_dt=control_dt)  # fmt: skip
+                roa = region_of_attraction(
+                    design.reference,
+                    design.K,
+                    plant,
+                    grid=args.grid,
+                    range_mps=args.range,
+                    progress=progress,
+                    delay_s=delay_s,
+                    control_dt=control_dt,
+                )
             else:  # every worker gets a copy of the contained controller; a fault in one comes back here
                 controller = contained_controller(args, timed=False)
-                roa = controller_region_of_attraction(controller, design.reference, VehicleParams(), plant, args.grid,
-                                                      args.range, control_dt=control_dt, delay_s=delay_s,
-                                                      workers=args.workers, progress=progress)  # fmt: skip
+                roa = controller_region_of_attraction(
+                    controller,
+                    design.reference,
+                    VehicleParams(),
+                    plant,
+                    args.grid,
+                    args.range,
+                    control_dt=control_dt,
+                    delay_s=delay_s,
+                    workers=args.workers,
+                    progress=progress,
+                )
     except ControllerFault as fault:
         return controller_failed(fault)
-    summary = {"controller": args.controller.name, "control_hz": args.control_hz,
-               "design": args.design if is_lpv(args) else None,
-               "controller_identity": args.controller.identity, **plant_record, **roa.summary()}  # fmt: skip
+    summary = {
+        "controller": args.controller.name,
+        "control_hz": args.control_hz,
+        "design": args.design if is_lpv(args) else None,
+        "controller_identity": args.controller.identity,
+        **plant_record,
+        **roa.summary(),
+    }
     with outputs as work:
         write_csv(roa, work / "roa.csv", plant_record)
         roa_figure(roa, work / "roa.png")
@@ -289,8 +325,8 @@ def run_figures(args):
 
     from swerve.control import figures
     from swerve.control.design import PAPER_CASE_ERROR
-    from swerve.control.tracking import simulate_tracking
     from swerve.control.roa import region_of_attraction
+    from swerve.control.tracking import simulate_tracking
     from swerve.vehicle import VehicleParams
 
     outputs = OutputFolder(target_folder(args.out, "figures", args.force))
@@ -315,11 +351,11 @@ def run_figures(args):
 def run_maneuver(args):
     import numpy as np
 
+    from swerve.common.provenance import software_identity
     from swerve.control import figures
     from swerve.control.actuators import ActuatorLimits
     from swerve.control.controllers.contained import ControllerFault
     from swerve.control.tracking import simulate_tracking
-    from swerve.common.provenance import software_identity
     from swerve.vehicle import VehicleParams
 
     outputs = OutputFolder(target_folder(args.out, "maneuver", args.force))
@@ -331,7 +367,9 @@ def run_maneuver(args):
     try:
         controller = None if is_lpv(args) else contained_controller(args)
         law = controller_law(args, design, VehicleParams(), controller)
-        run = simulate_tracking(design.reference, law, initial, plant, delay_s=delay_s, control_dt=1.0 / args.control_hz)
+        run = simulate_tracking(
+            design.reference, law, initial, plant, delay_s=delay_s, control_dt=1.0 / args.control_hz
+        )
     except ControllerFault as fault:
         return controller_failed(fault)
     summary = {

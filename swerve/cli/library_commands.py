@@ -26,7 +26,9 @@ def number_list(text: str) -> tuple[float, ...]:
         try:
             numbers = [float(part) for part in parts]
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected numbers or START:STOP:STEP ranges, got {item.strip()!r}") from None
+            raise argparse.ArgumentTypeError(
+                f"expected numbers or START:STOP:STEP ranges, got {item.strip()!r}"
+            ) from None
         if len(numbers) == 1:
             values.append(numbers[0])
         elif len(numbers) == 3 and numbers[2] > 0 and numbers[0] <= numbers[1]:
@@ -36,7 +38,9 @@ def number_list(text: str) -> tuple[float, ...]:
                 raise argparse.ArgumentTypeError(f"range {item.strip()!r} must step from START to STOP exactly")
             values.extend(start + k * step for k in range(count + 1))
         else:
-            raise argparse.ArgumentTypeError(f"a range is START:STOP:STEP with START <= STOP and STEP > 0, got {item.strip()!r}")
+            raise argparse.ArgumentTypeError(
+                f"a range is START:STOP:STEP with START <= STOP and STEP > 0, got {item.strip()!r}"
+            )
     return tuple(values)
 
 
@@ -58,24 +62,55 @@ def add_commands(commands) -> None:
     default = LibraryGrid()
     show = lambda values: ",".join(f"{v:g}" for v in values)  # noqa: E731
     build = commands.add_parser("precompute", help=COMMANDS["precompute"])
-    build.add_argument("--out", type=output_file, default="maneuver-library.npz",
-                       help="the library file to write (maneuver-library.npz)")  # fmt: skip
+    build.add_argument(
+        "--out",
+        type=output_file,
+        default="maneuver-library.npz",
+        help="the library file to write (maneuver-library.npz)",
+    )
     build.add_argument("--force", action="store_true", help="replace --out if it exists")
-    build.add_argument("--speeds-kmh", type=number_list, default=default.speeds_kmh,
-                       help=f"entry speeds, values or START:STOP:STEP ({show(default.speeds_kmh)})")  # fmt: skip
-    build.add_argument("--lane-widths-m", type=number_list, default=default.lane_widths_m,
-                       help=f"lane widths; offsets are every lanes x width ({show(default.lane_widths_m)})")  # fmt: skip
-    build.add_argument("--lanes", type=whole_list, default=default.lanes, help=f"lanes moved over ({show(default.lanes)})")
-    build.add_argument("--periods-s", type=number_list, default=default.periods_s,
-                       help=f"steering periods ({show(default.periods_s)})")  # fmt: skip
-    build.add_argument("--braking-mps2", type=optional_list, default=default.braking_mps2,
-                       help=f"braking levels of the lane changes that also brake, or none ({show(default.braking_mps2)})")  # fmt: skip
-    build.add_argument("--braking-lanes", type=whole_list, default=default.braking_lanes,
-                       help=f"lanes those move over ({show(default.braking_lanes)})")  # fmt: skip
-    build.add_argument("--cruise-speeds-mps", type=number_list, default=default.cruise_speeds_mps,
-                       help="lane-keeping gain speeds (5:42:1)")  # fmt: skip
-    build.add_argument("--settle-s", type=bounded(0.5, 10.0), default=default.settle_s,
-                       help=f"straight driving after the steering ({default.settle_s:g})")  # fmt: skip
+    build.add_argument(
+        "--speeds-kmh",
+        type=number_list,
+        default=default.speeds_kmh,
+        help=f"entry speeds, values or START:STOP:STEP ({show(default.speeds_kmh)})",
+    )
+    build.add_argument(
+        "--lane-widths-m",
+        type=number_list,
+        default=default.lane_widths_m,
+        help=f"lane widths; offsets are every lanes x width ({show(default.lane_widths_m)})",
+    )
+    build.add_argument(
+        "--lanes", type=whole_list, default=default.lanes, help=f"lanes moved over ({show(default.lanes)})"
+    )
+    build.add_argument(
+        "--periods-s", type=number_list, default=default.periods_s, help=f"steering periods ({show(default.periods_s)})"
+    )
+    build.add_argument(
+        "--braking-mps2",
+        type=optional_list,
+        default=default.braking_mps2,
+        help=f"braking levels of the lane changes that also brake, or none ({show(default.braking_mps2)})",
+    )
+    build.add_argument(
+        "--braking-lanes",
+        type=whole_list,
+        default=default.braking_lanes,
+        help=f"lanes those move over ({show(default.braking_lanes)})",
+    )
+    build.add_argument(
+        "--cruise-speeds-mps",
+        type=number_list,
+        default=default.cruise_speeds_mps,
+        help="lane-keeping gain speeds (5:42:1)",
+    )
+    build.add_argument(
+        "--settle-s",
+        type=bounded(0.5, 10.0),
+        default=default.settle_s,
+        help=f"straight driving after the steering ({default.settle_s:g})",
+    )
     build.add_argument("--workers", type=WORKERS, default=min(2, os.cpu_count() or 1), help="processes (2)")
     build.set_defaults(handler=run_precompute)
 
@@ -90,10 +125,15 @@ def run_precompute(args):
     from swerve.control.library import LibraryGrid, build_library
 
     grid = LibraryGrid(
-        speeds_kmh=args.speeds_kmh, lane_widths_m=args.lane_widths_m, lanes=args.lanes, periods_s=args.periods_s,
-        settle_s=args.settle_s, cruise_speeds_mps=args.cruise_speeds_mps, braking_mps2=args.braking_mps2,
+        speeds_kmh=args.speeds_kmh,
+        lane_widths_m=args.lane_widths_m,
+        lanes=args.lanes,
+        periods_s=args.periods_s,
+        settle_s=args.settle_s,
+        cruise_speeds_mps=args.cruise_speeds_mps,
+        braking_mps2=args.braking_mps2,
         braking_lanes=args.braking_lanes,
-    )  # fmt: skip
+    )
     if args.out.exists() and not args.force:
         raise ValueError(f"{args.out} exists (--force replaces it)")
     total = len(grid.points()) + len(grid.cruise_speeds_mps)

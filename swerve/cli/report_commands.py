@@ -7,7 +7,6 @@ from pathlib import Path
 
 from swerve.cli.common import EXIT_OK, UsageError
 
-
 #: The commands of this module and their one-line help, listed by `swerve --help` without building them.
 COMMANDS = {
     "report": "a campaign's static HTML report (DIR/report/index.html)",
@@ -26,8 +25,9 @@ def add_commands(commands) -> None:
     """Add `swerve report` to the sub-parsers `commands`."""
     report = commands.add_parser("report", help=COMMANDS["report"])
     report.add_argument("folder", type=Path, metavar="DIR", help="the campaign folder holding results.sqlite")
-    report.add_argument("--axes", type=axis_pair, metavar="KEY,KEY",
-                        help="the heat map's two axes, x then y (the campaign's first two)")  # fmt: skip
+    report.add_argument(
+        "--axes", type=axis_pair, metavar="KEY,KEY", help="the heat map's two axes, x then y (the campaign's first two)"
+    )
     report.set_defaults(handler=run_report)
 
 

@@ -7,7 +7,6 @@ import sys
 
 from swerve.cli.common import EXIT_OK, UsageError, bounded_int, output_file, output_folder
 
-
 #: The commands of this module and their one-line help, listed by `swerve --help` without building them.
 COMMANDS = {
     "sweep": "run a campaign on Dask workers; results in OUT/results.sqlite (resumable)",
@@ -28,14 +27,29 @@ def add_commands(commands) -> None:
 
     sweep = commands.add_parser("sweep", help=COMMANDS["sweep"])
     sweep.add_argument("campaign", help="shipped campaign name or TOML path")
-    sweep.add_argument("--out", type=output_folder, required=True,
-                       help="the sweep's folder: results.sqlite and episodes/; rerun the command on it to resume")  # fmt: skip
-    sweep.add_argument("--workers", type=bounded_int(1, 256), default=DEFAULT_WORKERS,
-                       help=f"worker processes of the local cluster ({DEFAULT_WORKERS})")  # fmt: skip
-    sweep.add_argument("--scheduler", type=scheduler_address,
-                       help="a running Dask scheduler, tcp://host:port, instead of a local cluster")  # fmt: skip
-    sweep.add_argument("--videos", choices=VIDEO_CHOICES, default="failures",
-                       help="episode folders with video: for the failed episodes, all, none (failures)")  # fmt: skip
+    sweep.add_argument(
+        "--out",
+        type=output_folder,
+        required=True,
+        help="the sweep's folder: results.sqlite and episodes/; rerun the command on it to resume",
+    )
+    sweep.add_argument(
+        "--workers",
+        type=bounded_int(1, 256),
+        default=DEFAULT_WORKERS,
+        help=f"worker processes of the local cluster ({DEFAULT_WORKERS})",
+    )
+    sweep.add_argument(
+        "--scheduler",
+        type=scheduler_address,
+        help="a running Dask scheduler, tcp://host:port, instead of a local cluster",
+    )
+    sweep.add_argument(
+        "--videos",
+        choices=VIDEO_CHOICES,
+        default="failures",
+        help="episode folders with video: for the failed episodes, all, none (failures)",
+    )
     sweep.add_argument("--csv", type=output_file, help="also export the results as CSV here, one row per episode")
     sweep.set_defaults(handler=run_sweep)
 
@@ -48,7 +62,9 @@ def run_sweep(args):
     if args.out.exists() and not args.out.is_dir():
         raise UsageError(f"swerve: error: --out {args.out} exists and is not a folder")
     if args.out.is_dir() and any(args.out.iterdir()) and not results.db_path(args.out).is_file():
-        raise UsageError(f"swerve: error: --out {args.out} is not empty and holds no {results.DB_NAME}: not a sweep folder")
+        raise UsageError(
+            f"swerve: error: --out {args.out} is not empty and holds no {results.DB_NAME}: not a sweep folder"
+        )
     campaign = load_campaign(args.campaign)  # CampaignError is a ValueError: one line, exit 2
     report = sweep(campaign, args.out, workers=args.workers, scheduler=args.scheduler, videos=args.videos)
     if args.csv is not None:

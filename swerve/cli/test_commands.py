@@ -57,21 +57,48 @@ def add_commands(commands) -> None:
 
     test = commands.add_parser("test", help=COMMANDS["test"])
     test.add_argument("scenarios", nargs="*", metavar="SCENARIO", help="library names or TOML paths (highway-obstacle)")
-    test.add_argument("--campaign", metavar="NAME|PATH",
-                      help="run a campaign's episodes instead (shipped name or TOML path); --controller overrides its controllers")  # fmt: skip
-    test.add_argument("--controller", type=controller_argument, metavar="NAME",
-                      help=f"instead of each scenario's controller.kind: {controller_choices()}")  # fmt: skip
-    test.add_argument("--engines", type=_parsed(_engines), metavar="E[,E]", help="comma-separated traffic engines (highway-env)")
-    test.add_argument("--seeds", type=_parsed(_seeds), metavar="SEEDS",
-                      help="traffic seeds: 0-4, 0,2,5 or both (each scenario's traffic.seed, 0 in the library)")  # fmt: skip
-    test.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a spec key in every run (repeatable)")
+    test.add_argument(
+        "--campaign",
+        metavar="NAME|PATH",
+        help="run a campaign's episodes instead (shipped name or TOML path); --controller overrides its controllers",
+    )
+    test.add_argument(
+        "--controller",
+        type=controller_argument,
+        metavar="NAME",
+        help=f"instead of each scenario's controller.kind: {controller_choices()}",
+    )
+    test.add_argument(
+        "--engines", type=_parsed(_engines), metavar="E[,E]", help="comma-separated traffic engines (highway-env)"
+    )
+    test.add_argument(
+        "--seeds",
+        type=_parsed(_seeds),
+        metavar="SEEDS",
+        help="traffic seeds: 0-4, 0,2,5 or both (each scenario's traffic.seed, 0 in the library)",
+    )
+    test.add_argument(
+        "--set", action="append", metavar="KEY=VALUE", help="override a spec key in every run (repeatable)"
+    )
     test.add_argument("--junit", type=output_file, metavar="PATH", help="also write the results as JUnit XML here")
-    test.add_argument("--out", type=output_folder, metavar="DIR",
-                      help="results folder: results.sqlite, episodes/ (a fresh one under ./runs/); rerun on it to resume")  # fmt: skip
-    test.add_argument("--workers", type=bounded_int(1, 256), default=DEFAULT_WORKERS,
-                      help=f"worker processes when the runs go to a local Dask cluster ({DEFAULT_WORKERS})")  # fmt: skip
-    test.add_argument("--videos", choices=VIDEO_CHOICES, default="failures",
-                      help="which runs write summary.json, episode.npz and episode.mp4: failures, all, none (failures)")  # fmt: skip
+    test.add_argument(
+        "--out",
+        type=output_folder,
+        metavar="DIR",
+        help="results folder: results.sqlite, episodes/ (a fresh one under ./runs/); rerun on it to resume",
+    )
+    test.add_argument(
+        "--workers",
+        type=bounded_int(1, 256),
+        default=DEFAULT_WORKERS,
+        help=f"worker processes when the runs go to a local Dask cluster ({DEFAULT_WORKERS})",
+    )
+    test.add_argument(
+        "--videos",
+        choices=VIDEO_CHOICES,
+        default="failures",
+        help="which runs write summary.json, episode.npz and episode.mp4: failures, all, none (failures)",
+    )
     test.set_defaults(handler=run_test)
 
 
@@ -84,7 +111,9 @@ def _results_folder(given):
     if given.exists() and not given.is_dir():
         raise UsageError(f"swerve: error: --out {given} exists and is not a folder")
     if given.is_dir() and any(given.iterdir()) and not results.db_path(given).is_file():
-        raise UsageError(f"swerve: error: --out {given} is not empty and holds no {results.DB_NAME}: not a results folder")
+        raise UsageError(
+            f"swerve: error: --out {given} is not empty and holds no {results.DB_NAME}: not a results folder"
+        )
     return target_folder(given, "test", True)
 
 
@@ -92,12 +121,18 @@ def _plan(args):
     from swerve.scenarios.suite import testing
 
     if args.campaign is not None:
-        for given, flag in ((args.scenarios, "SCENARIO"), (args.engines, "--engines"), (args.seeds, "--seeds"), (args.set, "--set")):
+        for given, flag in (
+            (args.scenarios, "SCENARIO"),
+            (args.engines, "--engines"),
+            (args.seeds, "--seeds"),
+            (args.set, "--set"),
+        ):
             if given:
                 raise UsageError(f"swerve: error: {flag} is the campaign's: not with --campaign (swerve test)")
         return testing.plan_for_campaign(args.campaign, args.controller)
-    return testing.plan_for_scenarios(args.scenarios, args.engines or ("highway-env",), args.seeds, args.controller,
-                                      args.set or [])  # fmt: skip
+    return testing.plan_for_scenarios(
+        args.scenarios, args.engines or ("highway-env",), args.seeds, args.controller, args.set or []
+    )
 
 
 def run_test(args):
@@ -109,7 +144,9 @@ def run_test(args):
     plan.episodes()  # every run resolved now: a bad combination is refused before any runs
     out = _results_folder(args.out)
     with StopRequest() as stop:
-        outcome = testing.run_plan(plan, out, workers=args.workers, videos=args.videos, signalled=lambda: stop.signal_name)
+        outcome = testing.run_plan(
+            plan, out, workers=args.workers, videos=args.videos, signalled=lambda: stop.signal_name
+        )
     print(testing.table(outcome.cases))
     bad = [case for case in outcome.cases if case.status in ("failed", "error")]
     if bad:
@@ -123,7 +160,10 @@ def run_test(args):
         write_junit(args.junit, outcome)
         print(f"wrote {args.junit}")
     if outcome.interrupted:
-        print(f"swerve: test interrupted by {outcome.interrupted}: {len(outcome.cases) - outcome.count('not run')} of "
-              f"{len(outcome.cases)} runs done, kept in {outcome.out}; rerun the command to resume", file=sys.stderr)  # fmt: skip
+        print(
+            f"swerve: test interrupted by {outcome.interrupted}: {len(outcome.cases) - outcome.count('not run')} of "
+            f"{len(outcome.cases)} runs done, kept in {outcome.out}; rerun the command to resume",
+            file=sys.stderr,
+        )
         return 128 + int(getattr(signal, outcome.interrupted))
     return EXIT_OK if outcome.all_passed else EXIT_FAILED

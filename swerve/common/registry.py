@@ -43,8 +43,15 @@ class Registry:
         Whether a "module:Class" path is accepted as a name.
     """
 
-    def __init__(self, kind: str, entries: dict[str, str | type] | None = None, *, group: str | None = None,
-                 base: str | type | None = None, paths: bool = False):  # fmt: skip
+    def __init__(
+        self,
+        kind: str,
+        entries: dict[str, str | type] | None = None,
+        *,
+        group: str | None = None,
+        base: str | type | None = None,
+        paths: bool = False,
+    ):
         self.kind = kind
         self.group = group
         self.paths = paths
@@ -149,7 +156,9 @@ class Registry:
                 target = getattr(target, part)
         except Exception as error:  # user code: whatever it raises on import becomes one line
             detail = str(error).splitlines()[0] if str(error) else ""
-            raise ValueError(f"cannot load {self.kind} {name!r} from {path}: {type(error).__name__}: {detail}") from None
+            raise ValueError(
+                f"cannot load {self.kind} {name!r} from {path}: {type(error).__name__}: {detail}"
+            ) from None
         base = self._base
         if isinstance(base, str):
             base_module, _, base_name = base.partition(":")

@@ -95,17 +95,50 @@ def test_maneuver_writes_a_summary(tmp_path):
 def test_maneuver_and_roa_take_any_controller(controller, tmp_path):
     assert main(["maneuver", "--controller", controller, "--control-hz", "125", "--out", str(tmp_path / "m")]) == 0
     summary = json.loads((tmp_path / "m" / "summary.json").read_text())
-    assert summary["controller"] == controller and summary["control_hz"] == 125 and summary["law"]["controller"] == controller
+    assert (
+        summary["controller"] == controller
+        and summary["control_hz"] == 125
+        and summary["law"]["controller"] == controller
+    )
     assert summary["status"] == "ran" and summary["max_lateral_error_after_2s_m"] < 0.05  # the paper case, settled
-    argv = ["roa", "--controller", controller, "--control-hz", "125", "--grid", "2", "--range", "0.3", "--workers", "1",
-            "--out", str(tmp_path / "r"), "--json", str(tmp_path / "roa.json")]  # fmt: skip
+    argv = [
+        "roa",
+        "--controller",
+        controller,
+        "--control-hz",
+        "125",
+        "--grid",
+        "2",
+        "--range",
+        "0.3",
+        "--workers",
+        "1",
+        "--out",
+        str(tmp_path / "r"),
+        "--json",
+        str(tmp_path / "roa.json"),
+    ]
     assert main(argv) == 0
     roa = json.loads((tmp_path / "roa.json").read_text())
     assert roa["controller"] == controller and roa["grid_points"] == 4 and roa["converged_fraction"] == 1.0
 
 
 @pytest.mark.parametrize(
-    "command", ["run", "list", "maneuver", "synth", "roa", "figures", "compare", "precompute", "library", "sweep", "report", "test"]
+    "command",
+    [
+        "run",
+        "list",
+        "maneuver",
+        "synth",
+        "roa",
+        "figures",
+        "compare",
+        "precompute",
+        "library",
+        "sweep",
+        "report",
+        "test",
+    ],
 )
 def test_every_command_has_help(command, capsys):
     with pytest.raises(SystemExit) as done:

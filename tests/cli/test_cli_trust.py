@@ -89,8 +89,19 @@ def started():
 
 def _start(started, out: Path, *extra):
     """A recording run of 60 s simulated on a 3 km road, in a subprocess, once its episode loop runs."""
-    command = [sys.executable, "-m", "swerve.cli", "run", "--out", str(out), "--set", "duration_s=60",
-               "--set", "road.length_m=3000", *extra]  # fmt: skip
+    command = [
+        sys.executable,
+        "-m",
+        "swerve.cli",
+        "run",
+        "--out",
+        str(out),
+        "--set",
+        "duration_s=60",
+        "--set",
+        "road.length_m=3000",
+        *extra,
+    ]
     # output to files, not pipes: nobody reads a pipe before the end, and a full one would block the run
     log = out.parent / f"{out.name}.log"
     with open(log, "w") as stream:

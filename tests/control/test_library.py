@@ -6,7 +6,9 @@ import clarabel
 import numpy as np
 import pytest
 
-from swerve.control import design as design_module, library as library_module
+from swerve.control import design as design_module
+from swerve.control import library as library_module
+from swerve.control.controllers.lpv import LpvController
 from swerve.control.design import ERROR_STATE_NAMES, design_on_reference, plant_family, torque_split
 from swerve.control.library import (
     DESIGN_TIERS,
@@ -22,9 +24,8 @@ from swerve.control.linearize import linearize
 from swerve.control.polytope import TYPICAL_INPUT, TYPICAL_STATE
 from swerve.control.reference import reference_maneuver
 from swerve.scenarios import load_scenario
-from swerve.scenarios.world.loader import library_names
 from swerve.scenarios.drive.planning import Planner
-from swerve.control.controllers.lpv import LpvController
+from swerve.scenarios.world.loader import library_names
 from swerve.vehicle import VehicleParams
 
 

@@ -61,8 +61,9 @@ def test_any_law_gets_the_same_region_point_by_point_as_the_compiled_batch(defau
 
     reference, gain = default_design.reference, default_design.K
     compiled = region_of_attraction(reference, gain, params, grid=3, range_mps=4.0, control_dt=1e-2)
-    generic = controller_region_of_attraction(_PythonGainController(gain), reference, params, params, grid=3,
-                                              range_mps=4.0, control_dt=1e-2)  # fmt: skip
+    generic = controller_region_of_attraction(
+        _PythonGainController(gain), reference, params, params, grid=3, range_mps=4.0, control_dt=1e-2
+    )
     np.testing.assert_array_equal(generic.dv0, compiled.dv0)
     np.testing.assert_array_equal(generic.converged, compiled.converged)
     np.testing.assert_allclose(generic.final_error, compiled.final_error, atol=1e-9)

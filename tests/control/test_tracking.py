@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from swerve.control.design import PAPER_CASE_ERROR
 from swerve.control.actuators import ActuatorLimits
+from swerve.control.design import PAPER_CASE_ERROR
 from swerve.control.tracking import simulate_tracking
 
 

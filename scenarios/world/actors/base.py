@@ -28,11 +28,9 @@ import abc
 import dataclasses
 from typing import ClassVar
 
-from swerve.vehicle import VehicleParams
-
-from swerve.vehicle.state import V
-
 from swerve.scenarios.world.geometry import Body, front_x, lane_centre
+from swerve.vehicle import VehicleParams
+from swerve.vehicle.state import V
 
 
 @dataclasses.dataclass(frozen=True)
@@ -142,7 +140,7 @@ class Actor(abc.ABC):
         engine.add_actor(self.name, type(self), self.body)
         return self.body
 
-    def act(self, now_s: float, engine, world: "World | None" = None) -> None:
+    def act(self, now_s: float, engine, world: World | None = None) -> None:
         """Send this step's commands to the engine (a static actor sends none); `world` is what it may look at."""
 
     def observe(self, engine) -> None:

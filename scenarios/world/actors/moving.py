@@ -39,12 +39,11 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from swerve.vehicle import VehicleParams
-from swerve.vehicle.state import V, X
-
+from swerve.scenarios.world.actors.base import Actor, LeadMotion, World
 from swerve.scenarios.world.fields import SpecError, number, spec_field
 from swerve.scenarios.world.geometry import Body, front_x, lane_centre
-from swerve.scenarios.world.actors.base import Actor, LeadMotion, World
+from swerve.vehicle import VehicleParams
+from swerve.vehicle.state import V, X
 
 BRAKE_RAMP_S = 0.5  # [s] from no deceleration to the spec's, linear; within CCRb's 1.0 s
 
@@ -93,7 +92,9 @@ class CutOutKeys(LaneChangeKeys):
     """The own keys of `cut-out`."""
 
     change_gap_m: float = spec_field(
-        20.0, number(0.0, 300.0), "it changes lane when its front is this far behind the next actor ahead in its lane [m]"
+        20.0,
+        number(0.0, 300.0),
+        "it changes lane when its front is this far behind the next actor ahead in its lane [m]",
     )
 
 
@@ -160,9 +161,14 @@ class MovingActor(Actor):
             y, lateral_speed = self._lateral(now_s + self.step_s)
             heading = math.atan2(lateral_speed, max(speed, 0.1))
         self.scripted = dataclasses.replace(
-            start, x=start.x + 0.5 * (start.speed + speed) * self.step_s, y=y, heading=heading, speed=speed,
-            accel=accel if speed > 0 else 0.0, lateral_speed=lateral_speed,
-        )  # fmt: skip
+            start,
+            x=start.x + 0.5 * (start.speed + speed) * self.step_s,
+            y=y,
+            heading=heading,
+            speed=speed,
+            accel=accel if speed > 0 else 0.0,
+            lateral_speed=lateral_speed,
+        )
         engine.move_actor(self.name, self.scripted)
 
     def observe(self, engine) -> None:
@@ -278,12 +284,16 @@ class Blocking(MovingActor):
         return spec.own.offset_m
 
     def placement(self, ego_state, params: VehicleParams) -> Body:
-        return Body(float(ego_state[X]) + self.spec.own.offset_m, self.lane_y, float(ego_state[V]), self.length_m, self.width_m)
+        return Body(
+            float(ego_state[X]) + self.spec.own.offset_m, self.lane_y, float(ego_state[V]), self.length_m, self.width_m
+        )
 
     def act(self, now_s: float, engine, world: World | None = None) -> None:
         if not self.appeared or world is None:
             return
         speed = float(world.ego_state[V])
-        x = float(world.ego_state[X]) + speed * self.step_s + self.spec.own.offset_m  # where the ego will be, plus its offset
+        x = (
+            float(world.ego_state[X]) + speed * self.step_s + self.spec.own.offset_m
+        )  # where the ego will be, plus its offset
         self.scripted = dataclasses.replace(self.scripted, x=x, speed=speed, accel=0.0)
         engine.move_actor(self.name, self.scripted)

@@ -22,9 +22,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from swerve.control.controllers import CONTROLLERS
-from swerve.scenarios.world.loader import load_scenario
 from swerve.scenarios.episode.runner import run_episode
+from swerve.scenarios.world.loader import load_scenario
 
 ROOT = next(p for p in Path(__file__).resolve().parents if (p / "pyproject.toml").is_file())
 EXAMPLES = ROOT / "examples"
@@ -63,15 +62,22 @@ def test_the_example_plug_in_avoids_the_default_scenario(installed, backend):
     assert 0 < timing["median_us"] <= timing["p99_us"] <= timing["max_us"] and timing["over_budget"] >= 0
     identity = s["controller_identity"]
     source = SRC / "swerve_pure_pursuit" / "__init__.py"
-    assert identity == {"name": "pure-pursuit", "selected": "entry point", "path": "swerve_pure_pursuit:PurePursuitController",
-                        "distribution": {"name": PROJECT["name"], "version": PROJECT["version"]},
-                        "source_file": identity["source_file"], "source_sha256": hashlib.sha256(source.read_bytes()).hexdigest(),
-                        "package_sha256": identity["package_sha256"]}  # fmt: skip
+    assert identity == {
+        "name": "pure-pursuit",
+        "selected": "entry point",
+        "path": "swerve_pure_pursuit:PurePursuitController",
+        "distribution": {"name": PROJECT["name"], "version": PROJECT["version"]},
+        "source_file": identity["source_file"],
+        "source_sha256": hashlib.sha256(source.read_bytes()).hexdigest(),
+        "package_sha256": identity["package_sha256"],
+    }
     # the whole package's source (test_swerve_test: any file of it counts), a hex SHA-256
     assert re.fullmatch(r"[0-9a-f]{64}", identity["package_sha256"])
     assert Path(identity["source_file"]).resolve() == source.resolve()
     assert [plan["kind"] for plan in s["plans"]][:2] == ["cruise", "avoid"]
-    assert s["plans"][1]["controller"] == "pure-pursuit" and s["plans"][1]["lookahead_s"] == pytest.approx(1.02, abs=0.01)
+    assert s["plans"][1]["controller"] == "pure-pursuit" and s["plans"][1]["lookahead_s"] == pytest.approx(
+        1.02, abs=0.01
+    )
 
 
 def test_a_static_gain_runs_compiled_and_has_no_timing():
@@ -113,8 +119,15 @@ def test_a_law_that_raises_on_its_third_command_ends_the_episode_and_keeps_what_
     s, record = result.summary, result.record
     tick = 1.0 / spec.rates.control_hz
     trigger = s["trigger_time_s"]
-    _check_fault(s, record, result.events, "command", trigger + 2 * tick,
-                 "RuntimeError: deliberate failure on the third command (t = 0.017 s)", _line_of("raise RuntimeError"))  # fmt: skip
+    _check_fault(
+        s,
+        record,
+        result.events,
+        "command",
+        trigger + 2 * tick,
+        "RuntimeError: deliberate failure on the third command (t = 0.017 s)",
+        _line_of("raise RuntimeError"),
+    )
     # the two commands that worked ran and are in the record; every tick before the trigger too
     assert int(np.sum(record["plan"] == "avoid")) == 2 and s["controller_timing"]["calls"] == 3
     assert record["t"].size == round(trigger / tick) + 2 and s["duration_s"] == pytest.approx(trigger + 2 * tick)
@@ -123,33 +136,66 @@ def test_a_law_that_raises_on_its_third_command_ends_the_episode_and_keeps_what_
 def test_a_law_that_returns_nan_ends_the_episode_at_that_tick(installed):
     _, result = _episode("broken_controllers:ReturnNan")
     s = result.summary
-    _check_fault(s, result.record, result.events, "command", s["trigger_time_s"],
-                 "returned array [nan, 0., 0.]; expected 3 finite numbers [delta_f rad, tau_f N m, tau_r N m]", None)  # fmt: skip
+    _check_fault(
+        s,
+        result.record,
+        result.events,
+        "command",
+        s["trigger_time_s"],
+        "returned array [nan, 0., 0.]; expected 3 finite numbers [delta_f rad, tau_f N m, tau_r N m]",
+        None,
+    )
     assert int(np.sum(result.record["plan"] == "avoid")) == 0 and np.all(np.isfinite(result.record["commands"]))
 
 
 def test_a_design_that_raises_ends_the_episode_before_it_starts(installed):
     _, result = _episode("broken_controllers:RaiseInDesign")
     s = result.summary
-    _check_fault(s, result.record, result.events, "design", 0.0, "ZeroDivisionError: float division by zero",
-                 _line_of("speed / 0.0"))  # fmt: skip
+    _check_fault(
+        s,
+        result.record,
+        result.events,
+        "design",
+        0.0,
+        "ZeroDivisionError: float division by zero",
+        _line_of("speed / 0.0"),
+    )
     assert result.record["t"].tolist() == [0.0] and not s["triggered"] and s["controller_timing"] is None
 
 
 def test_swerve_run_with_a_broken_controller_exits_0_writes_everything_and_prints_no_traceback(installed, tmp_path):
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([*installed, os.environ.get("PYTHONPATH", "")])}
     out = tmp_path / "run"
-    done = subprocess.run([sys.executable, "-m", "swerve", "run", "--controller", "broken_controllers:RaiseOnThirdCommand",
-                           "--out", str(out)], env=env, capture_output=True, text=True, timeout=300)  # fmt: skip
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "swerve",
+            "run",
+            "--controller",
+            "broken_controllers:RaiseOnThirdCommand",
+            "--out",
+            str(out),
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert done.returncode == 0, done.stderr
     assert "Traceback" not in done.stderr and "Traceback" not in done.stdout
     assert "FAILED: " in done.stdout.splitlines()[0] and "controller FAILED in command" in done.stdout
     assert {p.name for p in out.iterdir()} >= {"summary.json", "episode.npz", "episode.mp4", "summary.png"}
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["controller_error"]["phase"] == "command" and "broken_controllers.py" in summary["controller_error"]["traceback"]
+    assert (
+        summary["controller_error"]["phase"] == "command"
+        and "broken_controllers.py" in summary["controller_error"]["traceback"]
+    )
     with np.load(out / "episode.npz", allow_pickle=False) as npz:
         assert npz["t"][-1] < summary["controller_error"]["t_s"]
-        assert json.loads(str(npz["identity"]))["controller_identity"]["path"] == "broken_controllers:RaiseOnThirdCommand"
+        assert (
+            json.loads(str(npz["identity"]))["controller_identity"]["path"] == "broken_controllers:RaiseOnThirdCommand"
+        )
         assert json.loads(str(npz["events"]))[-1]["event"] == "controller error"
     assert (out / "episode.mp4").stat().st_size > 0
 
@@ -159,15 +205,18 @@ def test_swerve_test_passes_the_example_on_both_engines_and_fails_a_broken_one_w
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([*installed, os.environ.get("PYTHONPATH", "")])}
 
     def swerve_test(*args):
-        return subprocess.run([sys.executable, "-m", "swerve", "test", *args], env=env, capture_output=True, text=True,
-                              timeout=600)  # fmt: skip
+        return subprocess.run(
+            [sys.executable, "-m", "swerve", "test", *args], env=env, capture_output=True, text=True, timeout=600
+        )
 
     good = swerve_test("--controller", "pure-pursuit", "--engines", "highway-env,sumo", "--out", str(tmp_path / "pp"))
     assert good.returncode == 0, good.stdout + good.stderr
     rows = [line.split() for line in good.stdout.splitlines() if line.startswith("highway-obstacle")]
     assert sorted(row[1] for row in rows) == ["highway-env", "sumo"] and all(row[4] == "PASS" for row in rows)
     junit = tmp_path / "broken.xml"
-    bad = swerve_test("--controller", "broken_controllers:ReturnNan", "--junit", str(junit), "--out", str(tmp_path / "nan"))
+    bad = swerve_test(
+        "--controller", "broken_controllers:ReturnNan", "--junit", str(junit), "--out", str(tmp_path / "nan")
+    )
     assert bad.returncode == 1 and "Traceback" not in bad.stderr + bad.stdout
     assert [line.split()[4] for line in bad.stdout.splitlines() if line.startswith("highway-obstacle")] == ["ERROR"]
     case = ET.parse(junit).getroot().find("testsuite/testcase")
@@ -178,11 +227,13 @@ def test_swerve_test_passes_the_example_on_both_engines_and_fails_a_broken_one_w
 def test_a_sweep_records_a_controller_fault_as_a_failed_episode_and_goes_on(installed, tmp_path):
     from distributed import Client, LocalCluster
 
-    from swerve.scenarios.suite import results, sweep as sweep_module
+    from swerve.scenarios.suite import results
+    from swerve.scenarios.suite import sweep as sweep_module
     from swerve.scenarios.suite.campaign import campaign_from_dict
 
-    campaign = campaign_from_dict({"name": "faults", "scenarios": ["highway-obstacle"],
-                                   "controllers": ["broken_controllers:ReturnNan", "lpv"]})  # fmt: skip
+    campaign = campaign_from_dict(
+        {"name": "faults", "scenarios": ["highway-obstacle"], "controllers": ["broken_controllers:ReturnNan", "lpv"]}
+    )
     out = tmp_path / "sweep"
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
         with Client(cluster) as client:

@@ -128,8 +128,12 @@ def test_every_command_respects_every_constraint(law, reference, params, monkeyp
     rate = np.diff(np.concatenate([[reference.inputs[0, 0]], steer])) / CONTROL_DT  # from the car's initial steering
     assert np.all(np.abs(steer) <= LIMITS.steer_max_rad + COMMAND_TOLERANCE)
     assert np.all(np.abs(rate) <= LIMITS.steer_rate_max_radps + COMMAND_TOLERANCE / CONTROL_DT)
-    assert np.all((front >= LIMITS.tau_front_nm[0] - COMMAND_TOLERANCE) & (front <= LIMITS.tau_front_nm[1] + COMMAND_TOLERANCE))
-    assert np.all((rear >= LIMITS.tau_rear_nm[0] - COMMAND_TOLERANCE) & (rear <= LIMITS.tau_rear_nm[1] + COMMAND_TOLERANCE))
+    assert np.all(
+        (front >= LIMITS.tau_front_nm[0] - COMMAND_TOLERANCE) & (front <= LIMITS.tau_front_nm[1] + COMMAND_TOLERANCE)
+    )
+    assert np.all(
+        (rear >= LIMITS.tau_rear_nm[0] - COMMAND_TOLERANCE) & (rear <= LIMITS.tau_rear_nm[1] + COMMAND_TOLERANCE)
+    )
     # The solver's own solutions met them too (before the projection), on every node, to its tolerance.
     settings = clarabel.DefaultSettings()
     tolerance = {cp.OPTIMAL: settings.tol_feas, cp.OPTIMAL_INACCURATE: settings.reduced_tol_feas}
@@ -173,7 +177,9 @@ def _expected_fallback(reference, plan, time_s, previous_steer, node_s, plan_sta
     k = math.floor((time_s - plan_start_s) / node_s + 1e-9)
     wanted = u0 + plan[k] if k < plan.shape[0] else u0.copy()
     step = LIMITS.steer_rate_max_radps * CONTROL_DT
-    wanted[0] = np.clip(np.clip(wanted[0], previous_steer - step, previous_steer + step), -LIMITS.steer_max_rad, LIMITS.steer_max_rad)
+    wanted[0] = np.clip(
+        np.clip(wanted[0], previous_steer - step, previous_steer + step), -LIMITS.steer_max_rad, LIMITS.steer_max_rad
+    )
     wanted[1] = np.clip(wanted[1], *LIMITS.tau_front_nm)
     wanted[2] = np.clip(wanted[2], *LIMITS.tau_rear_nm)
     return wanted
@@ -184,6 +190,7 @@ def test_a_failed_or_late_solve_takes_the_shifted_plan_then_the_feed_forward(law
     first, plan, state = _first_tick(law, reference)
     assert law.stats.fallbacks == 0 and law.stats.sources == ["solve"]
     if failure == "raises":
+
         def broken(**_):
             raise cp.error.SolverError("solver crashed")
 

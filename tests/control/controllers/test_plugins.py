@@ -29,7 +29,7 @@ from swerve.control.controllers.lpv import LpvController
 from swerve.control.laws import Law, StaticGainLaw
 from swerve.control.reference import ManeuverSpec, reference_maneuver, straight_reference
 from swerve.vehicle import VehicleParams
-from swerve.vehicle.state import PSI, STEER, TAU_F, TAU_R, V, X, Y
+from swerve.vehicle.state import STEER, TAU_F, TAU_R, V, X, Y
 
 ROOT = next(p for p in Path(__file__).resolve().parents if (p / "pyproject.toml").is_file())
 EXAMPLES = ROOT / "examples"
@@ -58,11 +58,17 @@ def test_the_example_loads_through_its_entry_point_and_by_path(installed):
     assert issubclass(cls, Controller) and cls.name == "pure-pursuit"
     assert CONTROLLERS.get("swerve_pure_pursuit:PurePursuitController") is cls
     origin = CONTROLLERS.origin("pure-pursuit")
-    assert origin == {"selected": "entry point", "path": "swerve_pure_pursuit:PurePursuitController",
-                      "distribution": {"name": PROJECT["name"], "version": PROJECT["version"]}}  # fmt: skip
+    assert origin == {
+        "selected": "entry point",
+        "path": "swerve_pure_pursuit:PurePursuitController",
+        "distribution": {"name": PROJECT["name"], "version": PROJECT["version"]},
+    }
     assert CONTROLLERS.origin("swerve_pure_pursuit:PurePursuitController")["selected"] == "path"
-    assert CONTROLLERS.origin("lpv") == {"selected": "built-in", "path": "swerve.control.controllers.lpv:LpvController",
-                                         "distribution": None}  # fmt: skip
+    assert CONTROLLERS.origin("lpv") == {
+        "selected": "built-in",
+        "path": "swerve.control.controllers.lpv:LpvController",
+        "distribution": None,
+    }
     # identity: the class's source file and its SHA-256, computed here from the file itself
     source = SRC / "swerve_pure_pursuit" / "__init__.py"
     identity = resolve_controller("pure-pursuit").identity
@@ -85,7 +91,10 @@ def test_an_entry_point_that_takes_a_built_in_name_is_ignored_and_listed(tmp_pat
         helped = _help("run")
         # "plug-ins (mine, pure-pursuit)" when the example is pip-installed too (README, "Testing your own controller")
         assert re.search(r"installedplug-ins?\(([^)]*,)?mine[,)]", helped), helped
-        assert _squeezed("ignored, their name is a built-in one: lpv = swerve_pure_pursuit:PurePursuitController") in helped
+        assert (
+            _squeezed("ignored, their name is a built-in one: lpv = swerve_pure_pursuit:PurePursuitController")
+            in helped
+        )
     finally:
         sys.path.remove(str(site))
         CONTROLLERS.refresh()
@@ -113,8 +122,11 @@ def test_every_built_in_resolves_to_a_controller_of_its_own_name():
     from swerve.common.registry import Registry
 
     # negative control: the check finds a class registered under another's name and a class that is no controller
-    planted = Registry("controller", {"lpv": "swerve.control.controllers.stanley:StanleyController", "odd": "json:JSONDecoder"},
-                       base="swerve.control.controllers.base:Controller")  # fmt: skip
+    planted = Registry(
+        "controller",
+        {"lpv": "swerve.control.controllers.stanley:StanleyController", "odd": "json:JSONDecoder"},
+        base="swerve.control.controllers.base:Controller",
+    )
     found = builtin_problems(planted)
     assert len(found) == 2 and "StanleyController.name is 'stanley'" in found[0] and "is not a subclass" in found[1]
     assert builtin_problems(CONTROLLERS) == []
@@ -122,7 +134,10 @@ def test_every_built_in_resolves_to_a_controller_of_its_own_name():
     for name in CONTROLLERS.builtin_names():
         ref = resolve_controller(name)
         assert (ref.name, ref.cls, ref.selected, ref.distribution) == (name, CONTROLLERS.get(name), "built-in", None)
-        assert ref.builtin and ref.path == f"{ref.cls.__module__}:{ref.cls.__qualname__}" == CONTROLLERS.origin(name)["path"]
+        assert (
+            ref.builtin
+            and ref.path == f"{ref.cls.__module__}:{ref.cls.__qualname__}" == CONTROLLERS.origin(name)["path"]
+        )
         assert ref.cls.__module__.startswith("swerve.control.controllers.") and issubclass(ref.cls, Controller)
 
 
@@ -132,7 +147,9 @@ def _package_sha256_as_recorded(cls) -> str | None:
         return None
     top = sys.modules[cls.__module__.split(".")[0]]
     if getattr(top, "__path__", None):
-        files = [(Path(f), p) for f in top.__path__ for p in sorted(Path(f).rglob("*.py")) if "__pycache__" not in p.parts]
+        files = [
+            (Path(f), p) for f in top.__path__ for p in sorted(Path(f).rglob("*.py")) if "__pycache__" not in p.parts
+        ]
     else:
         files = [(Path(top.__file__).parent, Path(top.__file__))]
     digest = hashlib.sha256(f"{cls.__module__}:{cls.__qualname__}\n".encode())
@@ -147,22 +164,39 @@ def test_a_ref_records_the_identity_the_summaries_always_recorded(installed):
     from swerve.common import provenance
     from swerve.scenarios.suite.campaign import campaign_from_dict
 
-    names = [*CONTROLLERS.builtin_names(), "pure-pursuit", "swerve_pure_pursuit:PurePursuitController", "broken_controllers:ReturnNan"]
+    names = [
+        *CONTROLLERS.builtin_names(),
+        "pure-pursuit",
+        "swerve_pure_pursuit:PurePursuitController",
+        "broken_controllers:ReturnNan",
+    ]
     for name in names:
         cls = CONTROLLERS.get(name)
         source = inspect.getsourcefile(cls)
-        expected = {"name": name, **CONTROLLERS.origin(name), "source_file": source,
-                    "source_sha256": hashlib.sha256(Path(source).read_bytes()).hexdigest(),
-                    "package_sha256": _package_sha256_as_recorded(cls)}  # fmt: skip
+        expected = {
+            "name": name,
+            **CONTROLLERS.origin(name),
+            "source_file": source,
+            "source_sha256": hashlib.sha256(Path(source).read_bytes()).hexdigest(),
+            "package_sha256": _package_sha256_as_recorded(cls),
+        }
         # the same keys in the same order: summary.json and the JUnit properties are written in this order
         assert json.dumps(resolve_controller(name).identity) == json.dumps(expected), name
-    assert resolve_controller("pure-pursuit").identity["distribution"] == {"name": PROJECT["name"], "version": PROJECT["version"]}
+    assert resolve_controller("pure-pursuit").identity["distribution"] == {
+        "name": PROJECT["name"],
+        "version": PROJECT["version"],
+    }
     # a campaign identity of a built-in controller: the documented document, the name as given, no controller_code
     campaign = campaign_from_dict({"scenarios": ["highway-obstacle"], "controllers": list(CONTROLLERS.builtin_names())})
     for episode in campaign.episodes():
         spec = episode.spec()
-        document = {"spec": spec.to_dict(), "seed": episode.seed, "engine": episode.engine,
-                    "controller": episode.controller.name, "software": provenance.software_identity()}  # fmt: skip
+        document = {
+            "spec": spec.to_dict(),
+            "seed": episode.seed,
+            "engine": episode.engine,
+            "controller": episode.controller.name,
+            "software": provenance.software_identity(),
+        }
         text = json.dumps(document, sort_keys=True, separators=(",", ":"), ensure_ascii=False, allow_nan=False)
         assert episode.identity == hashlib.sha256(text.encode()).hexdigest(), episode.controller.name
 
@@ -176,9 +210,18 @@ def test_a_name_that_does_not_resolve_is_one_line(tmp_path, monkeypatch):
         ("pure-persuit", f"unknown controller 'pure-persuit' (available: {available})"),
         (5, f"unknown controller 5 (available: {available})"),
         (None, f"unknown controller None (available: {available})"),
-        ("no_such_module:Thing", "cannot load controller 'no_such_module:Thing' from no_such_module:Thing: ModuleNotFoundError: "),
-        ("raises_on_import:Mine", "cannot load controller 'raises_on_import:Mine' from raises_on_import:Mine: RuntimeError: no licence server"),
-        ("json:JSONDecoder", "controller 'json:JSONDecoder' (json:JSONDecoder) is not a subclass of swerve.control.controllers.base.Controller"),
+        (
+            "no_such_module:Thing",
+            "cannot load controller 'no_such_module:Thing' from no_such_module:Thing: ModuleNotFoundError: ",
+        ),
+        (
+            "raises_on_import:Mine",
+            "cannot load controller 'raises_on_import:Mine' from raises_on_import:Mine: RuntimeError: no licence server",
+        ),
+        (
+            "json:JSONDecoder",
+            "controller 'json:JSONDecoder' (json:JSONDecoder) is not a subclass of swerve.control.controllers.base.Controller",
+        ),
     ]:
         with pytest.raises(ValueError) as caught:
             resolve_controller(name)
@@ -192,7 +235,9 @@ def test_a_ref_is_resolved_once_then_passed_as_it_is(counted_controller):
     from swerve.scenarios.world.loader import load_scenario
 
     ref = resolve_controller(counted_controller.path)
-    assert isinstance(ref, ControllerRef) and ref.selected == "path" and ref.cls.name == "counted" and str(ref) == ref.name
+    assert (
+        isinstance(ref, ControllerRef) and ref.selected == "path" and ref.cls.name == "counted" and str(ref) == ref.name
+    )
     assert counted_controller.count("import") == 1 and counted_controller.count("lookup") == 1
     assert resolve_controller(ref) is ref  # an object already resolved is passed through untouched
     with pytest.raises(dataclasses.FrozenInstanceError):
@@ -204,12 +249,20 @@ def test_a_ref_is_resolved_once_then_passed_as_it_is(counted_controller):
         assert twin == ref and twin.cls is ref.cls and twin.identity == ref.identity
     # a scenario given the ref keeps it; its data holds the name only
     spec = load_scenario("highway-obstacle", ["ego.speed_kmh=60"], controller=ref)
-    assert spec.controller.ref is ref and spec.controller.kind == ref.name and spec.to_dict()["controller"] == {"kind": ref.name}
+    assert (
+        spec.controller.ref is ref
+        and spec.controller.kind == ref.name
+        and spec.to_dict()["controller"] == {"kind": ref.name}
+    )
     assert dataclasses.replace(spec, duration_s=5.0).controller.ref is ref
     assert counted_controller.count("lookup") == 1
     # a spec that names it in its data resolves it in its validation, once
     named = load_scenario("highway-obstacle", [f'controller.kind="{ref.name}"'])
-    assert named.controller == spec.controller and named.controller.ref == ref and named.controller.ref is named.controller.ref
+    assert (
+        named.controller == spec.controller
+        and named.controller.ref == ref
+        and named.controller.ref is named.controller.ref
+    )
     assert counted_controller.count("lookup") == 2 and counted_controller.count("import") == 1
 
 
@@ -225,9 +278,19 @@ def test_each_command_resolves_its_controller_once(counted_controller, capsys, t
     commands = {
         "maneuver": ["maneuver", "--controller", path, "--out", str(tmp_path / "maneuver")],
         "run": ["run", "--controller", path, *short, "--no-video", "--out", str(tmp_path / "run")],
-        "test": ["test", "--controller", path, *short, "--videos", "none", "--junit", str(tmp_path / "junit.xml"),
-                 "--out", str(tmp_path / "test")],
-    }  # fmt: skip
+        "test": [
+            "test",
+            "--controller",
+            path,
+            *short,
+            "--videos",
+            "none",
+            "--junit",
+            str(tmp_path / "junit.xml"),
+            "--out",
+            str(tmp_path / "test"),
+        ],
+    }
     for command, argv in commands.items():
         counted_controller.reset()
         status, err = _main(argv, capsys)
@@ -326,12 +389,17 @@ def test_a_contained_law_turns_every_failure_into_a_controller_fault():
     fault = caught.value
     assert (fault.controller, fault.phase, fault.time_s, fault.message) == ("mine", "command", 0.25, "KeyError: 'b'")
     assert fault.traceback.startswith("Traceback (most recent call last):") and "contained.py" not in fault.traceback
-    assert '{"a": 1}["b"]' in fault.traceback and fault.where == f"{__file__}:{inspect.getsourcelines(_broken_user_code)[1] + 1}"
+    assert (
+        '{"a": 1}["b"]' in fault.traceback
+        and fault.where == f"{__file__}:{inspect.getsourcelines(_broken_user_code)[1] + 1}"
+    )
     assert pickle.loads(pickle.dumps(fault)).to_dict(1.0) == fault.to_dict(1.0)
     for wrong in ([0.0, math.nan, 0.0], [0.0, 0.0], "steer", None, [[0.0, 0.0, 0.0]], [0.0, math.inf, 1.0]):
         with pytest.raises(ControllerFault, match=r"returned .*; expected 3 finite numbers") as caught:
             ContainedLaw(_Law(lambda t, wrong=wrong: wrong), "mine").command(0.5, x, x, u)
-        assert caught.value.traceback is None and caught.value.where.endswith(f":{inspect.getsourcelines(_Law.command)[1]}")
+        assert caught.value.traceback is None and caught.value.where.endswith(
+            f":{inspect.getsourcelines(_Law.command)[1]}"
+        )
     good = ContainedLaw(_Law(lambda t: (0.01, 100, -50)), "mine")
     assert good.command(0.0, x, x, u).tolist() == [0.01, 100.0, -50.0] and good.calls == 1
     assert good.identity == {"controller": "mine", "by": "test"} and good.static_gain is None
@@ -383,14 +451,18 @@ def test_the_proxy_is_seen_as_the_controller_it_contains_and_pickles():
     assert contained.options == LpvController().options and contained.name == "lpv" and contained.avoids
     copy = pickle.loads(pickle.dumps(contained))
     assert isinstance(copy, ContainedController) and isinstance(copy.inner, LpvController) and copy.period_s == 1 / 120
-    assert contain(resolve_controller("none")).avoids is False and contain(resolve_controller("stanley")).budget_s is None
+    assert (
+        contain(resolve_controller("none")).avoids is False and contain(resolve_controller("stanley")).budget_s is None
+    )
     with pytest.raises(TypeError, match="contain takes a ControllerRef"):  # a name is resolved where it enters
         contain("lpv")
 
 
 def test_a_controller_that_fails_to_be_created_or_to_design_is_a_design_fault(installed):
     with pytest.raises(ControllerFault) as caught:
-        contain(resolve_controller("broken_controllers:RaiseInDesign")).design(straight_reference(20.0, VehicleParams(), 1.0, 1e-3), VehicleParams())
+        contain(resolve_controller("broken_controllers:RaiseInDesign")).design(
+            straight_reference(20.0, VehicleParams(), 1.0, 1e-3), VehicleParams()
+        )
     assert caught.value.phase == "design" and caught.value.message == "ZeroDivisionError: float division by zero"
     assert "broken_controllers.py" in caught.value.traceback
 
@@ -453,9 +525,18 @@ def _main(argv, capsys):
 @pytest.mark.parametrize(
     "argv, message",
     [
-        (["run", "--controller", "pure-persuit"], r"unknown controller 'pure-persuit' \(available: lpv, .*module:Class path\)"),
-        (["run", "--controller", "no_such_module:Thing"], r"cannot load controller 'no_such_module:Thing' from no_such_module:Thing: ModuleNotFoundError"),
-        (["maneuver", "--controller", "os:path"], r"controller 'os:path' \(os:path\) is not a subclass of swerve.control.controllers.base.Controller"),
+        (
+            ["run", "--controller", "pure-persuit"],
+            r"unknown controller 'pure-persuit' \(available: lpv, .*module:Class path\)",
+        ),
+        (
+            ["run", "--controller", "no_such_module:Thing"],
+            r"cannot load controller 'no_such_module:Thing' from no_such_module:Thing: ModuleNotFoundError",
+        ),
+        (
+            ["maneuver", "--controller", "os:path"],
+            r"controller 'os:path' \(os:path\) is not a subclass of swerve.control.controllers.base.Controller",
+        ),
         (["roa", "--controller", "broken_controllers:Missing"], r"cannot load controller .*AttributeError"),
         (["compare", "--controllers", "lpv,nope"], r"unknown controller 'nope'"),
         (["compare", "--controllers", "lpv,none"], r"controller 'none' never avoids"),
@@ -481,7 +562,9 @@ def test_help_lists_the_built_in_and_installed_controllers(installed):
 def test_roa_and_maneuver_stop_on_a_controller_fault_with_one_line_and_exit_1(installed, capsys, tmp_path):
     for command in (["maneuver"], ["roa", "--grid", "2", "--workers", "1"]):
         for name, phase in (("RaiseInDesign", "design"), ("RaiseOnThirdCommand", "command"), ("ReturnNan", "command")):
-            status, err = _main([*command, "--controller", f"broken_controllers:{name}", "--out", str(tmp_path / name)], capsys)
+            status, err = _main(
+                [*command, "--controller", f"broken_controllers:{name}", "--out", str(tmp_path / name)], capsys
+            )
             line = err.strip().splitlines()[-1]  # the region of attraction's progress bar comes before it
             assert status == 1 and "Traceback" not in err, err
             assert line.startswith(f"swerve: error: controller 'broken_controllers:{name}' failed in {phase}")
@@ -491,13 +574,33 @@ def test_roa_and_maneuver_stop_on_a_controller_fault_with_one_line_and_exit_1(in
 def test_the_example_controller_runs_in_maneuver_and_roa(installed, capsys, tmp_path):
     import json
 
-    status, _ = _main(["maneuver", "--controller", "pure-pursuit", "--control-hz", "125", "--out", str(tmp_path / "m")], capsys)
+    status, _ = _main(
+        ["maneuver", "--controller", "pure-pursuit", "--control-hz", "125", "--out", str(tmp_path / "m")], capsys
+    )
     summary = json.loads((tmp_path / "m" / "summary.json").read_text())
     assert status == 0 and summary["status"] == "ran" and summary["max_lateral_error_m"] < 0.1
     assert summary["controller_identity"]["selected"] == "entry point"
     assert summary["controller_timing"]["calls"] == round(6.0 * 125)  # one call per control tick of the 6 s reference
-    status, _ = _main(["roa", "--controller", "pure-pursuit", "--grid", "2", "--range", "0.5", "--workers", "1",
-                       "--control-hz", "125", "--out", str(tmp_path / "r"), "--json", str(tmp_path / "r.json")], capsys)  # fmt: skip
+    status, _ = _main(
+        [
+            "roa",
+            "--controller",
+            "pure-pursuit",
+            "--grid",
+            "2",
+            "--range",
+            "0.5",
+            "--workers",
+            "1",
+            "--control-hz",
+            "125",
+            "--out",
+            str(tmp_path / "r"),
+            "--json",
+            str(tmp_path / "r.json"),
+        ],
+        capsys,
+    )
     roa = json.loads((tmp_path / "r.json").read_text())
     assert status == 0 and roa["grid_points"] == 4 and roa["controller"] == "pure-pursuit"
 
@@ -505,19 +608,33 @@ def test_the_example_controller_runs_in_maneuver_and_roa(installed, capsys, tmp_
 def test_a_campaign_with_a_controller_that_cannot_be_loaded_is_refused_in_one_line(installed):
     from swerve.scenarios.suite.campaign import CampaignError, campaign_from_dict
 
-    with pytest.raises(CampaignError, match=r"^controllers: cannot load controller 'broken_controllers:Nope' from .*AttributeError"):
+    with pytest.raises(
+        CampaignError, match=r"^controllers: cannot load controller 'broken_controllers:Nope' from .*AttributeError"
+    ):
         campaign_from_dict({"scenarios": ["highway-obstacle"], "controllers": ["lpv", "broken_controllers:Nope"]})
-    with pytest.raises(CampaignError, match=r"^controllers: unknown controller 'pure-persuit' \(available: lpv.*pure-pursuit, or a module:Class path\)$"):
+    with pytest.raises(
+        CampaignError,
+        match=r"^controllers: unknown controller 'pure-persuit' \(available: lpv.*pure-pursuit, or a module:Class path\)$",
+    ):
         campaign_from_dict({"scenarios": ["highway-obstacle"], "controllers": ["pure-persuit"]})
-    campaign = campaign_from_dict({"scenarios": ["highway-obstacle"], "controllers": ["pure-pursuit", "broken_controllers:ReturnNan"]})
+    campaign = campaign_from_dict(
+        {"scenarios": ["highway-obstacle"], "controllers": ["pure-pursuit", "broken_controllers:ReturnNan"]}
+    )
     assert [e.controller.name for e in campaign.episodes()] == ["pure-pursuit", "broken_controllers:ReturnNan"]
-    assert [e.controller for e in campaign.episodes()] == list(campaign.controllers)  # the objects the file's names resolved to
+    assert [e.controller for e in campaign.episodes()] == list(
+        campaign.controllers
+    )  # the objects the file's names resolved to
 
 
 def test_subprocesses_find_the_plug_in_through_pythonpath(installed):
     import subprocess
 
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([*map(str, (installed, SRC, EXAMPLES)), os.environ.get("PYTHONPATH", "")])}
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([*map(str, (installed, SRC, EXAMPLES)), os.environ.get("PYTHONPATH", "")]),
+    }
     code = "from swerve.control.controllers import CONTROLLERS; print(CONTROLLERS.get('pure-pursuit').__module__)"
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True, cwd=installed)
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True, cwd=installed
+    )
     assert out.stdout.strip() == "swerve_pure_pursuit"

@@ -8,10 +8,9 @@ import pytest
 from swerve.scenarios import load_scenario
 from swerve.scenarios.drive.decision import free_sides
 from swerve.scenarios.drive.prediction import time_to_collision
-from swerve.scenarios.world.geometry import Body, front_x, lane_centre
 from swerve.scenarios.episode.runner import run_episode
+from swerve.scenarios.world.geometry import Body, front_x, lane_centre
 from swerve.vehicle import VehicleParams
-
 
 
 def _ego(speed_mps):

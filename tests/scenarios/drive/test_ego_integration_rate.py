@@ -23,7 +23,9 @@ def test_a_quarter_of_the_default_rate_keeps_the_path_within_1_cm():
     spec = load_scenario(DEFAULT_SCENARIO)
     coarse_hz = spec.rates.integration_hz // 4
     reference = run_episode(spec, DEFAULT_ENGINE, video=False)
-    coarser = run_episode(load_scenario(DEFAULT_SCENARIO, [f"rates.integration_hz={coarse_hz}"]), DEFAULT_ENGINE, video=False)
+    coarser = run_episode(
+        load_scenario(DEFAULT_SCENARIO, [f"rates.integration_hz={coarse_hz}"]), DEFAULT_ENGINE, video=False
+    )
     a, b = reference.record, coarser.record
     np.testing.assert_allclose(a["t"], b["t"], rtol=0, atol=1e-9)  # the same control ticks
     apart = np.hypot(a["states"][:, X] - b["states"][:, X], a["states"][:, Y] - b["states"][:, Y])

@@ -7,10 +7,9 @@ import pytest
 
 from swerve.scenarios import load_scenario
 from swerve.scenarios.drive.following import STANDSTILL_GAP_M, following_accel, leader
-from swerve.scenarios.world.geometry import Body
 from swerve.scenarios.episode.runner import run_episode
+from swerve.scenarios.world.geometry import Body
 from swerve.vehicle import VehicleParams, free_rolling_state
-
 
 
 @pytest.mark.each_engine("engine_name")

@@ -8,9 +8,9 @@ import swerve.control.reference as reference_module
 import swerve.control.synthesis as synthesis_module
 from swerve.cli import main
 from swerve.scenarios import load_scenario
-from swerve.scenarios.world.geometry import Body, polygon_distance, rectangle
 from swerve.scenarios.drive.prediction import predicted_clearance, rectangles, separation
 from swerve.scenarios.episode.runner import run_episode
+from swerve.scenarios.world.geometry import Body, polygon_distance, rectangle
 
 
 def _run(overrides=(), backend="highway-env", seed=3, name="highway-obstacle"):
@@ -133,8 +133,15 @@ def test_the_broad_phase_only_leaves_out_bodies_that_stay_clear(params):
     states[:, 6] = 6.0 + 2.0 * (1 - np.cos(np.pi * t / 2))  # a lane change of 4 m over 2 s
     left_out = 0
     for _ in range(300):
-        body = Body(rng.uniform(180, 300), rng.uniform(0, 16), rng.uniform(0, 30), 4.5, 1.8,
-                    accel=rng.uniform(-6, 1), lateral_speed=rng.uniform(-2, 2))  # fmt: skip
+        body = Body(
+            rng.uniform(180, 300),
+            rng.uniform(0, 16),
+            rng.uniform(0, 30),
+            4.5,
+            1.8,
+            accel=rng.uniform(-6, 1),
+            lateral_speed=rng.uniform(-2, 2),
+        )
         lead = rng.uniform(-1, 1)
         if cannot_come_within(states, 1 / 960, lead, params, body, 0.5):
             left_out += 1

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from swerve.scenarios.engines.highway_env import RoadFrame, SwerveHighwayEnv
 from swerve.scenarios import load_scenario
+from swerve.scenarios.engines.highway_env import RoadFrame, SwerveHighwayEnv
 from swerve.scenarios.world.actors.static import StoppedCar
 from swerve.scenarios.world.geometry import Body
 from swerve.vehicle import VehicleParams
@@ -86,7 +86,11 @@ def test_stopped_car_is_seen_by_idm_traffic():
     from highway_env.vehicle.behavior import IDMVehicle
 
     follower = IDMVehicle(
-        environment.road, environment.frame.to_engine(400.0, 4.5), speed=20.0, target_speed=20.0, enable_lane_change=False
+        environment.road,
+        environment.frame.to_engine(400.0, 4.5),
+        speed=20.0,
+        target_speed=20.0,
+        enable_lane_change=False,
     )
     environment.road.vehicles.append(follower)
     environment.add_actor("actor0", StoppedCar, Body(460.0, 4.5, 0.0, 5.0, 2.0))

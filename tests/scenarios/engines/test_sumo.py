@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from swerve.scenarios.drive.planning import cruising_ego
-from swerve.scenarios.episode.runner import TIMING_FIELDS, run_episode
 from swerve.scenarios import load_scenario
-from swerve.scenarios.world.geometry import front_x
-from swerve.scenarios.episode.metrics import EpisodeMonitor
+from swerve.scenarios.drive.planning import cruising_ego
 from swerve.scenarios.engines.sumo import SumoEngine
+from swerve.scenarios.episode.metrics import EpisodeMonitor
+from swerve.scenarios.episode.runner import TIMING_FIELDS, run_episode
+from swerve.scenarios.world.geometry import front_x
 from swerve.vehicle import VehicleParams
 
 pytestmark = pytest.mark.sumo  # every test here runs SUMO

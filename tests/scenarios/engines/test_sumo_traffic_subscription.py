@@ -5,10 +5,10 @@ import math
 import pytest
 
 from swerve.scenarios import load_scenario
+from swerve.scenarios.drive.planning import cruising_ego
 from swerve.scenarios.engines import sumo
 from swerve.scenarios.engines.sumo import SumoEngine
 from swerve.scenarios.episode.metrics import TRAFFIC_REACH_M
-from swerve.scenarios.drive.planning import cruising_ego
 from swerve.scenarios.episode.runner import run_episode
 from swerve.vehicle import VehicleParams
 from swerve.vehicle.state import X, Y

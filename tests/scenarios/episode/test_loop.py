@@ -56,15 +56,25 @@ def test_obstacle_shorthand_and_actor_tables_are_the_same_spec(tmp_path):
 
 def _two_actors(extra=()):
     # A stopped car in the ego's lane and debris abreast of it in the left lane: only the right lane is free.
-    overrides = ["traffic.vehicles=0", "traffic.free_lane=none", "actors.1.kind=debris", "actors.1.lane=2",
-                 "actors.1.distance_m=50", "obstacle.distance_m=50", *extra]  # fmt: skip
+    overrides = [
+        "traffic.vehicles=0",
+        "traffic.free_lane=none",
+        "actors.1.kind=debris",
+        "actors.1.lane=2",
+        "actors.1.distance_m=50",
+        "obstacle.distance_m=50",
+        *extra,
+    ]
     return run_episode(load_scenario("highway-obstacle", overrides), video=False)
 
 
 def test_every_actor_is_placed_tracked_and_avoided():
     result = _two_actors()
     appeared = [event for event in result.events if event["event"] == "actor"]
-    assert [(e["name"], e["kind"], e["lane"]) for e in appeared] == [("actor0", "stopped-car", 1), ("actor1", "debris", 2)]
+    assert [(e["name"], e["kind"], e["lane"]) for e in appeared] == [
+        ("actor0", "stopped-car", 1),
+        ("actor1", "debris", 2),
+    ]
     assert result.summary["side"] == "right" and not result.summary["collided"]
     assert result.summary["final_lane"] == 0
 

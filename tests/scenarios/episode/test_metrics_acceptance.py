@@ -18,9 +18,9 @@ import pytest
 
 from swerve.cli import main
 from swerve.scenarios import SpecError, library_names, load_scenario
-from swerve.scenarios.world.loader import LIBRARY
 from swerve.scenarios.episode.metrics import CRITERIA, OUTCOME_ERRORS, episode_verdict
 from swerve.scenarios.episode.runner import run_episode
+from swerve.scenarios.world.loader import LIBRARY
 from swerve.scenarios.world.spec import AcceptanceSpec
 
 G_MPS2 = 9.81  # VehicleParams().g
@@ -30,18 +30,34 @@ TRACK_KEYS = ("max_cone_hits", "gates_passed", "end_reached")
 def _summary(**changes):
     """A summary that meets every criterion of the defaults by a wide margin, with `changes`."""
     summary = {
-        "collided": False, "collided_with": None, "diverged": False, "lost_control": False, "ego_status": "ok",
-        "offroad": False, "min_clearance_obstacle_m": 2.0, "peak_lateral_accel_mps2": 2.943,
-        "peak_lateral_accel_mu_g": 0.3, "peak_sideslip_deg": 1.0, "peak_decel_mps2": 1.0,
-        "interrupted": None, "backend_error": None, "controller_error": None,
-    }  # fmt: skip
+        "collided": False,
+        "collided_with": None,
+        "diverged": False,
+        "lost_control": False,
+        "ego_status": "ok",
+        "offroad": False,
+        "min_clearance_obstacle_m": 2.0,
+        "peak_lateral_accel_mps2": 2.943,
+        "peak_lateral_accel_mu_g": 0.3,
+        "peak_sideslip_deg": 1.0,
+        "peak_decel_mps2": 1.0,
+        "interrupted": None,
+        "backend_error": None,
+        "controller_error": None,
+    }
     summary.update(changes)
     return summary
 
 
 def _track_summary(**changes):
-    fields = {"track": "iso3888-2", "track_reference": {"reason": None}, "cone_hits": 0, "cones": 60,
-              "gates_missed": 0, "gates_not_reached": 0}  # fmt: skip
+    fields = {
+        "track": "iso3888-2",
+        "track_reference": {"reason": None},
+        "cone_hits": 0,
+        "cones": 60,
+        "gates_missed": 0,
+        "gates_not_reached": 0,
+    }
     return _summary(**{**fields, **changes})
 
 
@@ -63,31 +79,97 @@ def test_a_summary_within_every_limit_passes_and_lists_every_criterion_once():
 
 # (scenario, overrides, summary changes at the limit, changes beyond it, the criterion, words of the failure)
 BOUNDARIES = [
-    ("highway-obstacle", ["acceptance.min_clearance_m=0.5"], {"min_clearance_obstacle_m": 0.5},
-     {"min_clearance_obstacle_m": 0.4999}, "min_clearance_m", "min_clearance_m: 0.4999 m < 0.5000 m"),
-    ("highway-obstacle", ["acceptance.min_clearance_m=0.5"], {"min_clearance_obstacle_m": 0.5},
-     {"min_clearance_obstacle_m": 0.31}, "min_clearance_m", "min_clearance_m: 0.31 m < 0.50 m"),
-    ("highway-obstacle", [], {"peak_lateral_accel_mu_g": 0.85}, {"peak_lateral_accel_mu_g": 0.86},
-     "max_lateral_accel_mu_g", "max_lateral_accel_mu_g: 0.86 > 0.85"),
-    ("highway-obstacle", ["acceptance.max_lateral_accel_mu_g=1.0"], {"peak_lateral_accel_mu_g": 1.0},
-     {"peak_lateral_accel_mu_g": 1.001}, "max_lateral_accel_mu_g", "max_lateral_accel_mu_g: 1.001 > 1.000"),
+    (
+        "highway-obstacle",
+        ["acceptance.min_clearance_m=0.5"],
+        {"min_clearance_obstacle_m": 0.5},
+        {"min_clearance_obstacle_m": 0.4999},
+        "min_clearance_m",
+        "min_clearance_m: 0.4999 m < 0.5000 m",
+    ),
+    (
+        "highway-obstacle",
+        ["acceptance.min_clearance_m=0.5"],
+        {"min_clearance_obstacle_m": 0.5},
+        {"min_clearance_obstacle_m": 0.31},
+        "min_clearance_m",
+        "min_clearance_m: 0.31 m < 0.50 m",
+    ),
+    (
+        "highway-obstacle",
+        [],
+        {"peak_lateral_accel_mu_g": 0.85},
+        {"peak_lateral_accel_mu_g": 0.86},
+        "max_lateral_accel_mu_g",
+        "max_lateral_accel_mu_g: 0.86 > 0.85",
+    ),
+    (
+        "highway-obstacle",
+        ["acceptance.max_lateral_accel_mu_g=1.0"],
+        {"peak_lateral_accel_mu_g": 1.0},
+        {"peak_lateral_accel_mu_g": 1.001},
+        "max_lateral_accel_mu_g",
+        "max_lateral_accel_mu_g: 1.001 > 1.000",
+    ),
     # "auto": atan(0.02 mu g) = atan(0.1962) = 11.1004 deg at mu 1; atan(0.11772) = 6.7139 deg at mu 0.6
-    ("highway-obstacle", [], {"peak_sideslip_deg": math.degrees(math.atan(0.02 * G_MPS2))},
-     {"peak_sideslip_deg": 11.2}, "max_sideslip_deg", "max_sideslip_deg: 11.20 deg > 11.10 deg"),
-    ("highway-obstacle", ["road.mu=0.6"], {"peak_sideslip_deg": 6.71},
-     {"peak_sideslip_deg": 6.72}, "max_sideslip_deg", "max_sideslip_deg: 6.72 deg > 6.71 deg"),
-    ("highway-obstacle", ["acceptance.max_sideslip_deg=5"], {"peak_sideslip_deg": 5.0},
-     {"peak_sideslip_deg": 5.5}, "max_sideslip_deg", "max_sideslip_deg: 5.50 deg > 5.00 deg"),
-    ("dense-following", [], {"peak_decel_mps2": 3.5},
-     {"peak_decel_mps2": 3.51}, "max_decel_mps2", "max_decel_mps2: 3.51 m/s^2 > 3.50 m/s^2"),
-    ("highway-obstacle", [], {}, {"collided": True, "collided_with": "obstacle"}, "no_collision",
-     "no_collision: collision with the obstacle"),
-    ("highway-obstacle", [], {}, {"lost_control": True, "ego_status": "lost control"}, "in_control",
-     "in_control: ego lost control"),
-    ("highway-obstacle", [], {}, {"diverged": True, "ego_status": "diverged"}, "in_control",
-     "in_control: ego diverged"),
+    (
+        "highway-obstacle",
+        [],
+        {"peak_sideslip_deg": math.degrees(math.atan(0.02 * G_MPS2))},
+        {"peak_sideslip_deg": 11.2},
+        "max_sideslip_deg",
+        "max_sideslip_deg: 11.20 deg > 11.10 deg",
+    ),
+    (
+        "highway-obstacle",
+        ["road.mu=0.6"],
+        {"peak_sideslip_deg": 6.71},
+        {"peak_sideslip_deg": 6.72},
+        "max_sideslip_deg",
+        "max_sideslip_deg: 6.72 deg > 6.71 deg",
+    ),
+    (
+        "highway-obstacle",
+        ["acceptance.max_sideslip_deg=5"],
+        {"peak_sideslip_deg": 5.0},
+        {"peak_sideslip_deg": 5.5},
+        "max_sideslip_deg",
+        "max_sideslip_deg: 5.50 deg > 5.00 deg",
+    ),
+    (
+        "dense-following",
+        [],
+        {"peak_decel_mps2": 3.5},
+        {"peak_decel_mps2": 3.51},
+        "max_decel_mps2",
+        "max_decel_mps2: 3.51 m/s^2 > 3.50 m/s^2",
+    ),
+    (
+        "highway-obstacle",
+        [],
+        {},
+        {"collided": True, "collided_with": "obstacle"},
+        "no_collision",
+        "no_collision: collision with the obstacle",
+    ),
+    (
+        "highway-obstacle",
+        [],
+        {},
+        {"lost_control": True, "ego_status": "lost control"},
+        "in_control",
+        "in_control: ego lost control",
+    ),
+    (
+        "highway-obstacle",
+        [],
+        {},
+        {"diverged": True, "ego_status": "diverged"},
+        "in_control",
+        "in_control: ego diverged",
+    ),
     ("highway-obstacle", [], {}, {"offroad": True}, "on_road", "on_road: a body corner left the road"),
-]  # fmt: skip
+]
 
 
 @pytest.mark.parametrize("scenario, overrides, at_limit, beyond, name, words", BOUNDARIES)
@@ -106,9 +188,14 @@ TRACK_BOUNDARIES = [
     (["acceptance.max_cone_hits=2"], {"cone_hits": 2}, {"cone_hits": 3}, "max_cone_hits", "max_cone_hits: 3 > 2"),
     ([], {}, {"gates_missed": 2}, "gates_passed", "gates_passed: passed 2 row(s) of cones of the iso3888-2 track"),
     ([], {}, {"gates_not_reached": 4}, "end_reached", "end_reached: did not reach the end of the iso3888-2 track"),
-    ([], {}, {"track_reference": {"reason": "no verified law"}}, "track_plan",
-     "track_plan: no plan for the iso3888-2 track: no verified law"),
-]  # fmt: skip
+    (
+        [],
+        {},
+        {"track_reference": {"reason": "no verified law"}},
+        "track_plan",
+        "track_plan: no plan for the iso3888-2 track: no verified law",
+    ),
+]
 
 
 @pytest.mark.parametrize("overrides, at_limit, beyond, name, words", TRACK_BOUNDARIES)
@@ -136,12 +223,19 @@ FAULT = {"controller": "plug-in", "phase": "command", "t_s": 3.25, "message": "r
     [
         ({"interrupted": "SIGINT received"}, "interrupted", "interrupted: SIGINT received"),
         ({"backend_error": "libsumo died"}, "backend_error", "backend_error: stopped by the engine: libsumo died"),
-        ({"controller_error": FAULT}, "controller_error",
-         "controller_error: the plug-in controller failed in its command at 3.250 s: returned NaN"),
-        ({"interrupted": "SIGTERM received", "backend_error": "x", "controller_error": FAULT}, "interrupted", "interrupted"),
+        (
+            {"controller_error": FAULT},
+            "controller_error",
+            "controller_error: the plug-in controller failed in its command at 3.250 s: returned NaN",
+        ),
+        (
+            {"interrupted": "SIGTERM received", "backend_error": "x", "controller_error": FAULT},
+            "interrupted",
+            "interrupted",
+        ),
         ({"backend_error": "x", "controller_error": FAULT}, "backend_error", "backend_error"),
     ],
-)  # fmt: skip
+)
 def test_outcome_errors_fail_before_any_criterion(changes, name, words):
     # with a collision too: the outcome error is what is named
     result = _verdict(_summary(collided=True, collided_with="obstacle", **changes))
@@ -197,7 +291,10 @@ def test_the_verdict_takes_the_spec_from_the_summary_when_not_given():
     [
         ("acceptance.min_clearance_m=-0.1", "acceptance.min_clearance_m must lie in [0.0, 20.0], got -0.1"),
         ("acceptance.max_lateral_accel_mu_g=0", "acceptance.max_lateral_accel_mu_g must lie in (0.0, 2.0], got 0.0"),
-        ("acceptance.max_sideslip_deg=steep", "acceptance.max_sideslip_deg must be a number, 'auto' or 'off', got 'steep'"),
+        (
+            "acceptance.max_sideslip_deg=steep",
+            "acceptance.max_sideslip_deg must be a number, 'auto' or 'off', got 'steep'",
+        ),
         ("acceptance.max_sideslip_deg=91", "acceptance.max_sideslip_deg must lie in (0.0, 90.0]"),
         ("acceptance.max_decel_mps2=auto", "acceptance.max_decel_mps2 must be a number or 'off', got 'auto'"),
         ("acceptance.max_decel_mps2=nan", "acceptance.max_decel_mps2 must be finite"),
@@ -205,7 +302,7 @@ def test_the_verdict_takes_the_spec_from_the_summary_when_not_given():
         ("acceptance.no_collision=1", "acceptance.no_collision must be true or false, got 1"),
         ("acceptance.clearance_m=1", "unknown key acceptance.clearance_m (valid: no_collision"),
     ],
-)  # fmt: skip
+)
 def test_bad_acceptance_values_are_refused_in_one_line_naming_the_key(override, message):
     with pytest.raises(SpecError) as error:
         load_scenario("highway-obstacle", [override])
@@ -213,8 +310,15 @@ def test_bad_acceptance_values_are_refused_in_one_line_naming_the_key(override, 
 
 
 def test_acceptance_overrides_reach_every_key():
-    spec = load_scenario("iso3888-2", ["acceptance.max_cone_hits=off", "acceptance.max_decel_mps2=4",
-                                       "acceptance.min_clearance_m=1", "acceptance.end_reached=false"])  # fmt: skip
+    spec = load_scenario(
+        "iso3888-2",
+        [
+            "acceptance.max_cone_hits=off",
+            "acceptance.max_decel_mps2=4",
+            "acceptance.min_clearance_m=1",
+            "acceptance.end_reached=false",
+        ],
+    )
     a = spec.acceptance
     assert (a.max_cone_hits, a.max_decel_mps2, a.min_clearance_m, a.end_reached) == ("off", 4.0, 1.0, False)
     assert AcceptanceSpec().max_sideslip_deg == "auto" and AcceptanceSpec().min_clearance_m == 0.0
@@ -255,11 +359,23 @@ def test_a_clearance_limit_set_on_the_command_line_changes_a_real_verdict(obstac
     above, below = round(clearance + 0.05, 3), round(clearance - 0.05, 3)
     spec = load_scenario("highway-obstacle", [f"acceptance.min_clearance_m={below}"])
     assert run_episode(spec, "highway-env", video=False).summary["passed"]
-    argv = ["run", "highway-obstacle", "--set", f"acceptance.min_clearance_m={above}", "--no-video", "--out", str(tmp_path)]
+    argv = [
+        "run",
+        "highway-obstacle",
+        "--set",
+        f"acceptance.min_clearance_m={above}",
+        "--no-video",
+        "--out",
+        str(tmp_path),
+    ]
     assert main(argv) == 0  # the command ran; the episode failed
     first = capsys.readouterr().out.splitlines()[0]
     assert re.search(rf": FAILED: min_clearance_m: {clearance:.2f} m < {above:.2f} m$", first), first
     stored = json.loads((tmp_path / "summary.json").read_text())
-    assert stored["failed_criterion"] == {"name": "min_clearance_m", "value": clearance, "limit": above,
-                                          "message": f"{clearance:.2f} m < {above:.2f} m"}  # fmt: skip
+    assert stored["failed_criterion"] == {
+        "name": "min_clearance_m",
+        "value": clearance,
+        "limit": above,
+        "message": f"{clearance:.2f} m < {above:.2f} m",
+    }
     assert stored["spec"]["acceptance"]["min_clearance_m"] == above

@@ -13,8 +13,16 @@ from swerve.cli.scenario_commands import summary_lines
 from swerve.scenarios import ENV_ID, load_scenario
 from swerve.scenarios.episode import metrics
 from swerve.scenarios.episode.metrics import (
-    ABSENT, PRINTOUT_LINES, SOURCES, Measured, SummaryField, episode_summary, live_values, summary_field, summary_fields,
-)  # fmt: skip
+    ABSENT,
+    PRINTOUT_LINES,
+    SOURCES,
+    Measured,
+    SummaryField,
+    episode_summary,
+    live_values,
+    summary_field,
+    summary_fields,
+)
 from swerve.scenarios.episode.runner import TIMING_FIELDS, run_episode
 from swerve.scenarios.suite.report import reported_fields
 from swerve.vehicle.state import V
@@ -62,8 +70,16 @@ class _Course:
     """A cone track's stand-in: the track's summary fields as `TrackDrive.summary` gives them."""
 
     def summary(self, record):
-        return {"track": "iso3888-2", "cone_hits": 1, "cones": 40, "gates_missed": 0, "gates_not_reached": 0,
-                "track_margin_m": -0.1, "entry_speed_kmh": 49.0, "track_reference": {"reason": None}}  # fmt: skip
+        return {
+            "track": "iso3888-2",
+            "cone_hits": 1,
+            "cones": 40,
+            "gates_missed": 0,
+            "gates_not_reached": 0,
+            "track_margin_m": -0.1,
+            "entry_speed_kmh": 49.0,
+            "track_reference": {"reason": None},
+        }
 
 
 def _inf_for_none(value):
@@ -76,8 +92,18 @@ def _measured(result, spec, **parts) -> Measured:
 
     class Decision:
         triggered = summary["triggered"]
-        outcome = {key: summary[key] for key in ("trigger_time_s", "side", "ttc_at_trigger_s", "period_s",
-                                                 "decision_time_ms", "aborted_at_s", "lane_change_brake_mps2")}  # fmt: skip
+        outcome = {
+            key: summary[key]
+            for key in (
+                "trigger_time_s",
+                "side",
+                "ttc_at_trigger_s",
+                "period_s",
+                "decision_time_ms",
+                "aborted_at_s",
+                "lane_change_brake_mps2",
+            )
+        }
 
     class Monitor:  # a clearance never measured is inf in the monitor, null in the summary
         min_clearance_actors = _inf_for_none(summary["min_clearance_obstacle_m"])
@@ -90,9 +116,18 @@ def _measured(result, spec, **parts) -> Measured:
 
     from swerve.vehicle import VehicleParams
 
-    base = dict(spec=spec, engine_name=summary["backend"], seed=summary["seed"], params=VehicleParams(mu=spec.road.mu),
-                decision=Decision(), collided_with=summary["collided_with"], monitor=Monitor(), ego=Ego(),
-                record=result.record, library=summary["library"])  # fmt: skip
+    base = dict(
+        spec=spec,
+        engine_name=summary["backend"],
+        seed=summary["seed"],
+        params=VehicleParams(mu=spec.road.mu),
+        decision=Decision(),
+        collided_with=summary["collided_with"],
+        monitor=Monitor(),
+        ego=Ego(),
+        record=result.record,
+        library=summary["library"],
+    )
     base.update(parts)
     return Measured(**base)
 
@@ -137,9 +172,17 @@ def test_a_new_metric_is_one_registration(monkeypatch, avoided):
     fields = list(metrics._FIELDS)
     monkeypatch.setattr(metrics, "_FIELDS", fields)
     monkeypatch.setattr(metrics, "_BY_NAME", dict(metrics._BY_NAME))
-    metrics._field("min_speed_kmh", "km/h", "the smallest speed of the episode [km/h]", "record",
-                   lambda m: float(m.states[:, V].min() * 3.6), label="min speed", fmt=".1f", printout="episode",
-                   report=True)  # fmt: skip
+    metrics._field(
+        "min_speed_kmh",
+        "km/h",
+        "the smallest speed of the episode [km/h]",
+        "record",
+        lambda m: float(m.states[:, V].min() * 3.6),
+        label="min speed",
+        fmt=".1f",
+        printout="episode",
+        report=True,
+    )
     spec = load_scenario("highway-obstacle", ["traffic.vehicles=0"])
     summary = episode_summary(_measured(avoided, spec))
     assert list(summary)[-1] == "min_speed_kmh" and 0.0 < summary["min_speed_kmh"] <= 70.0

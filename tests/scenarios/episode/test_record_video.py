@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from swerve.scenarios import load_scenario
+from swerve.scenarios.drive.planning import cruising_ego
 from swerve.scenarios.engines import ENGINES
 from swerve.scenarios.engines.render import (
     CHART_LABEL_W,
@@ -20,11 +21,10 @@ from swerve.scenarios.engines.render import (
     Overlay,
     frame_size,
 )
-from swerve.scenarios.world.geometry import rectangle
 from swerve.scenarios.episode.overlay import episode_overlay, signed
-from swerve.scenarios.drive.planning import cruising_ego
 from swerve.scenarios.episode.record import VideoRecorder
 from swerve.scenarios.episode.summary_plot import event_times, plot_episode
+from swerve.scenarios.world.geometry import rectangle
 from swerve.vehicle import VehicleParams
 
 NEGATIVE_ZERO = re.compile(r"-0(\.0+)?(?![.\d])")  # "-0", "-0.0", ... but not "-0.05"
@@ -178,9 +178,18 @@ def _record(duration_s=3.0, rate=120):
 
 
 def test_summary_plot_is_written_and_readable(tmp_path):
-    summary = {"scenario": "highway-obstacle", "backend": "sumo", "seed": 3, "triggered": True, "trigger_time_s": 1.0,
-               "side": "left", "collided": True, "collided_with": "obstacle", "duration_s": 3.0,
-               "spec": {"road": {"lanes": 3, "lane_width_m": 4.0}}}  # fmt: skip
+    summary = {
+        "scenario": "highway-obstacle",
+        "backend": "sumo",
+        "seed": 3,
+        "triggered": True,
+        "trigger_time_s": 1.0,
+        "side": "left",
+        "collided": True,
+        "collided_with": "obstacle",
+        "duration_s": 3.0,
+        "spec": {"road": {"lanes": 3, "lane_width_m": 4.0}},
+    }
     assert event_times(summary) == {"trigger": 1.0, "collision": 3.0}
     assert event_times({"triggered": False, "trigger_time_s": None, "collided": False, "duration_s": 9.0}) == {}
     path = plot_episode(_record(), summary, tmp_path / "summary.png")

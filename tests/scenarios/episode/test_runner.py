@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from swerve.cli import main
-from swerve.scenarios.episode.runner import TIMING_FIELDS, run_episode
 from swerve.scenarios import load_scenario
+from swerve.scenarios.episode.runner import TIMING_FIELDS, run_episode
 
 
 def _run(name, overrides=(), seed=None, out=None, video=False):
@@ -39,7 +39,9 @@ def test_dense_traffic_blocks_the_left_lane():
 
 def test_forced_side_into_the_escort_collides_or_is_refused():
     # Negative control for the side choice: forcing the blocked left lane must not be "safe".
-    summary = _run("highway-obstacle-dense", ["avoidance.side=left", "avoidance.min_gap_m=0", "avoidance.recheck=false"])
+    summary = _run(
+        "highway-obstacle-dense", ["avoidance.side=left", "avoidance.min_gap_m=0", "avoidance.recheck=false"]
+    )
     assert summary["side"] == "left"
     assert summary["collided"] and summary["collided_with"] == "vehicle"
 

@@ -45,7 +45,9 @@ def test_smoke_expands_to_four_episodes_in_the_documented_order():
         {"ego.speed_kmh": 80, "obstacle.distance_m": 50},
         {"ego.speed_kmh": 80, "obstacle.distance_m": 70},
     ]
-    assert {(e.scenario, e.seed, e.engine, e.controller.name) for e in episodes} == {("highway-obstacle", 0, "highway-env", "lpv")}
+    assert {(e.scenario, e.seed, e.engine, e.controller.name) for e in episodes} == {
+        ("highway-obstacle", 0, "highway-env", "lpv")
+    }
     assert episodes[1].overrides == ("ego.speed_kmh=60", "obstacle.distance_m=70")
     spec = episodes[3].spec()
     assert (spec.ego.speed_kmh, spec.obstacle.distance_m, spec.controller.kind) == (80.0, 70.0, "lpv")
@@ -56,7 +58,9 @@ def test_highway_envelope_count_and_every_episode_resolves():
     axes = data["axes"]
     speeds, distances = range_count(axes["ego.speed_kmh"]), range_count(axes["obstacle.distance_m"])
     assert (speeds, distances, len(axes["road.mu"])) == (10, 10, 2)
-    expected = speeds * distances * len(axes["road.mu"]) * len(data["seeds"]) * len(data["engines"]) * len(data["controllers"])
+    expected = (
+        speeds * distances * len(axes["road.mu"]) * len(data["seeds"]) * len(data["engines"]) * len(data["controllers"])
+    )
     assert expected == 800
     campaign = load_campaign("highway-envelope")
     episodes = campaign.episodes()
@@ -89,28 +93,48 @@ BASE = 'scenarios = ["highway-obstacle"]\n'
         (BASE + "seeds = []", "seeds must not be empty"),
         (BASE + 'seeds = "4-2"', "seeds must be"),
         (BASE + "seeds = [-1]", "seeds must lie in [0, 2^31)"),
-        (BASE + "[axes]\n\"ego.colour\" = [1]", "axes.ego.colour"),
-        (BASE + "[axes]\n\"ego.colour\" = [1]", "unknown key ego.colour"),
-        (BASE + "[axes]\n\"ego.speed_kmh\" = [70, 500]", "axes.ego.speed_kmh: ego.speed_kmh = 500"),
-        (BASE + "[axes]\n\"ego.speed_kmh\" = [70, 500]", "ego.speed_kmh must lie in [30.0, 130.0], got 500"),
-        (BASE + "[axes]\n\"ego.speed_kmh\" = []", "axes.ego.speed_kmh must not be empty"),
-        (BASE + "[axes]\n\"ego.speed_kmh\" = [70, 70]", "axes.ego.speed_kmh repeats 70"),
-        (BASE + "[axes]\n\"ego.speed_kmh\" = { start = 40, stop = 80, step = 0 }", "axes.ego.speed_kmh.step must be > 0"),
-        (BASE + "[axes]\n\"ego.speed_kmh\" = { start = 40, stop = 80, step = -5 }", "axes.ego.speed_kmh.step must be > 0"),
-        (BASE + "[axes]\n\"ego.speed_kmh\" = { start = 40, stop = 85, step = 10 }", "axes.ego.speed_kmh: the range must step"),
-        (BASE + "[axes]\n\"ego.speed_kmh\" = { start = 40, stop = 80 }", "axes.ego.speed_kmh: a range is"),
-        (BASE + "[axes]\n\"ego.speed_kmh\" = 70", "axes.ego.speed_kmh must be a list or a range"),
-        (BASE + "[axes]\n\"controller.kind\" = [\"lqr\"]", "axes.controller.kind is not an axis: use the campaign's controllers"),
-        (BASE + "[axes]\n\"ego.lane\" = [1, 3]", "axes.ego.lane: ego.lane = 3 on scenario highway-obstacle: ego.lane must"),
-        (BASE + "[sample]\nmethod = \"sobol\"", "sample.method must be one of"),
-        (BASE + "[sample]\nmethod = \"random\"\ncount = 0\nseed = 1", "sample.count must be an integer"),
-        (BASE + "[sample]\nmethod = \"random\"\ncount = 3\nseed = 1\n[sample.axes]\n\"road.mu\" = { low = 1.0, high = 0.5 }",
-         "sample.axes.road.mu: low must be below high"),  # fmt: skip
-        (BASE + "[sample]\nmethod = \"random\"\ncount = 3\nseed = 1\n[sample.axes]\n\"road.mu\" = { low = 0.5, high = 3.0 }",
-         "sample.axes.road.mu: road.mu = "),  # fmt: skip
-        (BASE + "[sample]\nmethod = \"random\"\ncount = 3\nseed = 1\nshape = 2", "unknown key sample.shape"),
-        (BASE + "seeds = \"0-9\"\n[axes]\n\"ego.speed_kmh\" = { start = 30, stop = 130, step = 0.01 }",
-         "expands to 100010 episodes, more than the 100000 allowed"),  # fmt: skip
+        (BASE + '[axes]\n"ego.colour" = [1]', "axes.ego.colour"),
+        (BASE + '[axes]\n"ego.colour" = [1]', "unknown key ego.colour"),
+        (BASE + '[axes]\n"ego.speed_kmh" = [70, 500]', "axes.ego.speed_kmh: ego.speed_kmh = 500"),
+        (BASE + '[axes]\n"ego.speed_kmh" = [70, 500]', "ego.speed_kmh must lie in [30.0, 130.0], got 500"),
+        (BASE + '[axes]\n"ego.speed_kmh" = []', "axes.ego.speed_kmh must not be empty"),
+        (BASE + '[axes]\n"ego.speed_kmh" = [70, 70]', "axes.ego.speed_kmh repeats 70"),
+        (BASE + '[axes]\n"ego.speed_kmh" = { start = 40, stop = 80, step = 0 }', "axes.ego.speed_kmh.step must be > 0"),
+        (
+            BASE + '[axes]\n"ego.speed_kmh" = { start = 40, stop = 80, step = -5 }',
+            "axes.ego.speed_kmh.step must be > 0",
+        ),
+        (
+            BASE + '[axes]\n"ego.speed_kmh" = { start = 40, stop = 85, step = 10 }',
+            "axes.ego.speed_kmh: the range must step",
+        ),
+        (BASE + '[axes]\n"ego.speed_kmh" = { start = 40, stop = 80 }', "axes.ego.speed_kmh: a range is"),
+        (BASE + '[axes]\n"ego.speed_kmh" = 70', "axes.ego.speed_kmh must be a list or a range"),
+        (
+            BASE + '[axes]\n"controller.kind" = ["lqr"]',
+            "axes.controller.kind is not an axis: use the campaign's controllers",
+        ),
+        (
+            BASE + '[axes]\n"ego.lane" = [1, 3]',
+            "axes.ego.lane: ego.lane = 3 on scenario highway-obstacle: ego.lane must",
+        ),
+        (BASE + '[sample]\nmethod = "sobol"', "sample.method must be one of"),
+        (BASE + '[sample]\nmethod = "random"\ncount = 0\nseed = 1', "sample.count must be an integer"),
+        (
+            BASE
+            + '[sample]\nmethod = "random"\ncount = 3\nseed = 1\n[sample.axes]\n"road.mu" = { low = 1.0, high = 0.5 }',
+            "sample.axes.road.mu: low must be below high",
+        ),
+        (
+            BASE
+            + '[sample]\nmethod = "random"\ncount = 3\nseed = 1\n[sample.axes]\n"road.mu" = { low = 0.5, high = 3.0 }',
+            "sample.axes.road.mu: road.mu = ",
+        ),
+        (BASE + '[sample]\nmethod = "random"\ncount = 3\nseed = 1\nshape = 2', "unknown key sample.shape"),
+        (
+            BASE + 'seeds = "0-9"\n[axes]\n"ego.speed_kmh" = { start = 30, stop = 130, step = 0.01 }',
+            "expands to 100010 episodes, more than the 100000 allowed",
+        ),
         (BASE + "name = 3", "name must be a string"),
         ("= broken", "not valid TOML"),
     ],

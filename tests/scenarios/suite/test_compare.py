@@ -28,8 +28,19 @@ def test_bad_lists_exit_2_with_one_line(argv, fragment, capsys):
 
 def test_compare_writes_every_controller_and_column(tmp_path, capsys):
     out = tmp_path / "compare"
-    argv = ["compare", "--roa-grid", "2", "--iso-speeds", "50", "--scenarios", "highway-obstacle",
-            "--engines", "highway-env", "--out", str(out)]  # fmt: skip
+    argv = [
+        "compare",
+        "--roa-grid",
+        "2",
+        "--iso-speeds",
+        "50",
+        "--scenarios",
+        "highway-obstacle",
+        "--engines",
+        "highway-env",
+        "--out",
+        str(out),
+    ]
     assert main(argv) == 0
     result = json.loads((out / "compare.json").read_text())
     assert list(result["controllers"]) == list(COMPARED)
@@ -41,6 +52,12 @@ def test_compare_writes_every_controller_and_column(tmp_path, capsys):
     table = (out / "compare.md").read_text()
     for name in COMPARED:
         assert f"| {name} |" in table
-    for column in ("max lateral error", "RoA converged", "ISO 3888-2 highest speed", "library, highway-env", "law call, p99"):
+    for column in (
+        "max lateral error",
+        "RoA converged",
+        "ISO 3888-2 highest speed",
+        "library, highway-env",
+        "law call, p99",
+    ):
         assert column in table
     assert {p.name for p in out.iterdir()} >= {"compare.md", "compare.json", "bars.png", "roa.png", "traces.png"}

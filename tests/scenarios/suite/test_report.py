@@ -19,7 +19,9 @@ CREATE TABLE episodes(identity TEXT PRIMARY KEY, position INTEGER, scenario TEXT
 """
 
 
-def build(folder: Path, axes=("ego.speed_kmh", "obstacle.distance_m"), controllers=("lpv", "lqr"), values=(60, 80, 100)):
+def build(
+    folder: Path, axes=("ego.speed_kmh", "obstacle.distance_m"), controllers=("lpv", "lqr"), values=(60, 80, 100)
+):
     """A campaign over `axes` x `values` x `controllers`; returns the rows as dicts (what the test expects)."""
     folder.mkdir(parents=True, exist_ok=True)
     db = sqlite3.connect(folder / "results.sqlite")
@@ -35,31 +37,82 @@ def build(folder: Path, axes=("ego.speed_kmh", "obstacle.distance_m"), controlle
             infeasible = speed == values[-1] and (len(axes) < 2 or g[axes[1]] == values[0])  # one corner cell
             feasible = None if n % 7 == 3 else (0 if infeasible else 1)
             status = "error" if n == 5 else "done"
-            passed = None if status == "error" else int(not infeasible and not (controller == "lqr" and speed == values[1]) and n % 5 != 4)
+            passed = (
+                None
+                if status == "error"
+                else int(not infeasible and not (controller == "lqr" and speed == values[1]) and n % 5 != 4)
+            )
             clearance = 0.0 if passed == 0 else 0.2 + 0.1 * n
             overrides = [f"{k}={v}" for k, v in g.items()] + [f"controller.kind={controller}"]
-            replay = f"swerve run --scenario cut-in --engine highway-env --seed {n} " + " ".join(f"--set {o}" for o in overrides)
-            rows.append(dict(identity=f"id{n:03d}", position=n, scenario="cut-in", engine="highway-env",
-                             controller=controller, seed=n, overrides=overrides, axes=g, status=status, passed=passed,
-                             feasible=feasible, clearance=clearance, replay=replay + " <&>", artefacts=None))  # fmt: skip
+            replay = f"swerve run --scenario cut-in --engine highway-env --seed {n} " + " ".join(
+                f"--set {o}" for o in overrides
+            )
+            rows.append(
+                dict(
+                    identity=f"id{n:03d}",
+                    position=n,
+                    scenario="cut-in",
+                    engine="highway-env",
+                    controller=controller,
+                    seed=n,
+                    overrides=overrides,
+                    axes=g,
+                    status=status,
+                    passed=passed,
+                    feasible=feasible,
+                    clearance=clearance,
+                    replay=replay + " <&>",
+                    artefacts=None,
+                )
+            )
     rows[0]["artefacts"] = "episodes/id000"  # the one with a video
     rows[1]["artefacts"] = "episodes/id001"  # a folder without one
     (folder / "episodes/id000").mkdir(parents=True)
     (folder / "episodes/id000/episode.mp4").write_bytes(b"")
     (folder / "episodes/id001").mkdir(parents=True)
-    meta = {"name": "grid <test>", "file": "campaigns/grid.yaml", "episodes": str(len(rows) + 2),
-            "software": json.dumps({"swerve": "0.1.0", "source_sha256": "abc123"}), "axes": json.dumps(list(axes))}  # fmt: skip
+    meta = {
+        "name": "grid <test>",
+        "file": "campaigns/grid.yaml",
+        "episodes": str(len(rows) + 2),
+        "software": json.dumps({"swerve": "0.1.0", "source_sha256": "abc123"}),
+        "axes": json.dumps(list(axes)),
+    }
     db.executemany("INSERT INTO campaign VALUES (?, ?)", meta.items())
     for r in rows:
-        summary = None if r["status"] == "error" else json.dumps(
-            {"min_clearance_obstacle_m": r["clearance"], "min_clearance_traffic_m": 3.0,
-             "max_lateral_error_m": 0.05 + 0.01 * r["position"], "rms_lateral_error_m": 0.02, "collided": r["passed"] == 0})  # fmt: skip
+        summary = (
+            None
+            if r["status"] == "error"
+            else json.dumps(
+                {
+                    "min_clearance_obstacle_m": r["clearance"],
+                    "min_clearance_traffic_m": 3.0,
+                    "max_lateral_error_m": 0.05 + 0.01 * r["position"],
+                    "rms_lateral_error_m": 0.02,
+                    "collided": r["passed"] == 0,
+                }
+            )
+        )
         db.execute(
             "INSERT INTO episodes VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, 1, ?, ?, ?, ?, ?, ?, ?, 1.5, '2026-01-01T00:00:00')",
-            (r["identity"], r["position"], r["scenario"], r["engine"], r["controller"], r["seed"], json.dumps(r["overrides"]),
-             json.dumps(r["axes"]), r["status"], r["passed"], "collided" if r["passed"] == 0 else "avoided",
-             r["feasible"], json.dumps({"feasible": r["feasible"]}), summary, r["replay"], r["artefacts"]),
-        )  # fmt: skip
+            (
+                r["identity"],
+                r["position"],
+                r["scenario"],
+                r["engine"],
+                r["controller"],
+                r["seed"],
+                json.dumps(r["overrides"]),
+                json.dumps(r["axes"]),
+                r["status"],
+                r["passed"],
+                "collided" if r["passed"] == 0 else "avoided",
+                r["feasible"],
+                json.dumps({"feasible": r["feasible"]}),
+                summary,
+                r["replay"],
+                r["artefacts"],
+            ),
+        )
     db.commit()
     db.close()
     return rows

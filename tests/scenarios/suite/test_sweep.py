@@ -15,7 +15,8 @@ from pathlib import Path
 import pytest
 
 from swerve.cli import main
-from swerve.scenarios.suite import results, sweep as sweep_module
+from swerve.scenarios.suite import results
+from swerve.scenarios.suite import sweep as sweep_module
 from swerve.scenarios.suite.campaign import load_campaign
 
 DASK = str(Path(sys.executable).parent / "dask")
@@ -58,15 +59,27 @@ def dask_cluster(tmp_path):
     scheduler_file = tmp_path / "scheduler.json"
     started = []
     try:
-        started.append(subprocess.Popen([DASK, "scheduler", "--port", "0", "--no-dashboard", "--scheduler-file",
-                                         str(scheduler_file)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                        start_new_session=True))  # fmt: skip
-        _wait_for(lambda: scheduler_file.is_file() and scheduler_file.stat().st_size > 0, START_WAIT_S, "the scheduler file")
+        started.append(
+            subprocess.Popen(
+                [DASK, "scheduler", "--port", "0", "--no-dashboard", "--scheduler-file", str(scheduler_file)],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+                start_new_session=True,
+            )
+        )
+        _wait_for(
+            lambda: scheduler_file.is_file() and scheduler_file.stat().st_size > 0, START_WAIT_S, "the scheduler file"
+        )
         address = json.loads(scheduler_file.read_text())["address"]
         for _ in range(2):
-            started.append(subprocess.Popen([DASK, "worker", address, "--nworkers", "1", "--nthreads", "1",
-                                             "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                            start_new_session=True))  # fmt: skip
+            started.append(
+                subprocess.Popen(
+                    [DASK, "worker", address, "--nworkers", "1", "--nthreads", "1", "--no-dashboard"],
+                    stdout=subprocess.DEVNULL,
+                    stderr=subprocess.DEVNULL,
+                    start_new_session=True,
+                )
+            )
         from distributed import Client
 
         with Client(address, timeout=f"{START_WAIT_S:g}s") as client:
@@ -87,7 +100,9 @@ def dask_cluster(tmp_path):
 def test_a_sweep_on_a_dask_scheduler_with_two_worker_processes(tmp_path, dask_cluster, capsys):
     dask_cluster, _ = dask_cluster
     out, table = tmp_path / "sweep", tmp_path / "smoke.csv"
-    status = main(["sweep", "smoke", "--out", str(out), "--scheduler", dask_cluster, "--videos", "none", "--csv", str(table)])
+    status = main(
+        ["sweep", "smoke", "--out", str(out), "--scheduler", dask_cluster, "--videos", "none", "--csv", str(table)]
+    )
     captured = capsys.readouterr()
     assert status == 0, captured.err
     episodes = load_campaign("smoke").episodes()
@@ -131,11 +146,24 @@ def test_a_sweep_on_a_dask_scheduler_with_two_worker_processes(tmp_path, dask_cl
 def test_a_worker_killed_with_sigkill_loses_no_episode_and_duplicates_none(tmp_path, dask_cluster):
     address, workers = dask_cluster
     campaign = tmp_path / "eight.toml"
-    campaign.write_text('name = "eight"\nscenarios = ["highway-obstacle"]\nseeds = [0]\n'
-                        '[axes]\n"ego.speed_kmh" = [50, 60, 70, 80]\n"obstacle.distance_m" = [50, 70]\n')  # fmt: skip
+    campaign.write_text(
+        'name = "eight"\nscenarios = ["highway-obstacle"]\nseeds = [0]\n'
+        '[axes]\n"ego.speed_kmh" = [50, 60, 70, 80]\n"obstacle.distance_m" = [50, 70]\n'
+    )
     out = tmp_path / "sweep"
-    command = [sys.executable, "-m", "swerve", "sweep", str(campaign), "--out", str(out), "--scheduler", address,
-               "--videos", "none"]  # fmt: skip
+    command = [
+        sys.executable,
+        "-m",
+        "swerve",
+        "sweep",
+        str(campaign),
+        "--out",
+        str(out),
+        "--scheduler",
+        address,
+        "--videos",
+        "none",
+    ]
     # its output into files: a pipe nobody reads until the end fills with the cluster's warnings and blocks it
     log, errors = tmp_path / "client.out", tmp_path / "client.err"
     with open(log, "w") as stdout, open(errors, "w") as stderr:
@@ -159,7 +187,19 @@ def test_a_worker_killed_with_sigkill_loses_no_episode_and_duplicates_none(tmp_p
 @pytest.mark.cluster
 def test_a_sweep_killed_with_sigkill_resumes_without_rerunning_or_duplicating(tmp_path):
     out = tmp_path / "sweep"
-    command = [sys.executable, "-m", "swerve", "sweep", "smoke", "--out", str(out), "--workers", "1", "--videos", "none"]
+    command = [
+        sys.executable,
+        "-m",
+        "swerve",
+        "sweep",
+        "smoke",
+        "--out",
+        str(out),
+        "--workers",
+        "1",
+        "--videos",
+        "none",
+    ]
     client = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
         _wait_for(lambda: _committed(out) >= 1, START_WAIT_S, "a committed row")
@@ -225,7 +265,9 @@ def test_an_episode_that_raises_is_stored_as_an_error_and_the_sweep_goes_on(tmp_
         assert len(list(csv.DictReader(handle))) == 4
 
     # a resumed sweep reruns only the error, and counts its attempts
-    monkeypatch.setattr(sweep_module, "_run", lambda spec, episode, out_dir, video: _Result({"passed": True, "verdict": "fine"}))
+    monkeypatch.setattr(
+        sweep_module, "_run", lambda spec, episode, out_dir, video: _Result({"passed": True, "verdict": "fine"})
+    )
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
         with Client(cluster) as client:
             again = sweep_module.sweep(campaign, out, client=client, progress=False)

@@ -19,9 +19,9 @@ import pytest
 
 from swerve.cli import main
 from swerve.control.controllers import resolve_controller
+from swerve.scenarios.episode.runner import TIMING_FIELDS
 from swerve.scenarios.suite import results, testing
 from swerve.scenarios.suite.junit import junit_document, write_junit
-from swerve.scenarios.episode.runner import TIMING_FIELDS
 
 #: Summary fields that are measured, not simulated: they differ between two runs of the same episode.
 MEASURED = (*TIMING_FIELDS, "controller_timing")
@@ -70,7 +70,10 @@ def test_the_default_scenario_passes_on_both_engines_and_a_rerun_resumes(tmp_pat
     assert main(argv) == 0, capsys.readouterr().err
     printed = capsys.readouterr().out
     rows = [line.split() for line in printed.splitlines() if line.startswith("highway-obstacle")]
-    assert [(r[1], r[2], r[3], r[4]) for r in rows] == [("highway-env", "0", "lpv", "PASS"), ("sumo", "0", "lpv", "PASS")]
+    assert [(r[1], r[2], r[3], r[4]) for r in rows] == [
+        ("highway-env", "0", "lpv", "PASS"),
+        ("sumo", "0", "lpv", "PASS"),
+    ]
     assert "2 runs: 2 passed, 0 failed, 0 errors; 2 run now in this process" in printed
     root = _junit(report)
     _check_counts(root)
@@ -144,10 +147,25 @@ def test_the_choice_of_process_follows_the_simulated_time():
 
 def test_a_campaign_runs_its_episodes_with_another_controller(tmp_path, capsys):
     campaign = tmp_path / "two.toml"
-    campaign.write_text('name = "two"\nscenarios = ["highway-obstacle"]\nseeds = [0]\n[axes]\n"ego.speed_kmh" = [60, 80]\n')
+    campaign.write_text(
+        'name = "two"\nscenarios = ["highway-obstacle"]\nseeds = [0]\n[axes]\n"ego.speed_kmh" = [60, 80]\n'
+    )
     report = tmp_path / "junit.xml"
-    status = main(["test", "--campaign", str(campaign), "--controller", "none", "--videos", "none",
-                   "--out", str(tmp_path / "out"), "--junit", str(report)])  # fmt: skip
+    status = main(
+        [
+            "test",
+            "--campaign",
+            str(campaign),
+            "--controller",
+            "none",
+            "--videos",
+            "none",
+            "--out",
+            str(tmp_path / "out"),
+            "--junit",
+            str(report),
+        ]
+    )
     assert status == 1, capsys.readouterr().err
     root = _junit(report)
     _check_counts(root)
@@ -161,13 +179,28 @@ def test_a_campaign_runs_its_episodes_with_another_controller(tmp_path, capsys):
 
 @pytest.mark.parametrize(
     "options, runs, where",
-    [(["--seeds", "0-9", "--set", "duration_s=6"], 10, "this process"),  # 60 s simulated: here (the hit is at 5.2 s)
-     pytest.param(["--seeds", "0-11"], 12, "2 worker processes", marks=pytest.mark.cluster)],
-)  # fmt: skip
+    [
+        (["--seeds", "0-9", "--set", "duration_s=6"], 10, "this process"),  # 60 s simulated: here (the hit is at 5.2 s)
+        pytest.param(["--seeds", "0-11"], 12, "2 worker processes", marks=pytest.mark.cluster),
+    ],
+)
 def test_ctrl_c_keeps_and_reports_what_ran(tmp_path, options, runs, where):
     out, report = tmp_path / "out", tmp_path / "junit.xml"
-    command = [sys.executable, "-m", "swerve", "test", *options, "--controller", "none", "--videos", "none",
-               "--out", str(out), "--junit", str(report)]  # fmt: skip
+    command = [
+        sys.executable,
+        "-m",
+        "swerve",
+        "test",
+        *options,
+        "--controller",
+        "none",
+        "--videos",
+        "none",
+        "--out",
+        str(out),
+        "--junit",
+        str(report),
+    ]
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 120
@@ -269,25 +302,50 @@ def test_a_user_controller_identity_covers_its_source(tmp_path, monkeypatch):
     (package / "helpers.py").write_text("GAIN = 2.0\n")  # any file of the package counts, not only the class's
     second = testing.plan_for_scenarios(controller="mine_ctl:Mine").episodes()[0]
     assert second.identity != first.identity  # a rerun after an edit runs again
-    assert testing.plan_for_scenarios(controller="mine_ctl:Mine").episodes()[0].identity == second.identity  # else resumes
+    assert (
+        testing.plan_for_scenarios(controller="mine_ctl:Mine").episodes()[0].identity == second.identity
+    )  # else resumes
 
 
 def _row(status="done", passed=True, summary=None, artefacts=None, wall=1.5):
-    return {"status": status, "passed": passed, "verdict": (summary or {}).get("verdict", "error: RuntimeError: boom"),
-            "summary": summary, "artefacts": artefacts, "wall_time_s": wall, "attempts": 1}  # fmt: skip
+    return {
+        "status": status,
+        "passed": passed,
+        "verdict": (summary or {}).get("verdict", "error: RuntimeError: boom"),
+        "summary": summary,
+        "artefacts": artefacts,
+        "wall_time_s": wall,
+        "attempts": 1,
+    }
 
 
 def test_the_junit_document_has_the_ant_structure_and_consistent_counts(tmp_path):
     plan = testing.plan_for_scenarios(["highway-obstacle", "cut-in"], seeds=[0, 1, 2])
     episodes = plan.episodes()
     base = {"min_clearance_obstacle_m": 1.2, "controller_error": None, "backend_error": None}
-    criteria = [{"name": "min_clearance_obstacle_m", "value": 0.1, "limit": 0.5, "passed": False},
-                {"name": "peak_lateral_accel_mu_g", "value": 0.4, "limit": 0.8, "passed": True}]  # fmt: skip
-    failed = {**base, "passed": False, "verdict": "came within 0.10 m of the obstacle", "criteria": criteria,
-              "failed_criterion": {"name": "min_clearance_obstacle_m", "value": 0.1, "limit": 0.5,
-                                   "message": "came within 0.10 m of the obstacle (limit 0.5 m)"}}  # fmt: skip
-    fault = {"controller": "mine:Ctl", "phase": "command", "t_s": 2.5, "message": "ZeroDivisionError: division by zero",
-             "traceback": "Traceback (most recent call last):\n  File \"mine.py\", line 3\n\x1b[31mZeroDivisionError\x1b[0m"}  # fmt: skip
+    criteria = [
+        {"name": "min_clearance_obstacle_m", "value": 0.1, "limit": 0.5, "passed": False},
+        {"name": "peak_lateral_accel_mu_g", "value": 0.4, "limit": 0.8, "passed": True},
+    ]
+    failed = {
+        **base,
+        "passed": False,
+        "verdict": "came within 0.10 m of the obstacle",
+        "criteria": criteria,
+        "failed_criterion": {
+            "name": "min_clearance_obstacle_m",
+            "value": 0.1,
+            "limit": 0.5,
+            "message": "came within 0.10 m of the obstacle (limit 0.5 m)",
+        },
+    }
+    fault = {
+        "controller": "mine:Ctl",
+        "phase": "command",
+        "t_s": 2.5,
+        "message": "ZeroDivisionError: division by zero",
+        "traceback": 'Traceback (most recent call last):\n  File "mine.py", line 3\n\x1b[31mZeroDivisionError\x1b[0m',
+    }
     folder = tmp_path / "episodes" / "abc"
     folder.mkdir(parents=True)
     for name in ("summary.json", "episode.npz", "episode.mp4"):
@@ -295,7 +353,9 @@ def test_the_junit_document_has_the_ant_structure_and_consistent_counts(tmp_path
     rows = [
         _row(summary={**base, "passed": True, "verdict": "no collision"}),
         _row(passed=False, summary=failed, artefacts="episodes/abc"),
-        _row(passed=False, summary={**base, "passed": False, "verdict": "controller failed", "controller_error": fault}),
+        _row(
+            passed=False, summary={**base, "passed": False, "verdict": "controller failed", "controller_error": fault}
+        ),
         _row(status="error", passed=None, summary=None, wall=None),
         None,  # not run
         _row(summary={**base, "passed": True, "verdict": "no collision"}),
@@ -303,17 +363,33 @@ def test_the_junit_document_has_the_ant_structure_and_consistent_counts(tmp_path
     cases = [testing.case_of(plan, e, row, tmp_path) for e, row in zip(episodes, rows)]
     assert [c.status for c in cases] == ["passed", "failed", "error", "error", "not run", "passed"]
     assert cases[1].message == "min_clearance_obstacle_m: 0.1 vs 0.5"
-    outcome = testing.Outcome(plan, tmp_path, cases, 5, 0, True, 2, "failures", "SIGINT",
-                              datetime.datetime(2026, 1, 2, 3, 4, 5, tzinfo=datetime.timezone.utc), 9.0)  # fmt: skip
+    outcome = testing.Outcome(
+        plan,
+        tmp_path,
+        cases,
+        5,
+        0,
+        True,
+        2,
+        "failures",
+        "SIGINT",
+        datetime.datetime(2026, 1, 2, 3, 4, 5, tzinfo=datetime.UTC),
+        9.0,
+    )
     path = write_junit(tmp_path / "junit.xml", outcome)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["episodes", "junit.xml"]  # no temporary file left
     root = _junit(path)
     _check_counts(root)
     assert (root.get("tests"), root.get("failures"), root.get("errors"), root.get("skipped")) == ("6", "1", "2", "1")
     suites = root.findall("testsuite")
-    assert [s.get("name") for s in suites] == ["highway-obstacle", "cut-in"] and suites[0].get("timestamp") == "2026-01-02T03:04:05"
+    assert [s.get("name") for s in suites] == ["highway-obstacle", "cut-in"] and suites[0].get(
+        "timestamp"
+    ) == "2026-01-02T03:04:05"
     failure = suites[0].find("testcase[@name='highway-env-seed1-lpv']/failure")
-    assert failure.get("type") == "min_clearance_obstacle_m" and failure.get("message") == "min_clearance_obstacle_m: 0.1 vs 0.5"
+    assert (
+        failure.get("type") == "min_clearance_obstacle_m"
+        and failure.get("message") == "min_clearance_obstacle_m: 0.1 vs 0.5"
+    )
     assert "came within 0.10 m" in failure.text and f"summary: {folder / 'summary.json'}" in failure.text
     assert "replay: swerve run highway-obstacle --backend highway-env --seed 1 --controller lpv" in failure.text
     assert "peak_lateral_accel_mu_g: 0.4 vs 0.8 passed" in failure.text
@@ -321,10 +397,15 @@ def test_the_junit_document_has_the_ant_structure_and_consistent_counts(tmp_path
     assert error.get("type") == "controller_error" and "ZeroDivisionError" in error.get("message")
     assert "\x1b" not in error.text and "mine.py" in error.text  # the traceback, without what XML cannot carry
     assert suites[1].find("testcase/error").get("type") == "task error"
-    assert suites[1].find("testcase[@name='highway-env-seed1-lpv']/skipped").get("message") == "not run: interrupted by SIGINT"
+    assert (
+        suites[1].find("testcase[@name='highway-env-seed1-lpv']/skipped").get("message")
+        == "not run: interrupted by SIGINT"
+    )
     out = suites[0].find("testcase[@name='highway-env-seed1-lpv']/system-out").text
-    assert all(f"{kind}: {folder / name}" in out for kind, name in
-               (("summary", "summary.json"), ("record", "episode.npz"), ("video", "episode.mp4")))  # fmt: skip
+    assert all(
+        f"{kind}: {folder / name}" in out
+        for kind, name in (("summary", "summary.json"), ("record", "episode.npz"), ("video", "episode.mp4"))
+    )
     properties = {p.get("name"): p.get("value") for p in suites[1].find("properties")}
     assert properties["scenario"] == "cut-in" and properties["controller.lpv.selected"] == "built-in"
     # written again: replaced whole

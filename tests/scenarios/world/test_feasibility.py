@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from swerve.scenarios.world import feasibility as module
 from swerve.scenarios import load_scenario
+from swerve.scenarios.world import feasibility as module
 from swerve.scenarios.world.feasibility import (
     braking_distance_m,
     combined_clear_distance_m,
@@ -32,14 +32,16 @@ def debris_spec(gap_m, *, mu=1.0, ego_lane=1, lanes=3, actors=(), traffic=None, 
 
     Reaction 0.4 s plus one traffic step at 10 Hz: t_r = 0.5 s.
     """
-    return spec_from_dict({
-        "road": {"lanes": lanes, "lane_width_m": 3.75, "mu": mu},
-        "ego": {"lane": ego_lane, "speed_kmh": 70.0},
-        "traffic": {"vehicles": 0, **(traffic or {})},
-        "rates": {"traffic_hz": 10},
-        "avoidance": {"reaction_s": 0.4, "clearance_m": 0.4},
-        "actors": [*actors, {"kind": "debris", "lane": "ego", "distance_m": gap_m, **obstacle}],
-    })  # fmt: skip
+    return spec_from_dict(
+        {
+            "road": {"lanes": lanes, "lane_width_m": 3.75, "mu": mu},
+            "ego": {"lane": ego_lane, "speed_kmh": 70.0},
+            "traffic": {"vehicles": 0, **(traffic or {})},
+            "rates": {"traffic_hz": 10},
+            "avoidance": {"reaction_s": 0.4, "clearance_m": 0.4},
+            "actors": [*actors, {"kind": "debris", "lane": "ego", "distance_m": gap_m, **obstacle}],
+        }
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -98,12 +100,20 @@ def test_braking_while_steering_by_hand():
 
 @settings(max_examples=40, deadline=None)
 @given(
-    v=st.floats(5.0, 40.0), h=st.floats(0.5, 5.0), mu=st.floats(0.2, 1.2), tr=st.floats(0.0, 1.5),
-    vo=st.floats(0.0, 30.0), ao=st.sampled_from([0.0, 4.0, 8.0]), tb=st.floats(0.0, 2.0),
-)  # fmt: skip
+    v=st.floats(5.0, 40.0),
+    h=st.floats(0.5, 5.0),
+    mu=st.floats(0.2, 1.2),
+    tr=st.floats(0.0, 1.5),
+    vo=st.floats(0.0, 30.0),
+    ao=st.sampled_from([0.0, 4.0, 8.0]),
+    tb=st.floats(0.0, 2.0),
+)
 def test_braking_while_steering_never_needs_more_than_steering_alone(v, h, mu, tr, vo, ao, tb):
     lead = dict(lead_speed_mps=vo, lead_decel_mps2=ao, lead_brake_after_s=tb)
-    assert combined_clear_distance_m(v, h, mu, 9.81, tr, **lead) <= lateral_clear_distance_m(v, h, mu, 9.81, tr, **lead) + 1e-9
+    assert (
+        combined_clear_distance_m(v, h, mu, 9.81, tr, **lead)
+        <= lateral_clear_distance_m(v, h, mu, 9.81, tr, **lead) + 1e-9
+    )
 
 
 def test_functions_vectorise_over_numpy_arrays():
@@ -128,9 +138,13 @@ def _brute_force_shrink(v, a, tr, vo, ao, tb, dt=1e-4):
 
 @settings(max_examples=60, deadline=None)
 @given(
-    v=st.floats(5.0, 40.0), a=st.floats(2.0, 10.0), tr=st.floats(0.0, 2.0),
-    vo=st.floats(0.0, 40.0), ao=st.sampled_from([0.0, 2.0, 6.0, 9.0]), tb=st.floats(0.0, 3.0),
-)  # fmt: skip
+    v=st.floats(5.0, 40.0),
+    a=st.floats(2.0, 10.0),
+    tr=st.floats(0.0, 2.0),
+    vo=st.floats(0.0, 40.0),
+    ao=st.sampled_from([0.0, 2.0, 6.0, 9.0]),
+    tb=st.floats(0.0, 3.0),
+)
 def test_relative_stopping_matches_a_brute_force(v, a, tr, vo, ao, tb):
     closed = relative_stopping_distance_m(v, a, tr, lead_speed_mps=vo, lead_decel_mps2=ao, lead_brake_after_s=tb)
     assert closed == pytest.approx(_brute_force_shrink(v, a, tr, vo, ao, tb), abs=5e-3)
@@ -234,12 +248,23 @@ def test_mirroring_the_road_swaps_the_sides():
         b = feasibility(debris_spec(25.0, lanes=lanes, ego_lane=lanes - 1 - lane, actors=mirrored), PARAMS)
         for side, other in (("left", "right"), ("right", "left")):
             sa, sb = a.side(side), b.side(other)
-            assert (sa.free, sa.offset_m, sa.margin_m) == (sb.free, pytest.approx(sb.offset_m), pytest.approx(sb.margin_m))
+            assert (sa.free, sa.offset_m, sa.margin_m) == (
+                sb.free,
+                pytest.approx(sb.offset_m),
+                pytest.approx(sb.margin_m),
+            )
         assert a.brake_margin_m == pytest.approx(b.brake_margin_m) and a.feasible == b.feasible
 
 
-@pytest.mark.parametrize("kind, own", [("debris", {}), ("stopped-car", {}), ("slow-lead", {"speed_kmh": 30.0}),
-                                       ("braking-lead", {"speed_kmh": 40.0, "brake_after_s": 0.5})])  # fmt: skip
+@pytest.mark.parametrize(
+    "kind, own",
+    [
+        ("debris", {}),
+        ("stopped-car", {}),
+        ("slow-lead", {"speed_kmh": 30.0}),
+        ("braking-lead", {"speed_kmh": 40.0, "brake_after_s": 0.5}),
+    ],
+)
 @pytest.mark.parametrize("mu", [0.3, 1.0])
 def test_feasibility_never_appears_as_the_gap_shrinks(kind, own, mu):
     gaps = np.arange(5.0, 120.0, 0.5)
@@ -254,7 +279,11 @@ def test_feasibility_never_appears_as_the_gap_shrinks(kind, own, mu):
 
 
 def test_the_public_functions_name_their_parameters():
-    path = next(p for p in Path(__file__).resolve().parents if (p / "pyproject.toml").is_file()) / "tests" / "test_docstrings.py"
+    path = (
+        next(p for p in Path(__file__).resolve().parents if (p / "pyproject.toml").is_file())
+        / "tests"
+        / "test_docstrings.py"
+    )
     spec = importlib.util.spec_from_file_location("_docstring_rules", path)
     rules = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(rules)
@@ -265,8 +294,14 @@ def test_the_public_functions_name_their_parameters():
 
 
 @settings(max_examples=15, deadline=None)
-@given(v=st.floats(10.0, 35.0), h=st.floats(1.0, 4.0), tr=st.floats(0.0, 1.0), vo=st.floats(0.0, 30.0),
-       ao=st.sampled_from([0.0, 6.0]), tb=st.floats(0.0, 1.0))  # fmt: skip
+@given(
+    v=st.floats(10.0, 35.0),
+    h=st.floats(1.0, 4.0),
+    tr=st.floats(0.0, 1.0),
+    vo=st.floats(0.0, 30.0),
+    ao=st.sampled_from([0.0, 6.0]),
+    tb=st.floats(0.0, 1.0),
+)
 def test_braking_while_steering_matches_a_brute_force(v, h, tr, vo, ao, tb):
     friction, dt = 9.81, 2e-4
     best = np.inf

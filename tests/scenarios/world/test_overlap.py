@@ -12,9 +12,9 @@ import math
 import numpy as np
 import pytest
 
+from swerve.scenarios.episode.metrics import EpisodeMonitor
 from swerve.scenarios.world.geometry import Body, ego_body, ego_reach, polygon_distance, polygons_overlap, rectangle
 from swerve.scenarios.world.overlap import bodies_overlap, body_distance, first_overlap
-from swerve.scenarios.episode.metrics import EpisodeMonitor
 from swerve.vehicle import VehicleParams
 from swerve.vehicle.state import PSI, X, Y
 
@@ -24,6 +24,7 @@ ROUNDING_M = 1e-12
 
 def _random_bodies(rng, count, spread_m=6.0):
     """Pairs of bodies of car-like sizes and any heading, close enough that about half of them overlap."""
+
     def body():
         x, y = rng.uniform(-spread_m, spread_m, 2)
         length, width = rng.uniform([1.0, 0.5], [6.0, 3.0])

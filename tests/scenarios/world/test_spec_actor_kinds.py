@@ -31,14 +31,28 @@ IDENTITIES_BEFORE = {
 
 @pytest.mark.parametrize("name", sorted(IDENTITIES_BEFORE))
 def test_episode_identities_are_those_of_the_flat_spec(name):
-    assert episode_identity(load_scenario(name), 0, "highway-env", resolve_controller("lpv"), SOFTWARE, None) == IDENTITIES_BEFORE[name]
+    assert (
+        episode_identity(load_scenario(name), 0, "highway-env", resolve_controller("lpv"), SOFTWARE, None)
+        == IDENTITIES_BEFORE[name]
+    )
 
 
 def test_an_actor_dict_has_the_flat_keys_whatever_its_kind():
     (actor,) = load_scenario("highway-obstacle").to_dict()["actors"]
-    assert actor == {"kind": "stopped-car", "lane": "ego", "appear_s": 2.0, "distance_m": 60.0, "ttc_s": 0.0,
-                     "speed_kmh": 0.0, "decel_mps2": 6.0, "brake_after_s": 2.0, "lateral_speed_mps": 1.5,
-                     "change_gap_m": 20.0, "to_lane": "ego", "offset_m": 0.0}  # fmt: skip
+    assert actor == {
+        "kind": "stopped-car",
+        "lane": "ego",
+        "appear_s": 2.0,
+        "distance_m": 60.0,
+        "ttc_s": 0.0,
+        "speed_kmh": 0.0,
+        "decel_mps2": 6.0,
+        "brake_after_s": 2.0,
+        "lateral_speed_mps": 1.5,
+        "change_gap_m": 20.0,
+        "to_lane": "ego",
+        "offset_m": 0.0,
+    }
     assert list(actor)[5:] == list(FLAT_ACTOR_KEYS)
 
 
@@ -50,8 +64,14 @@ def test_every_library_spec_round_trips_through_its_dict_and_json(name):
 
 
 def test_the_kinds_own_keys_are_checked_against_their_kind():
-    spec = load_scenario("highway-obstacle", ["obstacle.kind=braking-lead", "obstacle.speed_kmh=40", "obstacle.decel_mps2=4"])
-    assert (spec.obstacle.own.speed_kmh, spec.obstacle.own.decel_mps2, spec.obstacle.own.brake_after_s) == (40.0, 4.0, 2.0)
+    spec = load_scenario(
+        "highway-obstacle", ["obstacle.kind=braking-lead", "obstacle.speed_kmh=40", "obstacle.decel_mps2=4"]
+    )
+    assert (spec.obstacle.own.speed_kmh, spec.obstacle.own.decel_mps2, spec.obstacle.own.brake_after_s) == (
+        40.0,
+        4.0,
+        2.0,
+    )
     with pytest.raises(SpecError, match=re.escape("obstacle.decel_mps2 must lie in [0.5, 10.0], got 20")):
         load_scenario("highway-obstacle", ["obstacle.kind=braking-lead", "obstacle.decel_mps2=20"])
 
@@ -60,16 +80,21 @@ def test_the_kinds_own_keys_are_checked_against_their_kind():
     "overrides, message",
     [
         # Negative controls: a key of another kind, and a typo, each refused in one line naming key and kind.
-        (["obstacle.decel_mps2=4"], "unknown key obstacle.decel_mps2 for kind stopped-car (valid: kind, lane, appear_s, "
-                                    "distance_m, ttc_s)"),
+        (
+            ["obstacle.decel_mps2=4"],
+            "unknown key obstacle.decel_mps2 for kind stopped-car (valid: kind, lane, appear_s, distance_m, ttc_s)",
+        ),
         (["actors.1.kind=debris", "actors.1.speed_kmh=10"], "unknown key actors.1.speed_kmh for kind debris"),
-        (["obstacle.kind=slow-lead", "obstacle.offset_m=3"], "unknown key obstacle.offset_m for kind slow-lead (valid: "
-                                                              "kind, lane, appear_s, distance_m, ttc_s, speed_kmh)"),
+        (
+            ["obstacle.kind=slow-lead", "obstacle.offset_m=3"],
+            "unknown key obstacle.offset_m for kind slow-lead (valid: "
+            "kind, lane, appear_s, distance_m, ttc_s, speed_kmh)",
+        ),
         (["obstacle.kind=blocking", "obstacle.sped_kmh=3"], "unknown key obstacle.sped_kmh for kind blocking"),
         (["obstacle.kind=none", "obstacle.sped_kmh=3"], "unknown key obstacle.sped_kmh (valid: kind, lane"),
         (["obstacle.kind=cut-in", "obstacle.to_lane=1"], "obstacle.to_lane must be a lane next to obstacle.lane"),
     ],
-)  # fmt: skip
+)
 def test_a_key_its_kind_does_not_have_is_refused_naming_key_and_kind(overrides, message):
     with pytest.raises(SpecError, match=re.escape(message)) as error:
         load_scenario("highway-obstacle", overrides)
@@ -136,8 +161,13 @@ def test_a_new_kind_is_one_class_and_one_registration(traffic_cone):
     data = spec.to_dict()["actors"][0]
     assert list(data)[-2:] == ["offset_m", "height_m"]  # the flat keys first, then the new kind's own
     assert ScenarioSpec.from_dict(data := spec.to_dict()) == spec and data["actors"][0]["height_m"] == 1.2
-    with pytest.raises(SpecError, match=re.escape("unknown key obstacle.speed_kmh for kind traffic-cone (valid: kind, "
-                                                  "lane, appear_s, distance_m, ttc_s, height_m)")):  # fmt: skip
+    with pytest.raises(
+        SpecError,
+        match=re.escape(
+            "unknown key obstacle.speed_kmh for kind traffic-cone (valid: kind, "
+            "lane, appear_s, distance_m, ttc_s, height_m)"
+        ),
+    ):
         load_scenario("highway-obstacle", ["obstacle.kind=traffic-cone", "obstacle.speed_kmh=3"])
     assert "traffic-cone" in covered_kinds()  # standing: the feasibility bound covers it with its own width
     bound = feasibility(spec, VehicleParams())
@@ -179,7 +209,10 @@ def kind_branches(source: str, kinds) -> list[int]:
 
 def test_the_branch_finder_finds_a_planted_branch():
     # Negative control: the check below reports the branch the highway-env engine had before.
-    assert kind_branches('if kind == "debris":\n    pass\nok = kind in ("cut-in", "x")\n', {"debris", "cut-in"}) == [1, 3]
+    assert kind_branches('if kind == "debris":\n    pass\nok = kind in ("cut-in", "x")\n', {"debris", "cut-in"}) == [
+        1,
+        3,
+    ]
     assert kind_branches('ACTORS.get("debris")\nname = "debris"\n', {"debris"}) == []
 
 

@@ -8,8 +8,8 @@ import pytest
 from swerve.control.double_lane_change import DoubleLaneChangeSpec, build, shoot
 from swerve.control.library import MIRROR_INPUTS, MIRROR_STATES
 from swerve.scenarios import SpecError, load_scenario
-from swerve.scenarios.world.geometry import ego_body, polygon_distance
 from swerve.scenarios.episode.runner import run_episode
+from swerve.scenarios.world.geometry import ego_body, polygon_distance
 from swerve.scenarios.world.tracks import CONE_SPACING_M, iso3888_1, iso3888_2, point_to_body_m
 from swerve.vehicle import VehicleParams
 
@@ -38,8 +38,13 @@ def test_iso3888_1_lanes_are_the_standards():
     track = iso3888_1(B)
     first, middle, last = track.gates
     assert (first.x_start_m, first.x_end_m, middle.x_start_m, middle.x_end_m, last.x_start_m, last.x_end_m) == (
-        0.0, 15.0, 45.0, 70.0, 95.0, 125.0,
-    )  # fmt: skip
+        0.0,
+        15.0,
+        45.0,
+        70.0,
+        95.0,
+        125.0,
+    )
     assert [g.y_high_m - g.y_low_m for g in track.gates] == pytest.approx([2.23, 2.41, 2.59])  # 1.1, 1.2, 1.3 b + 0.25
     assert middle.y_low_m - first.y_low_m == pytest.approx(3.5)  # same-side limits 3.5 m apart
     centre = iso3888_1(B, offset_reference="centre").gates[1]
@@ -61,7 +66,11 @@ def test_cone_distance_is_the_distance_to_the_body_polygon():
     params = VehicleParams()
     rng = np.random.default_rng(4)
     states = np.zeros((40, 8))
-    states[:, 5], states[:, 6], states[:, 7] = rng.uniform(-3, 3, 40), rng.uniform(-2, 2, 40), rng.uniform(-0.6, 0.6, 40)
+    states[:, 5], states[:, 6], states[:, 7] = (
+        rng.uniform(-3, 3, 40),
+        rng.uniform(-2, 2, 40),
+        rng.uniform(-0.6, 0.6, 40),
+    )
     points = rng.uniform(-5, 5, (30, 2))
     fast = point_to_body_m(points, states, params)
     speck = np.array([[1, 1], [1, -1], [-1, -1], [-1, 1]]) * 1e-10  # a point as a polygon the SAT test takes

@@ -52,7 +52,9 @@ def _check_entry(spec, spawns, bodies):
         matches = [b for b in bodies if int(b.y // width) == spawn.lane and abs(b.x - spawn.x) < 0.01]
         assert len(matches) == 1, f"no car where the layout put one: x = {spawn.x:.2f} m, lane {spawn.lane}"
         speed = matches[0].speed
-        assert 0.0 <= speed <= spawn.speed + 1e-6, f"car at x = {spawn.x:.1f} m enters at {speed:.2f} > {spawn.speed:.2f} m/s"
+        assert 0.0 <= speed <= spawn.speed + 1e-6, (
+            f"car at x = {spawn.x:.1f} m enters at {speed:.2f} > {spawn.speed:.2f} m/s"
+        )
         assert speed <= spec.traffic.speed_max_kmh / 3.6 + 1e-6
 
 

@@ -78,8 +78,10 @@ def lateral_time_constant(speed_mps: float, params: VehicleParams) -> float:
     """T_lat [s]: 1 / the real part of the linear bicycle's lateral modes at `speed_mps` [m/s] on the car `params`."""
     c_front = c_rear = 2.0 * params.c_alpha  # per axle: two tires
     v = max(float(speed_mps), SLOWEST_MPS)
-    sigma = 0.5 * ((c_front + c_rear) / (params.mass * v)
-                   + (params.lf**2 * c_front + params.lr**2 * c_rear) / (params.yaw_inertia * v))  # fmt: skip
+    sigma = 0.5 * (
+        (c_front + c_rear) / (params.mass * v)
+        + (params.lf**2 * c_front + params.lr**2 * c_rear) / (params.yaw_inertia * v)
+    )
     return 1.0 / sigma
 
 
@@ -116,8 +118,9 @@ class PurePursuitLaw(Law):
         What designed it (JSON-ready).
     """
 
-    def __init__(self, reference: Reference, params: VehicleParams, lookahead_s: float, kv: float, ks: float,
-                 identity: dict):  # fmt: skip
+    def __init__(
+        self, reference: Reference, params: VehicleParams, lookahead_s: float, kv: float, ks: float, identity: dict
+    ):
         self.dt_s = float(reference.spec.dt_s)
         self.lookahead_s, self.kv, self.ks = float(lookahead_s), float(kv), float(ks)
         self.lr, self.wheelbase = params.lr, params.wheelbase
@@ -151,9 +154,16 @@ class PurePursuitLaw(Law):
         """
         target = self.target(time_s, reference_state)
         psi, psi0 = float(state[PSI]), float(reference_state[PSI])
-        car = pursuit_steer(state[X] - self.lr * math.cos(psi), state[Y] - self.lr * math.sin(psi), psi, target, self.wheelbase)
-        on_reference = pursuit_steer(reference_state[X] - self.lr * math.cos(psi0), reference_state[Y] - self.lr * math.sin(psi0),
-                                     psi0, target, self.wheelbase)  # fmt: skip
+        car = pursuit_steer(
+            state[X] - self.lr * math.cos(psi), state[Y] - self.lr * math.sin(psi), psi, target, self.wheelbase
+        )
+        on_reference = pursuit_steer(
+            reference_state[X] - self.lr * math.cos(psi0),
+            reference_state[Y] - self.lr * math.sin(psi0),
+            psi0,
+            target,
+            self.wheelbase,
+        )
         along = math.cos(psi0) * (reference_state[X] - state[X]) + math.sin(psi0) * (reference_state[Y] - state[Y])
         torque = self.kv * (float(reference_state[V]) - float(state[V])) + self.ks * along  # faster or ahead: brakes
         command = np.array(reference_input, dtype=np.float64)

@@ -4,14 +4,13 @@ import numpy as np
 import pytest
 
 from swerve.scenarios import load_scenario
+from swerve.scenarios.drive.planning import cruising_ego
+from swerve.scenarios.engines import ENGINES
+from swerve.scenarios.episode.runner import run_episode
 from swerve.scenarios.world.actors import ACTORS
 from swerve.scenarios.world.actors.base import World
 from swerve.scenarios.world.actors.moving import BRAKE_RAMP_S
-from swerve.scenarios.engines import ENGINES
-from swerve.scenarios.drive.planning import cruising_ego
-from swerve.scenarios.episode.runner import run_episode
 from swerve.vehicle import VehicleParams
-
 
 
 def _actor_bodies(engine_name, scenario, overrides, steps):
@@ -95,7 +94,9 @@ def test_blocking_cars_stay_beside_the_ego_and_forcing_their_side_hits_them(engi
     # negative control: the left side forced, with a fixed period (no clearance check), no gap asked for
     # and no re-check; with the re-check the same lane change is aborted to braking
     overrides = ["avoidance.side=left", "avoidance.period_s=3", "avoidance.min_gap_m=0"]
-    summary = run_episode(load_scenario("blocked-left", [*overrides, "avoidance.recheck=false"]), engine_name, video=False).summary
+    summary = run_episode(
+        load_scenario("blocked-left", [*overrides, "avoidance.recheck=false"]), engine_name, video=False
+    ).summary
     assert summary["side"] == "left" and summary["collided"]
     rechecked = run_episode(load_scenario("blocked-left", overrides), engine_name, video=False).summary
     assert rechecked["side"] == "left" and rechecked["aborted_at_s"] is not None
@@ -140,8 +141,8 @@ def test_without_avoidance_the_ego_runs_into_the_actor(engine_name, name):
 
 def test_a_car_moving_across_is_predicted_to_come_across(params):
     # a car beside the ego's straight path, drifting towards it at 2 m/s: clear at rest, in the way moving
-    from swerve.scenarios.world.geometry import Body
     from swerve.scenarios.drive.prediction import LATERAL_HORIZON_S, predicted_clearance
+    from swerve.scenarios.world.geometry import Body
 
     states = np.zeros((2881, 8))
     states[:, 5] = 20.0 * np.arange(2881) / 960
@@ -154,8 +155,8 @@ def test_a_car_moving_across_is_predicted_to_come_across(params):
 
 def test_a_braking_lead_is_predicted_braking():
     # the clearance prediction uses its deceleration: a standing start position, not a moving one
-    from swerve.scenarios.world.geometry import Body
     from swerve.scenarios.drive.prediction import travelled
+    from swerve.scenarios.world.geometry import Body
 
     braking = Body(0.0, 0.0, 10.0, 4.5, 1.8, accel=-5.0)
     np.testing.assert_allclose(travelled(braking, [1.0, 2.0, 5.0]), [7.5, 10.0, 10.0])  # stops after 2 s, 10 m
@@ -164,10 +165,18 @@ def test_a_braking_lead_is_predicted_braking():
 
 
 ENTERING_CAR = [  # 4 lanes, the left lane forced; a 55 km/h car from lane 3 moves into it beside the ego
-    "road.lanes=4", "traffic.vehicles=0", "avoidance.side=left", "actors.1.kind=cut-in", "actors.1.lane=3",
-    "actors.1.to_lane=2", "actors.1.appear_s=2.6", "actors.1.distance_m=10", "actors.1.speed_kmh=55",
-    "actors.1.change_gap_m=30", "actors.1.lateral_speed_mps=2.0",
-]  # fmt: skip
+    "road.lanes=4",
+    "traffic.vehicles=0",
+    "avoidance.side=left",
+    "actors.1.kind=cut-in",
+    "actors.1.lane=3",
+    "actors.1.to_lane=2",
+    "actors.1.appear_s=2.6",
+    "actors.1.distance_m=10",
+    "actors.1.speed_kmh=55",
+    "actors.1.change_gap_m=30",
+    "actors.1.lateral_speed_mps=2.0",
+]
 
 
 @pytest.mark.each_engine("engine_name")
@@ -186,5 +195,7 @@ def test_the_recheck_aborts_to_braking_when_a_car_enters_the_target_lane(engine_
     assert summary["passed"], summary["verdict"]
     assert [e["event"] for e in result.events if e["event"] in ("trigger", "abort")] == ["trigger", "abort"]
     # negative control: the same lane change without the re-check runs into the entering car
-    unchecked = run_episode(load_scenario("highway-obstacle", [*ENTERING_CAR, "avoidance.recheck=false"]), engine_name, video=False)
+    unchecked = run_episode(
+        load_scenario("highway-obstacle", [*ENTERING_CAR, "avoidance.recheck=false"]), engine_name, video=False
+    )
     assert unchecked.summary["collided"] and unchecked.summary["aborted_at_s"] is None
