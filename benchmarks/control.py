@@ -41,7 +41,8 @@ def main():
     _, fresh = timed(lambda: design_controller(params=params, use_cache=False))
     design, cached = timed(lambda: design_controller(params=params))
     print(
-        f"synthesis, 256 vertices, fresh     {fresh:7.2f} s  (target <= 5 s; LMIs {design.report['solve_time_s']:.2f} s)"
+        f"synthesis, 256 vertices, fresh     {fresh:7.2f} s  "
+        f"(target <= 5 s; LMIs {design.report['solve_time_s']:.2f} s)"
     )
     print(f"synthesis, from cache              {cached:7.3f} s  (target <= 0.2 s; {fresh / cached:.0f}x faster)")
     simulate_tracking(design.reference, design.K, PAPER_CASE_ERROR, params)
@@ -63,7 +64,8 @@ def main():
     print(f"RoA 33 x 33, 6 s horizon, batched  {grid_time:7.2f} s  (target <= 8 s; {threads} threads)")
     print(f"RoA 33 x 33, on one core           {one_core:7.2f} s  (ratio {one_core / grid_time:.2f})")
     print(
-        f"RoA 33 x 33, point by point        {sequential:7.2f} s  (extrapolated from 40; batch is {sequential / grid_time:.1f}x faster)"
+        f"RoA 33 x 33, point by point        {sequential:7.2f} s  "
+        f"(extrapolated from 40; batch is {sequential / grid_time:.1f}x faster)"
     )
     print(f"RoA result: {roa.converged_fraction:.1%} converged, all within +-{roa.largest_converged_square_mps:g} m/s")
 

@@ -46,7 +46,8 @@ def main():
         designs[f"robust, right edge {edge:g}"] = dataclasses.replace(DESIGNS["robust"], strip=(-40.0, edge))
     params = VehicleParams()
     print(
-        f"| design | plant | paper case: max \\|y_L\\| after 2 s | all-converged square | converged on +-{args.range:g} m/s |"
+        "| design | plant | paper case: max \\|y_L\\| after 2 s | all-converged square | "
+        f"converged on +-{args.range:g} m/s |"
     )
     print("|---|---|---|---|---|")
     started = time.perf_counter()

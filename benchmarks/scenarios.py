@@ -296,7 +296,8 @@ def main():
     sumo_video = sumo_rows[1]
     print(f"SUMO alone, ordinary car as ego        {alone:6.2f} s  ({duration / alone:5.1f}x real time)")
     print(
-        f"SUMO + nonlinear ego + runner          {sumo_no_video:6.2f} s  ({duration / sumo_no_video:5.1f}x real time; target >= 20x)"
+        f"SUMO + nonlinear ego + runner          {sumo_no_video:6.2f} s  "
+        f"({duration / sumo_no_video:5.1f}x real time; target >= 20x)"
     )
     print(f"  of which the stepping loop           {sumo_loop:6.2f} s  (the rest: start-up, designs from cache)")
     print(f"SUMO + nonlinear ego, with video       {sumo_video:6.2f} s  ({duration / sumo_video:5.1f}x real time)")

@@ -41,13 +41,14 @@ def best_of(repeats, function):
 
 
 def interpreted_step_cost(steps):
+    root = str(Path(__file__).resolve().parents[1])
     code = (
-        "import sys, time; sys.path.insert(0, %r);"
+        f"import sys, time; sys.path.insert(0, {root!r});"
         "from benchmarks.vehicle import steering_inputs, DT;"
         "from swerve.vehicle import VehicleParams, free_rolling_state, simulate;"
-        "p = VehicleParams(); u = steering_inputs(%d); x = free_rolling_state(70/3.6, p);"
-        "t0 = time.perf_counter(); simulate(x, u, DT, p); print((time.perf_counter() - t0) / %d)"
-    ) % (str(Path(__file__).resolve().parents[1]), steps, steps)
+        f"p = VehicleParams(); u = steering_inputs({steps:d}); x = free_rolling_state(70/3.6, p);"
+        f"t0 = time.perf_counter(); simulate(x, u, DT, p); print((time.perf_counter() - t0) / {steps:d})"
+    )
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
     return float(out.stdout.strip().splitlines()[-1])
@@ -89,11 +90,13 @@ def main():
     print(f"derivatives(), batch of 1000, per state       {results['derivatives_call_batch1000_us_per_state']:8.3f} us")
     print(f"one RK4 stage inside the compiled loop        {results['rk4_stage_in_loop_us']:8.3f} us")
     print(
-        f"6 s steering run at 1 ms, single              {single_run:8.4f} s  (target <= 0.1 s; {DURATION / single_run:.0f}x real time)"
+        f"6 s steering run at 1 ms, single              {single_run:8.4f} s  "
+        f"(target <= 0.1 s; {DURATION / single_run:.0f}x real time)"
     )
     print(f"6 s steering run at 1 ms, batch of 1000       {batch_run:8.2f} s  (target <= 6 s; {threads} threads)")
     print(
-        f"same batch on one core                        {batch_one_core:8.2f} s  (ratio {batch_one_core / batch_run:.2f})"
+        f"same batch on one core                        {batch_one_core:8.2f} s  "
+        f"(ratio {batch_one_core / batch_run:.2f})"
     )
     print(
         f"same run interpreted (NUMBA_DISABLE_JIT=1)    {baseline_step * steps:8.2f} s  (extrapolated from 300 steps)"

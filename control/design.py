@@ -247,7 +247,8 @@ OPEN_LOOP_MARGIN = 1.2
 
 
 def effective_strip(strip, vertices_a) -> tuple[float, float]:
-    """The LMI strip for the polytope `vertices_a` (N, n, n): the left edge kept OPEN_LOOP_MARGIN beyond its fastest pole.
+    """The LMI strip for the polytope `vertices_a` (N, n, n): the left edge
+    kept OPEN_LOOP_MARGIN beyond its fastest pole.
 
     The open-loop lateral poles of a bicycle, about -2 (C_f + C_r) / (m v),
     move left as the car slows (down to -55 1/s at 5 m/s for the family's

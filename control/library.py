@@ -25,8 +25,9 @@ on every car of the design's family):
   grid is 5 km/h apart below 50 km/h, where the same error is a larger part
   of the speed);
 - **friction**: the reference's peak acceleration |(a_x, a_y)| (the friction
-  circle: braking and cornering share the grip) is at most FRICTION_USE mu g of the road (the rest of the grip is the controller's
-  margin for corrections and for braking); an entry beyond it at mu = 1 is
+  circle: braking and cornering share the grip) is at most FRICTION_USE mu g
+  of the road (the rest of the grip is the controller's margin for
+  corrections and for braking); an entry beyond it at mu = 1 is
   listed as "out-of-friction" and not designed.
 
 An entry that fails the robust design (road friction down to 0.6 mu) is
@@ -197,7 +198,9 @@ class LibraryGrid:
         return float(gaps.max() / 2) if gaps.size else 0.0
 
     def maneuver(self, speed_kmh, offset_m, period_s, side="left", brake_mps2=0.0) -> ManeuverSpec:
-        """The `ManeuverSpec` of a grid point: steering (and braking) from t = 0, `settle_s` of straight driving after it."""
+        """The `ManeuverSpec` of a grid point: steering (and braking) from t = 0,
+        `settle_s` of straight driving after it.
+        """
         return ManeuverSpec(
             speed_kmh=speed_kmh,
             offset_m=offset_m,
@@ -281,7 +284,9 @@ def model_probe(params: VehicleParams) -> np.ndarray:
 
 
 def _speed_error_check(reference, gain, family, margins_mps) -> str | None:
-    """None when every car of the family converges from the speed errors -margins[0] and +margins[1]; else what failed."""
+    """None when every car of the family converges from the speed errors -margins[0]
+    and +margins[1]; else what failed.
+    """
     limits = ActuatorLimits()
     for label, plant in family:
         for speed_error in (-margins_mps[0], margins_mps[1]):
@@ -599,7 +604,10 @@ class ManeuverLibrary:
         if params.replace(mu=self.params.mu) != self.params:
             return "the car differs from the library's (besides road friction)"
         if not self.params.mu * DEFAULT_DESIGN.mu_scale[0] <= params.mu <= self.params.mu:
-            return f"road friction {params.mu:g} is outside the library's {self.params.mu * DEFAULT_DESIGN.mu_scale[0]:g}-{self.params.mu:g}"
+            return (
+                f"road friction {params.mu:g} is outside the library's "
+                f"{self.params.mu * DEFAULT_DESIGN.mu_scale[0]:g}-{self.params.mu:g}"
+            )
         return self.stale_reason()
 
     # -- look-ups -----------------------------------------------------------------------------
@@ -608,7 +616,8 @@ class ManeuverLibrary:
         return self._index[(float(speed_kmh), float(offset_m), float(period_s), float(brake_mps2))]
 
     def entry(self, speed_mps, offset_m, period_s, road_mu, brake_mps2=0.0) -> Entry | None:
-        """The usable entry for a lane change at `speed_mps` [m/s] of `offset_m` [m] in `period_s` [s] on a road of `road_mu`.
+        """The usable entry for a lane change at `speed_mps` [m/s] of `offset_m`
+        [m] in `period_s` [s] on a road of `road_mu`.
 
         The nearest grid speed (within `grid.speed_margins_kmh` of it); the offset,
         period and braking `brake_mps2` [m/s^2] as on the grid. None when there
@@ -670,7 +679,8 @@ class ManeuverLibrary:
             f"{self.meta['built_by']['version']} ({self.meta['built_by']['source_sha256']})",
             f"  speeds {', '.join(f'{v:g}' for v in grid.speeds_kmh)} km/h (a trigger takes the nearest; "
             "each entry is verified from the speed errors that brings)",
-            f"  offsets {', '.join(f'{v:g}' for v in grid.offsets_m)} m; periods {', '.join(f'{v:g}' for v in grid.periods_s)} s; "
+            f"  offsets {', '.join(f'{v:g}' for v in grid.offsets_m)} m; "
+            f"periods {', '.join(f'{v:g}' for v in grid.periods_s)} s; "
             f"settle {grid.settle_s:g} s; left and right (mirrored)",
             f"  {len(self.entries)} lane changes: "
             + ", ".join(f"{n} {status}" for status, n in counts.items() if n)

@@ -116,7 +116,10 @@ class SwerveResult:
 
     def __repr__(self) -> str:
         word = "PASSED" if self.passed else "FAILED"
-        return f"<SwerveResult {word} {self.scenario} on {self.engine}, seed {self.seed}, {self.controller}: {self.verdict}>"
+        return (
+            f"<SwerveResult {word} {self.scenario} on {self.engine}, seed {self.seed}, "
+            f"{self.controller}: {self.verdict}>"
+        )
 
     def explain(self) -> str:
         """The run in a few lines: outcome, failed criterion, controller error, summary path, replay command."""
@@ -142,7 +145,9 @@ class SwerveResult:
 
 
 class SwerveRunner:
-    """The `swerve_run` fixture's value: call it to run a scenario (module docstring); `results` lists the runs so far."""
+    """The `swerve_run` fixture's value: call it to run a scenario (module
+    docstring); `results` lists the runs so far.
+    """
 
     def __init__(self, request):
         self._request = request
@@ -186,7 +191,9 @@ class SwerveRunner:
         overrides=None,
         video: bool | None = None,
     ) -> SwerveResult:
-        """Run `scenario` once and return its `SwerveResult` (arguments: module docstring; None takes the marker's or the default)."""
+        """Run `scenario` once and return its `SwerveResult` (arguments: module
+        docstring; None takes the marker's or the default).
+        """
         __tracebackhide__ = True
         given = {
             "scenario": scenario,
@@ -249,7 +256,9 @@ def _safe(text: str) -> str:
 
 @pytest.fixture
 def swerve_run(request) -> SwerveRunner:
-    """Run a swerve scenario in this test: ``swerve_run("cut-in", controller=..., engine="sumo").passed`` (module docstring)."""
+    """Run a swerve scenario in this test:
+    ``swerve_run("cut-in", controller=..., engine="sumo").passed`` (module docstring).
+    """
     runner = SwerveRunner(request)
     request.node.stash[_RUNS] = runner.results
     return runner
@@ -257,7 +266,9 @@ def swerve_run(request) -> SwerveRunner:
 
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_makereport(item, call):
-    """Add the "swerve runs" section to the report of a failed test `item` that ran scenarios (`call`: its call phase)."""
+    """Add the "swerve runs" section to the report of a failed test `item` that
+    ran scenarios (`call`: its call phase).
+    """
     outcome = yield
     report = outcome.get_result()
     runs = item.stash.get(_RUNS, None)

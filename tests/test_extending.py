@@ -76,7 +76,9 @@ EXTENSION = textwrap.dedent(
             self.ego.advance(rates.integration_hz // rates.traffic_hz)
             for name, body in self.bodies.items():
                 self.bodies[name] = dataclasses.replace(
-                    body, x=body.x + body.speed * dt * math.cos(body.heading), y=body.y + body.speed * dt * math.sin(body.heading)
+                    body,
+                    x=body.x + body.speed * dt * math.cos(body.heading),
+                    y=body.y + body.speed * dt * math.sin(body.heading),
                 )
 
         def traffic(self, within_m=float("inf")):

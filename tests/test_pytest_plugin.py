@@ -1,4 +1,6 @@
-"""The pytest plugin (swerve.pytest_plugin): the swerve_run fixture in a user's test session, its failure report, its import cost."""
+"""The pytest plugin (swerve.pytest_plugin): the swerve_run fixture in a user's
+test session, its failure report, its import cost.
+"""
 
 from __future__ import annotations
 

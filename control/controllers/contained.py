@@ -120,7 +120,9 @@ class ControllerFault(Exception):
         return f"controller {self.controller!r} failed in {self.phase}{when}: {self.message}{where}"
 
     def to_dict(self, t_s: float | None) -> dict:
-        """The summary's `controller_error`: controller, phase, t_s (the episode's time [s], given), message, traceback, where."""
+        """The summary's `controller_error`: controller, phase, t_s (the
+        episode's time [s], given), message, traceback, where.
+        """
         return {
             "controller": self.controller,
             "phase": self.phase,
@@ -333,7 +335,8 @@ class ContainedController(Controller):
         return contained
 
     def timing(self) -> dict | None:
-        """The summary's `controller_timing`: the command calls of every law designed so far, or None when none was made.
+        """The summary's `controller_timing`: the command calls of every law
+        designed so far, or None when none was made.
 
         Returns
         -------

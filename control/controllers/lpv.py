@@ -34,7 +34,8 @@ class LpvController(Controller):
         if not design.verified:
             failed = "; ".join(design.report["verification"]["failed"])
             raise SynthesisInfeasible(
-                f"the LPV gain for the {reference.kind} reference at {reference.spec.speed_kmh:.1f} km/h fails verification: {failed}"
+                f"the LPV gain for the {reference.kind} reference at {reference.spec.speed_kmh:.1f} km/h "
+                f"fails verification: {failed}"
             )
         identity = {
             "controller": self.name,

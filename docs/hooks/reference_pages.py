@@ -53,7 +53,9 @@ def _interval(low, high, open_low=False) -> str:
 
 
 def rule_text(rule: dict) -> str:
-    """What a field's "rule" metadata accepts, in words (the same rules `swerve.scenarios.world.fields.check_value` applies)."""
+    """What a field's "rule" metadata accepts, in words (the same rules
+    `swerve.scenarios.world.fields.check_value` applies).
+    """
     kind = rule.get("kind")
     if kind is bool:
         return "true or false"

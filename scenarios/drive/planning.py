@@ -283,7 +283,9 @@ class Planner:
         return Plan("cruise", start_s, self.dt_s, states, held, law)
 
     def follow(self, now_s, ego: EgoModel, bodies) -> None:
-        """Give the cruising ego the plan of the following law for the coming step (`swerve.scenarios.drive.following`)."""
+        """Give the cruising ego the plan of the following law for the coming
+        step (`swerve.scenarios.drive.following`).
+        """
         ref = ego.plan.state_at(now_s)
         lane = lane_of(ref[Y], self.spec.road.lane_width_m, self.spec.road.lanes)
         ahead = leader(ego.state, self.params, self.spec.road.lane_width_m, bodies)

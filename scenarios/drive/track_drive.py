@@ -135,7 +135,9 @@ def _search(track: Track, speed_kmh, side, params, dt_s, limits) -> TrackFit:
         return gate_margin(corners(reference.states, params) * to_track + [cg_start, 0.0], gates)
 
     def timings(after, before, earliest_s):
-        """(start, period) of lane changes centred between gates `after` and `before`, starting at earliest_s or later."""
+        """(start, period) of lane changes centred between gates `after` and
+        `before`, starting at earliest_s or later.
+        """
         gap = before.x_start_m - after.x_end_m
         for centre in CENTRE_SHARES:
             for period in periods:

@@ -33,7 +33,8 @@ def run_episode(
     progress=None,
     library="default",
 ):
-    """Run `spec` once on the engine `backend_name`; write episode.npz, summary.json, summary.png (and episode.mp4) to `out_dir`.
+    """Run `spec` once on the engine `backend_name`; write episode.npz,
+    summary.json, summary.png (and episode.mp4) to `out_dir`.
 
     `overrides` (the `--set` strings the spec was loaded with) are recorded
     in the summary. `should_stop()`, asked once per traffic step, ends the

@@ -134,7 +134,9 @@ class EpisodeSpec:
     identity: str
 
     def spec(self) -> ScenarioSpec:
-        """The resolved spec to run (the controller applied, not resolved again; the seed is the runner's `seed` argument)."""
+        """The resolved spec to run (the controller applied, not resolved again;
+        the seed is the runner's `seed` argument).
+        """
         return load_scenario(self.scenario, list(self.overrides), controller=self.controller)
 
 
@@ -235,7 +237,8 @@ def episode_identity(
     software: dict | None = None,
     code: dict | None = None,
 ) -> str:
-    """SHA-256 hex digest of the canonical JSON of `spec`, `seed`, `engine`, the controller's name, `software` and `code`.
+    """SHA-256 hex digest of the canonical JSON of `spec`, `seed`, `engine`, the
+    controller's name, `software` and `code`.
 
     Parameters
     ----------
@@ -343,7 +346,9 @@ def _choices(data: dict, key: str, registry, default) -> tuple[str, ...]:
 
 
 def _controllers(data: dict) -> tuple[ControllerRef, ...]:
-    """The campaign's `controllers`, each resolved now: a campaign with one that does not load is refused before it runs."""
+    """The campaign's `controllers`, each resolved now: a campaign with one that
+    does not load is refused before it runs.
+    """
     refs = []
     for name in _string_list(data, "controllers", ()):
         try:
@@ -469,7 +474,9 @@ def _sample(data: dict, grid_keys) -> Sample | None:
 
 
 def campaign_from_dict(data: dict, path: Path | None = None) -> Campaign:
-    """Validate `data`, a parsed campaign document, into a `Campaign`; `path` (the file) resolves relative scenario paths."""
+    """Validate `data`, a parsed campaign document, into a `Campaign`; `path`
+    (the file) resolves relative scenario paths.
+    """
     for key in data:
         if key not in TOP_LEVEL_KEYS:
             raise CampaignError(f"unknown key {key} (valid: {', '.join(TOP_LEVEL_KEYS)})")

@@ -108,7 +108,9 @@ def tracking_figures(run) -> dict:
 
 
 def _step_cost(controller, reference, params) -> dict:
-    """The cost of a control step: the law's call (timed on the paper case) and, for a static gain, its compiled share."""
+    """The cost of a control step: the law's call (timed on the paper case) and,
+    for a static gain, its compiled share.
+    """
     law = controller.design(reference, params)
     dt = 1.0 / CONTROL_HZ
     if law.static_gain is not None:
@@ -142,7 +144,9 @@ def _step_cost(controller, reference, params) -> dict:
 
 
 def _fresh_design_time(controller, reference, params) -> float:
-    """How long designing the paper case's law takes [s]; the LPV gain's synthesis and verification without its cache."""
+    """How long designing the paper case's law takes [s]; the LPV gain's
+    synthesis and verification without its cache.
+    """
     started = time.perf_counter()
     if isinstance(controller, LpvController):
         design_on_reference(reference, params, controller.options, use_cache=False, check_paper_case=False)

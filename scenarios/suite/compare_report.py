@@ -31,7 +31,8 @@ def markdown(result: dict) -> str:
         f"Control {result['control_hz']} Hz, integration {result['integration_hz']} Hz; every law designed for the "
         f"nominal car; measured in {result['wall_time_s']:.0f} s.",
         "",
-        "| controller | paper case | max lateral error | RMS lateral error | max heading error | peak steering rate | peak torque |",
+        "| controller | paper case | max lateral error | RMS lateral error | max heading error | "
+        "peak steering rate | peak torque |",
         "|---|---|---|---|---|---|---|",
     ]
     for name, r in controllers.items():
@@ -39,7 +40,8 @@ def markdown(result: dict) -> str:
         lines.append(
             f"| {name} | {'converges' if c['converged'] else 'does not converge (' + c['status'] + ')'} | "
             f"{c['max_lateral_error_m'] * 100:.1f} cm | {c['rms_lateral_error_m'] * 100:.1f} cm | "
-            f"{c['max_heading_error_rad'] * 1e3:.1f} mrad | {c['peak_steer_rate_radps']:.2f} rad/s | {c['peak_torque_nm']:.0f} N m |"
+            f"{c['max_heading_error_rad'] * 1e3:.1f} mrad | {c['peak_steer_rate_radps']:.2f} rad/s | "
+            f"{c['peak_torque_nm']:.0f} N m |"
         )
     robust = [p for p in PLANTS if p != "nominal"]
     lines += [
@@ -57,20 +59,22 @@ def markdown(result: dict) -> str:
         lines.append(
             f"| {name} | "
             + " | ".join(_case_cell(r["paper_case"][p]) for p in robust)
-            + f" | {roa['converged_fraction']:.0%} of {roa['grid_points']} | +-{roa['largest_converged_square_mps']:g} m/s"
+            + f" | {roa['converged_fraction']:.0%} of {roa['grid_points']}"
+            f" | +-{roa['largest_converged_square_mps']:g} m/s"
             + f" | {speed} | "
             + " | ".join(_library_cell(r["library"].get(e, [])) for e in engines)
             + " |"
         )
     lines += [
         "",
-        "| controller | design time | law call, median | law call, p99 | real-time margin | solver, median | solver, p99 | late or failed | compiled loop per step | law's share of it |",
+        "| controller | design time | law call, median | law call, p99 | real-time margin | "
+        "solver, median | solver, p99 | late or failed | compiled loop per step | law's share of it |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, r in controllers.items():
         cost = r["step_cost"]
 
-        def us(key):
+        def us(key, cost=cost):
             return f"{cost[key]:.1f} us" if key in cost else "-"
 
         period_us = 1e6 / result["control_hz"]
@@ -79,7 +83,8 @@ def markdown(result: dict) -> str:
         )  # what is left of the control period at the 99th percentile
         missed = f"{cost['late'] + cost['failures']} of {cost['ticks']}" if "ticks" in cost else "-"
         lines.append(
-            f"| {name} | {r['design_time_s'] * 1e3:.0f} ms | {us('python_call_median_us')} | {us('python_call_p99_us')} | "
+            f"| {name} | {r['design_time_s'] * 1e3:.0f} ms | {us('python_call_median_us')} | "
+            f"{us('python_call_p99_us')} | "
             f"{margin:.0%} | {us('solver_median_us')} | {us('solver_p99_us')} | {missed} | "
             f"{us('compiled_loop_per_step_us')} | {us('compiled_law_per_step_us')} |"
         )

@@ -182,7 +182,9 @@ def label(value) -> str:
 
 
 def axis_values(episodes, key: str) -> list:
-    """The labels of the values axis `key` takes over `episodes`, numeric ones sorted, otherwise in order of appearance."""
+    """The labels of the values axis `key` takes over `episodes`, numeric ones
+    sorted, otherwise in order of appearance.
+    """
     seen = {}
     for e in episodes:
         if key in e.axes:
@@ -285,7 +287,9 @@ def heat_grid(episodes, axes: tuple, xs=None, ys=None) -> tuple:
 
 
 def boundary_segments(feasible: np.ndarray) -> list:
-    """The edges ((x0, y0), (x1, y1)) between a feasible and an infeasible neighbouring cell (cell centres on integers)."""
+    """The edges ((x0, y0), (x1, y1)) between a feasible and an infeasible
+    neighbouring cell (cell centres on integers).
+    """
     segments = []
     rows, columns = feasible.shape
     for j in range(rows):
@@ -438,7 +442,8 @@ def write_report(folder, axes=None) -> Path:
         unknown = [a for a in axes if a not in campaign.axes]
         if unknown:
             raise ReportError(
-                f"--axes: {', '.join(map(repr, unknown))} {'is not an axis' if len(unknown) == 1 else 'are not axes'} of the campaign "
+                f"--axes: {', '.join(map(repr, unknown))} "
+                f"{'is not an axis' if len(unknown) == 1 else 'are not axes'} of the campaign "
                 f"(axes: {', '.join(campaign.axes) or 'none'})"
             )
         if len(axes) != 2 or axes[0] == axes[1]:
@@ -473,7 +478,8 @@ def _page(folder: Path, campaign: Campaign, axes, out: Path) -> str:
         f'<tr><th>episodes stored / expected</th><td id="stored">{len(episodes)} / {_e(expected)}</td></tr>',
         f'<tr><th>errors</th><td id="errors">{len(errors)}</td></tr>',
         f'<tr><th>success rate, all episodes</th><td id="rate-all">{success_rate(episodes).text()}</td></tr>',
-        f'<tr><th>success rate, feasible episodes</th><td id="rate-feasible">{success_rate(episodes, True).text()}</td></tr>',
+        "<tr><th>success rate, feasible episodes</th>"
+        f'<td id="rate-feasible">{success_rate(episodes, True).text()}</td></tr>',
         f"<tr><th>feasibility</th><td>{len(applicable) - infeasible} feasible, {infeasible} infeasible, "
         f'<span id="not-applicable">{not_applicable}</span> not applicable</td></tr>',
         f"<tr><th>axes</th><td>{_e(', '.join(campaign.axes) or 'none')}</td></tr>",
@@ -532,9 +538,10 @@ def _page(folder: Path, campaign: Campaign, axes, out: Path) -> str:
         parts.append('<p class="note" id="no-heat-map">no heat map: no episodes stored yet</p>')
     else:
         parts += [
-            f"<p>Pass fraction per cell of {_e(axes[0])} (x) and {_e(axes[1])} (y), over the other dimensions; hatched: "
-            "no episode of the cell was feasible; thick black line: the feasibility boundary.</p>",
-            f'<p class="figures"><img src="{_heat_map(campaign, axes, out)}" alt="heat map over {_e(axes[0])} and {_e(axes[1])}"/></p>',
+            f"<p>Pass fraction per cell of {_e(axes[0])} (x) and {_e(axes[1])} (y), over the other dimensions; "
+            "hatched: no episode of the cell was feasible; thick black line: the feasibility boundary.</p>",
+            f'<p class="figures"><img src="{_heat_map(campaign, axes, out)}" '
+            f'alt="heat map over {_e(axes[0])} and {_e(axes[1])}"/></p>',
         ]
     alt = ", ".join(f.label for f in reported_fields())
     parts += [
@@ -556,7 +563,8 @@ def _page(folder: Path, campaign: Campaign, axes, out: Path) -> str:
             outcome = "passed" if e.passed else "failed"
             feasible = {True: "yes", False: "no", None: "n/a"}[e.feasible]
             parts.append(
-                f'<tr class="worst"><td>{n}</td><td>{_e(e.scenario)}</td><td>{_e(e.engine)}</td><td>{_e(e.controller)}</td>'
+                f'<tr class="worst"><td>{n}</td><td>{_e(e.scenario)}</td><td>{_e(e.engine)}</td>'
+                f"<td>{_e(e.controller)}</td>"
                 f'<td>{_e(e.seed)}</td><td>{_e(_axes_text(e.axes))}</td><td class="{outcome}">{outcome}</td>'
                 f"<td>{feasible}</td><td>{_e(_shown(RANKED_BY, e.metric(RANKED_BY)))}</td><td>{_e(e.verdict)}</td>"
                 f"<td><code>{_e(e.replay)}</code></td><td>{_video_link(folder, e)}</td></tr>"

@@ -116,7 +116,9 @@ def write_campaign(db: sqlite3.Connection, info: dict) -> None:
 
 
 def done_identities(db: sqlite3.Connection) -> set[str]:
-    """The identities of the episodes stored in `db` with status 'done' (errors are not: a resumed sweep reruns them)."""
+    """The identities of the episodes stored in `db` with status 'done' (errors
+    are not: a resumed sweep reruns them).
+    """
     return {row[0] for row in db.execute("SELECT identity FROM episodes WHERE status = 'done'")}
 
 
@@ -167,7 +169,9 @@ def _flat(prefix: str, value, into: dict) -> None:
 
 
 def flat_rows(db: sqlite3.Connection) -> list[dict]:
-    """The episodes of `db` with their summary, feasibility and axes flattened to columns (`summary.<key>`, dotted for nesting)."""
+    """The episodes of `db` with their summary, feasibility and axes flattened
+    to columns (`summary.<key>`, dotted for nesting).
+    """
     out = []
     for row in rows(db):
         flat = {name: row[name] for name in COLUMN_NAMES if name not in ("axes", "feasibility", "summary", "overrides")}
@@ -180,7 +184,8 @@ def flat_rows(db: sqlite3.Connection) -> list[dict]:
 
 
 def export_csv(db: sqlite3.Connection, path: Path) -> int:
-    """Write the episodes of `db` to `path` as CSV, one row per episode, summary fields flattened; returns the row count.
+    """Write the episodes of `db` to `path` as CSV, one row per episode, summary
+    fields flattened; returns the row count.
 
     Columns are the union over the episodes (an error row leaves its summary columns empty), in first-seen order.
     """
@@ -197,7 +202,9 @@ def export_csv(db: sqlite3.Connection, path: Path) -> int:
 
 
 def export_parquet(db: sqlite3.Connection, path: Path) -> int:
-    """Write the flattened episodes of `db` to `path` as Parquet (needs pyarrow, not a dependency); returns the row count."""
+    """Write the flattened episodes of `db` to `path` as Parquet (needs pyarrow,
+    not a dependency); returns the row count.
+    """
     try:
         import pyarrow as pa
         import pyarrow.parquet as pq

@@ -68,7 +68,8 @@ class SweepReport:
             f"{self.passed}/{self.done} passed ({100.0 * self.passed / self.done:.1f} %)" if self.done else "none done"
         )
         feasible = (
-            f"{self.feasible_passed}/{self.feasible} of the feasible ({100.0 * self.feasible_passed / self.feasible:.1f} %)"
+            f"{self.feasible_passed}/{self.feasible} of the feasible "
+            f"({100.0 * self.feasible_passed / self.feasible:.1f} %)"
             if self.feasible
             else "no feasible episode"
         )
@@ -180,7 +181,9 @@ def _base_row(episode: EpisodeSpec, position: int, attempts: int) -> dict:
 
 
 def done_row(episode: EpisodeSpec, position: int, attempts: int, outcome: dict) -> dict:
-    """The stored row of an episode that ran (`position` in the expansion, `attempts` so far): `outcome` is what `run_task` returned."""
+    """The stored row of an episode that ran (`position` in the expansion,
+    `attempts` so far): `outcome` is what `run_task` returned.
+    """
     feasible = outcome["feasibility"].get("feasible") if outcome["feasibility"].get("applicable") else None
     return {
         **_base_row(episode, position, attempts),
@@ -197,7 +200,9 @@ def done_row(episode: EpisodeSpec, position: int, attempts: int, outcome: dict) 
 
 
 def error_row(episode: EpisodeSpec, position: int, attempts: int, error: BaseException) -> dict:
-    """The stored row of an episode (`position` in the expansion, `attempts` so far) whose task raised `error` (after the retries)."""
+    """The stored row of an episode (`position` in the expansion, `attempts` so
+    far) whose task raised `error` (after the retries).
+    """
     message = f"error: {type(error).__name__}: {error}".splitlines()[0][:2000]
     return {
         **_base_row(episode, position, attempts),
@@ -239,7 +244,8 @@ def pending(db, campaign, episodes) -> tuple[list, dict]:
 
 
 def check_folder(db, campaign: Campaign, count: int) -> None:
-    """Refuse (ValueError, one line) a results database `db` of another campaign or of other software; else store the campaign rows.
+    """Refuse (ValueError, one line) a results database `db` of another campaign
+    or of other software; else store the campaign rows.
 
     `count` is the campaign's episode count.
     """

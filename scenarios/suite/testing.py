@@ -106,7 +106,8 @@ class Plan(Campaign):
 
 
 def parse_seeds(text: str) -> tuple[int, ...]:
-    """The seeds of `--seeds` in `text`: "0-4" (both ends included), "0,2,5" or both ("0-2,7"); ValueError (one line) otherwise.
+    """The seeds of `--seeds` in `text`: "0-4" (both ends included), "0,2,5" or
+    both ("0-2,7"); ValueError (one line) otherwise.
 
     Repeats are dropped; the order is kept.
     """
@@ -129,7 +130,9 @@ def parse_seeds(text: str) -> tuple[int, ...]:
 
 
 def parse_engines(text: str) -> tuple[str, ...]:
-    """The engines of `--engines`: `text` holds comma-separated names of `engines.ENGINES`; ValueError (one line) otherwise."""
+    """The engines of `--engines`: `text` holds comma-separated names of
+    `engines.ENGINES`; ValueError (one line) otherwise.
+    """
     names = [name.strip() for name in str(text).split(",")]
     for name in names:
         if name not in ENGINES:
@@ -138,7 +141,9 @@ def parse_engines(text: str) -> tuple[str, ...]:
 
 
 def _controller(controller: str | ControllerRef) -> ControllerRef:
-    """`controller` resolved (a `ControllerRef` as it is); ValueError "--controller: ..." (one line) when it does not load."""
+    """`controller` resolved (a `ControllerRef` as it is); ValueError
+    "--controller: ..." (one line) when it does not load.
+    """
     try:
         return resolve_controller(controller)
     except ValueError as error:
@@ -232,7 +237,8 @@ def plan_for_scenarios(
 
 
 def plan_for_campaign(name_or_path: str | Path, controller: str | ControllerRef | None = None) -> Plan:
-    """The plan of the episodes of campaign `name_or_path` (`campaign.load_campaign`), with `controller` instead of its controllers when given.
+    """The plan of the episodes of campaign `name_or_path` (`campaign.load_campaign`),
+    with `controller` instead of its controllers when given.
 
     Parameters
     ----------
@@ -345,7 +351,8 @@ class Outcome:
 
 
 def runs_in_process(episodes: Sequence[EpisodeSpec], force: bool | None = None) -> bool:
-    """Whether `episodes` (the runs to do) run in this process: one run, or at most `IN_PROCESS_MAX_SIMULATED_S` simulated.
+    """Whether `episodes` (the runs to do) run in this process: one run, or at
+    most `IN_PROCESS_MAX_SIMULATED_S` simulated.
 
     `force` True or False decides instead (tests, benchmarks).
     """
@@ -603,7 +610,9 @@ def case_of(plan: Plan, episode: EpisodeSpec, row: dict | None, out: Path) -> Ca
 
 
 def table(cases: Sequence[Case]) -> str:
-    """The compact table of `cases` `swerve test` prints: scenario, engine, seed, controller, result, failed criterion, min clearance."""
+    """The compact table of `cases` `swerve test` prints: scenario, engine, seed,
+    controller, result, failed criterion, min clearance.
+    """
     labels = {"passed": "PASS", "failed": "FAIL", "error": "ERROR", "not run": "NOT RUN"}
     header = ("scenario", "engine", "seed", "controller", "result", "criterion", "min clearance")
     rows = []
@@ -629,7 +638,8 @@ def table(cases: Sequence[Case]) -> str:
 
 
 def run_case(episode: EpisodeSpec, folder: Path, video: bool = False) -> dict:
-    """Run `episode` with its outputs (summary.json, episode.npz, summary.png, episode.mp4 if `video`) in `folder`; its summary.
+    """Run `episode` with its outputs (summary.json, episode.npz, summary.png,
+    episode.mp4 if `video`) in `folder`; its summary.
 
     Written whole (`swerve.common.atomic.FolderWrittenWhole`: an old `folder` is replaced only at the end).
     """

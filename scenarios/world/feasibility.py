@@ -366,7 +366,9 @@ def _lateral_overlap_m(spec: ScenarioSpec, actor: ActorSpec, params: VehiclePara
 
 
 def _side_blockers(spec: ScenarioSpec, params: VehicleParams, side: str) -> list[int]:
-    """Indices of the actors kept beside the ego on `side` (blocking ones): in the next lane, overlapping it along the road."""
+    """Indices of the actors kept beside the ego on `side` (blocking ones): in
+    the next lane, overlapping it along the road.
+    """
     lane = spec.ego.lane + (1 if side == "left" else -1)
     found = []
     for i, actor in enumerate(spec.actors):

@@ -457,7 +457,8 @@ def _cross_checks(spec: ScenarioSpec) -> None:
         if centre + low < 0.0 or centre + high > spec.road.lanes * spec.road.lane_width_m:
             raise SpecError(
                 f"track.kind = {spec.track.kind} to the {spec.track.side} of ego.lane = {spec.ego.lane} spans "
-                f"{centre + low:.2f} to {centre + high:.2f} m across a road {spec.road.lanes * spec.road.lane_width_m:g} m wide"
+                f"{centre + low:.2f} to {centre + high:.2f} m across a road "
+                f"{spec.road.lanes * spec.road.lane_width_m:g} m wide"
             )
     for key in ("beside", "free_lane"):
         side = getattr(spec.traffic, key)

@@ -94,8 +94,10 @@ def print_synth(report):
         + (" [from cache]" if report["from_cache"] else ""),
         f"vertices     closed-loop Re in [{poles['real_min']:.3f}, {poles['real_max']:.3f}]"
         f" -> {'inside' if poles['in_strip'] else 'OUTSIDE'} the strip",
-        f"gain         ||K||_2 = {report['gain_norm']:.4g} (mixed units), scaled bound {report['gain_bound_scaled']:.4g}",
-        f"torque       net part {torque['net_gain_norm']:.4g}, opposed (front against rear) {torque['opposed_gain_norm']:.3g}"
+        f"gain         ||K||_2 = {report['gain_norm']:.4g} (mixed units), "
+        f"scaled bound {report['gain_bound_scaled']:.4g}",
+        f"torque       net part {torque['net_gain_norm']:.4g}, "
+        f"opposed (front against rear) {torque['opposed_gain_norm']:.3g}"
         + (
             f"; split {torque['front_share']:.2f} front" if torque["front_share"] is not None else "; independent axles"
         ),
@@ -105,7 +107,8 @@ def print_synth(report):
     lines.append(
         f"verification {'PASSED' if verification['passed'] else 'FAILED'}: per car, the worst-direction growth "
         f"of the time-varying linear loop (<= 10^{limits['worst_direction_max_log10']:g}, peak <= "
-        f"{limits['transient_peak_max']:g}), the frozen-time worst Re (<= {limits['frozen_max_real']:g} 1/s), the paper case"
+        f"{limits['transient_peak_max']:g}), the frozen-time worst Re (<= {limits['frozen_max_real']:g} 1/s), "
+        "the paper case"
     )
     for car in verification["cars"]:
         lin, run = car["linear"], car["nonlinear"]
@@ -126,7 +129,8 @@ def print_synth(report):
         lines.append(f"  FAILED: {failure}")
     if case["status"] == "ran":
         lines.append(
-            f"paper case   dv0 = du0 = 0.3 m/s: max |y_L| after 2 s = {case['max_lateral_error_after_2s_m'] * 100:.2f} cm,"
+            "paper case   dv0 = du0 = 0.3 m/s: max |y_L| after 2 s = "
+            f"{case['max_lateral_error_after_2s_m'] * 100:.2f} cm,"
             f" peak torque {case['peak_abs_torque_nm']:.0f} N m"
         )
     else:
@@ -192,7 +196,9 @@ def is_lpv(args) -> bool:
 
 
 def contained_controller(args, timed=True):
-    """--controller created inside the containment (`swerve.control.controllers.contained`), budget one control period."""
+    """--controller created inside the containment
+    (`swerve.control.controllers.contained`), budget one control period.
+    """
     from swerve.control.controllers.contained import contain
 
     return contain(args.controller, period_s=1.0 / args.control_hz, timed=timed)
@@ -212,7 +218,8 @@ def controller_law(args, design, params, controller=None):
 
 
 def controller_failed(fault) -> int:
-    """A controller fault in roa, maneuver or compare: one line on stderr (the user traceback with SWERVE_DEBUG=1), exit 1.
+    """A controller fault in roa, maneuver or compare: one line on stderr (the
+    user traceback with SWERVE_DEBUG=1), exit 1.
 
     Exit 1, not 2: the controller was loaded and the computation began
     (names that cannot be loaded are refused with exit 2 before it), then the

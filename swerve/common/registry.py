@@ -111,7 +111,9 @@ class Registry:
         return ", ".join(self.names()) + (", or a module:Class path" if self.paths else "")
 
     def get(self, name: str) -> type:
-        """The class `name` stands for; ValueError with one line naming the problem (unknown, not importable, wrong base)."""
+        """The class `name` stands for; ValueError with one line naming the
+        problem (unknown, not importable, wrong base).
+        """
         if name in self._entries:
             target = self._entries[name]
         elif name in self._installed():

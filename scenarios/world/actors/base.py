@@ -87,7 +87,7 @@ class Actor(abc.ABC):
     width_m: ClassVar[float]
     static_object: ClassVar[bool] = False
 
-    @classmethod
+    @classmethod  # noqa: B027 optional hook, most kinds keep this no-op
     def check(cls, spec, scenario, index: int) -> None:
         """Raise `fields.SpecError` when the `ActorSpec` `spec`, actor `index` of `scenario`, cannot be used there.
 
@@ -129,7 +129,9 @@ class Actor(abc.ABC):
         return not self.appeared and now_s >= self.spec.appear_s - 1e-9
 
     def placement(self, ego_state, params: VehicleParams) -> Body:
-        """Where it appears: `distance_m` (or `ttc_s` times the ego's speed [m/s]) ahead of the ego's front, in its lane."""
+        """Where it appears: `distance_m` (or `ttc_s` times the ego's speed [m/s])
+        ahead of the ego's front, in its lane.
+        """
         gap = self.spec.ttc_s * ego_state[V] if self.spec.ttc_s > 0 else self.spec.distance_m
         x = front_x(ego_state, params) + gap + self.length_m / 2
         return Body(x, self.lane_y, 0.0, self.length_m, self.width_m)
@@ -140,7 +142,7 @@ class Actor(abc.ABC):
         engine.add_actor(self.name, type(self), self.body)
         return self.body
 
-    def act(self, now_s: float, engine, world: World | None = None) -> None:
+    def act(self, now_s: float, engine, world: World | None = None) -> None:  # noqa: B027 optional hook, static kinds keep it
         """Send this step's commands to the engine (a static actor sends none); `world` is what it may look at."""
 
     def observe(self, engine) -> None:

@@ -268,4 +268,4 @@ def test_a_contained_law_still_shows_what_the_law_records_besides_the_protocol()
     law.command(0.0, np.zeros(8), np.zeros(8), np.zeros(3))
     assert law.stats == {"solves": 1} and law.calls == 1  # swerve compare reads an MPC law's solver record so
     with pytest.raises(AttributeError):
-        law.no_such_attribute
+        _ = law.no_such_attribute

@@ -169,7 +169,8 @@ def _row(reference, time_s):
 
 
 def _expected_fallback(reference, plan, time_s, previous_steer, node_s, plan_start_s=0.0):
-    """The previous plan's deviation at the node holding `time_s` on this tick's reference input, or u0, within the limits.
+    """The previous plan's deviation at the node holding `time_s` on this tick's
+    reference input, or u0, within the limits.
 
     `plan` was solved at `plan_start_s` (its first node starts there).
     """

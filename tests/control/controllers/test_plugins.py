@@ -105,7 +105,9 @@ def test_an_entry_point_that_takes_a_built_in_name_is_ignored_and_listed(tmp_pat
 
 
 def builtin_problems(registry) -> list[str]:
-    """What is wrong with the built-in entries of `registry`: each must load a `Controller` subclass whose `name` is its own."""
+    """What is wrong with the built-in entries of `registry`: each must load a
+    `Controller` subclass whose `name` is its own.
+    """
     problems = []
     for name in registry.builtin_names():
         try:
@@ -142,7 +144,9 @@ def test_every_built_in_resolves_to_a_controller_of_its_own_name():
 
 
 def _package_sha256_as_recorded(cls) -> str | None:
-    """A controller's package hash by the rule the summaries have recorded since it was introduced (docs/controller-api.md)."""
+    """A controller's package hash by the rule the summaries have recorded since
+    it was introduced (docs/controller-api.md).
+    """
     if cls.__module__.split(".")[0] == "swerve":
         return None
     top = sys.modules[cls.__module__.split(".")[0]]
@@ -216,11 +220,13 @@ def test_a_name_that_does_not_resolve_is_one_line(tmp_path, monkeypatch):
         ),
         (
             "raises_on_import:Mine",
-            "cannot load controller 'raises_on_import:Mine' from raises_on_import:Mine: RuntimeError: no licence server",
+            "cannot load controller 'raises_on_import:Mine' from raises_on_import:Mine: "
+            "RuntimeError: no licence server",
         ),
         (
             "json:JSONDecoder",
-            "controller 'json:JSONDecoder' (json:JSONDecoder) is not a subclass of swerve.control.controllers.base.Controller",
+            "controller 'json:JSONDecoder' (json:JSONDecoder) is not a subclass of "
+            "swerve.control.controllers.base.Controller",
         ),
     ]:
         with pytest.raises(ValueError) as caught:
@@ -614,7 +620,10 @@ def test_a_campaign_with_a_controller_that_cannot_be_loaded_is_refused_in_one_li
         campaign_from_dict({"scenarios": ["highway-obstacle"], "controllers": ["lpv", "broken_controllers:Nope"]})
     with pytest.raises(
         CampaignError,
-        match=r"^controllers: unknown controller 'pure-persuit' \(available: lpv.*pure-pursuit, or a module:Class path\)$",
+        match=(
+            r"^controllers: unknown controller 'pure-persuit' "
+            r"\(available: lpv.*pure-pursuit, or a module:Class path\)$"
+        ),
     ):
         campaign_from_dict({"scenarios": ["highway-obstacle"], "controllers": ["pure-persuit"]})
     campaign = campaign_from_dict(

@@ -1,4 +1,5 @@
-"""The gymnasium env an agent drives (`swerve.scenarios.episode.gym_env`): its actions move the car, its reward sees the danger.
+"""The gymnasium env an agent drives (`swerve.scenarios.episode.gym_env`): its
+actions move the car, its reward sees the danger.
 
 The expectations come from the scenario and the car, not from the env's code:
 the library's highway-obstacle (3 lanes of 4 m, the ego in lane 1 at 70 km/h,

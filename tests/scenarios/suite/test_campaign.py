@@ -236,7 +236,8 @@ def test_samples_are_reproducible_rounded_and_seeded():
 def test_a_sampled_campaign_crosses_the_grid_with_the_points(tmp_path):
     text = BASE + (
         'seeds = [0, 1]\n[axes]\n"ego.speed_kmh" = [60, 80]\n'
-        '[sample]\nmethod = "latin-hypercube"\ncount = 5\nseed = 7\n[sample.axes]\n"road.mu" = { low = 0.6, high = 1.0 }\n'
+        '[sample]\nmethod = "latin-hypercube"\ncount = 5\nseed = 7\n'
+        '[sample.axes]\n"road.mu" = { low = 0.6, high = 1.0 }\n'
     )
     campaign = load_campaign(write(tmp_path, text))
     episodes = campaign.episodes()

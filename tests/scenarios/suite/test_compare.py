@@ -44,7 +44,7 @@ def test_compare_writes_every_controller_and_column(tmp_path, capsys):
     assert main(argv) == 0
     result = json.loads((out / "compare.json").read_text())
     assert list(result["controllers"]) == list(COMPARED)
-    for name, r in result["controllers"].items():
+    for _name, r in result["controllers"].items():
         assert set(r["paper_case"]) == set(PLANTS)
         assert r["roa"]["grid_points"] == 4 and len(r["iso3888_2"]["passed"]) == 1
         assert [run["scenario"] for run in r["library"]["highway-env"]] == ["highway-obstacle"]

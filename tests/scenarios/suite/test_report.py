@@ -93,7 +93,8 @@ def build(
             )
         )
         db.execute(
-            "INSERT INTO episodes VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, 1, ?, ?, ?, ?, ?, ?, ?, 1.5, '2026-01-01T00:00:00')",
+            "INSERT INTO episodes VALUES "
+            "(?, ?, ?, ?, ?, ?, ?, ?, ?, 1, ?, ?, ?, ?, ?, ?, ?, 1.5, '2026-01-01T00:00:00')",
             (
                 r["identity"],
                 r["position"],

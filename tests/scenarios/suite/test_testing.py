@@ -293,7 +293,8 @@ def test_a_user_controller_identity_covers_its_source(tmp_path, monkeypatch):
     package.mkdir()
     (package / "__init__.py").write_text("from .law import Mine\n")
     (package / "law.py").write_text(
-        "from swerve.control.controllers.open_loop import NoAvoidance\n\n\nclass Mine(NoAvoidance):\n    name = 'mine'\n"
+        "from swerve.control.controllers.open_loop import NoAvoidance\n\n\n"
+        "class Mine(NoAvoidance):\n    name = 'mine'\n"
     )
     monkeypatch.syspath_prepend(str(tmp_path))
     builtin = testing.plan_for_scenarios(controller="none").episodes()[0]

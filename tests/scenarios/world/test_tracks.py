@@ -123,7 +123,9 @@ def test_a_gentle_open_loop_out_and_back_hits_cones():
 
 
 def test_driving_straight_on_misses_the_middle_lane():
-    """With no controller the car stays in lane 1: it passes every row of section 3 (11 m, cones every 3 m or less: 5 rows) outside."""
+    """With no controller the car stays in lane 1: it passes every row of
+    section 3 (11 m, cones every 3 m or less: 5 rows) outside.
+    """
     summary = _track_run("highway-env", "controller.kind=none")
     assert not summary["passed"] and summary["gates_missed"] == math.ceil(11.0 / CONE_SPACING_M) + 1
     assert summary["cone_hits"] == 0

@@ -86,7 +86,8 @@ def lateral_time_constant(speed_mps: float, params: VehicleParams) -> float:
 
 
 def pursuit_steer(rear_x: float, rear_y: float, heading: float, target, wheelbase: float) -> float:
-    """Pure-pursuit steering [rad]: the Ackermann angle of the circle through the rear axle, tangent to `heading`, through `target`.
+    """Pure-pursuit steering [rad]: the Ackermann angle of the circle through
+    the rear axle, tangent to `heading`, through `target`.
 
     `rear_x`, `rear_y` [m] is the rear axle, `heading` [rad] the pose's
     heading, `target` (x, y) [m] the look-ahead point, `wheelbase` [m] L:
@@ -133,7 +134,9 @@ class PurePursuitLaw(Law):
         self.identity = identity
 
     def target(self, time_s: float, reference_state) -> tuple[float, float]:
-        """The look-ahead point (x, y) [m] at the law's time `time_s` [s], in the frame of `reference_state` (placed)."""
+        """The look-ahead point (x, y) [m] at the law's time `time_s` [s], in the
+        frame of `reference_state` (placed).
+        """
         last = self.rear.shape[0] - 1
         row = min(max(int(round(time_s / self.dt_s)), 0), last)
         shift_x = reference_state[X] - self.centre[row, 0]  # how the episode placed the reference (x and y shifted)
@@ -174,12 +177,16 @@ class PurePursuitLaw(Law):
 
 
 class PurePursuitController(Controller):
-    """Pure-pursuit steering and a speed loop on the net torque; the look-ahead and gain from the car (module docstring)."""
+    """Pure-pursuit steering and a speed loop on the net torque; the look-ahead
+    and gain from the car (module docstring).
+    """
 
     name = "pure-pursuit"
 
     def design(self, reference: Reference, params: VehicleParams) -> PurePursuitLaw:
-        """The law for `reference` on the car `params`: T_la = 10 T_lat at the entry speed, the speed loop at 1 / T_la."""
+        """The law for `reference` on the car `params`: T_la = 10 T_lat at the
+        entry speed, the speed loop at 1 / T_la.
+        """
         entry_mps = float(reference.states[0, V])
         lookahead_s = LOOKAHEAD_DECADE * lateral_time_constant(entry_mps, params)
         mass_radius = params.mass * params.wheel_radius

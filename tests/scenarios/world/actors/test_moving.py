@@ -1,4 +1,6 @@
-"""Actors that drive (slow-lead, braking-lead, cut-in, cut-out) on both engines: the motion the spec asks for, avoidance, negative controls."""
+"""Actors that drive (slow-lead, braking-lead, cut-in, cut-out) on both engines:
+the motion the spec asks for, avoidance, negative controls.
+"""
 
 import numpy as np
 import pytest
