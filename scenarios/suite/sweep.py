@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
+import logging
 import shlex
 import sys
 import time
@@ -277,7 +278,15 @@ def make_client(workers: int, scheduler: str | None):
             return Client(scheduler, timeout="20s")
         except (OSError, TimeoutError) as error:
             raise ValueError(f"cannot reach the Dask scheduler at {scheduler}: {error}".splitlines()[0]) from None
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+    # silence_logs: the workers' and scheduler's own log lines (a heartbeat that fails while a stopped sweep shuts
+    # the cluster down, cancelled tasks) are noise to a sweep's user, whose results and errors the client records
+    cluster = LocalCluster(
+        n_workers=workers,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        silence_logs=logging.CRITICAL,
+    )
     return Client(cluster)
 
 
