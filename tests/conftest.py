@@ -21,6 +21,10 @@ Set before swerve is imported, and inherited by every subprocess the tests start
   installed package starts from nothing. What a session adds is kept there at
   its end; other versions' folders are removed after a day.
 
+  With pytest-xdist's workers (pyproject's addopts), the session's folder is the
+  controller's: it seeds it and keeps what the workers added once they are done;
+  a design one worker made is there for the other.
+
   Why a folder per version, and not the cache's own keys alone: a key
   (`swerve.control.cache.cache_key`) hashes what the design is asked for and
   the source of swerve.vehicle and swerve.control, not the versions of the
@@ -141,7 +145,13 @@ def store_folder(identity: dict) -> Path:
     return TEST_CACHE / f"designs-{hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:16]}"
 
 
+def _xdist_worker(config) -> bool:
+    return hasattr(config, "workerinput")
+
+
 def pytest_configure(config):
+    if _xdist_worker(config):  # SWERVE_CACHE_DIR is the controller's session folder (inherited): shared
+        return
     # Tests never read or write the user's cache; one fresh folder per test session, seeded from the store.
     session = Path(tempfile.mkdtemp(prefix="swerve-test-cache-", dir=TEST_TMP))
     config.stash[_SESSION_CACHE] = str(session)
@@ -230,3 +240,17 @@ def default_design(params):
     return design_controller(params=params)
 
 
+
+
+#: With pytest-xdist, these test files are handed out first (`--dist loadfile --no-loadscope-reorder`): they
+#: take the longest (about 80, 55 and 45 s on an idle 2-core machine), and started last they would leave one
+#: worker running alone at the end. A file missing here only costs some parallelism.
+LONGEST_FIRST = ("scenarios/test_compare.py", "scenarios/test_following.py", "scenarios/test_sweep.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    if not _xdist_worker(config):  # in one process the order stays the files' own
+        return
+    rank = {name: index for index, name in enumerate(LONGEST_FIRST)}
+    here = Path(__file__).resolve().parent
+    items.sort(key=lambda item: rank.get(Path(item.path).resolve().relative_to(here).as_posix(), len(rank)))

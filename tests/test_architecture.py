@@ -165,6 +165,7 @@ def test_no_folder_holds_more_than_fourteen_modules():
     assert max(counts.values()) >= 5  # the count sees the folders' modules
 
 
+@pytest.mark.slow
 def test_python_control_and_swerve_resolve_to_their_own_files(tmp_path):
     pytest.importorskip("control", reason="python-control is part of the test extras")
     probe = """

@@ -8,6 +8,8 @@ import re
 import subprocess
 import sys
 
+import pytest
+
 pytest_plugins = ["pytester"]
 
 USER_TESTS = '''
@@ -41,6 +43,7 @@ def _plugin_args() -> list[str]:
     return [] if installed else ["-p", "swerve.pytest_plugin"]
 
 
+@pytest.mark.slow
 def test_a_user_test_session_with_passing_and_failing_runs(pytester, tmp_path):
     pytester.makeini("[pytest]\n")  # not the repository's configuration
     pytester.makepyfile(test_user=USER_TESTS)

@@ -107,6 +107,7 @@ def test_an_entry_rebuilds_from_its_two_amplitudes(shipped):
     assert rebuilt.states[-1, 7] == pytest.approx(0.0, abs=1e-6)
 
 
+@pytest.mark.slow
 def test_rebuilding_an_entry_reproduces_the_shipped_one(shipped):
     grid, params = shipped.grid, shipped.params
     fresh = build_entry(grid, params, 70.0, 4.0, 3.0)

@@ -102,6 +102,7 @@ def test_the_registry_creates_it_and_its_law_is_called_per_tick(law):
     assert law.identity["controller"] == "mpc"
 
 
+@pytest.mark.slow
 def test_tracks_the_paper_case_within_the_convergence_criterion(law, reference, params):
     result = run(law, reference, params, PAPER_CASE_ERROR)
     assert result.status == Status.RAN
@@ -111,6 +112,7 @@ def test_tracks_the_paper_case_within_the_convergence_criterion(law, reference, 
     assert stats.solves == stats.ticks and stats.fallbacks == stats.failures + stats.late
 
 
+@pytest.mark.slow
 def test_every_command_respects_every_constraint(law, reference, params, monkeypatch):
     solved, original = [], law._solve
 
@@ -143,6 +145,7 @@ def test_every_command_respects_every_constraint(law, reference, params, monkeyp
     assert front.min() <= 0.99 * LIMITS.tau_front_nm[0] and rear.min() <= 0.99 * LIMITS.tau_rear_nm[0]
 
 
+@pytest.mark.slow
 def test_zero_state_weights_fail_the_criterion(reference, params):
     # Negative control: with no state weight the optimum is du = 0, the reference's open loop.
     blind = on_virtual_time(MpcController(MpcOptions(state_weight=0.0)).design(reference, params))

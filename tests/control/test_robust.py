@@ -87,6 +87,7 @@ def test_every_car_of_the_family_passes_the_stated_checks(default_design):
         assert car["linear"]["worst_log10"] <= verification["thresholds"]["worst_direction_max_log10"]
 
 
+@pytest.mark.slow
 def test_a_gain_that_fails_a_check_is_reported_and_never_drives(params, default_design):
     # Verified with a 400 ms transport delay the paper's case no longer settles: the report says
     # which check failed and the controller refuses the gain.

@@ -93,6 +93,7 @@ def test_the_polytope_covers_the_kinematics_of_the_reference(default_design):
     assert varied >= 2  # the paper's two kinematic parameters, y_L'/dv and y_L'/dpsi, at least
 
 
+@pytest.mark.slow
 def test_paper_as_printed_is_reported_infeasible(params):
     # Full model with wheel spin and the strip [-40, -2]: the wheel modes near -400 1/s
     # cannot be pulled into the strip over the whole polytope.

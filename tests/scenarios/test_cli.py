@@ -66,6 +66,7 @@ def test_synth_exports_what_is_needed_to_check_the_claims(tmp_path, capsys):
     assert "inside the strip" in out and "verification PASSED" in out
 
 
+@pytest.mark.slow
 def test_synth_of_the_paper_as_printed_reports_its_infeasibility(capsys):
     assert main(["synth", "--design", "paper-as-printed"]) == 3
     assert "infeasible" in capsys.readouterr().err

@@ -26,6 +26,7 @@ def test_bad_lists_exit_2_with_one_line(argv, fragment, capsys):
     assert fragment in err and len(err.splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_compare_writes_every_controller_and_column(tmp_path, capsys):
     out = tmp_path / "compare"
     argv = ["compare", "--roa-grid", "2", "--iso-speeds", "50", "--scenarios", "highway-obstacle",

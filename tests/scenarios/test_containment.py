@@ -155,6 +155,7 @@ def test_swerve_run_with_a_broken_controller_exits_0_writes_everything_and_print
 
 
 @pytest.mark.sumo
+@pytest.mark.slow
 def test_swerve_test_passes_the_example_on_both_engines_and_fails_a_broken_one_with_exit_1(installed, tmp_path):
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([*installed, os.environ.get("PYTHONPATH", "")])}
 

@@ -58,6 +58,7 @@ def test_paper_maneuver_tracks_the_reference():
     assert summary["max_lateral_error_m"] < 0.05
 
 
+@pytest.mark.slow
 def test_same_seed_same_summary():
     first, second = _run("highway-obstacle", seed=3), _run("highway-obstacle", seed=3)
     [d.pop(k) for d in (first, second) for k in TIMING_FIELDS]

@@ -30,6 +30,7 @@ def test_behind_a_steady_lead_the_ego_settles_at_the_idm_equilibrium_gap(engine_
 @pytest.mark.parametrize(
     "engine_name, seeds", [("highway-env", range(3)), pytest.param("sumo", range(5), marks=pytest.mark.sumo)]
 )
+@pytest.mark.slow
 def test_the_following_ego_never_rear_ends_in_60_s_of_dense_traffic(engine_name, seeds):
     for seed in seeds:
         summary = run_episode(load_scenario("dense-following"), engine_name, seed=seed, video=False).summary

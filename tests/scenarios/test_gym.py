@@ -128,6 +128,7 @@ def test_braking_for_the_stopped_car_beats_driving_on(meta):
     assert braked > drove_on
 
 
+@pytest.mark.slow
 def test_seeds_change_the_traffic_and_the_same_seed_repeats(meta):
     starts = [meta.reset(seed=seed)[0] for seed in (0, 1, 2, 0)]
     np.testing.assert_array_equal(starts[0], starts[3])

@@ -84,6 +84,7 @@ def dask_cluster(tmp_path):
 
 
 @pytest.mark.cluster
+@pytest.mark.slow
 def test_a_sweep_on_a_dask_scheduler_with_two_worker_processes(tmp_path, dask_cluster, capsys):
     dask_cluster, _ = dask_cluster
     out, table = tmp_path / "sweep", tmp_path / "smoke.csv"
@@ -128,6 +129,7 @@ def test_a_sweep_on_a_dask_scheduler_with_two_worker_processes(tmp_path, dask_cl
 
 
 @pytest.mark.cluster
+@pytest.mark.slow
 def test_a_worker_killed_with_sigkill_loses_no_episode_and_duplicates_none(tmp_path, dask_cluster):
     address, workers = dask_cluster
     campaign = tmp_path / "eight.toml"
@@ -157,6 +159,7 @@ def test_a_worker_killed_with_sigkill_loses_no_episode_and_duplicates_none(tmp_p
 
 
 @pytest.mark.cluster
+@pytest.mark.slow
 def test_a_sweep_killed_with_sigkill_resumes_without_rerunning_or_duplicating(tmp_path):
     out = tmp_path / "sweep"
     command = [sys.executable, "-m", "swerve", "sweep", "smoke", "--out", str(out), "--workers", "1", "--videos", "none"]

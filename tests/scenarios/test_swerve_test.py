@@ -120,6 +120,7 @@ def test_the_negative_control_fails_and_its_replay_command_reproduces_the_failur
 
 
 @pytest.mark.cluster
+@pytest.mark.slow
 def test_in_process_and_on_the_cluster_the_runs_give_the_same_results(tmp_path):
     plan = testing.plan_for_scenarios(seeds=[0, 1], controller="none")
     here = testing.run_plan(plan, tmp_path / "here", videos="none", in_process=True, progress=False)
@@ -162,7 +163,7 @@ def test_a_campaign_runs_its_episodes_with_another_controller(tmp_path, capsys):
 @pytest.mark.parametrize(
     "options, runs, where",
     [(["--seeds", "0-9", "--set", "duration_s=6"], 10, "this process"),  # 60 s simulated: here (the hit is at 5.2 s)
-     pytest.param(["--seeds", "0-11"], 12, "2 worker processes", marks=pytest.mark.cluster)],
+     pytest.param(["--seeds", "0-11"], 12, "2 worker processes", marks=[pytest.mark.cluster, pytest.mark.slow])],
 )  # fmt: skip
 def test_ctrl_c_keeps_and_reports_what_ran(tmp_path, options, runs, where):
     out, report = tmp_path / "out", tmp_path / "junit.xml"

@@ -99,7 +99,7 @@ def test_lpv_passes_iso3888_2_at_the_stated_speed(engine):
     assert PASSING_SPEED_KMH - 3.6 * math.sqrt(2 * 1.0 * 10.0) < summary["entry_speed_kmh"] < PASSING_SPEED_KMH
 
 
-@pytest.mark.parametrize("engine", ENGINES)
+@pytest.mark.parametrize("engine", [pytest.param("highway-env", marks=pytest.mark.slow), ENGINES[1]])
 def test_lqr_passes_iso3888_1_at_its_library_speed(engine):
     # the LPV controller has no verified gain for this reference on a fresh design cache (README, "Known
     # limitations"); the scenario's outcome is covered with the time-varying LQR, designed on the same reference

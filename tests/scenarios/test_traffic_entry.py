@@ -56,7 +56,9 @@ def _check_entry(spec, spawns, bodies):
         assert speed <= spec.traffic.speed_max_kmh / 3.6 + 1e-6
 
 
-@pytest.mark.parametrize("backend", ["highway-env", pytest.param("sumo", marks=pytest.mark.sumo)])
+@pytest.mark.parametrize(
+    "backend", [pytest.param("highway-env", marks=pytest.mark.slow), pytest.param("sumo", marks=pytest.mark.sumo)]
+)
 def test_no_collision_before_the_obstacle_appears(backend, entries):
     spec = _until_the_obstacle()
     assert spec.duration_s > 0.5  # a stretch of traffic worth checking

@@ -106,6 +106,7 @@ def _start(started, out: Path, *extra):
 
 
 @pytest.mark.parametrize("name, status", [("SIGTERM", 143), ("SIGINT", 130)])
+@pytest.mark.slow
 def test_a_signal_stops_a_recording_run_and_keeps_what_it_ran(tmp_path, started, name, status):
     out = tmp_path / "stopped"
     process, partial, log = _start(started, out)
@@ -120,6 +121,7 @@ def test_a_signal_stops_a_recording_run_and_keeps_what_it_ran(tmp_path, started,
     assert "Traceback" not in log.read_text()
 
 
+@pytest.mark.slow
 def test_kill_9_leaves_the_previous_result_whole_and_nothing_that_looks_complete(tmp_path, started):
     out = tmp_path / "kept"
     assert main(["run", "--out", str(out), *SHORT]) == 0
