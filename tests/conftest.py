@@ -12,6 +12,8 @@ Set before swerve is imported, and inherited by every subprocess the tests start
 - XDG_CACHE_HOME = .test-cache/xdg: the caches of libraries (matplotlib's
   font list, Mesa's shaders, ...), which would otherwise go to ~/.cache;
   MPLCONFIGDIR = .test-cache/matplotlib, which would otherwise be ~/.config.
+- Hypothesis's example database: .test-cache/hypothesis (else .hypothesis/ in
+  the working folder); its profile "swerve" checks no wall time.
 - SWERVE_CACHE_DIR: a fresh folder per session in .test-cache/tmp, removed at
   its end (`pytest_unconfigure`), so the tests never read or write the user's cache.
   It starts with the entries (designs, references, track fits) that earlier
@@ -59,6 +61,18 @@ tempfile.tempdir = None  # `tempfile.gettempdir()` reads TMPDIR again
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+from hypothesis import HealthCheck, settings  # noqa: E402
+from hypothesis.database import DirectoryBasedExampleDatabase  # noqa: E402
+
+# Hypothesis: no wall-clock check (its deadline per example and its "too slow" health check fail a test on a
+# loaded machine, not a wrong one), and its example database below .test-cache like everything else.
+settings.register_profile(
+    "swerve",
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow],
+    database=DirectoryBasedExampleDatabase(str(TEST_CACHE / "hypothesis")),
+)
+settings.load_profile("swerve")
 
 from swerve.vehicle import VehicleParams, free_rolling_state  # noqa: E402
 

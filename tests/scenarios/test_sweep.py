@@ -22,7 +22,7 @@ DASK = str(Path(sys.executable).parent / "dask")
 #: [s] Generous bounds on waiting for the cluster and the sweep's subprocesses: a loaded 2-core machine takes
 #: minutes where an idle one takes seconds; they catch a hang, they measure nothing.
 START_WAIT_S = 300.0
-SWEEP_WAIT_S = 900.0
+SWEEP_WAIT_S = 600.0
 
 
 def _episodes(folder: Path) -> list[tuple]:

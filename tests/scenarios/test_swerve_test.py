@@ -160,6 +160,10 @@ def test_a_campaign_runs_its_episodes_with_another_controller(tmp_path, capsys):
     assert "--set ego.speed_kmh=60" in failure.text and "summary: " in failure.text
 
 
+#: [s] How long the test below waits for its subprocess, at most (to store an episode, to stop).
+WAIT_S = 300.0
+
+
 @pytest.mark.parametrize(
     "options, runs, where",
     [(["--seeds", "0-9", "--set", "duration_s=6"], 10, "this process"),  # 60 s simulated: here (the hit is at 5.2 s)
@@ -169,27 +173,31 @@ def test_ctrl_c_keeps_and_reports_what_ran(tmp_path, options, runs, where):
     out, report = tmp_path / "out", tmp_path / "junit.xml"
     command = [sys.executable, "-m", "swerve", "test", *options, "--controller", "none", "--videos", "none",
                "--out", str(out), "--junit", str(report)]  # fmt: skip
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # output into files: nobody reads a pipe until the end, and a full one (a cluster's warnings) blocks the run
+    printed, errors = tmp_path / "stdout.txt", tmp_path / "stderr.txt"
+    with open(printed, "w") as stdout, open(errors, "w") as stderr:
+        process = subprocess.Popen(command, stdout=stdout, stderr=stderr, text=True)
     try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline:
+        deadline = time.monotonic() + WAIT_S  # generous: a loaded machine starts a cluster slowly; no measure
+        stored = 0
+        while process.poll() is None and time.monotonic() < deadline and not stored:
             if results.db_path(out).is_file():
                 db = sqlite3.connect(results.db_path(out))
                 try:
-                    done = db.execute("SELECT COUNT(*) FROM episodes").fetchone()[0]
-                except sqlite3.OperationalError:  # the tables are not made yet
-                    done = 0
+                    stored = db.execute("SELECT COUNT(*) FROM episodes").fetchone()[0]
+                except sqlite3.OperationalError:  # the tables are not made yet, or the writer holds the file
+                    stored = 0
                 finally:
                     db.close()
-                if done:
-                    break
             time.sleep(0.05)
+        assert stored, f"no episode stored while the run went on ({process.poll()=})"
         process.send_signal(signal.SIGINT)
-        stdout, stderr = process.communicate(timeout=120)
+        process.wait(timeout=WAIT_S)
     finally:
         if process.poll() is None:
             process.kill()
             process.wait()
+    stdout, stderr = printed.read_text(), errors.read_text()
     assert process.returncode == 130, stderr
     assert "interrupted by SIGINT" in stderr.strip().splitlines()[-1]
     # no traceback, but Python's own note when the signal's KeyboardInterrupt landed in a finaliser (then swallowed:
