@@ -12,6 +12,8 @@ Set before swerve is imported, and inherited by every subprocess the tests start
 - XDG_CACHE_HOME = .test-cache/xdg: the caches of libraries (matplotlib's
   font list, Mesa's shaders, ...), which would otherwise go to ~/.cache;
   MPLCONFIGDIR = .test-cache/matplotlib, which would otherwise be ~/.config.
+- Hypothesis's example database: .test-cache/hypothesis (else .hypothesis/ in
+  the working folder); its profile "swerve" checks no wall time.
 - SWERVE_CACHE_DIR: a fresh folder per session in .test-cache/tmp, removed at
   its end (`pytest_unconfigure`), so the tests never read or write the user's cache.
   It starts with the entries (designs, references, track fits) that earlier
@@ -20,6 +22,10 @@ Set before swerve is imported, and inherited by every subprocess the tests start
   nothing it designed before, and a new version of the code, its data or any
   installed package starts from nothing. What a session adds is kept there at
   its end; other versions' folders are removed after a day.
+
+  With pytest-xdist's workers (pyproject's addopts), the session's folder is the
+  controller's: it seeds it and keeps what the workers added once they are done;
+  a design one worker made is there for the other.
 
   Why a folder per version, and not the cache's own keys alone: a key
   (`swerve.control.cache.cache_key`) hashes what the design is asked for and
@@ -55,6 +61,18 @@ tempfile.tempdir = None  # `tempfile.gettempdir()` reads TMPDIR again
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+from hypothesis import HealthCheck, settings  # noqa: E402
+from hypothesis.database import DirectoryBasedExampleDatabase  # noqa: E402
+
+# Hypothesis: no wall-clock check (its deadline per example and its "too slow" health check fail a test on a
+# loaded machine, not a wrong one), and its example database below .test-cache like everything else.
+settings.register_profile(
+    "swerve",
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow],
+    database=DirectoryBasedExampleDatabase(str(TEST_CACHE / "hypothesis")),
+)
+settings.load_profile("swerve")
 
 from swerve.vehicle import VehicleParams, free_rolling_state  # noqa: E402
 
@@ -228,7 +246,13 @@ def pytest_generate_tests(metafunc):
     metafunc.parametrize(marker.args[0], engines)
 
 
+def _xdist_worker(config) -> bool:
+    return hasattr(config, "workerinput")
+
+
 def pytest_configure(config):
+    if _xdist_worker(config):  # SWERVE_CACHE_DIR is the controller's session folder (inherited): shared
+        return
     # Tests never read or write the user's cache; one fresh folder per test session, seeded from the store.
     session = Path(tempfile.mkdtemp(prefix="swerve-test-cache-", dir=TEST_TMP))
     config.stash[_SESSION_CACHE] = str(session)
@@ -316,3 +340,21 @@ def default_design(params):
     from swerve.control.design import design_controller
 
     return design_controller(params=params)
+
+
+#: With pytest-xdist, these test files are handed out first (`--dist loadfile --no-loadscope-reorder`): they
+#: take the longest (about 80, 55 and 45 s on an idle 2-core machine), and started last they would leave one
+#: worker running alone at the end. A file missing here only costs some parallelism.
+LONGEST_FIRST = (
+    "scenarios/suite/test_compare.py",
+    "scenarios/drive/test_following.py",
+    "scenarios/suite/test_sweep.py",
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    if not _xdist_worker(config):  # in one process the order stays the files' own
+        return
+    rank = {name: index for index, name in enumerate(LONGEST_FIRST)}
+    here = Path(__file__).resolve().parent
+    items.sort(key=lambda item: rank.get(Path(item.path).resolve().relative_to(here).as_posix(), len(rank)))

@@ -23,7 +23,7 @@ DASK = str(Path(sys.executable).parent / "dask")
 #: [s] Generous bounds on waiting for the cluster and the sweep's subprocesses: a loaded 2-core machine takes
 #: minutes where an idle one takes seconds; they catch a hang, they measure nothing.
 START_WAIT_S = 300.0
-SWEEP_WAIT_S = 900.0
+SWEEP_WAIT_S = 600.0
 
 
 def _episodes(folder: Path) -> list[tuple]:
@@ -97,6 +97,7 @@ def dask_cluster(tmp_path):
 
 
 @pytest.mark.cluster
+@pytest.mark.slow
 def test_a_sweep_on_a_dask_scheduler_with_two_worker_processes(tmp_path, dask_cluster, capsys):
     dask_cluster, _ = dask_cluster
     out, table = tmp_path / "sweep", tmp_path / "smoke.csv"
@@ -143,6 +144,7 @@ def test_a_sweep_on_a_dask_scheduler_with_two_worker_processes(tmp_path, dask_cl
 
 
 @pytest.mark.cluster
+@pytest.mark.slow
 def test_a_worker_killed_with_sigkill_loses_no_episode_and_duplicates_none(tmp_path, dask_cluster):
     address, workers = dask_cluster
     campaign = tmp_path / "eight.toml"
@@ -185,6 +187,7 @@ def test_a_worker_killed_with_sigkill_loses_no_episode_and_duplicates_none(tmp_p
 
 
 @pytest.mark.cluster
+@pytest.mark.slow
 def test_a_sweep_killed_with_sigkill_resumes_without_rerunning_or_duplicating(tmp_path):
     out = tmp_path / "sweep"
     command = [
