@@ -32,6 +32,8 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
+import hashlib
+import json
 import logging
 import shlex
 import sys
@@ -219,13 +221,20 @@ def error_row(episode: EpisodeSpec, position: int, attempts: int, error: BaseExc
     }
 
 
-def campaign_rows(campaign: Campaign, count: int) -> dict:
-    """The `campaign` table's rows for `campaign` of `count` episodes."""
+def campaign_content(episodes) -> str:
+    """16 hex digits of SHA-256 over the episode identities of a campaign's expansion, in order: what the campaign
+    runs, whatever its file is called or wherever it lies (an identity hashes the resolved spec, not a path)."""
+    return hashlib.sha256("\n".join(e.identity for e in episodes).encode()).hexdigest()[:16]
+
+
+def campaign_rows(campaign: Campaign, episodes) -> dict:
+    """The `campaign` table's rows for `campaign`, whose expansion is `episodes`."""
     axes = [key for key, _ in campaign.axes] + ([key for key, _, _ in campaign.sample.axes] if campaign.sample else [])
     return {
         "name": campaign.name,
         "file": str(campaign.path) if campaign.path is not None else "",
-        "episodes": count,
+        "episodes": len(episodes),
+        "content": campaign_content(episodes),
         "software": jsonio.dumps(provenance.software_identity(), indent=None),
         "axes": jsonio.dumps(axes, indent=None),
     }
@@ -238,30 +247,47 @@ def pending(db, campaign, episodes) -> tuple[list, dict]:
     (position, episode) pairs in expansion order; an identity that appears
     twice (the same resolved spec twice) is run once.
     """
-    check_folder(db, campaign, len(episodes))
+    check_folder(db, campaign, episodes)
     done = results.done_identities(db)
     todo = [(position, e) for position, e in enumerate(episodes) if e.identity not in done]
     return list({e.identity: (position, e) for position, e in todo}.values()), results.attempts_of(db)
 
 
-def check_folder(db, campaign: Campaign, count: int) -> None:
-    """Refuse (ValueError, one line) a results database `db` of another campaign
-    or of other software; else store the campaign rows.
+def _software_words(text: str | None) -> str:
+    try:
+        software = json.loads(text) if text else {}
+    except ValueError:
+        software = {}
+    if not isinstance(software, dict) or "source_sha256" not in software:
+        return f"unknown software ({text})"
+    return f"swerve {software.get('version')} (source {software.get('source_sha256')})"
 
-    `count` is the campaign's episode count.
+
+def _campaign_words(info: dict) -> str:
+    file = info.get("file") or "no file"
+    return f"{info.get('name')!r} ({file}, {info.get('episodes')} episodes, content {info.get('content')})"
+
+
+def check_folder(db, campaign: Campaign, episodes) -> None:
+    """Refuse (ValueError, one line naming both sides) a results database `db` of other software or of another
+    campaign, else store the campaign rows; `episodes` is the campaign's expansion.
+
+    The folder is matched by what it holds, not by path: the software identity (a wheel and a checkout of one
+    commit share it) and the campaign's content (`campaign_content`). The same campaign file copied elsewhere,
+    or renamed, resumes the folder.
     """
     stored = results.campaign_info(db)
-    mine = campaign_rows(campaign, count)
+    mine = campaign_rows(campaign, episodes)
     if stored:
-        if stored.get("name") != mine["name"] or stored.get("file") != mine["file"]:
-            raise ValueError(
-                f"the folder holds the results of campaign {stored.get('name')!r} ({stored.get('file')}), "
-                f"not {mine['name']!r}: use another --out"
-            )
         if stored.get("software") != mine["software"]:
             raise ValueError(
-                f"the folder holds results of other software ({stored.get('software')}); "
-                "episode identities would not match: use another --out"
+                f"the folder holds results of {_software_words(stored.get('software'))}, this is "
+                f"{_software_words(mine['software'])}: episode identities would not match: use another --out"
+            )
+        if stored.get("content") != mine["content"]:
+            raise ValueError(
+                f"the folder holds the results of campaign {_campaign_words(stored)}, not of "
+                f"{_campaign_words(mine)}: use another --out"
             )
     results.write_campaign(db, mine)
 
