@@ -2,7 +2,8 @@
 
 Entries are plain .npz files (loaded with allow_pickle=False), written atomically
 (a temporary file renamed into place), so a crash never leaves a half entry.
-The folder is $SWERVE_CACHE_DIR, else ~/.cache/swerve.
+The folder is `swerve.common.cache_folder.cache_root()`: $SWERVE_CACHE_DIR, else
+$XDG_CACHE_HOME/swerve, else ~/.cache/swerve.
 
 An entry is checked when it is loaded against what the caller needs (`Field`s:
 keys, shapes, kinds, finiteness); an unreadable or bad entry is named in one
@@ -31,6 +32,7 @@ except ImportError:  # not POSIX: a live writer is told from an orphan by age al
     fcntl = None
 
 from swerve.common.atomic import open_written_whole
+from swerve.common.cache_folder import cache_root
 from swerve.common.digest import kernel_digest
 
 #: Bump to invalidate every entry by hand; the code itself is also hashed into each key.
@@ -38,7 +40,7 @@ CACHE_VERSION = 1
 
 
 def cache_dir() -> Path:
-    return Path(os.environ.get("SWERVE_CACHE_DIR", Path.home() / ".cache" / "swerve"))
+    return cache_root()
 
 
 def _canonical(value):

@@ -54,6 +54,7 @@ MODULES = (
     "swerve.scenarios.drive.track_drive",
     "swerve.common.digest",
     "swerve.common.atomic",
+    "swerve.common.cache_folder",
     "swerve.scenarios.suite.campaign",
     "swerve.scenarios.world.feasibility",
     "swerve.scenarios.suite.results",

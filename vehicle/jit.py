@@ -18,12 +18,14 @@ from pathlib import Path
 
 import numba
 
+from swerve.common.cache_folder import cache_root
 from swerve.common.digest import kernel_digest
 
 
 def configure_numba_cache() -> None:
-    """Point numba's cache at <base>/numba-<digest> (base: $NUMBA_CACHE_DIR, else ~/.cache/swerve)."""
-    base = Path(os.environ.get("NUMBA_CACHE_DIR") or Path.home() / ".cache" / "swerve")
+    """Point numba's cache at <base>/numba-<digest>: base is $NUMBA_CACHE_DIR when the user set it, else swerve's
+    cache folder (`swerve.common.cache_folder.cache_root`: $SWERVE_CACHE_DIR, ..., ~/.cache/swerve)."""
+    base = Path(os.environ.get("NUMBA_CACHE_DIR") or cache_root())
     numba.config.CACHE_DIR = str(base / f"numba-{kernel_digest()}")
 
 

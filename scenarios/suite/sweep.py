@@ -222,8 +222,9 @@ def error_row(episode: EpisodeSpec, position: int, attempts: int, error: BaseExc
 
 
 def campaign_content(episodes) -> str:
-    """16 hex digits of SHA-256 over the episode identities of a campaign's expansion, in order: what the campaign
-    runs, whatever its file is called or wherever it lies (an identity hashes the resolved spec, not a path)."""
+    """16 hex digits of SHA-256 over the identities of `episodes` (a campaign's expansion), in order: what the
+    campaign runs, whatever its file is called or wherever it lies (an identity hashes the resolved spec, not a
+    path)."""
     return hashlib.sha256("\n".join(e.identity for e in episodes).encode()).hexdigest()[:16]
 
 

@@ -80,6 +80,9 @@ def _command_in(argv: list[str]) -> str | None:
 def main(argv=None) -> int:
     from threadpoolctl import threadpool_limits
 
+    from swerve.common.cache_folder import use_for_matplotlib
+
+    use_for_matplotlib()  # before any command imports matplotlib: its folder is swerve's cache, not ~/.config
     threadpool_limits(1)  # every matrix here is small: BLAS threads only contend (docs: Performance)
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
