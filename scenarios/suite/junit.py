@@ -2,10 +2,14 @@
 
 The structure is the Apache Ant junit task's, as Jenkins, GitLab and GitHub
 test reporters read it (the Ant JUnit schema, JUnit.xsd by Windy Road), with
-the two extensions of the Jenkins/Surefire schema (junit-10.xsd) that every
-such reader accepts: `<skipped>` and a test case's own `<system-out>`::
+the extensions of the Jenkins/Surefire schema (junit-10.xsd) that every such
+reader accepts: `<skipped>`, a suite's `skipped` count and a test case's own
+`<system-out>`. The document is valid against junit-10.xsd (the test suite
+checks every element's attributes and children against it): the skipped
+count is on each `<testsuite>`, where Surefire puts it and the reporters read
+it, not on `<testsuites>`, where that schema has none::
 
-    <testsuites name="swerve test" tests failures errors skipped time>
+    <testsuites name="swerve test" tests failures errors time>
       <testsuite name="SCENARIO" id="0" package="swerve" tests failures errors skipped time timestamp hostname>
         <properties>
           <property name="swerve.version" value=".."/>  ...  (software, scenario, controllers, store)
@@ -32,7 +36,7 @@ carry, absent for a built-in),
 `results` (the store), `ran_in` and `videos`.
 A failed run is a `<failure>` (it ran and failed an acceptance criterion), a
 run that could not run is an `<error>` (`testing.Case.status`). `tests`
-counts every case, `failures`, `errors` and `skipped` those cases; `time` is
+counts every case, `failures`, `errors` and (a suite's) `skipped` those cases; `time` is
 in seconds (the run's wall time as stored, 0 for a run not run), `timestamp`
 the UTC time the `swerve test` run began, without a zone
 (YYYY-MM-DDTHH:MM:SS, as the Ant schema has it). Text that XML 1.0 cannot
@@ -180,7 +184,7 @@ def junit_document(outcome: Outcome) -> ET.Element:
             _add(testcase, "system-out", "\n".join([*_paths(case, outcome.store), f"replay: {case.replay}"]))
         _add(suite, "system-out", "")
         _add(suite, "system-err", "")
-    for key in ("tests", "failures", "errors", "skipped"):
+    for key in ("tests", "failures", "errors"):  # junit-10.xsd allows no skipped here: the suites carry theirs
         root.set(key, str(total[key]))
     root.set("time", _seconds(total["time"]))
     return root

@@ -16,6 +16,7 @@ matplotlib draws through its Agg canvas on `Figure` objects of its own (no pyplo
 
 from __future__ import annotations
 
+import contextlib
 import html
 import json
 import math
@@ -30,6 +31,7 @@ import numpy as np
 
 from swerve.common.atomic import open_written_whole
 from swerve.scenarios.episode.metrics import summary_field, summary_fields
+from swerve.scenarios.suite import results
 
 DATABASE = "results.sqlite"
 REPORT_FOLDER = "report"
@@ -111,7 +113,7 @@ def load(folder: Path) -> Campaign:
     if not path.is_file():
         raise ReportError(f"no {DATABASE} in {folder}")
     try:
-        with sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True) as db:
+        with contextlib.closing(results.open_for_reading(path)) as db:
             meta = dict(db.execute("SELECT key, value FROM campaign").fetchall())
             rows = db.execute(
                 "SELECT identity, position, scenario, engine, controller, seed, overrides, axes, status, passed, "

@@ -91,6 +91,20 @@ def open_db(path: Path) -> sqlite3.Connection:
     return db
 
 
+def open_for_reading(path: Path) -> sqlite3.Connection:
+    """Open the results database at `path` to read only, leaving nothing beside it.
+
+    A read-only connection to a WAL database creates its `-wal` and `-shm` files when they are missing and
+    cannot remove them when it closes. When there is no `-wal` file, no writer is live and none stopped
+    mid-way (a writer's close removes it), so the file is opened as immutable: no lock, no file made. When
+    there is one, a sweep may be writing: the ordinary read-only connection shares its WAL and sees what
+    it committed.
+    """
+    path = Path(path).resolve()
+    immutable = "" if Path(f"{path}-wal").exists() else "&immutable=1"
+    return sqlite3.connect(f"{path.as_uri()}?mode=ro{immutable}", uri=True)
+
+
 class _transaction:
     def __init__(self, db):
         self.db = db

@@ -9,6 +9,7 @@ from urllib.parse import unquote
 import pytest
 
 from swerve.cli import main
+from swerve.scenarios.suite import results
 from swerve.scenarios.suite.report import boundary_segments, heat_grid, load, success_rate, write_report
 
 SCHEMA = """
@@ -259,3 +260,29 @@ def test_bad_input_exits_2_with_one_line(argv, fragment, tmp_path, capsys):
     captured = capsys.readouterr()
     assert fragment in captured.err and len(captured.err.strip().splitlines()) == 1 and captured.out == ""
     assert not (tmp_path / "camp" / "report" / "index.html").exists()
+
+
+def test_the_report_leaves_nothing_beside_the_database_it_reads(tmp_path):
+    build(tmp_path / "camp")
+    database = tmp_path / "camp" / "results.sqlite"
+    writer = sqlite3.connect(database)
+    writer.execute("PRAGMA journal_mode=WAL")  # as a sweep's store (results.open_db) keeps it
+    writer.close()  # the last connection: SQLite removes its -wal and -shm
+    assert sorted(p.name for p in database.parent.iterdir()) == ["episodes", "results.sqlite"]
+    before = database.read_bytes()
+    write_report(tmp_path / "camp")
+    assert sorted(p.name for p in database.parent.iterdir()) == ["episodes", "report", "results.sqlite"]
+    assert database.read_bytes() == before
+
+
+def test_the_report_reads_what_a_live_sweep_committed(tmp_path):
+    rows = build(tmp_path / "camp")
+    live = results.open_db(tmp_path / "camp" / "results.sqlite")  # a sweep still writing: its WAL is open
+    try:
+        live.execute("UPDATE episodes SET verdict = 'committed while live' WHERE position = 0")
+        assert (tmp_path / "camp" / "results.sqlite-wal").exists()
+        campaign = load(tmp_path / "camp")
+        assert len(campaign.episodes) == len(rows)
+        assert [e.verdict for e in campaign.episodes if e.position == 0] == ["committed while live"]
+    finally:
+        live.close()

@@ -33,8 +33,45 @@ def _junit(path: Path) -> ET.Element:
     return root
 
 
+#: What Jenkins' xunit schema for JUnit files (junit-10.xsd, the Surefire format) allows, written out here:
+#: element -> (required attributes, optional attributes, allowed children). `time` there is a decimal number.
+JUNIT_10 = {
+    "testsuites": (set(), {"name", "time", "tests", "failures", "errors"}, {"testsuite"}),
+    "testsuite": (
+        {"name", "tests", "failures", "errors"},
+        {"group", "time", "skipped", "timestamp", "hostname", "id", "package", "file", "log", "url"},
+        {"testsuite", "properties", "testcase", "system-out", "system-err"},
+    ),
+    "properties": (set(), set(), {"property"}),
+    "property": ({"name", "value"}, set(), set()),
+    "testcase": (
+        {"name"},
+        {"time", "classname", "group"},
+        {"skipped", "error", "failure", "system-out", "system-err"},
+    ),
+    "failure": (set(), {"type", "message"}, set()),
+    "error": (set(), {"type", "message"}, set()),
+    "skipped": (set(), {"type", "message"}, set()),
+    "system-out": (set(), set(), set()),
+    "system-err": (set(), set(), set()),
+}
+
+
+def _check_junit_10(element: ET.Element) -> None:
+    """`element` and everything below it is what junit-10.xsd allows (`JUNIT_10`)."""
+    required, optional, children = JUNIT_10[element.tag]
+    assert required <= set(element.attrib) <= required | optional, (element.tag, sorted(element.attrib))
+    if "time" in element.attrib:
+        assert re.fullmatch(r"[0-9]*(\.[0-9]*)?", element.get("time")), element.get("time")
+    for child in element:
+        assert child.tag in children, (element.tag, child.tag)
+        _check_junit_10(child)
+
+
 def _check_counts(root: ET.Element) -> None:
-    """The counts of every suite and of the whole document agree with its test cases."""
+    """The document is what junit-10.xsd allows; the counts of every suite and of the whole document agree with its
+    test cases (the whole document's: tests, failures and errors; the schema has no skipped there)."""
+    _check_junit_10(root)
     totals = dict.fromkeys(("tests", "failures", "errors", "skipped"), 0)
     for suite in root.findall("testsuite"):
         cases = suite.findall("testcase")
@@ -55,8 +92,8 @@ def _check_counts(root: ET.Element) -> None:
         for case in cases:
             assert case.get("classname") == f"swerve.{suite.get('name')}" and float(case.get("time")) >= 0.0
             assert case.find("system-out") is not None
-    for key, value in totals.items():
-        assert int(root.get(key)) == value, key
+    for key in ("tests", "failures", "errors"):
+        assert int(root.get(key)) == totals[key], key
 
 
 def _summary_without_timing(summary: dict) -> dict:
@@ -390,7 +427,8 @@ def test_the_junit_document_has_the_ant_structure_and_consistent_counts(tmp_path
     assert sorted(p.name for p in tmp_path.iterdir()) == ["episodes", "junit.xml"]  # no temporary file left
     root = _junit(path)
     _check_counts(root)
-    assert (root.get("tests"), root.get("failures"), root.get("errors"), root.get("skipped")) == ("6", "1", "2", "1")
+    assert (root.get("tests"), root.get("failures"), root.get("errors")) == ("6", "1", "2")
+    assert sum(int(suite.get("skipped")) for suite in root.findall("testsuite")) == 1
     suites = root.findall("testsuite")
     assert [s.get("name") for s in suites] == ["highway-obstacle", "cut-in"] and suites[0].get(
         "timestamp"
