@@ -5,8 +5,11 @@ Entries are plain .npz files (loaded with allow_pickle=False), written atomicall
 The folder is `swerve.common.cache_folder.cache_root()`: $SWERVE_CACHE_DIR, else
 $XDG_CACHE_HOME/swerve, else ~/.cache/swerve.
 
-An entry is checked when it is loaded against what the caller needs (`Field`s:
-keys, shapes, kinds, finiteness); an unreadable or bad entry is named in one
+Every entry carries the SHA-256 of its own arrays (`CONTENT_KEY`, `content_digest`):
+an entry whose numbers were changed after it was written (a zeroed gain) no
+longer matches it. An entry is checked when it is loaded, for that hash and
+against what the caller needs (`Field`s: keys, shapes, kinds, finiteness);
+an unreadable, changed or bad entry is named in one
 warning line (logger "swerve.control.cache"), deleted, and reported as missing,
 so the caller recomputes it. Temporaries left by a writer that was killed
 (`*.npz.tmp`) are removed by the next `store`: those older than `ORPHAN_AGE_S`
@@ -36,7 +39,24 @@ from swerve.common.cache_folder import cache_root
 from swerve.common.digest import kernel_digest
 
 #: Bump to invalidate every entry by hand; the code itself is also hashed into each key.
-CACHE_VERSION = 1
+#: 2: entries carry the hash of their arrays (`CONTENT_KEY`).
+CACHE_VERSION = 2
+
+#: The array of an entry that holds the SHA-256 (hex) of all its other arrays (`content_digest`).
+CONTENT_KEY = "content_sha256"
+
+
+def content_digest(arrays: Mapping[str, np.ndarray]) -> str:
+    """SHA-256 (hex) over the names, dtypes, shapes and bytes of `arrays` (name -> array), in name order,
+    the `CONTENT_KEY` entry left out: what an entry's numbers are, independent of how the file packs them."""
+    digest = hashlib.sha256()
+    for name in sorted(arrays):
+        if name == CONTENT_KEY:
+            continue
+        value = np.ascontiguousarray(arrays[name])
+        digest.update(f"{name}\0{value.dtype.str}\0{value.shape}\0".encode())
+        digest.update(value.tobytes())
+    return digest.hexdigest()
 
 
 def cache_dir() -> Path:
@@ -166,6 +186,10 @@ def load(key: str, required: Schema | None = None) -> dict[str, np.ndarray] | No
 
 
 def _problem(arrays: dict[str, np.ndarray], schema: dict[str, Field]) -> str | None:
+    if CONTENT_KEY not in arrays:
+        return f"has no {CONTENT_KEY} (the hash of its numbers)"
+    if str(arrays.pop(CONTENT_KEY)) != content_digest(arrays):
+        return "its numbers do not match their hash: changed after they were written"
     missing = [name for name in schema if name not in arrays]
     if missing:
         return f"lacks {', '.join(missing)}"
@@ -174,6 +198,16 @@ def _problem(arrays: dict[str, np.ndarray], schema: dict[str, Field]) -> str | N
         if problem is not None:
             return f"{name} {problem}"
     return None
+
+
+def discard(key: str, problem: str) -> None:
+    """Delete the entry under `key`, which its caller found wrong (`problem`, named in the warning line)."""
+    path = cache_dir() / f"{key}.npz"
+    try:
+        identity = _identity(path.stat())
+    except OSError:
+        return
+    _discard(path, identity, problem)
 
 
 def _identity(stat: os.stat_result) -> tuple:
@@ -195,7 +229,7 @@ def _discard(path: Path, identity: tuple, problem: str) -> None:
 
 
 def store(key: str, arrays: dict[str, np.ndarray]) -> Path:
-    """Write `arrays` under `key` atomically; returns the file's path.
+    """Write `arrays` under `key` atomically, with their hash (`CONTENT_KEY`); returns the file's path.
 
     The temporary is locked while it is written (where the platform has
     `fcntl.flock`), so that another process's `remove_orphans` leaves it alone.
@@ -204,8 +238,10 @@ def store(key: str, arrays: dict[str, np.ndarray]) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     remove_orphans(folder)
     path = folder / f"{key}.npz"
+    if CONTENT_KEY in arrays:
+        raise ValueError(f"{CONTENT_KEY} is the cache's own key")
     with open_written_whole(path, lock=True, suffix=_TEMPORARY_SUFFIX) as stream:
-        np.savez(stream, **arrays)
+        np.savez(stream, **arrays, **{CONTENT_KEY: np.array(content_digest(arrays))})
     return path
 
 

@@ -20,6 +20,7 @@ the region of attraction shrinks from +-4 m/s to +-1.25 m/s at -2
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import itertools
 import json
 import time
@@ -142,8 +143,15 @@ class Design:
 
     @property
     def verified(self) -> bool:
-        """Every check of `swerve.control.verify` passed on every car of the design's family."""
-        return bool(self.report["verification"]["passed"])
+        """Every check of `swerve.control.verify` passed on every car of the design's family, and those checks
+        were made on this very gain (the report's `gain_sha256` is `gain_digest(K)`)."""
+        verification = self.report["verification"]
+        return bool(verification["passed"]) and verification.get("gain_sha256") == gain_digest(self.K)
+
+
+def gain_digest(gain) -> str:
+    """SHA-256 (hex) of the gain `gain` as float64 numbers: which gain a verification report speaks of."""
+    return hashlib.sha256(np.ascontiguousarray(gain, dtype=np.float64).tobytes()).hexdigest()
 
 
 def torque_split(params: VehicleParams) -> np.ndarray:
@@ -236,6 +244,7 @@ def _verify(reference, family, linearizations, gain, options) -> tuple[dict, np.
     report = {
         "passed": not failed,
         "failed": failed,
+        "gain_sha256": gain_digest(gain),
         "thresholds": thresholds,
         "cars": cars,
         "delayed": {"delay_s": options.verify_delay_s, **delayed},
@@ -429,8 +438,14 @@ def design_on_reference(
     report_keys = ("verification", "strip", "torque")
     needed = {"K": (3, len(ERROR_STATE_NAMES)), "report_json": cache.Field((), kind="json", json_keys=report_keys)}
     stored = cache.load(key, needed) if use_cache else None
+    report = json.loads(str(stored.pop("report_json"))) if stored is not None else None
+    verification = report.get("verification") if isinstance(report, dict) else None
+    if stored is not None and (
+        not isinstance(verification, dict) or verification.get("gain_sha256") != gain_digest(stored["K"])
+    ):
+        cache.discard(key, "its verification report is not of its gain")  # the checks must be of the gain returned
+        stored = None
     if stored is not None:
-        report = json.loads(str(stored.pop("report_json")))
         arrays = stored
         gain = arrays["K"]
         report["from_cache"] = True

@@ -73,7 +73,8 @@ def add_commands(commands) -> None:
     figures.set_defaults(handler=run_figures)
 
 
-def print_synth(report):
+def print_synth(report, verified: bool):
+    """Print the synthesis `report`; `verified` is `Design.verified`: the checks passed on the gain returned."""
     case = report["paper_case"]
     m = report["maneuver"]
     d = report["design"]
@@ -105,7 +106,7 @@ def print_synth(report):
     verification = report["verification"]
     limits = verification["thresholds"]
     lines.append(
-        f"verification {'PASSED' if verification['passed'] else 'FAILED'}: per car, the worst-direction growth "
+        f"verification {'PASSED' if verified else 'FAILED'}: per car, the worst-direction growth "
         f"of the time-varying linear loop (<= 10^{limits['worst_direction_max_log10']:g}, peak <= "
         f"{limits['transient_peak_max']:g}), the frozen-time worst Re (<= {limits['frozen_max_real']:g} 1/s), "
         "the paper case"
@@ -252,7 +253,7 @@ def run_synth(args):
     import numpy as np
 
     design = design_from_args(args)
-    print_synth(design.report)
+    print_synth(design.report, design.verified)
     if args.json:
         write_json(args.json, design.report)
         print(f"wrote {args.json}")

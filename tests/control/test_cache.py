@@ -35,20 +35,37 @@ def pristine_entries(params, tmp_path_factory):
 
 
 def _tampered(arrays, change):
+    """`arrays` changed; the entry's hash made anew for them (so that the other checks are what is tested),
+    except where the change is the hash's own business."""
     arrays = dict(arrays)
+    if change == "K zeroed, its hash left":
+        arrays["K"] = np.zeros_like(arrays["K"])
+        return arrays
+    if change == "no hash":
+        del arrays[cache.CONTENT_KEY]
+        return arrays
     if change == "no report":
         del arrays["report_json"]
     elif change == "K of the wrong shape":
         arrays["K"] = arrays["K"][:, :7]
     elif change == "K all NaN":
         arrays["K"] = np.full_like(arrays["K"], np.nan)
-    return arrays
+    elif change == "K zeroed, hashed anew":
+        arrays["K"] = np.zeros_like(arrays["K"])
+    return _hashed(arrays)
+
+
+def _hashed(arrays):
+    return {**arrays, cache.CONTENT_KEY: np.array(cache.content_digest(arrays))}
 
 
 @pytest.mark.parametrize(
     "change, problem",
     [
         ("none", None),
+        ("K zeroed, its hash left", "its numbers do not match their hash"),
+        ("no hash", "has no content_sha256"),
+        ("K zeroed, hashed anew", "its verification report is not of its gain"),
         ("no report", "lacks report_json"),
         ("K of the wrong shape", "K has shape (3, 7), expected (3, 8)"),
         ("K all NaN", "K has 24 non-finite values of 24"),
@@ -92,6 +109,18 @@ def _npy(array) -> bytes:
     return buffer.getvalue()
 
 
+def _savez(path, **arrays):
+    np.savez(path, **_hashed(arrays))
+
+
+def _change_a_number(path):
+    """The good entry's arrays with one number changed, its stored hash left as it was."""
+    with np.load(cache.store("good", {"x": np.arange(3.0), "note": np.array("{}")})) as data:
+        arrays = {name: data[name] for name in data.files}
+    arrays["x"] = np.array([0.0, 1.0, 2.5])
+    np.savez(path, **arrays)
+
+
 def test_unreadable_and_misshapen_entries_are_named_and_deleted(tmp_path, monkeypatch, caplog):
     monkeypatch.setenv("SWERVE_CACHE_DIR", str(tmp_path))
     cache.store("good", {"x": np.arange(3.0), "note": np.array('{"a": 1}')})
@@ -101,10 +130,12 @@ def test_unreadable_and_misshapen_entries_are_named_and_deleted(tmp_path, monkey
     cases = {
         "garbage": (lambda path: path.write_bytes(b"not a zip file"), "unreadable"),
         "npy": (lambda path: path.write_bytes(_npy(np.zeros(3))), "unreadable"),
-        "words": (lambda path: np.savez(path, x=np.array(["a", "b", "c"]), note=np.array("t")), "x holds <U1"),
-        "inf": (lambda path: np.savez(path, x=np.array([0, np.inf, 1]), note=np.array("t")), "x has 1 non-finite"),
-        "number": (lambda path: np.savez(path, x=np.zeros(3), note=np.array(1.0)), "note holds float64"),
-        "json": (lambda path: np.savez(path, x=np.zeros(3), note=np.array('{"a": ')), "note is not JSON"),
+        "words": (lambda path: _savez(path, x=np.array(["a", "b", "c"]), note=np.array("t")), "x holds <U1"),
+        "inf": (lambda path: _savez(path, x=np.array([0, np.inf, 1]), note=np.array("t")), "x has 1 non-finite"),
+        "number": (lambda path: _savez(path, x=np.zeros(3), note=np.array(1.0)), "note holds float64"),
+        "json": (lambda path: _savez(path, x=np.zeros(3), note=np.array('{"a": ')), "note is not JSON"),
+        "unhashed": (lambda path: np.savez(path, x=np.zeros(3), note=np.array("{}")), "has no content_sha256"),
+        "changed": (lambda path: _change_a_number(path), "its numbers do not match their hash"),
     }
     for key, (write, problem) in cases.items():
         path = tmp_path / f"{key}.npz"
