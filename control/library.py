@@ -63,6 +63,7 @@ from swerve.common.atomic import open_written_whole
 from swerve.vehicle import VehicleParams, derivatives, free_rolling_state, lft_terms, simulate
 
 from .actuators import ActuatorLimits
+from .cache import CONTENT_KEY, content_digest
 from .design import (
     CRUISE_REFERENCE_S,
     DEFAULT_DESIGN,
@@ -76,7 +77,8 @@ from .reference import ManeuverSpec, Reference, build_reference, reference_maneu
 from .synthesis import SynthesisInfeasible
 from .verify import FROZEN_FRACTION, PAPER_CASE_ERROR, nonlinear_check
 
-LIBRARY_FORMAT = 2  # 2: entries carry their braking level and the peak of |(a_x, a_y)|
+# 2: entries carry their braking level and the peak of |(a_x, a_y)|; 3: the file carries the hash of its numbers
+LIBRARY_FORMAT = 3
 DEFAULT_PATH = Path(__file__).resolve().parent / "data" / "maneuver-library.npz"
 FRICTION_USE = 0.8
 DRY_ROAD_DESIGN = dataclasses.replace(DEFAULT_DESIGN, mu_scale=(0.8, 1.0))
@@ -436,7 +438,7 @@ def _run_task(task):
 
 
 def determinants(grid: LibraryGrid, params: VehicleParams, probe: np.ndarray) -> dict:
-    """What determines a library (JSON-ready); its hash is the library's identity.
+    """What determines a library (JSON-ready); its hash and that of its numbers make the library's identity.
 
     The format, the `grid`, the car, the design tiers, the friction use and
     the hash of the model's `probe` (`model_probe`).
@@ -497,7 +499,9 @@ def _gain_array(row) -> np.ndarray:
 class ManeuverLibrary:
     """A built library: look-ups by speed, offset and period, and the references they rebuild."""
 
-    def __init__(self, meta: dict, entries: list[Entry], cruise: list[dict], probe: np.ndarray):
+    def __init__(
+        self, meta: dict, entries: list[Entry], cruise: list[dict], probe: np.ndarray, content_sha256: str | None = None
+    ):
         self.meta = meta
         self.entries = entries
         self.cruise = cruise
@@ -506,13 +510,16 @@ class ManeuverLibrary:
             **{k: tuple(v) if isinstance(v, list) else v for k, v in meta["determinants"]["grid"].items()}
         )
         self.params = VehicleParams(**meta["determinants"]["params"])
-        self.identity = hashlib.sha256(json.dumps(meta["determinants"], sort_keys=True).encode()).hexdigest()[:16]
+        # the hash of the library's numbers: checked against the file by `load`, else computed from them
+        self.content_sha256 = content_sha256 or content_digest(self._arrays())
+        determined = json.dumps(meta["determinants"], sort_keys=True) + self.content_sha256
+        self.identity = hashlib.sha256(determined.encode()).hexdigest()[:16]
         self._index = {e.key: e for e in entries}
         self._cruise_speeds = np.array([row["speed_mps"] for row in cruise])
         self._references: dict = {}
 
     @classmethod
-    def from_rows(cls, meta, entry_rows, cruise_rows, probe):
+    def from_rows(cls, meta, entry_rows, cruise_rows, probe, content_sha256=None):
         entries = [
             Entry(
                 float(r["speed_kmh"]),
@@ -530,47 +537,58 @@ class ManeuverLibrary:
             for r in entry_rows
         ]
         cruise = [{**row, "gain": _gain_array(row)} for row in cruise_rows]
-        return cls(meta, entries, cruise, np.asarray(probe, dtype=np.float64))
+        return cls(meta, entries, cruise, np.asarray(probe, dtype=np.float64), content_sha256)
 
     # -- storage ------------------------------------------------------------------------------
-    def save(self, path: Path) -> None:
-        """Write the library to `path` (.npz, no pickles) atomically."""
+    def _arrays(self) -> dict[str, np.ndarray]:
+        """What the file holds besides the hash: the JSON document (meta, entries and cruise rows without their
+        gains), the gains, the lane-keeping gains and the model probe."""
         rows = [
             {**dataclasses.asdict(e), "amplitudes_rad": e.amplitudes_rad.tolist(), "gain": None} for e in self.entries
         ]
         cruise = [{**row, "gain": None} for row in self.cruise]
         document = {**self.meta, "entries": rows, "cruise": cruise}
-        path = Path(path)
-        with open_written_whole(path) as handle:
-            np.savez_compressed(
-                handle,
-                meta_json=np.array(json.dumps(document, allow_nan=True)),
-                gains=np.array([e.gain for e in self.entries]).reshape(-1, 3, 8),
-                cruise_gains=np.array([row["gain"] for row in self.cruise]).reshape(-1, 3, 8),
-                probe=self.probe,
-            )
+        return {
+            "meta_json": np.array(json.dumps(document, allow_nan=True, sort_keys=True)),
+            "gains": np.array([e.gain for e in self.entries], dtype=np.float64).reshape(-1, 3, 8),
+            "cruise_gains": np.array([row["gain"] for row in self.cruise], dtype=np.float64).reshape(-1, 3, 8),
+            "probe": np.asarray(self.probe, dtype=np.float64),
+        }
+
+    def save(self, path: Path) -> None:
+        """Write the library to `path` (.npz, no pickles) atomically, with the hash of its numbers
+        (`swerve.control.cache.content_digest`), which `load` checks."""
+        arrays = self._arrays()
+        with open_written_whole(Path(path)) as handle:
+            np.savez_compressed(handle, **arrays, **{CONTENT_KEY: np.array(content_digest(arrays))})
 
     @classmethod
     def load(cls, path: Path | None = None) -> ManeuverLibrary:
         """The library at `path` (default: the one shipped with the package, `DEFAULT_PATH`).
 
-        Raises LibraryError naming what is wrong with the file.
+        Raises LibraryError naming what is wrong with the file: unreadable, of another format, or with numbers
+        that do not match the hash stored with them (changed after the build).
         """
         path = Path(path or DEFAULT_PATH)
         try:
             with np.load(path, allow_pickle=False) as data:
-                document = json.loads(str(data["meta_json"]))
-                gains, cruise_gains, probe = data["gains"], data["cruise_gains"], data["probe"]
+                arrays = {name: data[name] for name in ("meta_json", "gains", "cruise_gains", "probe")}
+                stored = str(data[CONTENT_KEY]) if CONTENT_KEY in data.files else None
+                document = json.loads(str(arrays["meta_json"]))
+                gains, cruise_gains, probe = arrays["gains"], arrays["cruise_gains"], arrays["probe"]
         except FileNotFoundError:
             raise LibraryError(
                 f"no maneuver library at {path} (build one with `swerve precompute --out {path}`)"
             ) from None
-        except (OSError, KeyError, ValueError) as error:
-            raise LibraryError(f"{path} is not a maneuver library: {error}") from None
-        if document.get("determinants", {}).get("format") != LIBRARY_FORMAT:
+        except Exception as error:  # whatever numpy, zipfile or json make of damaged bytes (BadZipFile, EOFError)
+            raise LibraryError(f"{path} is not a maneuver library: {type(error).__name__}: {error}") from None
+        if not isinstance(document, dict) or document.get("determinants", {}).get("format") != LIBRARY_FORMAT:
+            found = document.get("determinants", {}).get("format") if isinstance(document, dict) else None
+            raise LibraryError(f"{path} has library format {found!r}, this version reads {LIBRARY_FORMAT}")
+        if stored != content_digest(arrays):
             raise LibraryError(
-                f"{path} has library format {document.get('determinants', {}).get('format')!r}, "
-                f"this version reads {LIBRARY_FORMAT}"
+                f"{path}: its numbers do not match the hash stored with them (changed after the build); "
+                "rebuild it with `swerve precompute`"
             )
         entries, cruise = document.pop("entries"), document.pop("cruise")
         if gains.shape != (len(entries), 3, 8) or cruise_gains.shape != (len(cruise), 3, 8):
@@ -579,7 +597,7 @@ class ManeuverLibrary:
             row["gain"] = gain.tolist() if row["status"] == "ok" else None
         for row, gain in zip(cruise, cruise_gains):
             row["gain"] = gain.tolist() if row["status"] == "ok" else None
-        return cls.from_rows(document, entries, cruise, probe)
+        return cls.from_rows(document, entries, cruise, probe, stored)
 
     # -- validity -----------------------------------------------------------------------------
     def stale_reason(self) -> str | None:
@@ -676,7 +694,8 @@ class ManeuverLibrary:
         dry = sum(e.usable and e.mu_low > self.params.mu * DEFAULT_DESIGN.mu_scale[0] + 1e-9 for e in self.entries)
         lines = [
             f"maneuver library {self.identity} (format {LIBRARY_FORMAT}), built by swerve "
-            f"{self.meta['built_by']['version']} ({self.meta['built_by']['source_sha256']})",
+            f"{self.meta['built_by']['version']} ({self.meta['built_by']['source_sha256']}); "
+            f"its numbers match their hash {self.content_sha256[:16]}",
             f"  speeds {', '.join(f'{v:g}' for v in grid.speeds_kmh)} km/h (a trigger takes the nearest; "
             "each entry is verified from the speed errors that brings)",
             f"  offsets {', '.join(f'{v:g}' for v in grid.offsets_m)} m; "

@@ -15,6 +15,7 @@ import contextlib
 import os
 import shutil
 import tempfile
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
@@ -23,6 +24,20 @@ try:
     import fcntl
 except ImportError:  # not POSIX: a live writer is told from an orphan by age alone
     fcntl = None
+
+_UMASK_LOCK = threading.Lock()
+
+
+def _temporary_beside(target: Path, suffix: str) -> tuple[int, Path]:
+    """A new temporary file beside `target` (descriptor, path) with the permissions a plain `open` would give
+    it under the process's umask: `mkstemp` makes it readable by its owner alone, which the result must not
+    inherit (a results folder shared with a team, a CI reading a JUnit file as another user)."""
+    handle, name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=suffix)
+    with _UMASK_LOCK:  # the umask can only be read by setting it: set it back at once
+        umask = os.umask(0o022)
+        os.umask(umask)
+    os.chmod(name, 0o666 & ~umask)
+    return handle, Path(name)
 
 
 @contextlib.contextmanager
@@ -41,9 +56,8 @@ def path_written_whole(target: Path, suffix: str = ".partial") -> Iterator[Path]
     """
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
-    handle, name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=suffix)
+    handle, temporary = _temporary_beside(target, suffix)
     os.close(handle)
-    temporary = Path(name)
     try:
         yield temporary
         os.replace(temporary, target)
@@ -79,8 +93,8 @@ def open_written_whole(
         raise ValueError(f"mode must be 'wb' or 'w', not {mode!r}")
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
-    handle, name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=suffix)
-    temporary, locked = Path(name), lock and fcntl is not None
+    handle, temporary = _temporary_beside(target, suffix)
+    locked = lock and fcntl is not None
     try:
         with os.fdopen(handle, mode, **({} if "b" in mode else {"encoding": "utf-8"})) as stream:
             if locked:

@@ -1,6 +1,7 @@
 """Files and folders are written whole or not at all: a failure mid-write leaves the old target and no temporary."""
 
 import os
+import stat
 
 import pytest
 
@@ -79,3 +80,21 @@ def test_a_folder_replaces_the_old_one_only_when_complete(tmp_path):
     assert (target / "summary.json").read_text() == "new"
     assert [p.name for p in folder.written] == ["episode.npz", "summary.json"]
     assert leftovers(tmp_path) == []
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o077, 0o002])
+def test_a_file_written_whole_has_the_permissions_a_plain_open_gives(tmp_path, umask):
+    before = os.umask(umask)
+    try:
+        plain = tmp_path / "plain"
+        plain.write_bytes(b"x")
+        with open_written_whole(tmp_path / "whole") as stream:
+            stream.write(b"x")
+        with path_written_whole(tmp_path / "by-a-tool") as temporary:
+            temporary.write_bytes(b"x")
+    finally:
+        os.umask(before)
+    expected = stat.S_IMODE(plain.stat().st_mode)
+    assert expected == 0o666 & ~umask
+    for name in ("whole", "by-a-tool"):
+        assert stat.S_IMODE((tmp_path / name).stat().st_mode) == expected, name

@@ -1,16 +1,19 @@
 """The maneuver library: the shipped file is current and covers the scenarios, mirror symmetry, look-ups, storage."""
 
+import json
 import math
 
 import clarabel
 import numpy as np
 import pytest
 
+from swerve.cli import main
 from swerve.control import design as design_module
 from swerve.control import library as library_module
 from swerve.control.controllers.lpv import LpvController
 from swerve.control.design import ERROR_STATE_NAMES, design_on_reference, plant_family, torque_split
 from swerve.control.library import (
+    DEFAULT_PATH,
     DESIGN_TIERS,
     FRICTION_USE,
     LibraryError,
@@ -213,6 +216,58 @@ def test_a_damaged_library_file_is_named_in_one_line(tmp_path):
         ManeuverLibrary.load(path)
     with pytest.raises(LibraryError, match="no maneuver library at"):
         ManeuverLibrary.load(tmp_path / "missing.npz")
+
+
+def _rewritten(source, target, change):
+    """The library file `source` copied to `target` with `change(arrays)` applied to its arrays, as a hand
+    (or a disk) would: the stored hash left as it was."""
+    with np.load(source, allow_pickle=False) as data:
+        arrays = {name: data[name] for name in data.files}
+    change(arrays)
+    np.savez_compressed(target, **arrays)
+    return target
+
+
+def _first_amplitude_scaled(text: str) -> str:
+    document = json.loads(text)
+    first = next(row for row in document["entries"] if row["status"] == "ok")
+    first["amplitudes_rad"][0] *= 1.01
+    return json.dumps(document)
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        lambda a: a.update(gains=np.zeros_like(a["gains"])),
+        lambda a: a.update(cruise_gains=a["cruise_gains"] * 1.001),
+        lambda a: a.update(meta_json=np.array(_first_amplitude_scaled(str(a["meta_json"])))),
+        lambda a: a.pop("content_sha256"),
+    ],
+    ids=["gains zeroed", "lane keeping scaled", "an amplitude changed", "no hash"],
+)
+def test_a_library_whose_numbers_were_changed_is_refused_in_one_line(change, tmp_path, capsys):
+    path = _rewritten(DEFAULT_PATH, tmp_path / "changed.npz", change)
+    with pytest.raises(LibraryError) as refusal:
+        ManeuverLibrary.load(path)
+    assert "do not match the hash stored with them" in str(refusal.value) and len(str(refusal.value).splitlines()) == 1
+    assert main(["library", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and str(path) in err
+
+
+def test_a_truncated_library_file_is_refused_in_one_line(tmp_path, capsys):
+    path = tmp_path / "truncated.npz"
+    data = DEFAULT_PATH.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+    assert main(["library", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "is not a maneuver library" in err
+
+
+def test_the_library_command_says_its_numbers_were_checked(shipped, capsys):
+    assert main(["library"]) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert shipped.identity in first and f"match their hash {shipped.content_sha256[:16]}" in first
 
 
 def test_a_changed_model_makes_the_library_stale(shipped):
