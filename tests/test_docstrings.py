@@ -55,6 +55,8 @@ MODULES = (
     "swerve.common.digest",
     "swerve.common.atomic",
     "swerve.common.cache_folder",
+    "swerve.common.text",
+    "swerve.common.toml_data",
     "swerve.scenarios.suite.campaign",
     "swerve.scenarios.world.feasibility",
     "swerve.scenarios.suite.results",

@@ -36,6 +36,7 @@ import traceback
 import numpy as np
 
 from swerve.common import jsonio
+from swerve.common.text import described, escaped_surrogates
 from swerve.vehicle import VehicleParams
 from swerve.vehicle.state import N_INPUTS, N_STATES
 
@@ -81,8 +82,12 @@ class ControllerFault(Exception):
     ):
         if phase not in PHASES:
             raise ValueError(f"phase must be one of {PHASES}, got {phase!r}")
-        self.controller, self.phase, self.message = controller, phase, message
-        self.traceback, self.time_s, self.where = traceback, time_s, where
+        # what a user's code raised reaches summaries, tables, JUnit and the terminal: nothing in it may break them
+        safe = [
+            None if text is None else escaped_surrogates(str(text)) for text in (controller, message, traceback, where)
+        ]
+        self.controller, self.message, self.traceback, self.where = safe
+        self.phase, self.time_s = phase, time_s
         super().__init__(self.line())
 
     def __reduce__(self):  # rebuilt from its fields when it crosses a process boundary (a region-of-attraction worker)
@@ -104,12 +109,15 @@ class ControllerFault(Exception):
             The law's time for a command [s].
         """
         tb = error.__traceback__.tb_next if error.__traceback__ is not None else None
-        text = "".join(traceback.format_exception(type(error), error, tb)) if tb is not None else None
+        try:
+            text = "".join(traceback.format_exception(type(error), error, tb)) if tb is not None else None
+        except Exception:  # noqa: BLE001 - a user's __str__ that raises: the traceback without its last line
+            text = "".join(traceback.format_tb(tb)) if tb is not None else None
         where = None
         if tb is not None:
             frame = traceback.extract_tb(tb)[-1]
             where = f"{frame.filename}:{frame.lineno}"
-        detail = str(error).splitlines()[0] if str(error) else ""
+        detail = described(error).splitlines()[0] if described(error) else ""
         message = f"{type(error).__name__}: {detail}" if detail else type(error).__name__
         return cls(controller, phase, message, text, time_s, where)
 

@@ -25,7 +25,7 @@ An axis key is anything `--set` takes (`swerve.scenarios.world.loader`); every a
 value is checked by loading each base scenario with it, so the spec's own rules
 say what is wrong. `controller.kind` and `traffic.seed` are not axes: they are
 `controllers` and `seeds`. Every problem raises `CampaignError`, one line
-naming the key. Files are read with `tomllib`: data, never code.
+naming the key. Files are read with `tomllib` (`swerve.common.toml_data`: bounded in size and depth): data, never code.
 
 Expansion order (`Campaign.episodes`): scenarios in file order; for each, the
 Cartesian product of the grid axes in file order (the last axis varying
@@ -61,19 +61,21 @@ import hashlib
 import itertools
 import json
 import math
-import tomllib
 from pathlib import Path
 
 import numpy as np
 
 from swerve.common import provenance
+from swerve.common.toml_data import TomlDataError, parse_toml
 from swerve.control.controllers import ControllerRef, resolve_controller
 from swerve.scenarios.engines import ENGINES
 from swerve.scenarios.world.loader import library_names, load_scenario
-from swerve.scenarios.world.spec import ScenarioSpec, SpecError
+from swerve.scenarios.world.spec import TEXT_LIMITS, ScenarioSpec, SpecError
 
 CAMPAIGNS = Path(__file__).resolve().parents[1] / "campaigns"  # data beside the rooms: scenarios/campaigns/
 MAX_EPISODES = 100_000
+#: [characters] The longest entry of a name list (scenarios: a library name or a file path; engines; controllers).
+MAX_NAME_CHARACTERS = 4096
 DEFAULT_DECIMALS = 6
 TOP_LEVEL_KEYS = ("name", "description", "scenarios", "engines", "controllers", "seeds", "axes", "sample")
 SAMPLE_KEYS = ("method", "count", "seed", "decimals", "axes")
@@ -299,19 +301,31 @@ def _string_list(data: dict, key: str, default=None) -> tuple[str, ...]:
         return default
     value = data[key]
     if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
-        raise CampaignError(f"{key} must be a list of strings, got {value!r}")
+        raise CampaignError(f"{key} must be a list of strings, got {_shown(value)}")
     if not value:
         raise CampaignError(f"{key} must not be empty")
+    longest = max(value, key=len)
+    if len(longest) > MAX_NAME_CHARACTERS:
+        raise CampaignError(
+            f"{key}: {_shown(longest)} is longer than the {MAX_NAME_CHARACTERS} characters a name takes"
+        )
     _no_repeats(key, value)
     return tuple(value)
 
 
 def _no_repeats(key: str, values: list) -> None:
-    seen = []
+    """Refuse a value given twice (of one type: 1 and 1.0 are two values here), in one pass over `values`."""
+    seen = set()
     for v in values:
-        if any(type(v) is type(s) and v == s for s in seen):
-            raise CampaignError(f"{key} repeats {v!r}")
-        seen.append(v)
+        if (type(v), v) in seen:
+            raise CampaignError(f"{key} repeats {_shown(v)}")
+        seen.add((type(v), v))
+
+
+def _shown(value, limit: int = 80) -> str:
+    """`value`'s repr cut to `limit` characters: an error line names what is wrong, not all of a huge input."""
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[: limit - 15]}... ({len(text)} characters)"
 
 
 def _scenarios(data: dict, folder: Path | None) -> tuple[str, ...]:
@@ -328,7 +342,7 @@ def _scenarios(data: dict, folder: Path | None) -> tuple[str, ...]:
         elif name in library_names():
             resolved.append(name)
         else:
-            raise CampaignError(f"scenarios: unknown scenario {name!r} (library: {', '.join(library_names())})")
+            raise CampaignError(f"scenarios: unknown scenario {_shown(name)} (library: {', '.join(library_names())})")
         try:
             load_scenario(resolved[-1])
         except SpecError as error:
@@ -341,7 +355,7 @@ def _choices(data: dict, key: str, registry, default) -> tuple[str, ...]:
     values = _string_list(data, key, default)
     for value in values:
         if value not in registry:
-            raise CampaignError(f"{key}: unknown {registry.kind} {value!r} (available: {registry.describe()})")
+            raise CampaignError(f"{key}: unknown {registry.kind} {_shown(value)} (available: {registry.describe()})")
     return values
 
 
@@ -365,36 +379,47 @@ def _seeds(data: dict) -> tuple[int, ...]:
     if isinstance(value, str):
         low, dash, high = value.partition("-")
         if not (dash and low.strip().isdigit() and high.strip().isdigit()) or int(low) > int(high):
-            raise CampaignError(f'seeds must be a list of integers or a range "LOW-HIGH" (LOW <= HIGH), got {value!r}')
-        value = list(range(int(low), int(high) + 1))
+            raise CampaignError(
+                f'seeds must be a list of integers or a range "LOW-HIGH" (LOW <= HIGH), got {_shown(value)}'
+            )
+        low, high = int(low), int(high)
+        if high >= _SEED_LIMIT:  # checked on the bounds: a range is never made bigger than allowed
+            raise CampaignError(f"seeds must lie in [0, 2^31), got the range {_shown(value)}")
+        if high - low + 1 > MAX_EPISODES:
+            raise CampaignError(
+                f"seeds: the range {_shown(value)} holds {high - low + 1} seeds, more than the {MAX_EPISODES} "
+                "episodes a campaign may have"
+            )
+        value = list(range(low, high + 1))
     if not isinstance(value, list) or not all(isinstance(v, int) and not isinstance(v, bool) for v in value):
-        raise CampaignError(f'seeds must be a list of integers or a range "LOW-HIGH", got {value!r}')
+        raise CampaignError(f'seeds must be a list of integers or a range "LOW-HIGH", got {_shown(value)}')
     if not value:
         raise CampaignError("seeds must not be empty")
-    if any(not 0 <= v < _SEED_LIMIT for v in value):
-        raise CampaignError(f"seeds must lie in [0, 2^31), got {value!r}")
+    outside = next((v for v in value if not 0 <= v < _SEED_LIMIT), None)
+    if outside is not None:
+        raise CampaignError(f"seeds must lie in [0, 2^31), got {outside}")
     _no_repeats("seeds", value)
     return tuple(value)
 
 
 def _number(key: str, value) -> float | int:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise CampaignError(f"{key} must be a finite number, got {value!r}")
+        raise CampaignError(f"{key} must be a finite number, got {_shown(value)}")
     return value
 
 
 def _range_values(key: str, table: dict) -> tuple:
     unknown = set(table) - {"start", "stop", "step"}
     if unknown or len(table) != 3:
-        raise CampaignError(f"axes.{key}: a range is {{ start, stop, step }}, got {table!r}")
+        raise CampaignError(f"axes.{key}: a range is {{ start, stop, step }}, got {_shown(table)}")
     start, stop, step = (_number(f"axes.{key}.{name}", table[name]) for name in ("start", "stop", "step"))
     if step <= 0:
-        raise CampaignError(f"axes.{key}.step must be > 0, got {step!r}")
+        raise CampaignError(f"axes.{key}.step must be > 0, got {_shown(step)}")
     if start > stop:
-        raise CampaignError(f"axes.{key}: start must not exceed stop, got {start!r} > {stop!r}")
+        raise CampaignError(f"axes.{key}: start must not exceed stop, got {_shown(start)} > {_shown(stop)}")
     count = round((stop - start) / step)
     if count + 1 > MAX_EPISODES or abs(start + count * step - stop) > 1e-9 * max(1.0, abs(stop)):
-        raise CampaignError(f"axes.{key}: the range must step from start to stop exactly, got {table!r}")
+        raise CampaignError(f"axes.{key}: the range must step from start to stop exactly, got {_shown(table)}")
     if all(isinstance(v, int) for v in (start, stop, step)):
         return tuple(start + k * step for k in range(count + 1))
     return tuple(round(start + k * step, 10) for k in range(count + 1))
@@ -414,7 +439,7 @@ def _check_values(key: str, where: str, values, scenarios) -> None:
 def _axes(data: dict) -> tuple[tuple[str, tuple], ...]:
     table = data.get("axes", {})
     if not isinstance(table, dict):
-        raise CampaignError(f"axes must be a table, got {table!r}")
+        raise CampaignError(f"axes must be a table, got {_shown(table)}")
     axes = []
     for key, spec in table.items():
         _axis_key(key, "axes")
@@ -424,11 +449,11 @@ def _axes(data: dict) -> tuple[tuple[str, tuple], ...]:
             if not spec:
                 raise CampaignError(f"axes.{key} must not be empty")
             if not all(isinstance(v, (bool, int, float, str)) for v in spec):
-                raise CampaignError(f"axes.{key}: values must be numbers, strings or booleans, got {spec!r}")
+                raise CampaignError(f"axes.{key}: values must be numbers, strings or booleans, got {_shown(spec)}")
             _no_repeats(f"axes.{key}", spec)
             values = tuple(spec)
         else:
-            raise CampaignError(f"axes.{key} must be a list or a range {{ start, stop, step }}, got {spec!r}")
+            raise CampaignError(f"axes.{key} must be a list or a range {{ start, stop, step }}, got {_shown(spec)}")
         axes.append((key, values))
     return tuple(axes)
 
@@ -438,13 +463,13 @@ def _sample(data: dict, grid_keys) -> Sample | None:
         return None
     table = data["sample"]
     if not isinstance(table, dict):
-        raise CampaignError(f"sample must be a table, got {table!r}")
+        raise CampaignError(f"sample must be a table, got {_shown(table)}")
     for key in table:
         if key not in SAMPLE_KEYS:
             raise CampaignError(f"unknown key sample.{key} (valid: {', '.join(SAMPLE_KEYS)})")
     method = table.get("method")
     if method not in SAMPLE_METHODS:
-        raise CampaignError(f"sample.method must be one of {', '.join(SAMPLE_METHODS)}, got {method!r}")
+        raise CampaignError(f"sample.method must be one of {', '.join(SAMPLE_METHODS)}, got {_shown(method)}")
     integers = {}
     for key, low, high, default in (
         ("count", 1, MAX_EPISODES, None),
@@ -453,11 +478,11 @@ def _sample(data: dict, grid_keys) -> Sample | None:
     ):
         value = table.get(key, default)
         if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-            raise CampaignError(f"sample.{key} must be an integer in [{low}, {high}], got {value!r}")
+            raise CampaignError(f"sample.{key} must be an integer in [{low}, {high}], got {_shown(value)}")
         integers[key] = value
     axes_table = table.get("axes")
     if not isinstance(axes_table, dict) or not axes_table:
-        raise CampaignError(f"sample.axes must be a table of {{ low, high }} ranges, got {axes_table!r}")
+        raise CampaignError(f"sample.axes must be a table of {{ low, high }} ranges, got {_shown(axes_table)}")
     axes = []
     for key, bounds in axes_table.items():
         where = f"sample.axes.{key}"
@@ -465,10 +490,10 @@ def _sample(data: dict, grid_keys) -> Sample | None:
         if key in grid_keys:
             raise CampaignError(f"{where} is also a grid axis (axes.{key})")
         if not isinstance(bounds, dict) or set(bounds) != {"low", "high"}:
-            raise CampaignError(f"{where} must be {{ low, high }}, got {bounds!r}")
+            raise CampaignError(f"{where} must be {{ low, high }}, got {_shown(bounds)}")
         low, high = _number(f"{where}.low", bounds["low"]), _number(f"{where}.high", bounds["high"])
         if not low < high:
-            raise CampaignError(f"{where}: low must be below high, got {low!r} and {high!r}")
+            raise CampaignError(f"{where}: low must be below high, got {_shown(low)} and {_shown(high)}")
         axes.append((key, float(low), float(high)))
     return Sample(method, integers["count"], integers["seed"], tuple(axes), integers["decimals"])
 
@@ -484,7 +509,9 @@ def campaign_from_dict(data: dict, path: Path | None = None) -> Campaign:
     description = data.get("description", "")
     for key, value in (("name", name), ("description", description)):
         if not isinstance(value, str):
-            raise CampaignError(f"{key} must be a string, got {value!r}")
+            raise CampaignError(f"{key} must be a string, got {_shown(value)}")
+        if len(value) > TEXT_LIMITS[key]:
+            raise CampaignError(f"{key} is {len(value)} characters long, at most {TEXT_LIMITS[key]} are taken")
     scenarios = _scenarios(data, path.parent if path is not None else None)
     engines = _choices(data, "engines", ENGINES, ("highway-env",))
     controllers = _controllers(data)
@@ -510,16 +537,16 @@ def load_campaign(name_or_path: str | Path) -> Campaign:
     path = Path(name_or_path)
     if path.suffix != ".toml" and not path.exists():
         if str(name_or_path) not in campaign_names():
-            raise CampaignError(f"unknown campaign {name_or_path!r} (shipped: {', '.join(campaign_names())})")
+            raise CampaignError(f"unknown campaign {_shown(name_or_path)} (shipped: {', '.join(campaign_names())})")
         path = CAMPAIGNS / f"{name_or_path}.toml"
     if not path.is_file():
         raise CampaignError(f"campaign file {name_or_path} does not exist")
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        data = parse_toml(path.read_text(encoding="utf-8"))
     except UnicodeDecodeError as error:
         raise CampaignError(f"{name_or_path}: not UTF-8 text (byte {error.start}); TOML files are UTF-8") from None
-    except tomllib.TOMLDecodeError as error:
-        raise CampaignError(f"{name_or_path}: not valid TOML: {error}") from None
+    except TomlDataError as error:
+        raise CampaignError(f"{name_or_path}: {error}") from None
     except OSError as error:
         raise CampaignError(f"{name_or_path}: cannot be read ({error.strerror})") from None
     return campaign_from_dict(data, path.resolve())

@@ -12,9 +12,9 @@ overrides are applied (`spec.spec_from_dict`).
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 from pathlib import Path
 
+from swerve.common.toml_data import TomlDataError, parse_toml
 from swerve.control.controllers import ControllerRef
 from swerve.scenarios.world.spec import SECTIONS, TOP_LEVEL, ScenarioSpec, SpecError, spec_from_dict
 
@@ -24,8 +24,8 @@ LIBRARY = Path(__file__).resolve().parents[1] / "library"  # data beside the roo
 def _parse_value(text: str):
     """A --set value: a TOML literal (3, 4.5, true, "x", [1, 2]) or else a bare string."""
     try:
-        return tomllib.loads(f"value = {text}")["value"]
-    except tomllib.TOMLDecodeError:
+        return parse_toml(f"value = {text}")["value"]
+    except TomlDataError:
         return text
 
 
@@ -110,9 +110,9 @@ def _read_document(name_or_path: str) -> dict:
             raise SpecError(f"unknown scenario {name_or_path!r} (library: {', '.join(library_names())})")
         text = (LIBRARY / f"{name_or_path}.toml").read_text()
     try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as error:
-        raise SpecError(f"{name_or_path}: not valid TOML: {error}") from None
+        return parse_toml(text)
+    except TomlDataError as error:
+        raise SpecError(f"{name_or_path}: {error}") from None
 
 
 def load_scenario(

@@ -331,6 +331,8 @@ SECTIONS = {
     "acceptance": AcceptanceSpec,
 }
 TOP_LEVEL = {"name": str, "description": str, "duration_s": float}
+#: [characters] The longest name and description a spec takes: they are shown on every summary, table and video.
+TEXT_LIMITS = {"name": 200, "description": 2000}
 DURATION_RANGE_S = (1.0, 600.0)
 
 
@@ -514,6 +516,8 @@ def spec_from_dict(data: dict) -> ScenarioSpec:
                 values[key] = check_value(key, value, number(*DURATION_RANGE_S))
             elif not isinstance(value, str):
                 raise SpecError(f"{key} must be a string, got {value!r}")
+            elif len(value) > TEXT_LIMITS[key]:
+                raise SpecError(f"{key} is {len(value)} characters long, at most {TEXT_LIMITS[key]} are taken")
             else:
                 values[key] = value
         else:

@@ -83,6 +83,9 @@ def main(argv=None) -> int:
     from swerve.common.cache_folder import use_for_matplotlib
 
     use_for_matplotlib()  # before any command imports matplotlib: its folder is swerve's cache, not ~/.config
+    for stream in (sys.stdout, sys.stderr):  # a lone surrogate in a user's message is printed escaped, not raised
+        if hasattr(stream, "reconfigure"):
+            stream.reconfigure(errors="backslashreplace")
     threadpool_limits(1)  # every matrix here is small: BLAS threads only contend (docs: Performance)
     argv = sys.argv[1:] if argv is None else list(argv)
     try:

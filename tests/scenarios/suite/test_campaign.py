@@ -137,6 +137,13 @@ BASE = 'scenarios = ["highway-obstacle"]\n'
         ),
         (BASE + "name = 3", "name must be a string"),
         ("= broken", "not valid TOML"),
+        # bounded before anything is made: a range's seeds are counted from its bounds, not listed first
+        (BASE + 'seeds = "0-999999"', "the range '0-999999' holds 1000000 seeds, more than the 100000"),
+        (BASE + 'seeds = "0-99999999999"', "seeds must lie in [0, 2^31)"),
+        (BASE + f"seeds = [{', '.join(map(str, range(50_000)))}, 3]", "seeds repeats 3"),
+        (BASE + f'name = "{"n" * 201}"', "name is 201 characters long, at most 200"),
+        ('scenarios = ["' + "s" * 5000 + '"]', "longer than the 4096 characters"),
+        ("a = " + "[" * 5000 + "]" * 5000, "nested deeper than the TOML reader can follow"),
     ],
 )
 def test_a_bad_campaign_raises_one_line_naming_the_key(tmp_path, text, key):

@@ -38,6 +38,8 @@ def test_overrides_reach_every_documented_key():
     "override, message",
     [
         ("road.lane=3", "unknown key road.lane (valid: lanes, lane_width_m"),
+        (f"name={'n' * 201}", "name is 201 characters long, at most 200"),
+        (f"description={'d' * 2001}", "description is 2001 characters long, at most 2000"),
         ("avoidance.side=up", "avoidance.side must be one of auto, left, right"),
         ("road.lanes=1", "road.lanes must lie in [2, 6]"),
         ("ego.lane=3", "ego.lane must be below road.lanes = 3"),
