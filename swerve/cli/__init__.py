@@ -23,7 +23,15 @@ from swerve.cli import (
     sweep_commands,
     test_commands,
 )
-from swerve.cli.common import EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_NUMERICAL, EXIT_OK, Parser, UsageError
+from swerve.cli.common import (
+    EXIT_BAD_INPUT,
+    EXIT_INTERNAL,
+    EXIT_NUMERICAL,
+    EXIT_OK,
+    Parser,
+    UsageError,
+    check_output_files,
+)
 
 #: The command modules, in the order of `swerve --help`.
 MODULES = (
@@ -90,6 +98,7 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         args = build_parser(_command_in(argv)).parse_args(argv)
+        check_output_files(args)  # an existing file is replaced only with --force, refused before any computation
         return args.handler(args)
     except Exception as error:  # noqa: BLE001 - sorted into exit statuses below; a traceback only with SWERVE_DEBUG
         return _exit_status(error)

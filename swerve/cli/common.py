@@ -115,32 +115,129 @@ def bounded_int(low, high):
     return parse
 
 
-def _writable_folder(folder: Path, what: str) -> None:
+#: File systems that hold no files of one's own: the kernel's views (processes, devices, control groups, ...).
+SPECIAL_FILESYSTEMS = frozenset(
+    "proc sysfs devtmpfs devpts cgroup cgroup2 debugfs tracefs securityfs pstore bpf configfs fusectl mqueue "
+    "hugetlbfs autofs binfmt_misc efivarfs rpc_pipefs nsfs".split()
+)
+#: Folders that hold the kernel's views whatever is mounted below them (/dev/shm, /sys/fs/cgroup are tmpfs).
+SPECIAL_FOLDERS = (Path("/proc"), Path("/sys"), Path("/dev"))
+MOUNTS_TABLE = Path("/proc/self/mounts")
+
+
+def mount_of(path: Path, table: str | None = None) -> tuple[Path, str, frozenset]:
+    """(mount point, file system type, options) of the mount that holds the absolute `path`, from the mounts
+    `table` (the text of /proc/self/mounts; read when None). ("/", "", {}) where there is no table."""
+    if table is None:
+        try:
+            table = MOUNTS_TABLE.read_text()
+        except OSError:  # not Linux: no table, nothing special is known
+            return Path("/"), "", frozenset()
+    best = (Path("/"), "", frozenset())
+    for line in table.splitlines():
+        fields = line.split()
+        if len(fields) < 4:
+            continue
+        point = Path(fields[1].replace("\\040", " "))
+        if path.is_relative_to(point) and len(point.parts) >= len(best[0].parts):
+            best = (point, fields[2], frozenset(fields[3].split(",")))
+    return best
+
+
+def swerve_folders() -> list[Path]:
+    """The folders of swerve's own installed packages (a checkout's or a wheel's), found without importing them."""
+    from swerve.common.digest import package_folder
+    from swerve.common.provenance import SOURCE_PACKAGES
+
+    return [package_folder(package) for package in SOURCE_PACKAGES]
+
+
+def place_problem(path: Path, table: str | None = None) -> str | None:
+    """Why `path` (a file or folder to write, made if missing) is no place for an output, or None.
+
+    Refused before any computation: inside swerve's own package (an output there could break every later
+    command, or overwrite swerve's source), on a special file system (/proc, /sys, /dev: a write there is a
+    request to the kernel, not a file), on a read-only file system, or below a folder that is not writable
+    or is a file. `table` is the mounts table (for tests; read from /proc/self/mounts when None).
+    """
+    target = Path(os.path.abspath(path)).resolve()
+    for folder in swerve_folders():
+        if target.is_relative_to(folder):
+            return f"is inside swerve's own package ({folder}): outputs go elsewhere"
+    for folder in SPECIAL_FOLDERS:
+        if target.is_relative_to(folder):
+            return f"is below {folder}, the kernel's view of the system, not a place for files"
+    point, kind, options = mount_of(target, table)
+    if kind in SPECIAL_FILESYSTEMS:
+        return f"is on {point}, a {kind} file system, not a place for files"
+    if "ro" in options:
+        return f"is on {point}, a read-only file system"
+    existing = target
+    while not existing.exists() and existing != existing.parent:  # missing folders are made: where they start
+        existing = existing.parent
+    folder = existing if existing != target or target.is_dir() else existing.parent
+    if not folder.is_dir():
+        return f"cannot be made: {folder} is not a folder"
+    if not os.access(folder, os.W_OK | os.X_OK):
+        return f"cannot be written: {folder} is not writable"
+    return None
+
+
+def _existing_folder(folder: Path, what: str) -> None:
     if not folder.exists():
         raise argparse.ArgumentTypeError(f"folder {folder} of {what} does not exist")
     if not folder.is_dir():
         raise argparse.ArgumentTypeError(f"{folder} of {what} is not a folder")
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise argparse.ArgumentTypeError(f"folder {folder} of {what} is not writable")
 
 
 def output_file(text):
-    """An argument type: a file path whose folder exists and is writable (checked before any computation)."""
+    """An argument type: a file path whose folder exists and is a place for outputs (`place_problem`), checked
+    before any computation; whether it may replace an existing file is `check_output_files`' business."""
     if not text:
         raise argparse.ArgumentTypeError("expected a file path, got an empty string")
     path = Path(text)
     if path.is_dir():
         raise argparse.ArgumentTypeError(f"{text} is a folder, expected a file path")
-    _writable_folder(path.parent if str(path.parent) else Path("."), text)
+    _existing_folder(path.parent if str(path.parent) else Path("."), text)
+    problem = place_problem(path)
+    if problem is not None:
+        raise argparse.ArgumentTypeError(f"{text} {problem}")
     if path.exists() and not os.access(path, os.W_OK):
         raise argparse.ArgumentTypeError(f"{text} exists and is not writable")
     return path
 
 
+class OutputFile(argparse.Action):
+    """The action of an output-file option (`add_output_file`): keeps the path and notes the option, so that
+    `check_output_files` refuses to replace an existing file without --force, before any computation."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        setattr(namespace, self.dest, values)
+        noted = [*getattr(namespace, "output_files", []), (option_string or self.dest, values)]
+        namespace.output_files = noted
+
+
+def add_output_file(parser, flag: str, **options) -> None:
+    """An output-file option: a path checked by `output_file` and, with the others, by `check_output_files`."""
+    parser.add_argument(flag, type=output_file, action=OutputFile, **options)
+
+
+def check_output_files(args) -> None:
+    """Refuse (UsageError, one line) an output-file option that names an existing file, unless --force."""
+    if getattr(args, "force", False):
+        return
+    for flag, path in getattr(args, "output_files", []):
+        if path is not None and Path(path).exists():
+            raise UsageError(f"swerve: error: {flag} {path} exists (add --force to replace it)")
+
+
 def output_folder(text):
-    """An argument type for --out: a non-empty path."""
+    """An argument type for --out: a non-empty path that is a place for outputs (`place_problem`)."""
     if not text.strip():
         raise argparse.ArgumentTypeError("expected a folder path, got an empty string")
+    problem = place_problem(Path(text))
+    if problem is not None:
+        raise argparse.ArgumentTypeError(f"{text} {problem}")
     return Path(text)
 
 
@@ -158,9 +255,10 @@ def add_out_options(parser, what: str) -> None:
 def target_folder(given: Path | None, stem: str, force: bool) -> Path:
     """Where a command's outputs go, checked before any computation (the folder is not created yet).
 
-    Refused with a one-line UsageError: a path that is a file, a folder whose
-    nearest existing ancestor is a file or not writable (missing folders are
-    made), a non-empty folder without `force`. Without `given`:
+    Refused with a one-line UsageError: a path that is a file, no place for
+    outputs (`place_problem`: inside swerve's package, a special or read-only
+    file system, below a file or a folder that is not writable; missing folders
+    are made), a non-empty folder without `force`. Without `given`:
     runs/<stem>-<date>-<time>, stem made safe.
     """
     if given is None:
@@ -170,20 +268,15 @@ def target_folder(given: Path | None, stem: str, force: bool) -> Path:
         while folder.exists():
             folder = base / f"{safe_stem(stem)}-{time.strftime('%Y%m%d-%H%M%S')}-{suffix}"
             suffix += 1
-        parent = base if base.exists() else Path(".")
     else:
         folder = given
         if folder.exists() and not folder.is_dir():
             raise UsageError(f"swerve: error: --out {given} exists and is not a folder")
         if folder.is_dir() and any(folder.iterdir()) and not force:
             raise UsageError(f"swerve: error: --out {given} is not empty (add --force to replace it)")
-        parent = folder.parent if str(folder.parent) else Path(".")
-        while not parent.exists() and parent != parent.parent:  # missing folders are made: check where they start
-            parent = parent.parent
-    try:
-        _writable_folder(parent, f"--out {folder}")
-    except argparse.ArgumentTypeError as error:
-        raise UsageError(f"swerve: error: {error}") from None
+    problem = place_problem(folder)
+    if problem is not None:
+        raise UsageError(f"swerve: error: --out {folder} {problem}")
     return folder
 
 

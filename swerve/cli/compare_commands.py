@@ -9,8 +9,8 @@ from swerve.cli.common import (
     EXIT_OK,
     OutputFolder,
     add_out_options,
+    add_output_file,
     bounded_int,
-    output_file,
     target_folder,
     write_json,
 )
@@ -107,7 +107,7 @@ def add_commands(commands) -> None:
     )
     compare.add_argument("--workers", type=bounded_int(1, 64), default=default.workers, help="processes (2)")
     add_out_options(compare, "compare.md, compare.json and the figures")
-    compare.add_argument("--json", type=output_file, help="write the result as JSON here too")
+    add_output_file(compare, "--json", help="write the result as JSON here too")
     compare.set_defaults(handler=run_compare)
 
 

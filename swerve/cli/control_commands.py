@@ -14,11 +14,11 @@ from swerve.cli.common import (
     OutputFolder,
     add_maneuver_options,
     add_out_options,
+    add_output_file,
     add_plant_options,
     bounded,
     bounded_int,
     design_from_args,
-    output_file,
     plant_from_args,
     target_folder,
     write_json,
@@ -50,8 +50,9 @@ def add_commands(commands) -> None:
 
     synth = commands.add_parser("synth", help=COMMANDS["synth"])
     add_maneuver_options(synth)
-    synth.add_argument("--json", type=output_file, help="write the report as JSON")
-    synth.add_argument("--export", type=output_file, help="write K, vertices and A~(t), B~(t) to an .npz")
+    add_output_file(synth, "--json", help="write the report as JSON")
+    add_output_file(synth, "--export", help="write K, vertices and A~(t), B~(t) to an .npz")
+    synth.add_argument("--force", action="store_true", help="replace existing --json and --export files")
     synth.set_defaults(handler=run_synth)
 
     roa = commands.add_parser("roa", help=COMMANDS["roa"])
@@ -61,7 +62,7 @@ def add_commands(commands) -> None:
     add_controller_options(roa)
     roa.add_argument("--workers", type=bounded_int(1, 64), default=2, help="processes for a law run point by point (2)")
     add_out_options(roa, "roa.csv and roa.png")
-    roa.add_argument("--json", type=output_file, help="write the summary as JSON")
+    add_output_file(roa, "--json", help="write the summary as JSON")
     add_plant_options(roa)
     roa.set_defaults(handler=run_roa)
 

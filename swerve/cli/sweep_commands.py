@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from swerve.cli.common import EXIT_OK, UsageError, bounded_int, output_file, output_folder
+from swerve.cli.common import EXIT_OK, UsageError, add_output_file, bounded_int, output_folder
 
 #: The commands of this module and their one-line help, listed by `swerve --help` without building them.
 COMMANDS = {
@@ -50,7 +50,8 @@ def add_commands(commands) -> None:
         default="failures",
         help="episode folders with video: for the failed episodes, all, none (failures)",
     )
-    sweep.add_argument("--csv", type=output_file, help="also export the results as CSV here, one row per episode")
+    add_output_file(sweep, "--csv", help="also export the results as CSV here, one row per episode")
+    sweep.add_argument("--force", action="store_true", help="replace an existing --csv file")
     sweep.set_defaults(handler=run_sweep)
 
 

@@ -12,7 +12,15 @@ import argparse
 import signal
 import sys
 
-from swerve.cli.common import EXIT_OK, StopRequest, UsageError, bounded_int, output_file, output_folder, target_folder
+from swerve.cli.common import (
+    EXIT_OK,
+    StopRequest,
+    UsageError,
+    add_output_file,
+    bounded_int,
+    output_folder,
+    target_folder,
+)
 from swerve.cli.control_commands import controller_argument, controller_choices
 
 #: Exit status when a run failed or could not run.
@@ -80,7 +88,8 @@ def add_commands(commands) -> None:
     test.add_argument(
         "--set", action="append", metavar="KEY=VALUE", help="override a spec key in every run (repeatable)"
     )
-    test.add_argument("--junit", type=output_file, metavar="PATH", help="also write the results as JUnit XML here")
+    add_output_file(test, "--junit", metavar="PATH", help="also write the results as JUnit XML here")
+    test.add_argument("--force", action="store_true", help="replace an existing --junit file")
     test.add_argument(
         "--out",
         type=output_folder,
