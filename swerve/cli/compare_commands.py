@@ -17,6 +17,16 @@ from swerve.cli.common import (
 from swerve.cli.control_commands import controller_choices, controller_failed
 from swerve.cli.library_commands import number_list, whole_list
 
+
+def seed_list(text: str) -> tuple[int, ...]:
+    """An argument type: traffic seeds, each an integer in [0, 2^31), given as values or START:STOP:STEP."""
+    values = whole_list(text)
+    outside = [v for v in values if not 0 <= v < 2**31]
+    if outside:
+        raise argparse.ArgumentTypeError(f"seeds are integers in [0, 2^31), got {outside[0]} in {text!r}")
+    return values
+
+
 #: The commands of this module and their one-line help, listed by `swerve --help` without building them.
 COMMANDS = {
     "compare": "the controller shoot-out: a table (Markdown, JSON) and figures",
@@ -102,9 +112,7 @@ def add_commands(commands) -> None:
         default=default.engines,
         help="engines of the library runs (highway-env,sumo)",
     )
-    compare.add_argument(
-        "--seeds", type=whole_list, default=default.seeds, help="traffic seeds of the library runs (0)"
-    )
+    compare.add_argument("--seeds", type=seed_list, default=default.seeds, help="traffic seeds of the library runs (0)")
     compare.add_argument("--workers", type=bounded_int(1, 64), default=default.workers, help="processes (2)")
     add_out_options(compare, "compare.md, compare.json and the figures")
     add_output_file(compare, "--json", help="write the result as JSON here too")

@@ -18,6 +18,7 @@ from swerve.scenarios.suite.compare import COMPARED, PLANTS
         (["compare", "--engines", "carla"], "unknown engine 'carla'"),
         (["compare", "--iso-speeds", "200"], "--iso-speeds"),
         (["compare", "--roa-grid", "1"], "--roa-grid"),
+        (["compare", "--seeds=-1"], "seeds are integers in [0, 2^31), got -1"),
     ],
 )
 def test_bad_lists_exit_2_with_one_line(argv, fragment, capsys):
