@@ -14,13 +14,18 @@ a one-line message and the formatted traceback of the user's code:
   a finite (3, 8) array or whose `identity` is not a JSON-ready dict;
 - a law's `command` raises, or returns anything but 3 finite numbers.
 
+"Raises" means any exception, `SystemExit` (a `sys.exit` in the user's code),
+`GeneratorExit` and other `BaseException`s included: user code cannot end the
+process through the seam, nor make a run that did not finish look finished.
+Only `KeyboardInterrupt` passes through: an interrupt (Ctrl-C, or SIGTERM as
+the commands turn it into one) still interrupts.
+
 The laws `design` returns are wrapped in `ContainedLaw`. A law with a static
 gain keeps running in the compiled loop: its gain is checked and forwarded,
 and `command` is never called. Any other law has every `command` call timed
 with `time.perf_counter`; `ContainedController.timing` reports the calls
 against the controller's budget (`Controller.budget_s`, one control period by
-default). Exceptions that are not `Exception` (KeyboardInterrupt, SystemExit)
-are not contained: an interrupt still interrupts. The episode turns a fault
+default). The episode turns a fault
 into an error outcome (`swerve.scenarios.episode.loop`); docs/controller-api.md
 states the contract.
 """
@@ -237,7 +242,9 @@ class ContainedLaw(Law):
         started = time.perf_counter()
         try:
             raw = self.inner.command(time_s, state, reference_state, reference_input)
-        except Exception as error:  # noqa: BLE001 - user code: whatever it raises is a fault of the controller
+        except KeyboardInterrupt:  # an interrupt interrupts (module docstring)
+            raise
+        except BaseException as error:  # noqa: BLE001 - user code: whatever it raises is a fault of the controller
             self._time(started)
             raise ControllerFault.from_exception(self.controller, "command", error, float(time_s)) from None
         self._time(started)
@@ -329,7 +336,9 @@ class ContainedController(Controller):
             law = self.inner.design(reference, params)
         except SynthesisInfeasible:  # the protocol's "no law for this reference" (base.Controller.design)
             raise
-        except Exception as error:  # noqa: BLE001 - user code
+        except KeyboardInterrupt:
+            raise
+        except BaseException as error:  # noqa: BLE001 - user code (SystemExit, GeneratorExit included)
             raise ControllerFault.from_exception(self.name, "design", error) from None
         if not isinstance(law, Law):
             raise ControllerFault(
@@ -397,6 +406,8 @@ def contain(controller: ControllerRef, period_s: float | None = None, timed: boo
         )
     try:
         inner = controller.cls()
-    except Exception as error:  # noqa: BLE001 - user code
+    except KeyboardInterrupt:
+        raise
+    except BaseException as error:  # noqa: BLE001 - user code (SystemExit, GeneratorExit included)
         raise ControllerFault.from_exception(controller.name, "design", error) from None
     return ContainedController(inner, controller.name, period_s, timed)

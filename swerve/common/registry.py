@@ -15,6 +15,8 @@ import importlib
 import importlib.metadata
 import re
 
+from swerve.common.text import described
+
 # a dotted module name, a colon, a dotted attribute path: "mypkg.avoid:MyController"
 _PATH = re.compile(r"^[A-Za-z_][\w]*(\.[A-Za-z_][\w]*)*:[A-Za-z_][\w]*(\.[A-Za-z_][\w]*)*$")
 
@@ -156,8 +158,10 @@ class Registry:
             target = importlib.import_module(module)
             for part in attribute.split("."):
                 target = getattr(target, part)
-        except Exception as error:  # user code: whatever it raises on import becomes one line
-            detail = str(error).splitlines()[0] if str(error) else ""
+        except KeyboardInterrupt:
+            raise
+        except BaseException as error:  # noqa: BLE001 - user code: whatever it raises on import (sys.exit too)
+            detail = described(error).splitlines()[0] if described(error) else ""
             raise ValueError(
                 f"cannot load {self.kind} {name!r} from {path}: {type(error).__name__}: {detail}"
             ) from None
