@@ -40,6 +40,16 @@ log = logging.getLogger("swerve.scenarios.drive.planning")
 
 
 @lru_cache(maxsize=1)
+def designs_as_the_library(controller, nominal: LpvController) -> bool:
+    """Whether `controller` (contained or not) designs exactly as the library's gains were made: an
+    `LpvController` whose class keeps LpvController's own `design`, with `nominal`'s options."""
+    return (
+        isinstance(controller, LpvController)
+        and controller.__class__.design is LpvController.design
+        and controller.options == nominal.options
+    )
+
+
 def default_library() -> ManeuverLibrary | None:
     """The library shipped with the package, or None (with one warning) when it cannot be read."""
     try:
@@ -78,10 +88,9 @@ class Planner:
             "used": self.use_library,
             "reason": reason,
         }
-        # the library's gains are the nominal controller's design: an LPV controller with its options takes them
-        self._library_gains = (
-            self.use_library and isinstance(controller, LpvController) and (controller.options == self.nominal.options)
-        )
+        # the library's gains are the nominal controller's design: an LPV controller that designs as it does (its
+        # own `design`, its options) takes them; a subclass with a design of its own gets its own laws
+        self._library_gains = self.use_library and designs_as_the_library(controller, self.nominal)
         self._cruise_laws: dict[float, object] = {}
         self._cruise_trims: dict[float, tuple] = {}
         self._maneuvers: dict[tuple, tuple | None] = {}  # (speed key, period, side, brake) -> (reference, law) or None

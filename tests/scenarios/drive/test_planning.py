@@ -7,7 +7,13 @@ import swerve.control.design as design_module
 import swerve.control.reference as reference_module
 import swerve.control.synthesis as synthesis_module
 from swerve.cli import main
+from swerve.control.controllers import resolve_controller
+from swerve.control.controllers.contained import contain
+from swerve.control.controllers.lpv import LpvController
+from swerve.control.controllers.lqr import LqrController
+from swerve.control.design import NOMINAL_DESIGN
 from swerve.scenarios import load_scenario
+from swerve.scenarios.drive.planning import designs_as_the_library
 from swerve.scenarios.drive.prediction import predicted_clearance, rectangles, separation
 from swerve.scenarios.episode.runner import run_episode
 from swerve.scenarios.world.geometry import Body, polygon_distance, rectangle
@@ -151,3 +157,19 @@ def test_the_broad_phase_only_leaves_out_bodies_that_stay_clear(params):
             left_out += 1
             assert predicted_clearance(states, 1 / 960, lead, params, [body]) >= 0.5
     assert left_out > 50  # the check does leave bodies out
+
+
+class _OwnDesign(LpvController):
+    """An LPV controller with a design of its own: the library's gains are not its laws."""
+
+    def design(self, reference, params):
+        raise AssertionError("designed")
+
+
+def test_only_a_controller_that_designs_as_the_library_takes_its_gains():
+    nominal = LpvController()
+    assert designs_as_the_library(nominal, nominal)
+    assert designs_as_the_library(contain(resolve_controller("lpv")), nominal)  # contained: its class is seen through
+    assert not designs_as_the_library(_OwnDesign(), nominal)
+    assert not designs_as_the_library(LpvController(NOMINAL_DESIGN), nominal)
+    assert not designs_as_the_library(LqrController(), nominal)
