@@ -120,8 +120,9 @@ def test_the_default_scenario_passes_on_both_engines_and_a_rerun_resumes(tmp_pat
     properties = {p.get("name"): p.get("value") for p in suite.find("properties")}
     assert properties["controller.lpv.path"] == "swerve.control.controllers.lpv:LpvController"
     assert properties["swerve.source_sha256"] and properties["swerve.version"]
-    # the same command again: nothing runs, the stored results are reported
-    assert main(argv) == 0
+    # the same command again: refused, the JUnit file exists; with --force nothing runs, the stored results are reported
+    assert main(argv) == 2 and "exists (add --force to replace it)" in capsys.readouterr().err
+    assert main([*argv, "--force"]) == 0
     assert "0 run now, 2 done before" in capsys.readouterr().out
 
 
