@@ -1,6 +1,7 @@
 """The README's robustness table (run by hand): each design on cars it was not designed for.
 
     python benchmarks/robustness.py [--grid 33] [--range 4] [--designs robust,nominal,...] [--right-edges -1.5 -2]
+    python benchmarks/robustness.py --smoke
 
 For every named design (`swerve.control.design.DESIGNS`, the paper's case
 maneuver: 70 km/h, 6 m left) and every plant (the design car, road friction
@@ -11,6 +12,10 @@ grid (all-converged square, converged fraction), exactly as
 compute them. `--right-edges` adds the robust design with the strip's right
 edge moved (the trade-off between tracking and region of the README).
 Prints a Markdown table.
+
+`--smoke` runs every part at tiny sizes (one design, nominal's feasibility
+problem, and one right edge moved, on every plant, a 2 x 2 grid) in seconds
+and asserts nothing about time: it is CI's check that this script still runs.
 """
 
 import argparse
@@ -40,10 +45,16 @@ def main():
     parser.add_argument(
         "--right-edges", type=float, nargs="*", default=[], help="robust design, strip right edge [1/s]"
     )
+    parser.add_argument("--smoke", action="store_true", help="every part at tiny sizes, in seconds (CI)")
     args = parser.parse_args()
     designs = {name: DESIGNS[name] for name in args.designs.split(",") if name}
-    for edge in args.right_edges:
-        designs[f"robust, right edge {edge:g}"] = dataclasses.replace(DESIGNS["robust"], strip=(-40.0, edge))
+    base, edges = DESIGNS["robust"], args.right_edges
+    if args.smoke:  # a cheap design (the design car, no gain bound to minimise) and one edge moved
+        base = dataclasses.replace(DESIGNS["nominal"], objective="feasibility")
+        designs, edges, args.grid = {"nominal, feasibility": base}, [-1.5], 2
+    for edge in edges:
+        name = "robust" if not args.smoke else "nominal, feasibility"
+        designs[f"{name}, right edge {edge:g}"] = dataclasses.replace(base, strip=(-40.0, edge))
     params = VehicleParams()
     print(
         "| design | plant | paper case: max \\|y_L\\| after 2 s | all-converged square | "

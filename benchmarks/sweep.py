@@ -1,6 +1,6 @@
 """Benchmark of `swerve sweep` (run by hand, not by the tests): scaling over workers and the sweep's overhead.
 
-    python benchmarks/sweep.py [--speeds 8]
+    python benchmarks/sweep.py [--speeds 8] [--skip-shell] [--smoke]
 
 One small campaign (highway-obstacle on highway-env, LPV, seed 0, `--speeds`
 entry speeds x 2 obstacle distances), no videos. Measured, wall clock:
@@ -11,6 +11,9 @@ entry speeds x 2 obstacle distances), no videos. Measured, wall clock:
   (no Dask, no SQLite, no feasibility): the sweep's own overhead, target <= 5 %;
 - the same episodes as separate `swerve run --no-video` commands, each paying
   the start of a process (imports, kernels, library): what a shell loop costs.
+
+`--smoke` runs every part at tiny sizes (2 episodes of 4 s) in seconds and
+asserts nothing about time: it is CI's check that this script still runs.
 """
 
 from __future__ import annotations
@@ -28,12 +31,13 @@ from swerve.scenarios.suite.campaign import load_campaign
 from swerve.scenarios.suite.sweep import replay_command, sweep
 
 
-def campaign_file(folder: Path, speeds: int) -> Path:
+def campaign_file(folder: Path, speeds: int, duration_s: float | None = None) -> Path:
     values = ", ".join(str(50 + 5 * k) for k in range(speeds))
     path = folder / "bench.toml"
     path.write_text(
         'name = "bench"\nscenarios = ["highway-obstacle"]\nengines = ["highway-env"]\ncontrollers = ["lpv"]\n'
         f'seeds = [0]\n[axes]\n"ego.speed_kmh" = [{values}]\n"obstacle.distance_m" = [50, 70]\n'
+        + (f'"duration_s" = [{duration_s:g}]\n' if duration_s is not None else "")
     )
     return path
 
@@ -111,10 +115,15 @@ def main() -> None:
         "--speeds", type=int, default=8, help="entry speeds: the campaign has twice as many episodes (8)"
     )
     parser.add_argument("--skip-shell", action="store_true", help="skip the swerve run loop (the slowest part)")
+    parser.add_argument("--smoke", action="store_true", help="every part at tiny sizes, in seconds (CI)")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        campaign = load_campaign(campaign_file(folder, args.speeds))
+        if args.smoke:
+            args.speeds, args.skip_shell = 1, False
+        campaign = load_campaign(campaign_file(folder, args.speeds, 4.0 if args.smoke else None))
+        if args.smoke:
+            print("smoke: tiny sizes (2 episodes of 4 s), the figures mean nothing")
         n = campaign.count
         print(f"campaign: {n} episodes of highway-obstacle on highway-env; {os.cpu_count()} cores", flush=True)
         one = timed_sweep(campaign, folder / "w1", 1)
