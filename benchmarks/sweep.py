@@ -12,7 +12,7 @@ entry speeds x 2 obstacle distances), no videos. Measured, wall clock:
 - the same episodes as separate `swerve run --no-video` commands, each paying
   the start of a process (imports, kernels, library): what a shell loop costs.
 
-`--smoke` runs every part at tiny sizes (2 episodes of 4 s) in seconds and
+`--smoke` runs every part at tiny sizes (one episode of 4 s) in seconds and
 asserts nothing about time: it is CI's check that this script still runs.
 """
 
@@ -31,12 +31,12 @@ from swerve.scenarios.suite.campaign import load_campaign
 from swerve.scenarios.suite.sweep import replay_command, sweep
 
 
-def campaign_file(folder: Path, speeds: int, duration_s: float | None = None) -> Path:
-    values = ", ".join(str(50 + 5 * k) for k in range(speeds))
+def campaign_file(folder: Path, speeds: int, duration_s: float | None = None, distances=(50, 70)) -> Path:
+    values, gaps = ", ".join(str(50 + 5 * k) for k in range(speeds)), ", ".join(map(str, distances))
     path = folder / "bench.toml"
     path.write_text(
         'name = "bench"\nscenarios = ["highway-obstacle"]\nengines = ["highway-env"]\ncontrollers = ["lpv"]\n'
-        f'seeds = [0]\n[axes]\n"ego.speed_kmh" = [{values}]\n"obstacle.distance_m" = [50, 70]\n'
+        f'seeds = [0]\n[axes]\n"ego.speed_kmh" = [{values}]\n"obstacle.distance_m" = [{gaps}]\n'
         + (f'"duration_s" = [{duration_s:g}]\n' if duration_s is not None else "")
     )
     return path
@@ -120,10 +120,12 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         if args.smoke:
-            args.speeds, args.skip_shell = 1, False
-        campaign = load_campaign(campaign_file(folder, args.speeds, 4.0 if args.smoke else None))
+            args.skip_shell = False
         if args.smoke:
-            print("smoke: tiny sizes (2 episodes of 4 s), the figures mean nothing")
+            print("smoke: tiny sizes (one episode of 4 s), the figures mean nothing")
+            campaign = load_campaign(campaign_file(folder, 1, 4.0, distances=(50,)))
+        else:
+            campaign = load_campaign(campaign_file(folder, args.speeds))
         n = campaign.count
         print(f"campaign: {n} episodes of highway-obstacle on highway-env; {os.cpu_count()} cores", flush=True)
         one = timed_sweep(campaign, folder / "w1", 1)
