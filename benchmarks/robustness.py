@@ -14,7 +14,7 @@ edge moved (the trade-off between tracking and region of the README).
 Prints a Markdown table.
 
 `--smoke` runs every part at tiny sizes (one design, nominal's feasibility
-problem, and one right edge moved, on every plant, a 2 x 2 grid) in seconds
+problem with its right edge moved, on every plant, a 2 x 2 grid) in seconds
 and asserts nothing about time: it is CI's check that this script still runs.
 """
 
@@ -49,9 +49,9 @@ def main():
     args = parser.parse_args()
     designs = {name: DESIGNS[name] for name in args.designs.split(",") if name}
     base, edges = DESIGNS["robust"], args.right_edges
-    if args.smoke:  # a cheap design (the design car, no gain bound to minimise) and one edge moved
+    if args.smoke:  # one cheap design (the design car, no gain bound to minimise) with its right edge moved
         base = dataclasses.replace(DESIGNS["nominal"], objective="feasibility")
-        designs, edges, args.grid = {"nominal, feasibility": base}, [-1.5], 2
+        designs, edges, args.grid = {}, [-1.5], 2
     for edge in edges:
         name = "robust" if not args.smoke else "nominal, feasibility"
         designs[f"{name}, right edge {edge:g}"] = dataclasses.replace(base, strip=(-40.0, edge))
