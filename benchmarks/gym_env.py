@@ -272,6 +272,8 @@ def main():
     args = parser.parse_args()
     sumo = not args.no_sumo
     started = time.perf_counter()
+    if args.smoke:
+        print("smoke: tiny sizes (5 steps, a few hundred PPO steps), the figures mean nothing")
     checks(sumo)
     if args.smoke:
         step_rows([30], rounds=1, steps=5, sumo=sumo)
