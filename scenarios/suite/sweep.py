@@ -33,13 +33,18 @@ from __future__ import annotations
 import dataclasses
 import datetime
 import logging
+import os
 import shlex
+import shutil
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
 from swerve.common import jsonio, provenance
 from swerve.common.atomic import FolderWrittenWhole
+from swerve.common.stopping import STOP, hold, interrupted_name
 from swerve.scenarios.suite import results
 from swerve.scenarios.suite.campaign import Campaign, EpisodeSpec
 
@@ -50,6 +55,8 @@ DEFAULT_WORKERS = 2
 @dataclasses.dataclass
 class SweepReport:
     """What a sweep did: episodes in the campaign, run now, skipped (done before), errors among those run.
+
+    `not_run` counts the episodes a stop left to do, `interrupted` names the signal that stopped the sweep.
 
     `passed`, `total`, `feasible_passed` and `feasible` count over every 'done' episode stored in the folder.
     """
@@ -62,6 +69,8 @@ class SweepReport:
     done: int
     feasible_passed: int
     feasible: int
+    not_run: int = 0
+    interrupted: str | None = None
 
     def line(self) -> str:
         """The one-line summary the command prints."""
@@ -74,9 +83,10 @@ class SweepReport:
             if self.feasible
             else "no feasible episode"
         )
+        not_run = f", {self.not_run} not run" if self.not_run else ""
         return (
             f"sweep: {self.episodes} episodes: {self.ran} run, {self.skipped} skipped (done before), "
-            f"{self.errors} errors; success {rate}, {feasible}"
+            f"{self.errors} errors{not_run}; success {rate}, {feasible}"
         )
 
 
@@ -266,9 +276,19 @@ def check_folder(db, campaign: Campaign, count: int) -> None:
     results.write_campaign(db, mine)
 
 
-def make_client(workers: int, scheduler: str | None):
+#: The one host every server of the local cluster listens on: the scheduler, the nannies, the workers and
+#: their HTTP servers. A Dask scheduler runs whatever pickled function a client sends it, so nothing of a local
+#: sweep may be reachable from another machine.
+LOCAL_HOST = "127.0.0.1"
+#: The dashboard's address when `--dashboard` names none (it needs bokeh: the `dashboard` extra).
+DEFAULT_DASHBOARD = f"{LOCAL_HOST}:8787"
+
+
+def make_client(workers: int, scheduler: str | None, dashboard: str | None = None):
     """A Dask client: of the scheduler at `scheduler`, or of a new LocalCluster of `workers` one-thread processes.
 
+    The local cluster listens on `LOCAL_HOST` only, its HTTP servers (health and metrics routes) on free ports
+    of it; with `dashboard` (host:port, bokeh installed) the scheduler also serves its dashboard there.
     An unreachable scheduler (20 s) raises ValueError, one line.
     """
     from distributed import Client, LocalCluster
@@ -278,16 +298,54 @@ def make_client(workers: int, scheduler: str | None):
             return Client(scheduler, timeout="20s")
         except (OSError, TimeoutError) as error:
             raise ValueError(f"cannot reach the Dask scheduler at {scheduler}: {error}".splitlines()[0]) from None
+    # the scheduler's HTTP server starts even without a dashboard, by default on the fixed port 8787: on a free
+    # port of the loopback instead, so that two sweeps on one machine do not compete for it
+    scheduler_kwargs = {} if dashboard else {"dashboard_address": f"{LOCAL_HOST}:0"}
     # silence_logs: the workers' and scheduler's own log lines (a heartbeat that fails while a stopped sweep shuts
     # the cluster down, cancelled tasks) are noise to a sweep's user, whose results and errors the client records
     cluster = LocalCluster(
         n_workers=workers,
         threads_per_worker=1,
         processes=True,
-        dashboard_address=None,
+        host=LOCAL_HOST,
+        dashboard_address=dashboard,
+        worker_dashboard_address=None,
+        scheduler_kwargs=scheduler_kwargs,
         silence_logs=logging.CRITICAL,
+        plugins=(worker_ignores_sigint(),),
     )
-    return Client(cluster)
+    try:
+        return Client(cluster)
+    except BaseException:
+        cluster.close()
+        raise
+
+
+def _ignore_sigint(client_pid: int):
+    """The plugin, unpickled: in another process than the client's (a copy in the client's changes nothing)."""
+    if os.getpid() != client_pid and threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    return worker_ignores_sigint()
+
+
+def worker_ignores_sigint():
+    """A worker plugin that makes the worker process ignore SIGINT, from the moment it is unpickled there.
+
+    A Ctrl-C in a terminal reaches the whole process group: the workers would die mid-run printing their
+    tracebacks, while the client, which handles the signal, ends them itself when it stops. The plugin travels
+    in the worker's start-up arguments, so the worker ignores SIGINT before it even builds its `Worker` (in
+    its first second or so, while Python and distributed import, it does not yet). Ignoring SIGINT in the
+    client while the cluster starts, as processes inherit it, would lose a SIGINT meant for the client.
+    """
+    from distributed.diagnostics.plugin import WorkerPlugin
+
+    class WorkerIgnoresSigint(WorkerPlugin):
+        name = "swerve-worker-ignores-sigint"
+
+        def __reduce__(self):
+            return (_ignore_sigint, (os.getpid(),))
+
+    return WorkerIgnoresSigint()
 
 
 def _tally(db, episodes) -> tuple[int, int, int, int]:
@@ -304,6 +362,81 @@ def _tally(db, episodes) -> tuple[int, int, int, int]:
     return passed, done, feasible_passed, feasible
 
 
+def remove_leftovers(out: Path) -> int:
+    """Remove what writers killed mid-episode left in `out/episodes`; how many.
+
+    A worker killed while it wrote an episode's folder (`FolderWrittenWhole`)
+    leaves `.NAME.partial-PID` (or `.NAME.old-PID`, killed between its two
+    renames); the episode has no row and runs again. Called at the start of a
+    sweep (a resume) and when a stopped sweep has closed its own cluster; one
+    sweep at a time in a folder.
+    """
+    folder = Path(out) / "episodes"
+    if not folder.is_dir():
+        return 0
+    leftovers = [*folder.glob(".*.partial-*"), *folder.glob(".*.old-*")]
+    for path in leftovers:
+        shutil.rmtree(path, ignore_errors=True)
+    return len(leftovers)
+
+
+def _close(client, own: bool) -> None:
+    """Close `client` and, when it is the sweep's own, its cluster."""
+    if not own:
+        return
+    cluster = getattr(client, "cluster", None)
+    client.close()
+    if cluster is not None:
+        cluster.close()
+
+
+def _collect(db, client, todo, attempts, out: Path, videos: str, software: dict, progress: bool, counts: dict) -> None:
+    """Submit `todo` and store each result as it comes, counted in `counts` ("stored", "errors").
+
+    A signal stops it between two stored episodes (KeyboardInterrupt), the tasks not yet done cancelled.
+    """
+    from distributed import as_completed
+    from tqdm import tqdm
+
+    futures = {}
+    for position, episode in todo:
+        future = client.submit(
+            run_task,
+            episode,
+            str(out),
+            videos,
+            software,
+            pure=False,
+            retries=1,
+            key=f"episode-{episode.identity[:16]}-{time.time_ns()}",
+        )
+        futures[future] = (position, episode)
+    completed = as_completed(futures)
+    try:
+        with tqdm(total=len(todo), unit="episode", desc="sweep", file=sys.stderr, disable=not progress) as bar:
+            while not completed.is_empty():
+                if not completed.has_ready():  # polled: a signal is seen within a tenth of a second
+                    STOP.sleep(0.1)
+                    STOP.check()
+                    continue
+                future = next(completed)
+                position, episode = futures.pop(future)
+                count = attempts.get(episode.identity, 0) + 1
+                try:
+                    row = done_row(episode, position, count, future.result())
+                except Exception as error:  # noqa: BLE001 - the episode's failure, stored; the sweep goes on
+                    row = error_row(episode, position, count, error)
+                    counts["errors"] += 1
+                results.record(db, row)
+                counts["stored"] += 1
+                bar.update(1)
+                STOP.check()
+    except KeyboardInterrupt:
+        if futures:
+            client.cancel(list(futures))  # what has not started does not start (on a scheduler of the user's)
+        raise
+
+
 def sweep(
     campaign: Campaign,
     out: Path,
@@ -312,17 +445,22 @@ def sweep(
     videos: str = "failures",
     client=None,
     progress: bool = True,
+    dashboard: str | None = None,
 ) -> SweepReport:
     """Run every episode of `campaign` not yet done in `out` (module docstring); returns the `SweepReport`.
 
     `workers` is the LocalCluster size when neither `scheduler` (an address,
     tcp://host:port) nor `client` (an existing `distributed.Client`, kept
-    open) is given. `videos` is one of `VIDEO_CHOICES`; `progress` shows a
+    open) is given; `dashboard` the local cluster's dashboard address
+    (`make_client`). `videos` is one of `VIDEO_CHOICES`; `progress` shows a
     tqdm bar on stderr.
-    """
-    from distributed import as_completed
-    from tqdm import tqdm
 
+    SIGINT and SIGTERM (`swerve.common.stopping.STOP`, or Python's
+    KeyboardInterrupt) stop the sweep between two stored episodes: the
+    cluster it started is closed (a signal during its start-up or shut-down
+    waits for that to end), the tasks not yet run are cancelled, and the
+    report says `interrupted`; rerunning the same command resumes.
+    """
     if videos not in VIDEO_CHOICES:
         raise ValueError(f"videos must be one of {', '.join(VIDEO_CHOICES)}, got {videos!r}")
     out = Path(out).resolve()
@@ -330,45 +468,40 @@ def sweep(
     db = results.open_db(results.db_path(out))
     try:
         todo, attempts = pending(db, campaign, episodes)
-        errors = 0
+        remove_leftovers(out)
+        counts = {"stored": 0, "errors": 0}
+        interrupted = None
         software = provenance.software_identity()
-        if todo:
-            own = client is None
-            client = make_client(workers, scheduler) if own else client
-            try:
-                futures = {}
-                for position, episode in todo:
-                    future = client.submit(
-                        run_task,
-                        episode,
-                        str(out),
-                        videos,
-                        software,
-                        pure=False,
-                        retries=1,
-                        key=f"episode-{episode.identity[:16]}-{time.time_ns()}",
-                    )
-                    futures[future] = (position, episode)
-                with tqdm(total=len(todo), unit="episode", desc="sweep", file=sys.stderr, disable=not progress) as bar:
-                    for future in as_completed(futures):
-                        position, episode = futures.pop(future)
-                        count = attempts.get(episode.identity, 0) + 1
-                        try:
-                            row = done_row(episode, position, count, future.result())
-                        except Exception as error:  # noqa: BLE001 - the episode's failure, stored; the sweep goes on
-                            row = error_row(episode, position, count, error)
-                            errors += 1
-                        results.record(db, row)
-                        bar.update(1)
-            finally:
+        own = client is None
+        try:
+            if todo:
+                STOP.check()
+                hold("cluster-start")
                 if own:
-                    cluster = getattr(client, "cluster", None)
-                    client.close()
-                    if cluster is not None:
-                        cluster.close()
+                    client = make_client(workers, scheduler, dashboard)  # a signal meanwhile waits for its end
+                try:
+                    STOP.check()
+                    _collect(db, client, todo, attempts, out, videos, software, progress, counts)
+                finally:
+                    hold("cluster-stop")
+                    _close(client, own)
+            STOP.check()
+        except KeyboardInterrupt as error:
+            interrupted = interrupted_name(error)
+            if own and scheduler is None:  # the cluster's workers are gone: nothing writes into the folder now
+                remove_leftovers(out)
         passed, total, feasible_passed, feasible = _tally(db, episodes)
         return SweepReport(
-            len(episodes), len(todo), len(episodes) - len(todo), errors, passed, total, feasible_passed, feasible
+            len(episodes),
+            counts["stored"],
+            len(episodes) - len(todo),
+            counts["errors"],
+            passed,
+            total,
+            feasible_passed,
+            feasible,
+            not_run=len(todo) - counts["stored"],
+            interrupted=interrupted,
         )
     finally:
         db.close()

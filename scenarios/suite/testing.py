@@ -53,6 +53,7 @@ from pathlib import Path
 
 from swerve.common import provenance
 from swerve.common.atomic import FolderWrittenWhole
+from swerve.common.stopping import STOP, interrupted_name
 from swerve.control.controllers import ControllerRef, resolve_controller
 from swerve.scenarios.engines import ENGINES
 from swerve.scenarios.suite import results
@@ -63,6 +64,7 @@ from swerve.scenarios.suite.sweep import (
     done_row,
     error_row,
     pending,
+    remove_leftovers,
     replay_command,
     run_task,
 )
@@ -375,7 +377,6 @@ def run_plan(
     videos: str = "failures",
     in_process: bool | None = None,
     progress: bool = True,
-    signalled=None,
 ) -> Outcome:
     """Run every run of `plan` not yet done in the folder `out` (module docstring) and return the `Outcome`.
 
@@ -394,12 +395,12 @@ def run_plan(
         Force the runs into this process (True) or onto the cluster (False); None: `runs_in_process`.
     progress : bool
         Show a progress bar on stderr.
-    signalled : callable, optional
-        Returns the name of a signal received ("SIGINT", "SIGTERM") or None
-        (`swerve.cli.common.StopRequest.signal_name`). Asked before each run
-        in this process and at the end: a KeyboardInterrupt that Python
-        swallowed (raised inside a finaliser) still stops the runs and marks
-        the outcome interrupted.
+
+    SIGINT and SIGTERM (`swerve.common.stopping.STOP`, installed by
+    `swerve.cli.main`, or Python's KeyboardInterrupt) end the runs between two
+    stored runs (in this process, one running is interrupted at once and not
+    stored; on the cluster, `sweep.sweep`'s stop); the outcome is returned all
+    the same, `interrupted` naming the signal, with what was stored.
     """
     if videos not in VIDEO_CHOICES:
         raise ValueError(f"videos must be one of {', '.join(VIDEO_CHOICES)}, got {videos!r}")
@@ -418,22 +419,15 @@ def run_plan(
         if not todo:
             pass
         elif local:
-            _run_here(out, todo, videos, progress, signalled)
+            remove_leftovers(out)
+            _run_here(out, todo, videos, progress)
         else:
             from swerve.scenarios.suite.sweep import sweep
 
-            client = _cluster_client(workers)
-            try:
-                sweep(plan, out, videos=videos, client=client, progress=progress)
-            finally:
-                cluster = getattr(client, "cluster", None)
-                client.close()
-                if cluster is not None:
-                    cluster.close()
+            interrupted = sweep(plan, out, workers=workers, videos=videos, progress=progress).interrupted
     except KeyboardInterrupt as error:  # what ran is stored, one transaction per run; report it
-        interrupted = str(error) if str(error) in ("SIGINT", "SIGTERM") else "SIGINT"
-    if interrupted is None and signalled is not None:
-        interrupted = signalled()
+        interrupted = interrupted_name(error)
+    interrupted = interrupted or STOP.received
     db = results.open_db(results.db_path(out))
     try:
         stored = {row["identity"]: row for row in results.rows(db)}
@@ -458,31 +452,12 @@ def run_plan(
     )
 
 
-def _cluster_client(workers: int):
-    """A client of a new LocalCluster of `workers` processes that ignore SIGINT.
+def _run_here(out: Path, todo, videos: str, progress: bool) -> None:
+    """The runs `todo` ((position, episode) pairs) in this process, each stored as `sweep.sweep` stores it.
 
-    A Ctrl-C in a terminal reaches the whole process group: the workers would
-    die mid-run printing their tracebacks, while the client ends them itself
-    when it stops. SIGINT is ignored while the cluster starts (the disposition
-    is inherited by the processes it starts) and handed back afterwards; a
-    Ctrl-C during those seconds is lost.
+    A signal interrupts a run at once (`STOP.interruptible`: its artefacts' folder is removed, nothing is
+    stored of it); the store itself is never interrupted.
     """
-    import signal
-    import threading
-
-    from swerve.scenarios.suite.sweep import make_client
-
-    if threading.current_thread() is not threading.main_thread():
-        return make_client(workers, None)
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        return make_client(workers, None)
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
-def _run_here(out: Path, todo, videos: str, progress: bool, signalled=None) -> None:
-    """The runs `todo` ((position, episode) pairs) in this process, each stored as `sweep.sweep` stores it."""
     from tqdm import tqdm
 
     software = provenance.software_identity()
@@ -491,15 +466,16 @@ def _run_here(out: Path, todo, videos: str, progress: bool, signalled=None) -> N
         attempts = results.attempts_of(db)
         with tqdm(total=len(todo), unit="run", desc="test", file=sys.stderr, disable=not progress, delay=2.0) as bar:
             for position, episode in todo:
-                if signalled is not None and (name := signalled()):
-                    raise KeyboardInterrupt(name)
                 count = attempts.get(episode.identity, 0) + 1
                 try:
-                    row = done_row(episode, position, count, run_task(episode, str(out), videos, software))
+                    with STOP.interruptible():
+                        outcome = run_task(episode, str(out), videos, software)
+                    row = done_row(episode, position, count, outcome)
                 except Exception as error:  # noqa: BLE001 - the run's failure, stored as an error; the others go on
                     row = error_row(episode, position, count, error)
                 results.record(db, row)
                 bar.update(1)
+                STOP.check()
     finally:
         db.close()
 

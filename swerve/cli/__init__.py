@@ -24,6 +24,7 @@ from swerve.cli import (
     test_commands,
 )
 from swerve.cli.common import EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_NUMERICAL, EXIT_OK, Parser, UsageError
+from swerve.common.stopping import STOP, interrupted_name
 
 #: The command modules, in the order of `swerve --help`.
 MODULES = (
@@ -77,20 +78,35 @@ def _command_in(argv: list[str]) -> str | None:
     return word
 
 
-def main(argv=None) -> int:
-    from threadpoolctl import threadpool_limits
+def _stops_cleanly(command: str | None) -> bool:
+    """Whether `command` handles SIGINT and SIGTERM itself, at its safe points (its module's `STOPS_CLEANLY`)."""
+    return any(command in getattr(module, "STOPS_CLEANLY", ()) for module in MODULES)
 
-    threadpool_limits(1)  # every matrix here is small: BLAS threads only contend (docs: Performance)
+
+def main(argv=None) -> int:
+    """The `swerve` command with the arguments `argv` (sys.argv's by default); its exit status (module docstring).
+
+    SIGINT and SIGTERM are handled from the first line on (`swerve.common.stopping.STOP`): a command that stops
+    cleanly (swerve test, swerve sweep) is asked to stop at its next safe point; any other is interrupted at once
+    (exit 130 or 143, one line).
+    """
     argv = sys.argv[1:] if argv is None else list(argv)
+    command = _command_in(argv)
+    STOP.install(deferring=_stops_cleanly(command))
     try:
-        args = build_parser(_command_in(argv)).parse_args(argv)
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(1)  # every matrix here is small: BLAS threads only contend (docs: Performance)
+        args = build_parser(command).parse_args(argv)
         return args.handler(args)
     except Exception as error:  # noqa: BLE001 - sorted into exit statuses below; a traceback only with SWERVE_DEBUG
         return _exit_status(error)
     except KeyboardInterrupt as error:
-        name = str(error) if str(error) in ("SIGINT", "SIGTERM") else "SIGINT"
+        name = interrupted_name(error)
         print(f"swerve: interrupted by {name}; nothing was written", file=sys.stderr)
         return 128 + int(getattr(signal, name))
+    finally:
+        STOP.uninstall()
 
 
 def _exit_status(error: Exception) -> int:

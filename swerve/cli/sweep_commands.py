@@ -3,14 +3,19 @@
 from __future__ import annotations
 
 import argparse
+import importlib.util
+import signal
 import sys
 
 from swerve.cli.common import EXIT_OK, UsageError, bounded_int, output_file, output_folder
+from swerve.common.stopping import STOP
 
 #: The commands of this module and their one-line help, listed by `swerve --help` without building them.
 COMMANDS = {
     "sweep": "run a campaign on Dask workers; results in OUT/results.sqlite (resumable)",
 }
+#: The commands that stop at their own safe points on SIGINT or SIGTERM (`swerve.common.stopping`).
+STOPS_CLEANLY = ("sweep",)
 
 
 def scheduler_address(text):
@@ -22,8 +27,16 @@ def scheduler_address(text):
     return text
 
 
+def dashboard_address(text):
+    """An argument type: host:port of the local cluster's dashboard."""
+    host, colon, port = text.rpartition(":")
+    if not (colon and host and port.isdigit() and 0 <= int(port) < 65536):
+        raise argparse.ArgumentTypeError(f"expected an address host:port, got {text!r}")
+    return text
+
+
 def add_commands(commands) -> None:
-    from swerve.scenarios.suite.sweep import DEFAULT_WORKERS, VIDEO_CHOICES
+    from swerve.scenarios.suite.sweep import DEFAULT_DASHBOARD, DEFAULT_WORKERS, VIDEO_CHOICES
 
     sweep = commands.add_parser("sweep", help=COMMANDS["sweep"])
     sweep.add_argument("campaign", help="shipped campaign name or TOML path")
@@ -42,7 +55,17 @@ def add_commands(commands) -> None:
     sweep.add_argument(
         "--scheduler",
         type=scheduler_address,
-        help="a running Dask scheduler, tcp://host:port, instead of a local cluster",
+        help="a running Dask scheduler, tcp://host:port, instead of a local cluster (it runs what clients send it: "
+        "see the campaign how-to on securing it)",
+    )
+    sweep.add_argument(
+        "--dashboard",
+        nargs="?",
+        const=DEFAULT_DASHBOARD,
+        type=dashboard_address,
+        metavar="ADDRESS",
+        help=f"serve the local cluster's Dask dashboard at host:port ({DEFAULT_DASHBOARD}); needs bokeh, "
+        "pip install 'swerve[dashboard]'",
     )
     sweep.add_argument(
         "--videos",
@@ -65,8 +88,20 @@ def run_sweep(args):
         raise UsageError(
             f"swerve: error: --out {args.out} is not empty and holds no {results.DB_NAME}: not a sweep folder"
         )
+    if args.dashboard is not None:
+        if args.scheduler is not None:
+            raise UsageError("swerve: error: --dashboard is the local cluster's: a running scheduler has its own")
+        if importlib.util.find_spec("bokeh") is None:
+            raise UsageError("swerve: error: --dashboard needs bokeh: pip install 'swerve[dashboard]' (bokeh>=3.1)")
     campaign = load_campaign(args.campaign)  # CampaignError is a ValueError: one line, exit 2
-    report = sweep(campaign, args.out, workers=args.workers, scheduler=args.scheduler, videos=args.videos)
+    report = sweep(
+        campaign,
+        args.out,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        videos=args.videos,
+        dashboard=args.dashboard,
+    )  # a signal stops it between two stored episodes: the report says so
     if args.csv is not None:
         db = results.open_db(results.db_path(args.out))
         try:
@@ -75,4 +110,12 @@ def run_sweep(args):
             db.close()
         print(f"wrote {args.csv} ({count} episodes)", file=sys.stderr)
     print(report.line())
+    interrupted = report.interrupted or STOP.received
+    if interrupted:
+        print(
+            f"swerve: sweep interrupted by {interrupted}: {report.ran} episodes stored now, {report.done} done in "
+            f"all, {report.not_run} not run, in {results.db_path(args.out)}; rerun the command to resume",
+            file=sys.stderr,
+        )
+        return 128 + int(getattr(signal, interrupted))
     return EXIT_OK

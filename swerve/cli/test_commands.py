@@ -2,8 +2,9 @@
 
 Exit status: 0 every run passed, 1 a run failed or could not run (error), 2
 bad input (one line on stderr, before any episode runs), 130 / 143
-interrupted by SIGINT / SIGTERM (what ran is kept in the results folder and
-reported; rerunning the command resumes).
+interrupted by SIGINT / SIGTERM, whenever it comes (what ran is kept in the
+results folder; the table and the JUnit file are written all the same, the
+runs not run as skipped; rerunning the command resumes).
 """
 
 from __future__ import annotations
@@ -12,16 +13,18 @@ import argparse
 import signal
 import sys
 
-from swerve.cli.common import EXIT_OK, StopRequest, UsageError, bounded_int, output_file, output_folder, target_folder
+from swerve.cli.common import EXIT_OK, UsageError, bounded_int, output_file, output_folder, target_folder
 from swerve.cli.control_commands import controller_argument, controller_choices
+from swerve.common.stopping import STOP
 
-#: Exit status when a run failed or could not run.
 #: The commands of this module and their one-line help, listed by `swerve --help` without building them.
 COMMANDS = {
     "test": "run scenarios as tests: PASS/FAIL per run, JUnit XML; exit 0 when all pass, 1 when any fails",
 }
+#: The commands that stop at their own safe points on SIGINT or SIGTERM (`swerve.common.stopping`).
+STOPS_CLEANLY = ("test",)
 
-
+#: Exit status when a run failed or could not run.
 EXIT_FAILED = 1
 _SHOWN_REPLAYS = 20
 
@@ -143,10 +146,8 @@ def run_test(args):
     plan = _plan(args)  # SpecError, CampaignError: ValueErrors, one line, exit 2
     plan.episodes()  # every run resolved now: a bad combination is refused before any runs
     out = _results_folder(args.out)
-    with StopRequest() as stop:
-        outcome = testing.run_plan(
-            plan, out, workers=args.workers, videos=args.videos, signalled=lambda: stop.signal_name
-        )
+    outcome = testing.run_plan(plan, out, workers=args.workers, videos=args.videos)  # a signal: stops, returns
+    interrupted = outcome.interrupted or STOP.received
     print(testing.table(outcome.cases))
     bad = [case for case in outcome.cases if case.status in ("failed", "error")]
     if bad:
@@ -159,11 +160,12 @@ def run_test(args):
     if args.junit is not None:
         write_junit(args.junit, outcome)
         print(f"wrote {args.junit}")
-    if outcome.interrupted:
+    if interrupted:
+        done = len(outcome.cases) - outcome.count("not run")
         print(
-            f"swerve: test interrupted by {outcome.interrupted}: {len(outcome.cases) - outcome.count('not run')} of "
-            f"{len(outcome.cases)} runs done, kept in {outcome.out}; rerun the command to resume",
+            f"swerve: test interrupted by {interrupted}: {outcome.ran} runs stored now, {done} of "
+            f"{len(outcome.cases)} done in all, in {outcome.store}; rerun the command to resume",
             file=sys.stderr,
         )
-        return 128 + int(getattr(signal, outcome.interrupted))
+        return 128 + int(getattr(signal, interrupted))
     return EXIT_OK if outcome.all_passed else EXIT_FAILED
