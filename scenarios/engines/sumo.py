@@ -11,8 +11,12 @@ hash of what determines them.
 Options that matter (docs/engine-notes.md E11, E12): the sublane model (`--lateral-resolution`),
 so that SUMO cars keep clear of an ego straddling two lanes, and
 `--collision.action warn`, without which collisions with a vehicle moved by
-moveToXY are never reported. libsumo runs one simulation per process: `reset`
-closes any previous one first (E14).
+moveToXY are never reported. libsumo runs one simulation per process (E14):
+`reset` closes the engine's own previous one first, and refuses (`SumoBusy`,
+one line) while another engine's simulation is live in the process: a second
+`libsumo.start` would silently replace it, and the first engine would go on
+stepping the second's world (or fail on its vehicles). An engine that was
+dropped without `close` does not count: its simulation is replaced.
 
 The traffic near the ego is read from one context subscription around the
 ego, which SUMO fills at the end of each step, instead of asking every vehicle
@@ -34,6 +38,7 @@ from __future__ import annotations
 import hashlib
 import math
 import subprocess
+import weakref
 from pathlib import Path
 
 import numpy as np
@@ -60,6 +65,14 @@ NEAR_RANGE_M = (
 ROAD_SIDE_MARGIN_M = 1.0  # how far beyond the road's edge a SUMO vehicle's position is allowed for, to be safe
 # What the context subscription returns for each vehicle: the values of the very getters `_body` calls.
 _SPEED, _POSITION, _ANGLE, _LENGTH, _WIDTH = tc.VAR_SPEED, tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_LENGTH, tc.VAR_WIDTH
+
+
+#: The engine whose simulation libsumo runs now (a weak reference: a dropped engine's simulation is replaced).
+_live: weakref.ref | None = None
+
+
+class SumoBusy(EngineError):
+    """A second SUMO simulation in a process that runs one already (libsumo's limit, E14)."""
 
 
 class SumoError(EngineError):
@@ -162,7 +175,14 @@ class SumoEngine:
     def reset(self, spec: ScenarioSpec, seed: int, ego: EgoModel) -> None:
         import libsumo
 
+        global _live
         self.close()
+        other = _live() if _live is not None else None
+        if other is not None and other is not self and other._running:
+            raise SumoBusy(
+                "SUMO runs one simulation per process (libsumo) and another SUMO engine's is live in this one: "
+                "close it first (env.close()) or run this one in another process"
+            )
         self.traci = libsumo
         self.spec, self.ego = spec, ego
         self.offset_y = spec.road.lanes * spec.road.lane_width_m / 2
@@ -199,6 +219,7 @@ class SumoEngine:
         except Exception as error:  # libsumo raises its own TraCIException
             raise SumoError(f"SUMO did not start: {error}") from None
         self._running = True
+        _live = weakref.ref(self)
         self._actors: list[str] = []
         try:
             self._insert(spec, ego, desired)
@@ -378,6 +399,9 @@ class SumoEngine:
         )
 
     def close(self) -> None:
+        global _live
         if self._running:
-            self.traci.close()
             self._running = False
+            if _live is not None and _live() is self:
+                _live = None
+            self.traci.close()

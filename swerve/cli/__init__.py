@@ -2,7 +2,9 @@
 
 Exit status: 0 the command ran (whatever the outcome it reports), 2 bad input
 (one line on stderr), 3 a numerical outcome that leaves nothing to report
-(infeasible LMIs, an unreachable reference), 1 an internal failure. Each group
+(infeasible LMIs, an unreachable reference), 1 an internal failure or a traffic
+engine that could not run (one line: `swerve: error: engine: ...`), 130 / 143
+interrupted by SIGINT / SIGTERM. Each group
 of commands lives in its own module and adds its sub-parsers with `add_commands`.
 """
 
@@ -123,6 +125,13 @@ def _exit_status(error: Exception) -> int:
     if isinstance(error, ValueError):
         print(f"swerve: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    engines = sys.modules.get("swerve.scenarios.engines.base")  # as the synthesis module: imported when used
+    if engines is not None and isinstance(error, engines.EngineError):  # e.g. libsumo's one simulation a process
+        print(
+            f"swerve: error: engine: {str(error).splitlines()[0] if str(error) else type(error).__name__}",
+            file=sys.stderr,
+        )
+        return EXIT_INTERNAL
     if isinstance(error, RuntimeError):
         print(f"swerve: error: numerical failure: {error}", file=sys.stderr)
         return EXIT_NUMERICAL

@@ -115,3 +115,50 @@ def test_an_engine_failure_is_recorded_not_lost(tmp_path, monkeypatch):
     assert result.summary["backend_error"] == "SUMO step failed: simulated fault"
     assert (tmp_path / "summary.json").exists() and (tmp_path / "episode.npz").exists()
     assert result.record["t"][-1] > 1.0
+
+
+def _started_engine(name="highway-obstacle"):
+    spec = load_scenario(name)
+    engine = SumoEngine()
+    engine.reset(spec, 0, cruising_ego(spec, VehicleParams(mu=spec.road.mu))[0])
+    return engine
+
+
+def test_a_second_live_simulation_in_one_process_is_refused_in_one_line():
+    """libsumo runs one simulation a process: a second would silently replace the first, which would go on
+    stepping the second's world (or fail on its vehicles, as "Vehicle 'actor0' is not known")."""
+    import gc
+
+    from swerve.scenarios.engines.sumo import SumoBusy
+
+    first = _started_engine()
+    try:
+        first.step()
+        seen, clock = first.traffic(), first.traci.simulation.getTime()
+        with pytest.raises(SumoBusy) as refused:
+            _started_engine("iso3888-1")
+        message = str(refused.value)
+        assert len(message.splitlines()) == 1 and "one simulation per process" in message
+        first.step()  # the first is untouched: its own traffic, its clock going on (a new start restarts it at 0)
+        assert first.traci.simulation.getTime() > clock > 0.0
+        assert {body.length for body in first.traffic()} == {body.length for body in seen}
+    finally:
+        first.close()
+    second = _started_engine("iso3888-1")  # once the first is closed
+    del second  # dropped without close: not live any more, its simulation is replaced
+    gc.collect()
+    _started_engine().close()
+
+
+def test_the_command_line_shows_the_refusal_in_one_line(tmp_path, capsys):
+    from swerve.cli import main
+
+    first = _started_engine()
+    try:
+        status = main(["run", "highway-obstacle", "--backend", "sumo", "--no-video", "--out", str(tmp_path / "run")])
+    finally:
+        first.close()
+    err = capsys.readouterr().err.strip()
+    assert status == 1 and len(err.splitlines()) == 1, err
+    assert err.startswith("swerve: error: engine: SUMO runs one simulation per process"), err
+    assert not (tmp_path / "run").exists()  # written whole or not at all
