@@ -1,4 +1,5 @@
-"""The campaign sweep: Dask workers, the SQLite results store, resume after kill -9, errors stored, CSV export."""
+"""The campaign sweep: Dask workers on the loopback only, the SQLite results store, resume after kill -9 and after
+SIGINT or SIGTERM at any point, errors stored, CSV export."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+import psutil
 import pytest
 
 from swerve.cli import main
@@ -53,15 +55,54 @@ def _wait_for(predicate, timeout_s, what):
     raise AssertionError(f"timed out waiting for {what} ({timeout_s:g} s)")
 
 
+def _listening(processes) -> set[tuple[str, int]]:
+    """The (address, port) pairs that `processes` and their children listen on (TCP, IPv4 and IPv6)."""
+    found = set()
+    for process in processes:
+        for each in [process, *process.children(recursive=True)]:
+            try:
+                connections = each.net_connections(kind="inet")
+            except psutil.NoSuchProcess:
+                continue
+            found |= {c.laddr[:2] for c in connections if c.status == psutil.CONN_LISTEN}
+    return found
+
+
+def _handles_sigterm(pid: int) -> bool:
+    """Whether process `pid` has its own SIGTERM handler yet (Linux: the caught-signals mask of /proc/PID/status)."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    caught = next(line.split()[1] for line in status.splitlines() if line.startswith("SigCgt:"))
+    return bool(int(caught, 16) >> (signal.SIGTERM - 1) & 1)
+
+
 @pytest.fixture
 def dask_cluster(tmp_path):
-    """A scheduler and two one-thread worker processes, started as subprocesses; yields (address, worker processes)."""
+    """A scheduler and two one-thread worker processes on 127.0.0.1 only, started as subprocesses.
+
+    Yields (address, worker processes, scheduler process). Every server listens on the loopback: a Dask
+    scheduler runs whatever function a client sends it, so a test must not open one to the network.
+    """
     scheduler_file = tmp_path / "scheduler.json"
     started = []
     try:
         started.append(
             subprocess.Popen(
-                [DASK, "scheduler", "--port", "0", "--no-dashboard", "--scheduler-file", str(scheduler_file)],
+                [
+                    DASK,
+                    "scheduler",
+                    "--host",
+                    "127.0.0.1",
+                    "--port",
+                    "0",
+                    "--no-dashboard",
+                    "--dashboard-address",  # its HTTP server (health, metrics) starts all the same
+                    "127.0.0.1:0",
+                    "--scheduler-file",
+                    str(scheduler_file),
+                ],
                 stdout=subprocess.DEVNULL,
                 stderr=subprocess.DEVNULL,
                 start_new_session=True,
@@ -74,7 +115,20 @@ def dask_cluster(tmp_path):
         for _ in range(2):
             started.append(
                 subprocess.Popen(
-                    [DASK, "worker", address, "--nworkers", "1", "--nthreads", "1", "--no-dashboard"],
+                    [
+                        DASK,
+                        "worker",
+                        address,
+                        "--host",  # the nanny's and the worker's
+                        "127.0.0.1",
+                        "--nworkers",
+                        "1",
+                        "--nthreads",
+                        "1",
+                        "--no-dashboard",
+                        "--dashboard-address",
+                        "127.0.0.1:0",
+                    ],
                     stdout=subprocess.DEVNULL,
                     stderr=subprocess.DEVNULL,
                     start_new_session=True,
@@ -84,7 +138,7 @@ def dask_cluster(tmp_path):
 
         with Client(address, timeout=f"{START_WAIT_S:g}s") as client:
             client.wait_for_workers(2, timeout=START_WAIT_S)
-        yield address, started[1:]
+        yield address, started[1:], started[0]
     finally:
         for process in reversed(started):
             os.killpg(process.pid, signal.SIGTERM)
@@ -99,7 +153,10 @@ def dask_cluster(tmp_path):
 @pytest.mark.cluster
 @pytest.mark.slow
 def test_a_sweep_on_a_dask_scheduler_with_two_worker_processes(tmp_path, dask_cluster, capsys):
-    dask_cluster, _ = dask_cluster
+    dask_cluster, workers, scheduler = dask_cluster
+    listening = _listening([psutil.Process(p.pid) for p in (scheduler, *workers)])
+    assert len(listening) >= 5 and {host for host, _ in listening} == {"127.0.0.1"}, listening
+    assert dask_cluster.startswith("tcp://127.0.0.1:")
     out, table = tmp_path / "sweep", tmp_path / "smoke.csv"
     status = main(
         ["sweep", "smoke", "--out", str(out), "--scheduler", dask_cluster, "--videos", "none", "--csv", str(table)]
@@ -146,7 +203,7 @@ def test_a_sweep_on_a_dask_scheduler_with_two_worker_processes(tmp_path, dask_cl
 @pytest.mark.cluster
 @pytest.mark.slow
 def test_a_worker_killed_with_sigkill_loses_no_episode_and_duplicates_none(tmp_path, dask_cluster):
-    address, workers = dask_cluster
+    address, workers, _ = dask_cluster
     campaign = tmp_path / "eight.toml"
     campaign.write_text(
         'name = "eight"\nscenarios = ["highway-obstacle"]\nseeds = [0]\n'
@@ -276,3 +333,102 @@ def test_an_episode_that_raises_is_stored_as_an_error_and_the_sweep_goes_on(tmp_
             again = sweep_module.sweep(campaign, out, client=client, progress=False)
     assert (again.ran, again.skipped, again.errors, again.done) == (1, 3, 0, 4)
     assert {row[0]: row[5] for row in _episodes(out)}[broken] == 2
+
+
+@pytest.mark.cluster
+def test_the_local_cluster_listens_on_the_loopback_only():
+    """The scheduler, the nannies, the workers and their HTTP servers: on 127.0.0.1, none on another interface."""
+    client = sweep_module.make_client(2, None)
+    try:
+        client.wait_for_workers(2, timeout=START_WAIT_S)
+        listening = _listening([psutil.Process()])
+        assert client.scheduler.address.startswith("tcp://127.0.0.1:")
+    finally:
+        cluster = client.cluster
+        client.close()
+        cluster.close()
+    # scheduler and its HTTP server, two nannies, two workers and their HTTP servers
+    assert len(listening) >= 7 and {host for host, _ in listening} == {"127.0.0.1"}, listening
+    assert all(port != 8787 for _, port in listening)  # no fixed port that a second sweep would compete for
+
+
+def test_a_dashboard_needs_bokeh_and_the_local_cluster(tmp_path, capsys, monkeypatch):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "bokeh" else real(name, *a))
+    assert main(["sweep", "smoke", "--out", str(tmp_path / "a"), "--dashboard"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "pip install 'swerve[dashboard]'" in err
+    monkeypatch.setattr(importlib.util, "find_spec", real)
+    assert main(["sweep", "smoke", "--out", str(tmp_path / "b"), "--dashboard", "--scheduler", "tcp://h:1"]) == 2
+    assert "a running scheduler has its own" in capsys.readouterr().err
+    assert main(["sweep", "smoke", "--out", str(tmp_path / "c"), "--dashboard", "nowhere"]) == 2
+    assert "host:port" in capsys.readouterr().err
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+def _leftovers(folder: Path) -> list[Path]:
+    episodes = folder / "episodes"
+    return sorted(episodes.glob(".*")) if episodes.is_dir() else []
+
+
+@pytest.mark.cluster
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "name, when",
+    [
+        ("SIGINT", "start"),  # as soon as the process handles signals: while it imports, or as the cluster starts
+        ("SIGTERM", "cluster-start"),  # held as the local cluster starts (the test hook)
+        ("SIGTERM", "stored"),  # mid-run, after the first stored episode, workers writing their videos
+        ("SIGINT", "cluster-stop"),  # held as the local cluster shuts down, every episode stored
+    ],
+)
+def test_a_signal_at_any_point_stops_the_sweep_cleanly_and_a_rerun_finishes_it(tmp_path, name, when):
+    out, held = tmp_path / "sweep", tmp_path / "held"
+    command = [sys.executable, "-m", "swerve", "sweep", "smoke", "--out", str(out), "--workers", "1"]
+    command += ["--videos", "all"]  # every episode writes its folder: a killed worker would leave a .partial one
+    env = {**os.environ, "SWERVE_HOLD_AT": f"{when}:{held}"}
+    printed, errors = tmp_path / "stdout.txt", tmp_path / "stderr.txt"
+    with open(printed, "w") as stdout, open(errors, "w") as stderr:
+        process = subprocess.Popen(command, stdout=stdout, stderr=stderr, text=True, env=env)
+    try:
+        if when == "start":
+            _wait_for(lambda: _handles_sigterm(process.pid), START_WAIT_S, "the signal handlers")
+        elif when == "stored":
+            _wait_for(lambda: _committed(out) >= 1, START_WAIT_S, "a committed row")
+        else:
+            _wait_for(held.is_file, SWEEP_WAIT_S, f"the sweep at {when}")
+        assert process.poll() is None, errors.read_text()
+        process.send_signal(getattr(signal, name))
+        process.wait(timeout=SWEEP_WAIT_S)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    stdout, stderr = printed.read_text(), errors.read_text()
+    assert process.returncode == 128 + getattr(signal, name), stderr
+    last = stderr.strip().splitlines()[-1]
+    assert f"sweep interrupted by {name}: " in last and "rerun the command to resume" in last, stderr
+    assert "Traceback" not in stderr and "distributed." not in stderr, stderr  # no Dask traceback or warning
+    assert stdout.startswith("sweep: 4 episodes: "), stdout
+    stored = _committed(out)
+    if when == "start":
+        assert stored < 4
+    elif when == "cluster-start":
+        assert stored == 0 and "0 run, 0 skipped (done before), 0 errors, 4 not run" in stdout
+    elif when == "cluster-stop":
+        assert stored == 4 and "4 run, 0 skipped" in stdout
+    assert f"{stored} episodes stored now" in last
+    assert _leftovers(out) == []  # no .partial (or .old) folder of a worker killed mid-episode
+    before = {row[0]: row[4] for row in _episodes(out)}
+
+    again = subprocess.run(command, capture_output=True, text=True, timeout=SWEEP_WAIT_S)
+    assert again.returncode == 0, again.stderr
+    after = _episodes(out)
+    identities = [row[0] for row in after]
+    assert sorted(identities) == sorted(e.identity for e in load_campaign("smoke").episodes())  # each once
+    assert all(row[1] == "done" for row in after)
+    assert all({row[0]: row[4] for row in after}[identity] == stamp for identity, stamp in before.items())
+    assert f"{4 - len(before)} run, {len(before)} skipped" in again.stdout
+    assert _leftovers(out) == [] and len(list((out / "episodes").iterdir())) == 4
