@@ -105,7 +105,10 @@ def main(argv=None) -> int:
         return _exit_status(error)
     except KeyboardInterrupt as error:
         name = interrupted_name(error)
-        print(f"swerve: interrupted by {name}; nothing was written", file=sys.stderr)
+        if STOP.deferring:  # a second signal to a command that stops cleanly: it stopped at once
+            print(f"swerve: interrupted by {name} again: stopped at once; what was stored is kept", file=sys.stderr)
+        else:
+            print(f"swerve: interrupted by {name}; nothing was written", file=sys.stderr)
         return 128 + int(getattr(signal, name))
     finally:
         STOP.uninstall()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import datetime
 import json
+import os
 import re
 import shlex
 import signal
@@ -182,14 +183,49 @@ def test_a_campaign_runs_its_episodes_with_another_controller(tmp_path, capsys):
 WAIT_S = 300.0
 
 
+def _handles_sigterm(pid: int) -> bool:
+    """Whether process `pid` has its own SIGTERM handler yet (Linux: the caught-signals mask of /proc/PID/status)."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    caught = next(line.split()[1] for line in status.splitlines() if line.startswith("SigCgt:"))
+    return bool(int(caught, 16) >> (signal.SIGTERM - 1) & 1)
+
+
+def _stored(out: Path) -> int:
+    if not results.db_path(out).is_file():
+        return 0
+    db = sqlite3.connect(results.db_path(out))
+    try:
+        return db.execute("SELECT COUNT(*) FROM episodes").fetchone()[0]
+    except sqlite3.OperationalError:  # the tables are not made yet, or the writer holds the file
+        return 0
+    finally:
+        db.close()
+
+
+def _wait_for(predicate, process, what):
+    deadline = time.monotonic() + WAIT_S  # generous: a loaded machine starts a cluster slowly; no measure
+    while process.poll() is None and time.monotonic() < deadline:
+        if predicate():
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"no {what} while the run went on ({process.poll()=})")
+
+
 @pytest.mark.parametrize(
-    "options, runs, where",
+    "options, runs, where, name",
     [
-        (["--seeds", "0-9", "--set", "duration_s=6"], 10, "this process"),  # 60 s simulated: here (the hit is at 5.2 s)
-        pytest.param(["--seeds", "0-11"], 12, "2 worker processes", marks=[pytest.mark.cluster, pytest.mark.slow]),
+        # 60 s simulated: here (the hit is at 5.2 s)
+        (["--seeds", "0-9", "--set", "duration_s=6"], 10, "this process", "SIGINT"),
+        (["--seeds", "0-9", "--set", "duration_s=6"], 10, "this process", "SIGTERM"),
+        pytest.param(
+            ["--seeds", "0-11"], 12, "2 worker processes", "SIGINT", marks=[pytest.mark.cluster, pytest.mark.slow]
+        ),
     ],
 )
-def test_ctrl_c_keeps_and_reports_what_ran(tmp_path, options, runs, where):
+def test_ctrl_c_keeps_and_reports_what_ran(tmp_path, options, runs, where, name):
     out, report = tmp_path / "out", tmp_path / "junit.xml"
     command = [
         sys.executable,
@@ -211,28 +247,16 @@ def test_ctrl_c_keeps_and_reports_what_ran(tmp_path, options, runs, where):
     with open(printed, "w") as stdout, open(errors, "w") as stderr:
         process = subprocess.Popen(command, stdout=stdout, stderr=stderr, text=True)
     try:
-        deadline = time.monotonic() + WAIT_S  # generous: a loaded machine starts a cluster slowly; no measure
-        stored = 0
-        while process.poll() is None and time.monotonic() < deadline and not stored:
-            if results.db_path(out).is_file():
-                db = sqlite3.connect(results.db_path(out))
-                try:
-                    stored = db.execute("SELECT COUNT(*) FROM episodes").fetchone()[0]
-                except sqlite3.OperationalError:  # the tables are not made yet, or the writer holds the file
-                    stored = 0
-                finally:
-                    db.close()
-            time.sleep(0.05)
-        assert stored, f"no episode stored while the run went on ({process.poll()=})"
-        process.send_signal(signal.SIGINT)
+        _wait_for(lambda: _stored(out), process, "episode stored")
+        process.send_signal(getattr(signal, name))
         process.wait(timeout=WAIT_S)
     finally:
         if process.poll() is None:
             process.kill()
             process.wait()
     stdout, stderr = printed.read_text(), errors.read_text()
-    assert process.returncode == 130, stderr
-    assert "interrupted by SIGINT" in stderr.strip().splitlines()[-1]
+    assert process.returncode == 128 + getattr(signal, name), stderr
+    assert f"interrupted by {name}" in stderr.strip().splitlines()[-1]
     # no traceback, but Python's own note when the signal's KeyboardInterrupt landed in a finaliser (then swallowed:
     # the runs stop at the next one all the same)
     assert "Traceback" not in stderr or "Exception ignored in" in stderr, stderr
@@ -242,10 +266,71 @@ def test_ctrl_c_keeps_and_reports_what_ran(tmp_path, options, runs, where):
     root = _junit(report)
     _check_counts(root)
     skipped = root.findall("testsuite/testcase/skipped")
-    assert skipped and skipped[0].get("message") == "not run: interrupted by SIGINT"
+    assert skipped and skipped[0].get("message") == f"not run: interrupted by {name}"
     db = results.open_db(results.db_path(out))
     try:
         assert len(results.done_identities(db)) == runs - len(skipped)
+    finally:
+        db.close()
+
+
+@pytest.mark.cluster
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "name, when",
+    [
+        ("SIGTERM", "start"),  # as soon as it handles signals: while it imports and builds the plan, or the cluster
+        ("SIGINT", "cluster-start"),  # held as the local cluster starts (the test hook)
+        ("SIGTERM", "cluster-stop"),  # held as the local cluster shuts down, every run stored
+    ],
+)
+def test_a_signal_at_any_point_leaves_the_table_the_junit_file_and_a_store_that_resumes(tmp_path, name, when):
+    out, report, held = tmp_path / "out", tmp_path / "junit.xml", tmp_path / "held"
+    command = [sys.executable, "-m", "swerve", "test", "--seeds", "0-5", "--videos", "none"]  # 72 s: on the cluster
+    command += ["--out", str(out), "--junit", str(report)]
+    env = {**os.environ, "SWERVE_HOLD_AT": f"{when}:{held}"}
+    printed, errors = tmp_path / "stdout.txt", tmp_path / "stderr.txt"
+    with open(printed, "w") as stdout, open(errors, "w") as stderr:
+        process = subprocess.Popen(command, stdout=stdout, stderr=stderr, text=True, env=env)
+    try:
+        if when == "start":
+            _wait_for(lambda: _handles_sigterm(process.pid), process, "signal handler")
+        else:
+            _wait_for(held.is_file, process, f"hold at {when}")
+        process.send_signal(getattr(signal, name))
+        process.wait(timeout=WAIT_S)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    stdout, stderr = printed.read_text(), errors.read_text()
+    assert process.returncode == 128 + getattr(signal, name), stderr
+    last = stderr.strip().splitlines()[-1]
+    assert f"test interrupted by {name}: " in last and "rerun the command to resume" in last, stderr
+    assert "Traceback" not in stderr and "distributed." not in stderr, stderr  # no Dask traceback or warning
+    statuses = [line.split()[4] for line in stdout.splitlines() if line.startswith("highway-obstacle")]
+    assert len(statuses) == 6, stdout
+    root = _junit(report)
+    _check_counts(root)
+    cases = root.findall("testsuite/testcase")
+    skipped = [case.find("skipped") for case in cases if case.find("skipped") is not None]
+    assert len(cases) == 6 and statuses.count("NOT") == len(skipped)
+    assert all(s.get("message") == f"not run: interrupted by {name}" for s in skipped)
+    if when == "cluster-start":
+        assert len(skipped) == 6 and _stored(out) == 0
+    elif when == "cluster-stop":
+        assert not skipped and _stored(out) == 6
+    assert f"{6 - len(skipped)} runs stored now" in last
+
+    again = subprocess.run(command, capture_output=True, text=True, timeout=WAIT_S)
+    assert again.returncode in (0, 1), again.stderr  # every run done: passed or failed, none interrupted
+    assert "Traceback" not in again.stderr
+    root = _junit(report)
+    assert root.get("tests") == "6" and root.get("skipped") == "0"
+    db = results.open_db(results.db_path(out))
+    try:
+        identities = [row["identity"] for row in results.rows(db)]
+        assert len(identities) == len(set(identities)) == 6 and len(results.done_identities(db)) == 6
     finally:
         db.close()
 
