@@ -56,11 +56,12 @@ class Stop:
             self._previous.setdefault(number, previous)
 
     def uninstall(self) -> None:
-        """The handlers from before `install` back (a process that calls `swerve.cli.main` twice: tests)."""
+        """The handlers from before `install` back, and no signal received (a process that calls `swerve.cli.main`
+        more than once, tests, then calls the library: a past command's signal must not stop it)."""
         for number, handler in self._previous.items():
             signal.signal(number, handler)
         self._previous.clear()
-        self._deferring = False
+        self.received, self._deferring = None, False
 
     @property
     def deferring(self) -> bool:

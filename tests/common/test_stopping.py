@@ -58,6 +58,7 @@ def test_uninstall_gives_the_previous_handlers_back():
     assert signal.getsignal(signal.SIGTERM) != before[0]
     request.uninstall()
     assert (signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)) == before and not request.deferring
+    assert request.received is None
 
 
 def test_the_hold_hook_waits_for_a_signal_only_at_its_point(tmp_path, monkeypatch):
