@@ -21,7 +21,9 @@ from swerve.scenarios.suite import results
 from swerve.scenarios.suite import sweep as sweep_module
 from swerve.scenarios.suite.campaign import load_campaign
 
-DASK = str(Path(sys.executable).parent / "dask")
+#: The dask command of this interpreter (`python -m dask`): a venv's `dask` script may carry another venv's
+#: interpreter in its first line (a copied venv), whose workers would import another swerve.
+DASK = (sys.executable, "-m", "dask")
 #: [s] Generous bounds on waiting for the cluster and the sweep's subprocesses: a loaded 2-core machine takes
 #: minutes where an idle one takes seconds; they catch a hang, they measure nothing.
 START_WAIT_S = 300.0
@@ -91,7 +93,7 @@ def dask_cluster(tmp_path):
         started.append(
             subprocess.Popen(
                 [
-                    DASK,
+                    *DASK,
                     "scheduler",
                     "--host",
                     "127.0.0.1",
@@ -116,7 +118,7 @@ def dask_cluster(tmp_path):
             started.append(
                 subprocess.Popen(
                     [
-                        DASK,
+                        *DASK,
                         "worker",
                         address,
                         "--host",  # the nanny's and the worker's
