@@ -19,6 +19,13 @@ each in its own transaction, so a killed sweep resumes where it stopped by
 running the same command again. `attempts` counts the submissions of an
 episode over the sweeps of the folder.
 
+The local cluster listens on 127.0.0.1 only (`LOCAL_HOST`): a Dask scheduler
+runs whatever pickled function a client sends it. SIGINT and SIGTERM
+(`swerve.common.stopping.STOP`) stop a sweep between two stored episodes,
+never inside the cluster's start-up or shut-down (`sweep`); the workers ignore
+SIGINT (`worker_ignores_sigint`), and what a worker killed mid-episode left in
+`episodes/` is removed (`remove_leftovers`).
+
 The task (`run_task`, in the worker) loads the spec, runs the episode with
 `run_episode` and computes the feasibility (`feasibility.feasibility`).
 Videos: "none" no artefacts; "all" every episode writes its folder
