@@ -2,7 +2,9 @@
 
 Exit status: 0 the command ran (whatever the outcome it reports), 2 bad input
 (one line on stderr), 3 a numerical outcome that leaves nothing to report
-(infeasible LMIs, an unreachable reference), 1 an internal failure. Each group
+(infeasible LMIs, an unreachable reference), 1 an internal failure or a traffic
+engine that could not run (one line: `swerve: error: engine: ...`), 130 / 143
+interrupted by SIGINT / SIGTERM. Each group
 of commands lives in its own module and adds its sub-parsers with `add_commands`.
 """
 
@@ -32,6 +34,7 @@ from swerve.cli.common import (
     UsageError,
     check_output_files,
 )
+from swerve.common.stopping import STOP, interrupted_name
 
 #: The command modules, in the order of `swerve --help`.
 MODULES = (
@@ -85,27 +88,45 @@ def _command_in(argv: list[str]) -> str | None:
     return word
 
 
+def _stops_cleanly(command: str | None) -> bool:
+    """Whether `command` handles SIGINT and SIGTERM itself, at its safe points (its module's `STOPS_CLEANLY`)."""
+    return any(command in getattr(module, "STOPS_CLEANLY", ()) for module in MODULES)
+
+
 def main(argv=None) -> int:
-    from threadpoolctl import threadpool_limits
+    """The `swerve` command with the arguments `argv` (sys.argv's by default); its exit status (module docstring).
 
-    from swerve.common.cache_folder import use_for_matplotlib
-
-    use_for_matplotlib()  # before any command imports matplotlib: its folder is swerve's cache, not ~/.config
-    for stream in (sys.stdout, sys.stderr):  # a lone surrogate in a user's message is printed escaped, not raised
-        if hasattr(stream, "reconfigure"):
-            stream.reconfigure(errors="backslashreplace")
-    threadpool_limits(1)  # every matrix here is small: BLAS threads only contend (docs: Performance)
+    SIGINT and SIGTERM are handled from the first line on (`swerve.common.stopping.STOP`): a command that stops
+    cleanly (swerve test, swerve sweep) is asked to stop at its next safe point; any other is interrupted at once
+    (exit 130 or 143, one line).
+    """
     argv = sys.argv[1:] if argv is None else list(argv)
+    command = _command_in(argv)
+    STOP.install(deferring=_stops_cleanly(command))
     try:
-        args = build_parser(_command_in(argv)).parse_args(argv)
+        from threadpoolctl import threadpool_limits
+
+        from swerve.common.cache_folder import use_for_matplotlib
+
+        use_for_matplotlib()  # before any command imports matplotlib: its folder is swerve's cache, not ~/.config
+        for stream in (sys.stdout, sys.stderr):  # a lone surrogate in a user's message is printed escaped, not raised
+            if hasattr(stream, "reconfigure"):
+                stream.reconfigure(errors="backslashreplace")
+        threadpool_limits(1)  # every matrix here is small: BLAS threads only contend (docs: Performance)
+        args = build_parser(command).parse_args(argv)
         check_output_files(args)  # an existing file is replaced only with --force, refused before any computation
         return args.handler(args)
     except Exception as error:  # noqa: BLE001 - sorted into exit statuses below; a traceback only with SWERVE_DEBUG
         return _exit_status(error)
     except KeyboardInterrupt as error:
-        name = str(error) if str(error) in ("SIGINT", "SIGTERM") else "SIGINT"
-        print(f"swerve: interrupted by {name}; nothing was written", file=sys.stderr)
+        name = interrupted_name(error)
+        if STOP.deferring:  # a second signal to a command that stops cleanly: it stopped at once
+            print(f"swerve: interrupted by {name} again: stopped at once; what was stored is kept", file=sys.stderr)
+        else:
+            print(f"swerve: interrupted by {name}; nothing was written", file=sys.stderr)
         return 128 + int(getattr(signal, name))
+    finally:
+        STOP.uninstall()
 
 
 def _exit_status(error: Exception) -> int:
@@ -122,6 +143,13 @@ def _exit_status(error: Exception) -> int:
     if isinstance(error, ValueError):
         print(f"swerve: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    engines = sys.modules.get("swerve.scenarios.engines.base")  # as the synthesis module: imported when used
+    if engines is not None and isinstance(error, engines.EngineError):  # e.g. libsumo's one simulation a process
+        print(
+            f"swerve: error: engine: {str(error).splitlines()[0] if str(error) else type(error).__name__}",
+            file=sys.stderr,
+        )
+        return EXIT_INTERNAL
     if isinstance(error, RuntimeError):
         print(f"swerve: error: numerical failure: {error}", file=sys.stderr)
         return EXIT_NUMERICAL
