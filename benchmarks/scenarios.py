@@ -1,6 +1,7 @@
 """Scenario benchmark (run by hand): real-time factor of a 10 s highway-obstacle episode.
 
-    python benchmarks/scenarios.py
+    python benchmarks/scenarios.py           # the full run, a few minutes
+    python benchmarks/scenarios.py --smoke   # every part once, 1 s episodes: checks that it runs, times nothing
 
 highway-env, 50 vehicles: our nonlinear ego through the full runner
 (avoidance, metrics), without and with video; the baseline, in the same run, is
@@ -17,8 +18,8 @@ inside our loop, the ego's integration, the traffic read, the monitor, the
 rest (actors, trigger rule, placing the ego, the runner); each timer adds
 about 1 us.
 
-Start-up: the default `swerve run --no-video` (12 s highway-obstacle) as a
-fresh machine's first run, in a subprocess with empty numba and design caches
+Start-up: the default `swerve run` (12 s highway-obstacle, with video, as the
+README runs it) as a fresh machine's first run, in a subprocess with empty numba and design caches
 (the kernels compile, the laws come from the shipped maneuver library), then
 the same command warm. Target: at most 15 s for the first run. The trigger's
 decision time (look-ups, clearance predictions, plan) is read from the
@@ -56,8 +57,6 @@ from swerve.scenarios.episode.runner import run_episode  # noqa: E402
 from swerve.scenarios.world.actors.static import StoppedCar  # noqa: E402
 from swerve.scenarios.world.geometry import Body, lane_centre  # noqa: E402
 from swerve.scenarios.world.spec import EGO_START_X_M as EGO_X0_M  # noqa: E402
-
-OVERRIDES = ["traffic.vehicles=50", "duration_s=10"]
 
 
 class StockEgoEnv(SwerveHighwayEnv):
@@ -210,9 +209,9 @@ def sumo_loop_parts(spec, repeats):
 def video_rows(spec, backend, repeats):
     """Best wall times without and with video over the same seeds, the drawing and hand-over times, frame counts."""
     from swerve.scenarios.engines import ENGINES
-    from swerve.scenarios.episode import runner
+    from swerve.scenarios.episode.record import VideoRecorder
 
-    engine, recorder = ENGINES.get(backend), runner.VideoRecorder
+    engine, recorder = ENGINES.get(backend), VideoRecorder
     without, with_video, parts = math.inf, math.inf, {}
     for seed in range(repeats):
         without = min(without, ours(spec, seed, False, backend))
@@ -241,37 +240,62 @@ def print_video_rows(name, rows):
     )
 
 
-def start_up() -> tuple[float, float, float]:
-    """(first run [s], warm run [s], decision time [ms]) of the default `swerve run --no-video`, fresh caches."""
+def start_up(smoke=False) -> tuple[float, float, float]:
+    """(first run [s], warm run [s], decision time [ms]) of the default `swerve run` (with video), fresh caches.
+
+    `smoke`: one 3 s run with this process's caches (nothing compiles afresh), the warm figure the same run.
+    """
     import json
     import subprocess
     import sys
 
     folder = Path(tempfile.mkdtemp(prefix="swerve-bench-start-"))
-    environment = {**os.environ, "NUMBA_CACHE_DIR": str(folder / "numba"), "SWERVE_CACHE_DIR": str(folder / "cache")}
-    command = [sys.executable, "-m", "swerve", "run", "--no-video", "--out", str(folder / "run"), "--force"]
+    environment = dict(os.environ)
+    command = [sys.executable, "-m", "swerve", "run", "--out", str(folder / "run"), "--force"]
+    if smoke:
+        command += ["--set", "duration_s=3"]  # the trigger fires at about 2.5 s: its decision time is read
+    else:
+        environment.update(NUMBA_CACHE_DIR=str(folder / "numba"), SWERVE_CACHE_DIR=str(folder / "cache"))
     times = []
     try:
-        for _ in range(2):
+        for _ in range(1 if smoke else 2):
             started = time.perf_counter()
             subprocess.run(command, env=environment, check=True, capture_output=True)
             times.append(time.perf_counter() - started)
-        decision_ms = json.loads((folder / "run" / "summary.json").read_text())["decision_time_ms"]
+        run = folder / "run"
+        if not (run / "episode.mp4").stat().st_size:
+            raise RuntimeError("swerve run wrote an empty video")
+        decision_ms = json.loads((run / "summary.json").read_text())["decision_time_ms"]
     finally:
         shutil.rmtree(folder, ignore_errors=True)
-    return times[0], times[1], decision_ms
+    return times[0], times[-1], decision_ms
 
 
-def main():
-    first, warm, decision_ms = start_up()
-    print(f"first swerve run --no-video, fresh caches {first:6.2f} s  (target <= 15)")
-    print(f"the same, warm                          {warm:6.2f} s")
-    print(f"trigger decision (look-ups, predictions) {decision_ms:6.2f} ms")
+def main(argv=None):
+    import argparse
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--smoke",
+        action="store_true",
+        help="run every part once with 1 s episodes (seconds, timings meaningless): checks that the benchmark runs",
+    )
+    smoke = parser.parse_args(argv).smoke
+    duration_s = 1 if smoke else 10  # the episodes' length [s]
+    repeats = 1 if smoke else 3  # seeds per row (best of)
+    rounds = 1 if smoke else SUMO_ROUNDS
+
+    first, warm, decision_ms = start_up(smoke)
+    label = "swerve run, 3 s, warm caches (smoke)" if smoke else "first swerve run, fresh caches"
+    print(f"{label:40s} {first:6.2f} s  (target <= 15, with video)")
+    print(f"the same, warm                           {warm:6.2f} s  (ratio first / warm {first / warm:5.2f})")
+    print(
+        f"trigger decision (look-ups, predictions) {decision_ms:6.2f} ms" if decision_ms is not None else "no trigger"
+    )
     print()
-    spec = load_scenario("highway-obstacle", OVERRIDES)
+    spec = load_scenario("highway-obstacle", ["traffic.vehicles=50", f"duration_s={duration_s}"])
     ours(spec, 0, False)  # compile and fill the design cache
     stock_episode(spec, 0)
-    repeats = 3
     stock = min(stock_episode(spec, s) for s in range(repeats))
     no_video = min(ours(spec, s, False) for s in range(repeats))
     ours(spec, 0, True)  # first video: fonts, encoder binary
@@ -283,10 +307,10 @@ def main():
     print(f"nonlinear ego + runner, with video     {with_video:6.2f} s  ({duration / with_video:5.1f}x real time)")
     print(f"ratio ours / stock without video       {no_video / stock:6.3f}  (target <= 1.05)")
 
-    spec = load_scenario("highway-obstacle", ["traffic.vehicles=60", "duration_s=10"])
+    spec = load_scenario("highway-obstacle", ["traffic.vehicles=60", f"duration_s={duration_s}"])
     ours(spec, 0, False, "sumo")
     alone = sumo_loop = math.inf
-    for _ in range(SUMO_ROUNDS):  # in turns, so that both see the same spells of a busy machine
+    for _ in range(rounds):  # in turns, so that both see the same spells of a busy machine
         for s in range(repeats):
             alone = min(alone, sumo_alone(spec, s))
             sumo_loop = min(sumo_loop, ours(spec, s, False, "sumo", "loop_time_s"))
@@ -318,6 +342,8 @@ def main():
     print()
     print_video_rows("video on highway-env", highway_video)
     print_video_rows("video on SUMO", sumo_rows)
+    if smoke:
+        print("\nsmoke run: every part ran; its timings mean nothing")
 
 
 if __name__ == "__main__":
