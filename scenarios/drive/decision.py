@@ -54,8 +54,9 @@ from swerve.scenarios.drive.ego import EgoModel
 from swerve.scenarios.drive.planning import SIDES, Planner, target_lane
 from swerve.scenarios.drive.prediction import (
     LATERAL_HORIZON_S,
-    cannot_come_within,
     in_path,
+    load_kernels,
+    may_come_within,
     predicted_clearance,
     time_to_collision,
 )
@@ -145,6 +146,8 @@ class AvoidanceDecision:
             "aborted_at_s": None,
             "lane_change_brake_mps2": None,
         }
+        if planner is not None and planner.controller.avoids:
+            load_kernels()  # the prediction's kernel, before the episode: the trigger's decision time holds none of it
 
     def _rule_holds(self, now, ego: EgoModel, hazards: list[Body]) -> bool:
         a = self.spec.avoidance
@@ -183,7 +186,7 @@ class AvoidanceDecision:
         reference = ego.plan.states[row]
         rest, dt, lead = ego.plan.states[row:], self.planner.dt_s, ego.state[V] - reference[V]
         # only the bodies that could come within the margin matter here: the others are left out unmeasured
-        near = [b for b in others if not cannot_come_within(rest, dt, lead, self.params, b, RECHECK_MARGIN_M)]
+        near = may_come_within(rest, dt, lead, self.params, others, RECHECK_MARGIN_M)
         gap = predicted_clearance(rest, dt, lead, self.params, near)
         if gap >= RECHECK_MARGIN_M:
             return None

@@ -31,6 +31,7 @@ import numpy as np
 
 from swerve.scenarios.world.geometry import Body, body_centre_offset, front_x
 from swerve.vehicle import VehicleParams
+from swerve.vehicle.jit import numba
 from swerve.vehicle.state import PSI, V, X, Y
 
 LATERAL_HORIZON_S = 1.0  # [s] how long a body's speed across the road is extrapolated (a lane change lasts 2-10 s)
@@ -47,19 +48,21 @@ def rectangles(cx, cy, heading, length, width) -> np.ndarray:
 
 def _axes(heading) -> np.ndarray:
     c, s = np.cos(heading), np.sin(heading)
-    return np.stack([np.stack([c, s], -1), np.stack([-s, c], -1)], axis=1)  # (T, 2, 2)
+    return np.stack([np.stack([c, s], -1), np.stack([-s, c], -1)], axis=-2)  # (..., T, 2, 2)
 
 
 def separation(a: np.ndarray, a_heading, b: np.ndarray, b_heading) -> np.ndarray:
     """(T,) largest gap [m] between rectangles a, b (T, 4, 2) over their four edge normals (< 0: they overlap).
 
-    `a_heading`, `b_heading` (T,) are the rectangles' headings [rad].
+    `a_heading`, `b_heading` (T,) are the rectangles' headings [rad]. Leading
+    axes broadcast: a, b (..., T, 4, 2) and headings (..., T) give (..., T).
     """
-    axes = np.concatenate([_axes(a_heading), _axes(b_heading)], axis=1)  # (T, 4, 2)
-    pa = np.einsum("tkd,tad->tka", a, axes)
-    pb = np.einsum("tkd,tad->tka", b, axes)
-    gaps = np.maximum(pb.min(axis=1) - pa.max(axis=1), pa.min(axis=1) - pb.max(axis=1))
-    return gaps.max(axis=1)
+    a_axes, b_axes = _axes(a_heading), _axes(b_heading)
+    axes = np.concatenate(np.broadcast_arrays(a_axes, b_axes), axis=-2)  # (..., T, 4, 2)
+    pa = np.einsum("...kd,...ad->...ka", a, axes)
+    pb = np.einsum("...kd,...ad->...ka", b, axes)
+    gaps = np.maximum(pb.min(axis=-2) - pa.max(axis=-2), pa.min(axis=-2) - pb.max(axis=-2))
+    return gaps.max(axis=-1)
 
 
 def travelled(body: Body, t) -> np.ndarray:
@@ -69,6 +72,30 @@ def travelled(body: Body, t) -> np.ndarray:
         return body.speed * t + 0.5 * body.accel * t**2
     moving = np.minimum(t, body.speed / -body.accel)
     return body.speed * moving + 0.5 * body.accel * moving**2
+
+
+def _travelled(body: Body, t: float) -> float:
+    """`travelled` at one time `t` [s], in floats: the same operations."""
+    moving = t if body.accel >= 0.0 or body.speed <= 0.0 else min(t, body.speed / -body.accel)
+    return body.speed * moving + 0.5 * body.accel * (moving * moving)
+
+
+def _path_box(states, dt_s, speed_error_mps) -> tuple[float, float, float, float, float]:
+    """(horizon [s], x_low, x_high, y_low, y_high) [m]: the box that holds the ego's centre over `states`."""
+    states = np.asarray(states)
+    horizon = dt_s * (states.shape[0] - 1)
+    x_low, x_high = states[:, X].min(), states[:, X].max() + max(float(speed_error_mps), 0.0) * horizon
+    return horizon, x_low, x_high, states[:, Y].min(), states[:, Y].max()
+
+
+def _box_cannot_come_within(box, params: VehicleParams, body: Body, margin_m: float) -> bool:
+    horizon, x_low, x_high, y_low, y_high = box
+    ego_reach = 0.5 * math.hypot(params.length, params.width) + abs(body_centre_offset(params))
+    along = (body.x, body.x + _travelled(body, horizon))  # at 0 and at the horizon: `travelled` is monotonic
+    across = (body.y, body.y + body.lateral_speed * min(horizon, LATERAL_HORIZON_S))
+    dx = max(min(along) - x_high, x_low - max(along), 0.0)
+    dy = max(min(across) - y_high, y_low - max(across), 0.0)
+    return math.hypot(dx, dy) >= math.sqrt(2.0) * (ego_reach + body.radius + margin_m)
 
 
 def cannot_come_within(states, dt_s, speed_error_mps, params: VehicleParams, body: Body, margin_m: float) -> bool:
@@ -81,16 +108,15 @@ def cannot_come_within(states, dt_s, speed_error_mps, params: VehicleParams, bod
     and |d| is at least the distance between the boxes that hold the two centres'
     paths over the horizon.
     """
-    states = np.asarray(states)
-    horizon = dt_s * (states.shape[0] - 1)
-    ego_reach = 0.5 * math.hypot(params.length, params.width) + abs(body_centre_offset(params))
-    x_low, x_high = states[:, X].min(), states[:, X].max() + max(float(speed_error_mps), 0.0) * horizon
-    y_low, y_high = states[:, Y].min(), states[:, Y].max()
-    along = body.x + travelled(body, np.array([0.0, horizon]))
-    across = body.y + body.lateral_speed * np.array([0.0, min(horizon, LATERAL_HORIZON_S)])
-    dx = max(along.min() - x_high, x_low - along.max(), 0.0)
-    dy = max(across.min() - y_high, y_low - across.max(), 0.0)
-    return math.hypot(dx, dy) >= math.sqrt(2.0) * (ego_reach + body.radius + margin_m)
+    return _box_cannot_come_within(_path_box(states, dt_s, speed_error_mps), params, body, margin_m)
+
+
+def may_come_within(states, dt_s, speed_error_mps, params: VehicleParams, bodies, margin_m: float) -> list[Body]:
+    """The `bodies` for which `cannot_come_within` is False, in their order (the ego's box found once)."""
+    if not bodies:
+        return []
+    box = _path_box(states, dt_s, speed_error_mps)
+    return [body for body in bodies if not _box_cannot_come_within(box, params, body, margin_m)]
 
 
 def predicted_clearance(states, dt_s, speed_error_mps, params: VehicleParams, bodies: list[Body]) -> float:
@@ -110,16 +136,69 @@ def predicted_clearance(states, dt_s, speed_error_mps, params: VehicleParams, bo
     psi = rows[:, PSI]
     offset = body_centre_offset(params)
     lead = max(float(speed_error_mps), 0.0) * t
-    ego = rectangles(
-        rows[:, X] + lead - offset * np.cos(psi), rows[:, Y] - offset * np.sin(psi), psi, params.length, params.width
-    )
+    c, s = np.cos(psi), np.sin(psi)
+    ego_x, ego_y = rows[:, X] + lead - offset * c, rows[:, Y] - offset * s
+    # each body: x, y, speed, accel, lateral speed, cos and sin of its heading, half length, half width
+    given = np.array([[b.x, b.y, b.speed, b.accel, b.lateral_speed, b.heading, b.length, b.width] for b in bodies])
+    columns = np.concatenate([given[:, :5], np.cos(given[:, 5:6]), np.sin(given[:, 5:6]), given[:, 6:] / 2], axis=1)
+    return _smallest_gap(ego_x, ego_y, c, s, params.length / 2, params.width / 2, t, columns, LATERAL_HORIZON_S)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _smallest_gap(ego_x, ego_y, ego_c, ego_s, half_length, half_width, t, bodies, lateral_horizon_s) -> float:
+    """`predicted_clearance`'s smallest gap: `rectangles` and `separation` in one loop, with the same arithmetic.
+
+    The ego's centres (T,), the cosine and sine of its heading (T,), its half
+    length and width; `t` (T,) [s]; `bodies` (B, 9): x, y, speed, accel,
+    lateral speed, cos and sin of the heading, half length, half width.
+    Every corner, projection and gap is the numpy formula's, term for term
+    (a projection x a_x + y a_y, as numpy's einsum sums it), so the result
+    is the same to the last bit.
+    """
+    ego_corners, other_corners = np.empty((4, 2)), np.empty((4, 2))
+    axes = np.empty((4, 2))
     smallest = np.inf
-    for body in bodies:
-        heading = np.full_like(t, body.heading)
-        across = body.y + body.lateral_speed * np.minimum(t, LATERAL_HORIZON_S)
-        other = rectangles(body.x + travelled(body, t), across, heading, body.length, body.width)
-        smallest = min(smallest, float(separation(ego, psi, other, heading).min()))
+    for j in range(bodies.shape[0]):
+        x, y, speed, accel, lateral = bodies[j, 0], bodies[j, 1], bodies[j, 2], bodies[j, 3], bodies[j, 4]
+        body_c, body_s, body_half_length, body_half_width = bodies[j, 5], bodies[j, 6], bodies[j, 7], bodies[j, 8]
+        stops = accel < 0.0 and speed > 0.0  # `travelled`: standing once stopped
+        stop_s = speed / -accel if stops else np.inf
+        axes[2, 0], axes[2, 1], axes[3, 0], axes[3, 1] = body_c, body_s, -body_s, body_c
+        for k in range(t.shape[0]):
+            moving = min(t[k], stop_s) if stops else t[k]
+            body_x = x + (speed * moving + 0.5 * accel * (moving * moving))
+            body_y = y + lateral * min(t[k], lateral_horizon_s)
+            c, s = ego_c[k], ego_s[k]
+            axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1] = c, s, -s, c
+            for corner in range(4):
+                along = 1.0 if corner < 2 else -1.0  # `_HALF`'s order (+,+), (+,-), (-,-), (-,+)
+                across = 1.0 if corner == 0 or corner == 3 else -1.0
+                hx, hy = along * half_length, across * half_width
+                ego_corners[corner, 0] = ego_x[k] + hx * c - hy * s
+                ego_corners[corner, 1] = ego_y[k] + hx * s + hy * c
+                hx, hy = along * body_half_length, across * body_half_width
+                other_corners[corner, 0] = body_x + hx * body_c - hy * body_s
+                other_corners[corner, 1] = body_y + hx * body_s + hy * body_c
+            gap = -np.inf
+            for a in range(4):
+                a_low, a_high, b_low, b_high = np.inf, -np.inf, np.inf, -np.inf
+                for corner in range(4):
+                    on_a = ego_corners[corner, 0] * axes[a, 0] + ego_corners[corner, 1] * axes[a, 1]
+                    on_b = other_corners[corner, 0] * axes[a, 0] + other_corners[corner, 1] * axes[a, 1]
+                    a_low, a_high = min(a_low, on_a), max(a_high, on_a)
+                    b_low, b_high = min(b_low, on_b), max(b_high, on_b)
+                gap = max(gap, b_low - a_high, a_low - b_high)
+            smallest = min(smallest, gap)
     return smallest
+
+
+def load_kernels() -> None:
+    """Compile `predicted_clearance`'s kernel, or load it from numba's cache, now rather than at the trigger.
+
+    The avoidance decision calls this before the episode, so that the trigger's decision time holds no compilation.
+    """
+    states = np.zeros((3, 8))
+    predicted_clearance(states, 0.02, 0.0, VehicleParams(), [Body(100.0, 0.0, 0.0, 5.0, 2.0)])
 
 
 def in_path(state, params, body: Body, margin_m=0.3) -> bool:

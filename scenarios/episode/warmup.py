@@ -64,3 +64,6 @@ def one_tick() -> None:
     ego = EgoModel(states[0], params, dt, per_tick, ActuatorLimits())
     ego.set_plan(plan)
     ego.advance(per_tick)
+    from swerve.scenarios.drive.prediction import load_kernels
+
+    load_kernels()  # the trigger's clearance prediction
