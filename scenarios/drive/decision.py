@@ -54,6 +54,7 @@ from swerve.scenarios.drive.ego import EgoModel
 from swerve.scenarios.drive.planning import SIDES, Planner, target_lane
 from swerve.scenarios.drive.prediction import (
     LATERAL_HORIZON_S,
+    PlanBoxes,
     in_path,
     load_kernels,
     may_come_within,
@@ -146,6 +147,7 @@ class AvoidanceDecision:
             "aborted_at_s": None,
             "lane_change_brake_mps2": None,
         }
+        self._boxes: PlanBoxes | None = None  # the re-check's boxes of the lane change's tails
         if planner is not None and planner.controller.avoids:
             load_kernels()  # the prediction's kernel, before the episode: the trigger's decision time holds none of it
 
@@ -186,7 +188,10 @@ class AvoidanceDecision:
         reference = ego.plan.states[row]
         rest, dt, lead = ego.plan.states[row:], self.planner.dt_s, ego.state[V] - reference[V]
         # only the bodies that could come within the margin matter here: the others are left out unmeasured
-        near = may_come_within(rest, dt, lead, self.params, others, RECHECK_MARGIN_M)
+        if self._boxes is None or self._boxes.states is not ego.plan.states:
+            self._boxes = PlanBoxes(ego.plan.states, dt)  # once per lane change
+        box = self._boxes.box(row, lead)
+        near = may_come_within(rest, dt, lead, self.params, others, RECHECK_MARGIN_M, box)
         gap = predicted_clearance(rest, dt, lead, self.params, near)
         if gap >= RECHECK_MARGIN_M:
             return None

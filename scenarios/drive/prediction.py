@@ -111,12 +111,39 @@ def cannot_come_within(states, dt_s, speed_error_mps, params: VehicleParams, bod
     return _box_cannot_come_within(_path_box(states, dt_s, speed_error_mps), params, body, margin_m)
 
 
-def may_come_within(states, dt_s, speed_error_mps, params: VehicleParams, bodies, margin_m: float) -> list[Body]:
-    """The `bodies` for which `cannot_come_within` is False, in their order (the ego's box found once)."""
+def may_come_within(
+    states, dt_s, speed_error_mps, params: VehicleParams, bodies, margin_m: float, box=None
+) -> list[Body]:
+    """The `bodies` for which `cannot_come_within` is False, in their order (the ego's box found once).
+
+    `box`: `_path_box(states, dt_s, speed_error_mps)` when the caller has it (`PlanBoxes`).
+    """
     if not bodies:
         return []
-    box = _path_box(states, dt_s, speed_error_mps)
+    box = _path_box(states, dt_s, speed_error_mps) if box is None else box
     return [body for body in bodies if not _box_cannot_come_within(box, params, body, margin_m)]
+
+
+class PlanBoxes:
+    """`_path_box` of every tail `states[row:]` of one plan's reference, from running minima and maxima.
+
+    The re-check asks for the box of what is left of the lane change at every
+    traffic step: the same minima and maxima, read instead of found again.
+    """
+
+    def __init__(self, states: np.ndarray, dt_s: float):
+        self.states, self.dt_s = states, dt_s
+        column = {name: np.ascontiguousarray(states[::-1, index]) for name, index in (("x", X), ("y", Y))}
+        self.x_low = np.minimum.accumulate(column["x"])[::-1]
+        self.x_high = np.maximum.accumulate(column["x"])[::-1]
+        self.y_low = np.minimum.accumulate(column["y"])[::-1]
+        self.y_high = np.maximum.accumulate(column["y"])[::-1]
+
+    def box(self, row: int, speed_error_mps) -> tuple[float, float, float, float, float]:
+        """`_path_box(states[row:], dt_s, speed_error_mps)`."""
+        horizon = self.dt_s * (self.states.shape[0] - row - 1)
+        x_high = self.x_high[row] + max(float(speed_error_mps), 0.0) * horizon
+        return horizon, self.x_low[row], x_high, self.y_low[row], self.y_high[row]
 
 
 def predicted_clearance(states, dt_s, speed_error_mps, params: VehicleParams, bodies: list[Body]) -> float:
