@@ -60,7 +60,7 @@ from pathlib import Path
 import numpy as np
 
 from swerve.common.atomic import open_written_whole
-from swerve.vehicle import VehicleParams, derivatives, free_rolling_state, lft_terms, simulate
+from swerve.vehicle import VehicleParams, derivatives, free_rolling_state, simulate
 
 from .actuators import ActuatorLimits
 from .design import (
@@ -274,13 +274,13 @@ def model_probe(params: VehicleParams) -> np.ndarray:
         ],
         axis=1,
     )
-    terms = lft_terms(states, inputs, params)
+    # h and sigma as lft_terms gives them (the same `_evaluate`), from the derivatives' kernel: a fresh machine
+    # compiles no LFT kernel for the probe
+    xdot, h, sigma = derivatives(states, inputs, params, return_saturations=True)
     pulse = np.zeros((480, 3))
     pulse[:240, 0] = 0.03
     end = simulate(free_rolling_state(20.0, params), pulse, 1.0 / 960.0, params).states[-1]
-    return np.concatenate(
-        [derivatives(states, inputs, params).ravel(), terms["sigma"].ravel(), terms["h"].ravel(), end]
-    )
+    return np.concatenate([xdot.ravel(), sigma.ravel(), h.ravel(), end])
 
 
 def _speed_error_check(reference, gain, family, margins_mps) -> str | None:

@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from swerve.vehicle import N_INPUTS, N_SATURATIONS, N_STATES, VehicleParams
-from swerve.vehicle.integrate import rk4_step_inplace
+from swerve.vehicle.integrate import copy_row, rk4_step_inplace
 from swerve.vehicle.jit import numba
 from swerve.vehicle.state import PSI, Y
 
@@ -90,7 +90,7 @@ def track(x_init, ref_states, ref_inputs, gain, limits, per_tick, dt, p, states,
     limit_hit = False
     ax = 0.0
     if record:
-        states[0] = x
+        copy_row(x, states, 0)
     for k in range(steps):
         if k % per_tick == 0:
             for i in range(N_INPUTS):
@@ -104,15 +104,16 @@ def track(x_init, ref_states, ref_inputs, gain, limits, per_tick, dt, p, states,
             previous_steer = applied[0]
         ax, ok = rk4_step_inplace(x, applied, dt, p, work, h, sigma, ax)
         if record:
-            commands[k] = applied
+            copy_row(applied, commands, k)
         if not ok:
             if record:
                 states[k + 1 :] = np.nan
             return DIVERGED, k, limit_hit, np.full(N_STATES, np.nan)
-        actuator[:3] = applied
+        for i in range(N_INPUTS):
+            actuator[i] = applied[i]
         actuator[3] = previous_steer
         if record:
-            states[k + 1] = x
+            copy_row(x, states, k + 1)
         if abs(x[PSI] - ref_states[k + 1, PSI]) > LOST_HEADING_RAD or abs(x[Y] - ref_states[k + 1, Y]) > LOST_LATERAL_M:
             if record:
                 states[k + 2 :] = np.nan

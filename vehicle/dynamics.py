@@ -179,11 +179,10 @@ def _evaluate(x, u, p, ax_guess, xdot, h, sigma):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _derivatives_batch(states, inputs, p, out, ax_out, iterations_out):
-    h = np.empty(N_SATURATIONS)
-    sigma = np.empty(N_SATURATIONS)
+def _derivatives_batch(states, inputs, p, out, ax_out, iterations_out, h_out, sigma_out):
+    """x' of each row into `out`, with its a_x, iterations and the saturation inputs h and saturations sigma."""
     for i in range(states.shape[0]):
-        ax_out[i], iterations_out[i] = _evaluate(states[i], inputs[i], p, 0.0, out[i], h, sigma)
+        ax_out[i], iterations_out[i] = _evaluate(states[i], inputs[i], p, 0.0, out[i], h_out[i], sigma_out[i])
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -239,7 +238,7 @@ def check_state_input(state, inputs):
     return states, ins, single_state and single_input
 
 
-def derivatives(state, inputs, params):
+def derivatives(state, inputs, params, return_saturations=False):
     """Time derivative of the state, eq. 1 and 2, with the algebraic loop of eq. 9 solved.
 
     Parameters
@@ -249,11 +248,16 @@ def derivatives(state, inputs, params):
     inputs : array_like, shape (3,) or (N, 3)
         [delta_f (rad), tau_f (N m per axle), tau_r (N m per axle)].
     params : VehicleParams
+    return_saturations : bool
+        Also return the saturation inputs h and their saturations sigma (6,) or
+        (N, 6), as `lft_terms` gives them, without its kernel (the library's
+        model probe needs no other).
 
     Returns
     -------
     ndarray, shape (8,) or (N, 8)
-        dx/dt, in the shape of `state` (a batch if either argument is one).
+        dx/dt, in the shape of `state` (a batch if either argument is one);
+        with `return_saturations`, (dx/dt, h, sigma).
 
     Raises
     ------
@@ -266,9 +270,12 @@ def derivatives(state, inputs, params):
     out = np.empty_like(states)
     ax = np.empty(states.shape[0])
     iterations = np.empty(states.shape[0], dtype=np.int64)
-    _derivatives_batch(states, ins, params.kernel_array, out, ax, iterations)
+    h, sigma = np.empty((states.shape[0], N_SATURATIONS)), np.empty((states.shape[0], N_SATURATIONS))
+    _derivatives_batch(states, ins, params.kernel_array, out, ax, iterations, h, sigma)
     if np.any(iterations > AX_MAX_ITERATIONS):
         raise RuntimeError("the load-transfer fixed point did not converge for some states")
+    if return_saturations:
+        return (out[0], h[0], sigma[0]) if single else (out, h, sigma)
     return out[0] if single else out
 
 

@@ -121,15 +121,23 @@ def _integrate_one(x0, inputs, dt, p, states):
     h = np.empty(N_SATURATIONS)
     sigma = np.empty(N_SATURATIONS)
     x = x0.copy()
-    states[0] = x
+    copy_row(x, states, 0)
     ax = 0.0
     for k in range(inputs.shape[0]):
         ax, ok = rk4_step_inplace(x, inputs[k], dt, p, work, h, sigma, ax)
         if not ok:
             states[k + 1 :] = np.nan
             return k
-        states[k + 1] = x
+        copy_row(x, states, k + 1)
     return -1
+
+
+@numba.njit(cache=True, error_model="numpy")
+def copy_row(x, rows, k):
+    """rows[k] = x, element by element: numba's array-into-row assignment compiles a shape check that raises
+    with a formatted message, seconds of a fresh machine's first run for each kernel that uses it."""
+    for j in range(x.shape[0]):
+        rows[k, j] = x[j]
 
 
 @numba.njit(cache=True, error_model="numpy", parallel=True)

@@ -4,9 +4,11 @@ numba compiles each kernel on its first call and caches it on disk
 (`swerve.vehicle.jit`). On a fresh machine the first episode would
 compile, one after the other, the model and the open-loop integration
 (for the maneuver references) and then the closed loop the ego runs on
-(about 3 s more). The second core is idle meanwhile. `start` launches a
-process that runs one ego tick and so compiles and caches the closed loop,
-while this process builds its references. `finish` waits for it before the
+(about 3 s more), the trigger's clearance prediction and the monitor's
+rectangle checks. The second core is idle meanwhile. `start` launches a
+process that runs one ego tick and the other kernels once, and so compiles
+and caches them, while this process checks the maneuver library's model
+probe and builds its references. `finish` waits for it before the
 episode's first tick, which then loads the kernel from the cache. When the
 kernel is cached already nothing is started. When the helper fails, the
 episode compiles the kernel itself, as it would have without it.
@@ -64,6 +66,8 @@ def one_tick() -> None:
     ego = EgoModel(states[0], params, dt, per_tick, ActuatorLimits())
     ego.set_plan(plan)
     ego.advance(per_tick)
-    from swerve.scenarios.drive.prediction import load_kernels
+    from swerve.scenarios.drive import prediction
+    from swerve.scenarios.world import overlap
 
-    load_kernels()  # the trigger's clearance prediction
+    prediction.load_kernels()  # the trigger's clearance prediction
+    overlap.load_kernels()  # the monitor's rectangle checks
