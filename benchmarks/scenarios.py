@@ -15,8 +15,8 @@ real time without video. Both loops are timed over `SUMO_ROUNDS` rounds of the
 same seeds, in turns, best of each (a SUMO episode is short and this machine
 noisy). Where the loop's time goes is shown per traffic step: SUMO's own step
 inside our loop, the ego's integration, the traffic read, the monitor, the
-rest (actors, trigger rule, placing the ego, the runner); each timer adds
-about 1 us.
+rest (actors, trigger rule, the following law, placing the ego, the runner);
+each timer adds about 1 us.
 
 Start-up: the default `swerve run` (12 s highway-obstacle, with video, as the
 README runs it) as a fresh machine's first run, in a subprocess with empty numba and design caches
@@ -336,7 +336,7 @@ def main(argv=None):
         ("advance", f"ego integration ({spec.rates.integration_hz // spec.rates.traffic_hz} RK4 steps)"),
         ("traffic", "traffic read (context subscription)"),
         ("observe", "monitor (collision, clearances)"),
-        ("rest", "the rest (actors, trigger, ego placing, runner)"),
+        ("rest", "the rest (actors, trigger, following, runner)"),
     ):
         print(f"    {label:48s} {parts[name] * 1e3:6.3f} ms")
     print()

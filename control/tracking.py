@@ -38,7 +38,7 @@ LOST_HEADING_RAD = 1.0
 LOST_LATERAL_M = 10.0
 
 
-@numba.njit(cache=True, error_model="numpy", nogil=True)  # nogil: SUMO's engine runs it beside SUMO's step
+@numba.njit(cache=True, error_model="numpy")
 def track(x_init, ref_states, ref_inputs, gain, limits, per_tick, dt, p, states, commands, actuator):
     """Closed loop along a reference sampled at every integration step.
 

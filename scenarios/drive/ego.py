@@ -89,15 +89,8 @@ class EgoModel:
     def plan_row(self) -> int:
         return int(round((self.time_s - self.plan.start_s) / self.dt_s))
 
-    def advance(self, steps: int, beside=None) -> None:
-        """Integrate `steps` fine steps (a whole number of control ticks) along the plan.
-
-        `beside()`, when given, is called just before the integration's
-        compiled loop, which runs without the GIL for a static-gain law: work
-        that `beside` starts in another thread runs meanwhile (the SUMO engine
-        steps SUMO so). It is not called when the ego has stopped running
-        (`status`) or its plan fails to renew.
-        """
+    def advance(self, steps: int) -> None:
+        """Integrate `steps` fine steps (a whole number of control ticks) along the plan."""
         if self.status != Status.RAN:
             return
         row = self.plan_row()
@@ -111,8 +104,6 @@ class EgoModel:
         states = np.empty((steps + 1, N_STATES))
         commands = np.empty((steps, N_INPUTS))
         law_start_s = self.time_s - self.plan.start_s  # a law is timed along its reference (`Law.command`)
-        if beside is not None:
-            beside()
         try:
             status, stop, hit, _ = run_law(
                 self.state,

@@ -34,7 +34,6 @@ from __future__ import annotations
 import hashlib
 import math
 import subprocess
-import threading
 from pathlib import Path
 
 import numpy as np
@@ -151,69 +150,14 @@ def _routes_file(spec: ScenarioSpec, seed: int, ego_x: float) -> tuple[Path, dic
     return path, {f"car{i}": spawn.speed for i, spawn in enumerate(spawns)}
 
 
-class _BesideStepper:
-    """A thread that runs SUMO's step while the calling thread integrates the ego (`SumoEngine.step`).
-
-    libsumo holds the GIL through `simulationStep`; the ego's compiled
-    integration does not (`swerve.control.tracking.track`, nogil). `start`
-    wakes the thread, which takes SUMO's step as soon as the caller's kernel
-    lets the GIL go; `wait` returns when the step has ended and raises what it
-    raised. Two raw locks hand the step over: cheaper than events.
-    """
-
-    def __init__(self, traci):
-        self.traci = traci
-        self.started = False
-        self._go, self._done = threading.Lock(), threading.Lock()
-        self._go.acquire()
-        self._done.acquire()
-        self._error: BaseException | None = None
-        self._closing = False
-        self._thread = threading.Thread(target=self._run, name="swerve-sumo-step", daemon=True)
-        self._thread.start()
-
-    def _run(self) -> None:
-        while True:
-            self._go.acquire()
-            if self._closing:
-                return
-            try:
-                self.traci.simulationStep()  # looked up on the module at each call (the benchmark times it there)
-            except BaseException as error:  # handed to the caller in `wait`
-                self._error = error
-            self._done.release()
-
-    def start(self) -> None:
-        self.started = True
-        self._go.release()
-
-    def wait(self) -> None:
-        """Wait for the step `start` began; raise its error, if any. Safe without a `start`: then it returns."""
-        if not self.started:
-            return
-        self.started = False
-        self._done.acquire()
-        error, self._error = self._error, None
-        if error is not None:
-            raise error
-
-    def close(self) -> None:
-        self._closing = True
-        self._go.release()
-        self._thread.join()
-
-
 class SumoEngine:
     """`swerve.scenarios.engines.base.Engine` on SUMO through libsumo."""
 
     name = "sumo"
-    #: SUMO's step in a second thread while the ego integrates (`step`); False: one after the other, the same result.
-    step_beside = True
 
     def __init__(self, render: bool = False):
         self.render_enabled = render
         self._running = False
-        self._stepper: _BesideStepper | None = None
 
     def reset(self, spec: ScenarioSpec, seed: int, ego: EgoModel) -> None:
         import libsumo
@@ -261,7 +205,6 @@ class SumoEngine:
         except libsumo.TraCIException as error:
             raise SumoError(f"SUMO refused the set-up: {error}") from None
         self._near = (None, None, [])  # (SUMO time, ego's context entry, traffic): parsed once per step
-        self._stepper = _BesideStepper(libsumo) if self.step_beside else None
 
     def _insert(self, spec, ego, desired) -> None:
         libsumo = self.traci
@@ -338,36 +281,10 @@ class SumoEngine:
         return self._body(name)
 
     def step(self) -> None:
-        """One traffic step of SUMO's traffic and of the ego, side by side.
-
-        What SUMO sees of the ego: during the step that moves SUMO's traffic
-        from t to t + dt, the ego stands in SUMO where our model has it at t
-        (its pose and speed at the start of the step, given by `_place_ego`),
-        as SUMO's own cars see each other; our model meanwhile integrates the
-        ego from t to t + dt. After the step SUMO's ego is therefore one
-        traffic step behind ours (its position, its context subscription's
-        centre and SUMO's own collision cross-check) until the next step
-        places it again. The monitor compares our ego at t + dt with SUMO's
-        traffic at t + dt, as before. The ego's integration does not depend
-        on SUMO's step, so running them side by side (`step_beside`, a thread
-        for SUMO while the compiled integration runs without the GIL) gives
-        the very result of running them one after the other.
-        """
+        self.ego.advance(self.spec.rates.integration_hz // self.spec.rates.traffic_hz)
         self._place_ego()
-        stepper = self._stepper if self.step_beside else None
-        stepped = False
         try:
-            try:
-                self.ego.advance(
-                    self.spec.rates.integration_hz // self.spec.rates.traffic_hz,
-                    beside=None if stepper is None else stepper.start,
-                )
-            finally:
-                if stepper is not None and stepper.started:
-                    stepped = True
-                    stepper.wait()  # the step ran beside the integration; its error, if any, is raised here
-            if not stepped:  # the ego has stopped running (no integration), or the thread is off
-                self.traci.simulationStep()
+            self.traci.simulationStep()
         except self.traci.TraCIException as error:
             raise SumoError(f"SUMO step failed: {error}") from None
 
@@ -461,9 +378,6 @@ class SumoEngine:
         )
 
     def close(self) -> None:
-        if self._stepper is not None:
-            self._stepper.close()
-            self._stepper = None
         if self._running:
             self.traci.close()
             self._running = False
