@@ -104,12 +104,13 @@ class Episode:
             self.planner.prepare()
             self.ego = self.planner.new_ego()
             self.course = None
-        warmup.finish(compiling)
-        self.decision = AvoidanceDecision(spec, self.params, self.planner)
-        self.monitor = EpisodeMonitor(self.params)
+        # the engine (its imports, pygame) and the recorder need no kernel: made while the helper may still compile
         self.actors = [ACTORS.get(actor.kind)(actor, index, spec) for index, actor in enumerate(spec.actors)]
         self.engine = ENGINES.get(backend_name)(render=video_path is not None)
         self.recorder = VideoRecorder(video_path, spec.rates.traffic_hz) if video_path is not None else None
+        warmup.finish(compiling)
+        self.decision = AvoidanceDecision(spec, self.params, self.planner)  # loads the clearance kernel
+        self.monitor = EpisodeMonitor(self.params)  # loads the rectangle kernels
         self.traffic_dt = 1.0 / spec.rates.traffic_hz
         self.steps = int(round(spec.duration_s * spec.rates.traffic_hz))
         self.step_index = 0
