@@ -114,7 +114,8 @@ def cannot_come_within(states, dt_s, speed_error_mps, params: VehicleParams, bod
 def may_come_within(
     states, dt_s, speed_error_mps, params: VehicleParams, bodies, margin_m: float, box=None
 ) -> list[Body]:
-    """The `bodies` for which `cannot_come_within` is False, in their order (the ego's box found once).
+    """The `bodies` for which `cannot_come_within` is False (they may come within `margin_m` [m] of the ego's path
+    `states`), in their order; the ego's box is found once.
 
     `box`: `_path_box(states, dt_s, speed_error_mps)` when the caller has it (`PlanBoxes`).
     """

@@ -223,12 +223,18 @@ def add_output_file(parser, flag: str, **options) -> None:
 
 
 def check_output_files(args) -> None:
-    """Refuse (UsageError, one line) an output-file option that names an existing file, unless --force."""
+    """Refuse (UsageError, one line) an output-file option that names an existing file, unless --force, or unless
+    the command says the file is its own record of what it resumes (`args.replaceable(args, flag, path)`, set
+    with the command's `set_defaults`: swerve test's JUnit file of the very results folder it resumes)."""
     if getattr(args, "force", False):
         return
+    replaceable = getattr(args, "replaceable", None)
     for flag, path in getattr(args, "output_files", []):
-        if path is not None and Path(path).exists():
-            raise UsageError(f"swerve: error: {flag} {path} exists (add --force to replace it)")
+        if path is None or not Path(path).exists():
+            continue
+        if replaceable is not None and replaceable(args, flag, Path(path)):
+            continue
+        raise UsageError(f"swerve: error: {flag} {path} exists (add --force to replace it)")
 
 
 def output_folder(text):

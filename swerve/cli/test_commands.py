@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
+from pathlib import Path
 
 from swerve.cli.common import EXIT_OK, UsageError, add_output_file, bounded_int, output_folder, target_folder
 from swerve.cli.control_commands import controller_argument, controller_choices
@@ -103,7 +104,27 @@ def add_commands(commands) -> None:
         default="failures",
         help="which runs write summary.json, episode.npz and episode.mp4: failures, all, none (failures)",
     )
-    test.set_defaults(handler=run_test)
+    test.set_defaults(handler=run_test, replaceable=junit_of_this_store)
+
+
+def junit_of_this_store(args, flag: str, path: Path) -> bool:
+    """Whether `path`, given to `flag`, is a JUnit file swerve test wrote for the results folder `args.out` that
+    this run resumes: rewriting it is the resume's own report, not replacing a file of the user's."""
+    if flag != "--junit" or args.out is None:
+        return False
+    import xml.etree.ElementTree as ET
+
+    try:
+        data = path.read_bytes()
+        if b"<!DOCTYPE" in data or b"<!ENTITY" in data:  # data, not a document that declares entities
+            return False
+        properties = ET.fromstring(data).findall("testsuite/properties/property")
+    except (ET.ParseError, OSError):
+        return False
+    from swerve.scenarios.suite import results
+
+    stores = {p.get("value") for p in properties if p.get("name") == "results"}
+    return stores == {str(results.db_path(Path(args.out).resolve()))}
 
 
 def _results_folder(given):

@@ -96,3 +96,25 @@ def test_force_replaces_an_existing_output_file(tmp_path, capsys):
     assert main(["synth", "--json", str(existing), "--force"]) == 0
     capsys.readouterr()
     assert existing.read_text().lstrip().startswith("{")
+
+
+def test_only_the_junit_file_of_the_results_folder_being_resumed_is_rewritten_without_force(tmp_path):
+    import argparse
+
+    from swerve.cli.test_commands import junit_of_this_store
+    from swerve.scenarios.suite import results
+
+    out = tmp_path / "out"
+    args = argparse.Namespace(out=out)
+    own = tmp_path / "own.xml"
+    record = f'<testsuites><testsuite name="s" tests="0" failures="0" errors="0"><properties><property name="results" value="{results.db_path(out.resolve())}"/></properties></testsuite></testsuites>'  # noqa: E501
+    own.write_text(record)
+    assert junit_of_this_store(args, "--junit", own)
+    assert not junit_of_this_store(argparse.Namespace(out=tmp_path / "elsewhere"), "--junit", own)
+    assert not junit_of_this_store(argparse.Namespace(out=None), "--junit", own)
+    declared = tmp_path / "declared.xml"
+    declared.write_text('<!DOCTYPE x [<!ENTITY e "e">]>' + record)  # a document that declares entities is not read
+    assert not junit_of_this_store(args, "--junit", declared)
+    garbage = tmp_path / "garbage.xml"
+    garbage.write_text("not xml")
+    assert not junit_of_this_store(args, "--junit", garbage)

@@ -121,10 +121,12 @@ def test_the_default_scenario_passes_on_both_engines_and_a_rerun_resumes(tmp_pat
     properties = {p.get("name"): p.get("value") for p in suite.find("properties")}
     assert properties["controller.lpv.path"] == "swerve.control.controllers.lpv:LpvController"
     assert properties["swerve.source_sha256"] and properties["swerve.version"]
-    # the same command again: refused, the JUnit file exists; with --force nothing runs, the stored results are reported
-    assert main(argv) == 2 and "exists (add --force to replace it)" in capsys.readouterr().err
-    assert main([*argv, "--force"]) == 0
+    # the same command again: nothing runs, the stored results are reported, the JUnit file (this store's) rewritten
+    assert main(argv) == 0
     assert "0 run now, 2 done before" in capsys.readouterr().out
+    # another results folder may not take that file without --force
+    other = ["test", "--engines", "highway-env", "--out", str(tmp_path / "other"), "--junit", str(report)]
+    assert main(other) == 2 and "exists (add --force to replace it)" in capsys.readouterr().err
 
 
 def test_the_negative_control_fails_and_its_replay_command_reproduces_the_failure(tmp_path, capsys):
@@ -360,11 +362,12 @@ def test_a_signal_at_any_point_leaves_the_table_the_junit_file_and_a_store_that_
         assert not skipped and _stored(out) == 6
     assert f"{6 - len(skipped)} runs stored now" in last
 
+    # the JUnit file of the stopped run is this store's own record: the same command resumes and rewrites it
     again = subprocess.run(command, capture_output=True, text=True, timeout=WAIT_S)
     assert again.returncode in (0, 1), again.stderr  # every run done: passed or failed, none interrupted
     assert "Traceback" not in again.stderr
     root = _junit(report)
-    assert root.get("tests") == "6" and root.get("skipped") == "0"
+    assert root.get("tests") == "6" and not root.findall("testsuite/testcase/skipped")
     db = results.open_db(results.db_path(out))
     try:
         identities = [row["identity"] for row in results.rows(db)]
