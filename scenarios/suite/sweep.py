@@ -328,10 +328,7 @@ def make_client(workers: int, scheduler: str | None, dashboard: str | None = Non
     from distributed import Client, LocalCluster
 
     if scheduler:
-        try:
-            return Client(scheduler, timeout="20s")
-        except (OSError, TimeoutError) as error:
-            raise ValueError(f"cannot reach the Dask scheduler at {scheduler}: {error}".splitlines()[0]) from None
+        return _connect(scheduler)
     # the scheduler's HTTP server starts even without a dashboard, by default on the fixed port 8787: on a free
     # port of the loopback instead, so that two sweeps on one machine do not compete for it
     scheduler_kwargs = {} if dashboard else {"dashboard_address": f"{LOCAL_HOST}:0"}
@@ -353,6 +350,50 @@ def make_client(workers: int, scheduler: str | None, dashboard: str | None = Non
     except BaseException:
         cluster.close()
         raise
+
+
+#: [s] How long a scheduler of the user's has to accept a connection and answer Dask's handshake.
+CONNECT_TIMEOUT_S = 20.0
+
+
+def _connect(scheduler: str, timeout_s: float | None = None):
+    """A client of the Dask scheduler at `scheduler` (tcp:// or tls://, checked by the CLI), or ValueError (one
+    line) within about `timeout_s` (default `CONNECT_TIMEOUT_S`): nothing listening, something that is not a
+    Dask scheduler (a silent TCP listener, an HTTP server), TLS that fails.
+
+    Dask's own connect timeout does not bound its handshake with a peer that accepts and never answers, and a
+    client stuck there keeps the process from exiting; so a child process tries first, and is killed when it
+    has not connected in time. The sweep's client connects only after the child did.
+    """
+    import socket
+    import subprocess
+
+    from distributed import Client
+
+    timeout_s = CONNECT_TIMEOUT_S if timeout_s is None else timeout_s
+    host, _, port = scheduler.partition("://")[2].rpartition(":")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s):
+            pass
+    except OSError as error:
+        raise ValueError(f"cannot reach the Dask scheduler at {scheduler}: {error.strerror or error}") from None
+    probe = (
+        "import sys; from distributed import Client; "
+        f"Client(sys.argv[1], timeout={timeout_s!r}).close(); print('connected')"
+    )
+    try:
+        tried = subprocess.run(
+            [sys.executable, "-c", probe, scheduler], capture_output=True, text=True, timeout=timeout_s + 15.0
+        )
+    except subprocess.TimeoutExpired:
+        raise ValueError(
+            f"no Dask scheduler answered at {scheduler} within {timeout_s + 15.0:g} s (something accepts connections "
+            "there, but it is not a Dask scheduler, or it does not speak this scheme)"
+        ) from None
+    if "connected" not in tried.stdout:
+        lines = [line for line in tried.stderr.strip().splitlines() if line.strip()]
+        raise ValueError(f"cannot connect to the Dask scheduler at {scheduler}: {lines[-1] if lines else 'no reason'}")
+    return Client(scheduler, timeout=f"{timeout_s}s")
 
 
 def _ignore_sigint(client_pid: int):
@@ -499,6 +540,17 @@ def sweep(
         raise ValueError(f"videos must be one of {', '.join(VIDEO_CHOICES)}, got {videos!r}")
     out = Path(out).resolve()
     episodes = campaign.episodes()
+    own = client is None
+    if own and scheduler:  # nothing is made in `out` before a scheduler of the user's has answered
+        client = make_client(workers, scheduler, dashboard)
+    try:
+        return _sweep(campaign, out, episodes, workers, scheduler, videos, client, own, progress, dashboard)
+    finally:
+        if own and scheduler:
+            _close(client, own)
+
+
+def _sweep(campaign, out, episodes, workers, scheduler, videos, client, own, progress, dashboard) -> SweepReport:
     db = results.open_db(results.db_path(out))
     try:
         todo, attempts = pending(db, campaign, episodes)
@@ -506,23 +558,23 @@ def sweep(
         counts = {"stored": 0, "errors": 0}
         interrupted = None
         software = provenance.software_identity()
-        own = client is None
+        local = own and not scheduler  # the sweep's own local cluster, started and closed here
         try:
             if todo:
                 STOP.check()
                 hold("cluster-start")
-                if own:
-                    client = make_client(workers, scheduler, dashboard)  # a signal meanwhile waits for its end
+                if local:
+                    client = make_client(workers, None, dashboard)  # a signal meanwhile waits for its end
                 try:
                     STOP.check()
                     _collect(db, client, todo, attempts, out, videos, software, progress, counts)
                 finally:
                     hold("cluster-stop")
-                    _close(client, own)
+                    _close(client, local)
             STOP.check()
         except KeyboardInterrupt as error:
             interrupted = interrupted_name(error)
-            if own and scheduler is None:  # the cluster's workers are gone: nothing writes into the folder now
+            if local:  # the cluster's workers are gone: nothing writes into the folder now
                 remove_leftovers(out)
         passed, total, feasible_passed, feasible = _tally(db, episodes)
         return SweepReport(

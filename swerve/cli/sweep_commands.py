@@ -18,12 +18,36 @@ COMMANDS = {
 STOPS_CLEANLY = ("sweep",)
 
 
+#: The schemes of a scheduler address swerve connects to: plain TCP, or TLS with Dask's security settings.
+SCHEDULER_SCHEMES = ("tcp", "tls")
+#: The Dask settings a tls:// address needs (a Dask config file or DASK_DISTRIBUTED__COMM__TLS__... variables).
+TLS_SETTINGS = ("distributed.comm.tls.ca-file", "distributed.comm.tls.client.cert")
+
+
 def scheduler_address(text):
-    """An argument type: a Dask scheduler address, tcp://host:port (or another scheme://host:port)."""
+    """An argument type: a Dask scheduler address, tcp://host:port or tls://host:port (the latter with Dask's TLS
+    settings, `TLS_SETTINGS`), checked before anything is made: scheme, host, port."""
     scheme, sep, rest = text.partition("://")
     host, colon, port = rest.rpartition(":")
-    if not (sep and scheme and host and colon and port.isdigit() and 0 < int(port) < 65536):
-        raise argparse.ArgumentTypeError(f"expected an address tcp://host:port, got {text!r}")
+    if not (sep and colon and port.isdigit()):
+        raise argparse.ArgumentTypeError(f"expected an address tcp://host:port or tls://host:port, got {text!r}")
+    if scheme not in SCHEDULER_SCHEMES:
+        raise argparse.ArgumentTypeError(
+            f"the scheme {scheme!r} of {text!r} is not one swerve connects to ({', '.join(SCHEDULER_SCHEMES)})"
+        )
+    if not host.strip("[]") or any(c.isspace() or c in "/?#@" for c in host):
+        raise argparse.ArgumentTypeError(f"expected a host name or address in {text!r}")
+    if not 0 < int(port) < 65536:
+        raise argparse.ArgumentTypeError(f"the port of {text!r} must lie in 1-65535")
+    if scheme == "tls":
+        import dask.config
+
+        missing = [key for key in TLS_SETTINGS if not dask.config.get(key, None)]
+        if missing:
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is a TLS address, and Dask's TLS settings are not set: {', '.join(missing)} "
+                "(docs/howto/run-a-campaign.md)"
+            )
     return text
 
 
