@@ -36,10 +36,21 @@ when none was written), `finished_at` ISO 8601 UTC.
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import datetime
 import json
+import os
+import socket
 import sqlite3
+import threading
+from collections.abc import Iterator
 from pathlib import Path
+
+try:
+    import fcntl
+except ImportError:  # not POSIX: no lock (one writer per folder is then the user's care)
+    fcntl = None
 
 from swerve.common import jsonio
 
@@ -69,6 +80,68 @@ EPISODE_COLUMNS = (
 COLUMN_NAMES = tuple(name for name, _ in EPISODE_COLUMNS)
 #: The columns stored as JSON text.
 JSON_COLUMNS = ("overrides", "axes", "feasibility", "summary")
+
+
+#: The lock file of a results folder: held (flock) by the one process that writes the folder, naming it.
+LOCK_NAME = ".swerve-writer"
+_held: dict[Path, int] = {}
+_held_guard = threading.Lock()
+
+
+class FolderBusy(ValueError):
+    """Another process writes the results folder; the message names it."""
+
+
+@contextlib.contextmanager
+def writer_lock(folder: Path, command: str) -> Iterator[None]:
+    """Hold the results folder `folder` as its one writer while the block runs; FolderBusy (one line naming the
+    holder) when another process holds it.
+
+    The lock is an exclusive `flock` on `folder/LOCK_NAME`, whose text names the holder (`command`, pid, host,
+    since when). The kernel releases it when its process ends, however it ends, so a lock left by a killed
+    process is stale by construction and the next writer takes it (and says whose it was). Reentrant within a
+    process (`swerve test` hands its cluster runs to the sweep, which takes it again).
+    """
+    folder = Path(folder).resolve()
+    with _held_guard:
+        if folder in _held:
+            _held[folder] += 1
+            reentered = True
+        else:
+            reentered = False
+    if reentered or fcntl is None:
+        try:
+            yield
+        finally:
+            if reentered:
+                with _held_guard:
+                    _held[folder] -= 1
+        return
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / LOCK_NAME
+    handle = open(path, "a+", encoding="utf-8")
+    try:
+        fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        handle.seek(0)
+        holder = handle.read().strip() or "another process"
+        handle.close()
+        raise FolderBusy(
+            f"the results folder {folder} is being written by {holder}: wait for it to end, or use another --out"
+        ) from None
+    since = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
+    handle.seek(0)
+    handle.truncate()
+    handle.write(f"{command} (pid {os.getpid()} on {socket.gethostname()}, since {since})\n")
+    handle.flush()
+    with _held_guard:
+        _held[folder] = 1
+    try:
+        yield
+    finally:
+        with _held_guard:
+            del _held[folder]
+        handle.close()  # closing releases the flock; the file stays (removing it would race the next writer)
 
 
 def db_path(folder: Path) -> Path:

@@ -443,8 +443,8 @@ def remove_leftovers(out: Path) -> int:
     A worker killed while it wrote an episode's folder (`FolderWrittenWhole`)
     leaves `.NAME.partial-PID` (or `.NAME.old-PID`, killed between its two
     renames); the episode has no row and runs again. Called at the start of a
-    sweep (a resume) and when a stopped sweep has closed its own cluster; one
-    sweep at a time in a folder.
+    sweep (a resume) and when a stopped sweep has closed its own cluster; the
+    folder's writer lock (`results.writer_lock`) makes this sweep its only writer.
     """
     folder = Path(out) / "episodes"
     if not folder.is_dir():
@@ -544,7 +544,8 @@ def sweep(
     if own and scheduler:  # nothing is made in `out` before a scheduler of the user's has answered
         client = make_client(workers, scheduler, dashboard)
     try:
-        return _sweep(campaign, out, episodes, workers, scheduler, videos, client, own, progress, dashboard)
+        with results.writer_lock(out, f"swerve sweep {campaign.name}"):  # one writer per folder
+            return _sweep(campaign, out, episodes, workers, scheduler, videos, client, own, progress, dashboard)
     finally:
         if own and scheduler:
             _close(client, own)

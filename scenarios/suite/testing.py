@@ -408,6 +408,11 @@ def run_plan(
     start = time.perf_counter()
     out = Path(out).resolve()
     episodes = plan.episodes()
+    with results.writer_lock(out, "swerve test"):  # one writer per folder
+        return _run_locked(plan, out, episodes, workers, videos, in_process, progress, started_at, start)
+
+
+def _run_locked(plan, out, episodes, workers, videos, in_process, progress, started_at, start) -> Outcome:
     db = results.open_db(results.db_path(out))
     try:
         todo, attempts = pending(db, plan, episodes)

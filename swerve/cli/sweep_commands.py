@@ -109,7 +109,11 @@ def run_sweep(args):
 
     if args.out.exists() and not args.out.is_dir():
         raise UsageError(f"swerve: error: --out {args.out} exists and is not a folder")
-    if args.out.is_dir() and any(args.out.iterdir()) and not results.db_path(args.out).is_file():
+    if (
+        args.out.is_dir()
+        and any(p.name != results.LOCK_NAME for p in args.out.iterdir())
+        and not results.db_path(args.out).is_file()
+    ):
         raise UsageError(
             f"swerve: error: --out {args.out} is not empty and holds no {results.DB_NAME}: not a sweep folder"
         )

@@ -55,3 +55,49 @@ def test_other_software_is_refused_naming_both_identities(store, monkeypatch):
         _checked(store, "smoke")
     words = str(refusal.value)
     assert len(words.splitlines()) == 1 and real["source_sha256"] in words and "f" * 16 in words
+
+
+HOLDER = """
+import sys, time
+from swerve.scenarios.suite import results
+with results.writer_lock(sys.argv[1], "swerve sweep elsewhere"):
+    print("held", flush=True)
+    time.sleep(600)
+"""
+
+
+@pytest.fixture
+def held_elsewhere(tmp_path):
+    """The results folder tmp_path/out, held by another process; yields (folder, that process)."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "out"
+    holder = subprocess.Popen([sys.executable, "-c", HOLDER, str(out)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        yield out, holder
+    finally:
+        holder.kill()
+        holder.wait()
+
+
+@pytest.mark.parametrize("argv", [["sweep", "smoke", "--out", "{out}"], ["test", "--out", "{out}"]])
+def test_a_second_writer_of_a_results_folder_is_refused_naming_the_first(argv, held_elsewhere, capsys):
+    from swerve.cli import main
+
+    out, holder = held_elsewhere
+    assert main([word.format(out=out) for word in argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"pid {holder.pid}" in err and "swerve sweep elsewhere" in err, err
+    assert not (out / results.DB_NAME).exists()
+
+
+def test_the_lock_of_a_writer_that_died_is_taken_over(held_elsewhere):
+    out, holder = held_elsewhere
+    holder.kill()
+    holder.wait()
+    with results.writer_lock(out, "swerve test"):  # the kernel released the dead writer's lock
+        assert "swerve test" in (out / results.LOCK_NAME).read_text()
+        with results.writer_lock(out, "swerve sweep"):  # the same process again: reentrant
+            pass
