@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import _thread
 import argparse
 import os
 import re
 import signal
+import threading
 import time
 from pathlib import Path
 
@@ -304,13 +306,19 @@ class StopRequest:
     Before the loop has started (designs loading) nothing is written yet, so
     the signal interrupts at once (KeyboardInterrupt). Once `looping` is set,
     the first signal only sets the reason and the loop ends the episode
-    cleanly; a second one interrupts at once.
+    cleanly; a second one interrupts at once. When the loop has not ended
+    `GRACE_S` after the first (a controller's command that never returns: the
+    loop never asks), the signal is delivered again, and interrupts.
     """
+
+    #: [s] How long the first signal waits for the loop to end the episode before it interrupts.
+    GRACE_S = 5.0
 
     def __init__(self):
         self.signal_name: str | None = None
         self.looping = False
         self._previous = {}
+        self._again: threading.Timer | None = None
 
     def __enter__(self) -> StopRequest:
         for number in (signal.SIGINT, signal.SIGTERM):
@@ -318,6 +326,8 @@ class StopRequest:
         return self
 
     def __exit__(self, *exc) -> None:
+        if self._again is not None:
+            self._again.cancel()
         for number, handler in self._previous.items():
             signal.signal(number, handler)
 
@@ -326,6 +336,10 @@ class StopRequest:
         self.signal_name = signal.Signals(number).name
         if not self.looping or not first:
             raise KeyboardInterrupt(self.signal_name)
+        # the main thread runs this handler again (as a second signal) once it executes Python code
+        self._again = threading.Timer(self.GRACE_S, _thread.interrupt_main, args=(number,))
+        self._again.daemon = True
+        self._again.start()
 
     def reason(self) -> str | None:
         return self.signal_name and f"{self.signal_name} received"
