@@ -42,6 +42,7 @@ import json
 import os
 import platform
 import shutil
+import signal
 import sys
 import tempfile
 import time
@@ -358,3 +359,19 @@ def pytest_collection_modifyitems(config, items):
     rank = {name: index for index, name in enumerate(LONGEST_FIRST)}
     here = Path(__file__).resolve().parent
     items.sort(key=lambda item: rank.get(Path(item.path).resolve().relative_to(here).as_posix(), len(rank)))
+
+
+def _handles_sigterm(pid: int) -> bool:
+    """Whether process `pid` has its own SIGTERM handler yet (Linux: the caught-signals mask of /proc/PID/status)."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    caught = next(line.split()[1] for line in status.splitlines() if line.startswith("SigCgt:"))
+    return bool(int(caught, 16) >> (signal.SIGTERM - 1) & 1)
+
+
+@pytest.fixture
+def handles_sigterm():
+    """`_handles_sigterm`: the signal tests of swerve test and swerve sweep send SIGTERM once a child can take it."""
+    return _handles_sigterm

@@ -144,6 +144,17 @@ def writer_lock(folder: Path, command: str) -> Iterator[None]:
         handle.close()  # closing releases the flock; the file stays (removing it would race the next writer)
 
 
+def resume_problem(folder: Path, kind: str) -> str | None:
+    """Why `folder` cannot take a store's results, or None: new, empty (its writer lock aside) or holding one;
+    `kind` names what such a folder is ("sweep folder")."""
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        return "exists and is not a folder"
+    if folder.is_dir() and any(p.name != LOCK_NAME for p in folder.iterdir()) and not db_path(folder).is_file():
+        return f"is not empty and holds no {DB_NAME}: not a {kind}"
+    return None
+
+
 def db_path(folder: Path) -> Path:
     """The results file of the sweep folder `folder`."""
     return Path(folder) / DB_NAME

@@ -107,16 +107,9 @@ def run_sweep(args):
     from swerve.scenarios.suite.campaign import load_campaign
     from swerve.scenarios.suite.sweep import sweep
 
-    if args.out.exists() and not args.out.is_dir():
-        raise UsageError(f"swerve: error: --out {args.out} exists and is not a folder")
-    if (
-        args.out.is_dir()
-        and any(p.name != results.LOCK_NAME for p in args.out.iterdir())
-        and not results.db_path(args.out).is_file()
-    ):
-        raise UsageError(
-            f"swerve: error: --out {args.out} is not empty and holds no {results.DB_NAME}: not a sweep folder"
-        )
+    problem = results.resume_problem(args.out, "sweep folder")
+    if problem is not None:
+        raise UsageError(f"swerve: error: --out {args.out} {problem}")
     if args.dashboard is not None:
         if args.scheduler is not None:
             raise UsageError("swerve: error: --dashboard is the local cluster's: a running scheduler has its own")

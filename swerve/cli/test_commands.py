@@ -133,16 +133,9 @@ def _results_folder(given):
 
     if given is None:
         return target_folder(None, "test", False)
-    if given.exists() and not given.is_dir():
-        raise UsageError(f"swerve: error: --out {given} exists and is not a folder")
-    if (
-        given.is_dir()
-        and any(p.name != results.LOCK_NAME for p in given.iterdir())
-        and not results.db_path(given).is_file()
-    ):
-        raise UsageError(
-            f"swerve: error: --out {given} is not empty and holds no {results.DB_NAME}: not a results folder"
-        )
+    problem = results.resume_problem(given, "results folder")
+    if problem is not None:
+        raise UsageError(f"swerve: error: --out {given} {problem}")
     return target_folder(given, "test", True)
 
 

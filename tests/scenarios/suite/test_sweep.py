@@ -70,16 +70,6 @@ def _listening(processes) -> set[tuple[str, int]]:
     return found
 
 
-def _handles_sigterm(pid: int) -> bool:
-    """Whether process `pid` has its own SIGTERM handler yet (Linux: the caught-signals mask of /proc/PID/status)."""
-    try:
-        status = Path(f"/proc/{pid}/status").read_text()
-    except OSError:
-        return False
-    caught = next(line.split()[1] for line in status.splitlines() if line.startswith("SigCgt:"))
-    return bool(int(caught, 16) >> (signal.SIGTERM - 1) & 1)
-
-
 @pytest.fixture
 def dask_cluster(tmp_path):
     """A scheduler and two one-thread worker processes on 127.0.0.1 only, started as subprocesses.
@@ -386,7 +376,7 @@ def _leftovers(folder: Path) -> list[Path]:
         ("SIGINT", "cluster-stop"),  # held as the local cluster shuts down, every episode stored
     ],
 )
-def test_a_signal_at_any_point_stops_the_sweep_cleanly_and_a_rerun_finishes_it(tmp_path, name, when):
+def test_a_signal_at_any_point_stops_the_sweep_cleanly_and_a_rerun_finishes_it(tmp_path, name, when, handles_sigterm):
     out, held = tmp_path / "sweep", tmp_path / "held"
     command = [sys.executable, "-m", "swerve", "sweep", "smoke", "--out", str(out), "--workers", "1"]
     command += ["--videos", "all"]  # every episode writes its folder: a killed worker would leave a .partial one
@@ -396,7 +386,7 @@ def test_a_signal_at_any_point_stops_the_sweep_cleanly_and_a_rerun_finishes_it(t
         process = subprocess.Popen(command, stdout=stdout, stderr=stderr, text=True, env=env)
     try:
         if when == "start":
-            _wait_for(lambda: _handles_sigterm(process.pid), START_WAIT_S, "the signal handlers")
+            _wait_for(lambda: handles_sigterm(process.pid), START_WAIT_S, "the signal handlers")
         elif when == "stored":
             _wait_for(lambda: _committed(out) >= 1, START_WAIT_S, "a committed row")
         else:

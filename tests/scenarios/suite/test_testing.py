@@ -223,16 +223,6 @@ def test_a_campaign_runs_its_episodes_with_another_controller(tmp_path, capsys):
 WAIT_S = 300.0
 
 
-def _handles_sigterm(pid: int) -> bool:
-    """Whether process `pid` has its own SIGTERM handler yet (Linux: the caught-signals mask of /proc/PID/status)."""
-    try:
-        status = Path(f"/proc/{pid}/status").read_text()
-    except OSError:
-        return False
-    caught = next(line.split()[1] for line in status.splitlines() if line.startswith("SigCgt:"))
-    return bool(int(caught, 16) >> (signal.SIGTERM - 1) & 1)
-
-
 def _stored(out: Path) -> int:
     if not results.db_path(out).is_file():
         return 0
@@ -324,7 +314,9 @@ def test_ctrl_c_keeps_and_reports_what_ran(tmp_path, options, runs, where, name)
         ("SIGTERM", "cluster-stop"),  # held as the local cluster shuts down, every run stored
     ],
 )
-def test_a_signal_at_any_point_leaves_the_table_the_junit_file_and_a_store_that_resumes(tmp_path, name, when):
+def test_a_signal_at_any_point_leaves_the_table_the_junit_file_and_a_store_that_resumes(
+    tmp_path, name, when, handles_sigterm
+):
     out, report, held = tmp_path / "out", tmp_path / "junit.xml", tmp_path / "held"
     command = [sys.executable, "-m", "swerve", "test", "--seeds", "0-5", "--videos", "none"]  # 72 s: on the cluster
     command += ["--out", str(out), "--junit", str(report)]
@@ -334,7 +326,7 @@ def test_a_signal_at_any_point_leaves_the_table_the_junit_file_and_a_store_that_
         process = subprocess.Popen(command, stdout=stdout, stderr=stderr, text=True, env=env)
     try:
         if when == "start":
-            _wait_for(lambda: _handles_sigterm(process.pid), process, "signal handler")
+            _wait_for(lambda: handles_sigterm(process.pid), process, "signal handler")
         else:
             _wait_for(held.is_file, process, f"hold at {when}")
         process.send_signal(getattr(signal, name))
