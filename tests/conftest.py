@@ -177,11 +177,14 @@ class CountedController:
         self.folder = folder
         self.log = folder / "counted.log"
 
-    def count(self, what: str) -> int:
-        """How many "import" or "lookup" lines the log holds."""
+    def count(self, what: str, here: bool | None = None) -> int:
+        """How many "import" or "lookup" lines the log holds: of this process (`here` True), of others (False:
+        the child processes that resolve and run it), of all (None)."""
         if not self.log.is_file():
             return 0
-        return sum(1 for line in self.log.read_text().splitlines() if line.split()[0] == what)
+        lines = [line.split() for line in self.log.read_text().splitlines()]
+        mine = str(os.getpid())
+        return sum(1 for kind, pid in lines if kind == what and (here is None or (pid == mine) == here))
 
     def reset(self) -> None:
         self.log.unlink(missing_ok=True)

@@ -57,6 +57,8 @@ MODULES = (
     "swerve.common.cache_folder",
     "swerve.common.text",
     "swerve.common.toml_data",
+    "swerve.common.child_process",
+    "swerve.scenarios.suite.sandbox",
     "swerve.scenarios.suite.campaign",
     "swerve.scenarios.world.feasibility",
     "swerve.scenarios.suite.results",

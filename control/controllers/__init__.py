@@ -21,10 +21,13 @@ import dataclasses
 import functools
 import hashlib
 import inspect
+import os
 import sys
+import time
 from pathlib import Path
 
 from swerve.common.registry import Registry
+from swerve.common.text import escaped_surrogates
 
 CONTROLLERS = Registry(
     "controller", group="swerve.controllers", base="swerve.control.controllers.base:Controller", paths=True
@@ -39,23 +42,24 @@ CONTROLLERS.register("none", "swerve.control.controllers.open_loop:NoAvoidance")
 __all__ = ["CONTROLLERS", "Controller", "ControllerRef", "resolve_controller"]
 
 _MAX_SOURCE_FILES = 5000
+#: [s] How long a controller's module may take to import in the probe (`resolve_controller`).
+PROBE_TIMEOUT_S = 120.0
 
 
 @dataclasses.dataclass(frozen=True)
 class ControllerRef:
-    """A controller resolved from its name: the class, how it was found, and (on first use) what its code is.
+    """A controller resolved from its name: how it was found, what its code is, and (on first use) its class.
 
     Made by `resolve_controller` only. Equal refs name the same class found
-    the same way; a ref pickles with its class by reference (a worker process
-    imports the class's module, it does not look the name up again) and with
-    the digests computed so far.
+    the same way. A ref pickles without its class: the process that creates
+    the controller (`contained.contain`) imports it there, on first use of
+    `cls`, and refuses a class whose source is no longer the one the ref
+    was resolved with (`code`).
 
     Attributes
     ----------
     name : str
         The name as the user wrote it: a registry name or a "module:Class" path.
-    cls : type
-        The `Controller` subclass it resolves to.
     selected : str
         "built-in", "entry point" or "path".
     path : str
@@ -63,16 +67,27 @@ class ControllerRef:
     distribution : tuple of (str, str) or None
         (name, version) of the installed package that declares the entry
         point; None for a built-in controller or a path.
+    code : tuple of (str or None, str or None, str or None) or None
+        What the import probe found of a controller that is not built in:
+        (source file, its SHA-256, the package's SHA-256), the properties of
+        the same names. None for a built-in, whose class is imported here.
     """
 
     name: str
-    cls: type
     selected: str
     path: str
     distribution: tuple[str, str] | None = None
+    code: tuple[str | None, str | None, str | None] | None = dataclasses.field(default=None, compare=False)
 
     def __str__(self) -> str:
         return self.name
+
+    def __getstate__(self):  # the fields only: the class and the digests read are this process's
+        return {field.name: getattr(self, field.name) for field in dataclasses.fields(self)}
+
+    def __setstate__(self, state):
+        for key, value in state.items():
+            object.__setattr__(self, key, value)
 
     @property
     def builtin(self) -> bool:
@@ -80,8 +95,29 @@ class ControllerRef:
         return self.selected == "built-in"
 
     @functools.cached_property
+    def cls(self) -> type:
+        """The `Controller` subclass, imported in this process on first use.
+
+        For a controller that is not built in, this happens only where it is
+        created (`contained.contain`, in the process that runs the episode):
+        `resolve_controller` imported it in a child process. ValueError when
+        it no longer loads, or its source changed since it was resolved.
+        """
+        cls = CONTROLLERS.get(self.name) if self.builtin else CONTROLLERS.load(self.name, self.path)
+        if self.code is not None:
+            found = (*_source_digest(cls), _package_digest(cls))
+            if found[1:] != self.code[1:]:
+                raise ValueError(
+                    f"controller {self.name!r}: its source changed since it was resolved (package SHA-256 "
+                    f"{str(self.code[2])[:16]} then, {str(found[2])[:16]} now): run the command again"
+                )
+        return cls
+
+    @functools.cached_property
     def _digests(self) -> tuple[str | None, str | None, str | None]:
         # read once per ref: an episode, a campaign's thousand identities and a JUnit file share the hashes
+        if self.code is not None:
+            return self.code
         return (
             *_source_digest(self.cls),
             None if self.cls.__module__.split(".")[0] == "swerve" else _package_digest(self.cls),
@@ -135,7 +171,14 @@ class ControllerRef:
 
 
 def resolve_controller(name: str | ControllerRef) -> ControllerRef:
-    """The controller `name` stands for, resolved (and its class imported) now.
+    """The controller `name` stands for, resolved now; a controller that is not built in is imported in a child.
+
+    A built-in controller's class is swerve's own code, imported here. An
+    installed plug-in or a "module:Class" path is user code: it is imported,
+    checked and hashed in a child process (`_probe`), so that whatever its
+    import does (`sys.exit`, `os._exit`, a crash, a hang past
+    `PROBE_TIMEOUT_S`) ends there, as a one-line error here. The process
+    that runs the controller imports it again (`ControllerRef.cls`).
 
     Parameters
     ----------
@@ -152,19 +195,72 @@ def resolve_controller(name: str | ControllerRef) -> ControllerRef:
     ------
     ValueError
         One line naming the problem: an unknown name (the available ones
-        listed), a module that cannot be imported or raises on import, an
-        attribute that is missing or not a `Controller` subclass (`CONTROLLERS.get`).
+        listed), a module that cannot be imported, raises or ends its process
+        on import, an attribute that is missing or not a `Controller`
+        subclass (`CONTROLLERS.get`).
     """
     if isinstance(name, ControllerRef):
         return name
     if not isinstance(name, str) or name not in CONTROLLERS:
         raise ValueError(f"unknown controller {name!r} (available: {CONTROLLERS.describe()})")
-    cls = CONTROLLERS.get(name)
     origin = CONTROLLERS.origin(name)
     dist = origin["distribution"]
-    return ControllerRef(
-        name, cls, origin["selected"], origin["path"], None if dist is None else (dist["name"], dist["version"])
-    )
+    distribution = None if dist is None else (dist["name"], dist["version"])
+    if origin["selected"] == "built-in":
+        CONTROLLERS.get(name)  # swerve's own: a broken one fails here
+        return ControllerRef(name, origin["selected"], origin["path"], distribution)
+    return ControllerRef(name, origin["selected"], origin["path"], distribution, _probe(name, origin["path"]))
+
+
+_PROBE_CODE = "from swerve.control.controllers import _probe_child; _probe_child()"
+
+
+def _probe(name: str, path: str) -> tuple[str | None, str | None, str | None]:
+    """Import the controller `name` ("module:Class" `path`) in a child process: its (source file, source SHA-256,
+    package SHA-256), or ValueError, one line."""
+    from swerve.common import child_process
+
+    child = child_process.start(_PROBE_CODE, (name, path))
+    try:
+        try:
+            message = child.receive(time.monotonic() + PROBE_TIMEOUT_S)
+        except child_process.ChildEnded:
+            child.process.wait(timeout=30)
+            raise ValueError(
+                f"cannot load controller {name!r} from {path}: importing it ended its process (it "
+                f"{child.ended_words()})"
+            ) from None
+        if message is None:
+            raise ValueError(
+                f"cannot load controller {name!r} from {path}: importing it did not finish within {PROBE_TIMEOUT_S:g} s"
+            )
+    finally:
+        child.close()
+    if "error" in message:
+        raise ValueError(_one_line(message["error"]))
+    code = message.get("code")
+    if not (isinstance(code, list) and len(code) == 3 and all(c is None or isinstance(c, str) for c in code)):
+        raise ValueError(f"cannot load controller {name!r} from {path}: its probe answered {str(message)[:200]}")
+    return tuple(code)
+
+
+def _one_line(text) -> str:
+    lines = escaped_surrogates(str(text)).splitlines()
+    return lines[0][:2000] if lines else "(no message)"
+
+
+def _probe_child() -> None:
+    """The probe's child (`_probe`): load the class, hash its code, send the hashes or the one-line error."""
+    from swerve.common import child_process
+
+    _, messages, (name, path) = child_process.child_setup()
+    try:
+        cls = CONTROLLERS.load(name, path)
+        answer = {"code": [*_source_digest(cls), _package_digest(cls)]}
+    except ValueError as error:
+        answer = {"error": str(error)}
+    child_process.send(messages, answer)
+    os._exit(0)  # no exit handlers of the user's module
 
 
 def _source_digest(cls: type) -> tuple[str | None, str | None]:

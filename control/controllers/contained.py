@@ -52,6 +52,14 @@ from . import ControllerRef
 from .base import Controller
 
 PHASES = ("design", "command")
+#: Told "design" when a controller is created or starts a design, "command" when that ends: the sandbox that
+#: runs an episode in a child process (swerve.scenarios.suite.sandbox) sets it, to time designs on their own budget.
+PHASE_LISTENER = None
+
+
+def _entering(phase: str) -> None:
+    if PHASE_LISTENER is not None:
+        PHASE_LISTENER(phase)
 
 
 class ControllerFault(Exception):
@@ -332,6 +340,7 @@ class ContainedController(Controller):
 
     def design(self, reference: Reference, params: VehicleParams) -> Law:
         """The inner controller's law for `reference` on `params`, as a `ContainedLaw` (faults: module docstring)."""
+        _entering("design")
         try:
             law = self.inner.design(reference, params)
         except SynthesisInfeasible:  # the protocol's "no law for this reference" (base.Controller.design)
@@ -340,6 +349,8 @@ class ContainedController(Controller):
             raise
         except BaseException as error:  # noqa: BLE001 - user code (SystemExit, GeneratorExit included)
             raise ControllerFault.from_exception(self.name, "design", error) from None
+        finally:
+            _entering("command")
         if not isinstance(law, Law):
             raise ControllerFault(
                 self.name,
@@ -404,10 +415,13 @@ def contain(controller: ControllerRef, period_s: float | None = None, timed: boo
         raise TypeError(
             f"contain takes a ControllerRef (resolve_controller), got {type(controller).__name__} {controller!r}"
         )
+    _entering("design")
     try:
         inner = controller.cls()
     except KeyboardInterrupt:
         raise
     except BaseException as error:  # noqa: BLE001 - user code (SystemExit, GeneratorExit included)
         raise ControllerFault.from_exception(controller.name, "design", error) from None
+    finally:
+        _entering("command")
     return ContainedController(inner, controller.name, period_s, timed)

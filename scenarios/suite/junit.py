@@ -129,7 +129,7 @@ def _properties(suite: ET.Element, cases: list[Case], outcome: Outcome) -> None:
                 if isinstance(value, dict):
                     value = " ".join(f"{k}={v}" for k, v in value.items())
                 values.append((f"controller.{controller.name}.{key}", value))
-    where = "this process" if outcome.in_process else f"a local Dask cluster of {outcome.workers} workers"
+    where = "one child process" if outcome.in_process else f"a local Dask cluster of {outcome.workers} workers"
     values += [("results", str(outcome.store)), ("ran_in", where), ("videos", outcome.videos)]
     for name, value in values:
         _add(properties, "property", name=name, value=value)

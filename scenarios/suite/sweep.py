@@ -54,6 +54,7 @@ from pathlib import Path
 from swerve.common import jsonio, provenance
 from swerve.common.atomic import FolderWrittenWhole
 from swerve.common.stopping import STOP, hold, interrupted_name
+from swerve.common.text import escaped_surrogates
 from swerve.scenarios.suite import results
 from swerve.scenarios.suite.campaign import Campaign, EpisodeSpec
 
@@ -65,7 +66,8 @@ DEFAULT_WORKERS = 2
 class SweepReport:
     """What a sweep did: episodes in the campaign, run now, skipped (done before), errors among those run.
 
-    `not_run` counts the episodes a stop left to do, `interrupted` names the signal that stopped the sweep.
+    `not_run` counts the episodes a stop left to do, `interrupted` names the signal that stopped the sweep,
+    `timeouts` the errors that were episodes past their time limit.
 
     `passed`, `total`, `feasible_passed` and `feasible` count over every 'done' episode stored in the folder.
     """
@@ -80,6 +82,7 @@ class SweepReport:
     feasible: int
     not_run: int = 0
     interrupted: str | None = None
+    timeouts: int = 0
 
     def line(self) -> str:
         """The one-line summary the command prints."""
@@ -93,9 +96,10 @@ class SweepReport:
             else "no feasible episode"
         )
         not_run = f", {self.not_run} not run" if self.not_run else ""
+        timeouts = f" ({self.timeouts} past their time limit)" if self.timeouts else ""
         return (
             f"sweep: {self.episodes} episodes: {self.ran} run, {self.skipped} skipped (done before), "
-            f"{self.errors} errors{not_run}; success {rate}, {feasible}"
+            f"{self.errors} errors{timeouts}{not_run}; success {rate}, {feasible}"
         )
 
 
@@ -140,20 +144,16 @@ class SoftwareMismatch(RuntimeError):
     """A worker runs other swerve source than the client: its results would not belong to the episode identities."""
 
 
-def run_task(episode: EpisodeSpec, out: str, videos: str, software: dict | None = None) -> dict:
-    """Run `episode` in this (worker) process; the result fields for `results.record`.
+def episode_outcome(episode: EpisodeSpec, out: str, videos: str) -> dict:
+    """Run `episode` in this process (the sandbox's child: `run_task`); the outcome fields for `done_row`.
 
-    `out` is the sweep folder (absolute), `videos` one of `VIDEO_CHOICES`,
-    `software` the client's `software_identity()`: a worker with another
-    raises `SoftwareMismatch` instead of running.
+    `out` is the sweep folder (absolute), `videos` one of `VIDEO_CHOICES`.
     """
     from threadpoolctl import threadpool_limits
 
     from swerve.scenarios.world.feasibility import feasibility
     from swerve.vehicle import VehicleParams
 
-    if software is not None and software != provenance.software_identity():
-        raise SoftwareMismatch(f"worker runs swerve {provenance.software_identity()}, the client {software}")
     threadpool_limits(1)  # small matrices: BLAS threads only contend with the other workers
     start = time.perf_counter()
     spec = episode.spec()
@@ -179,6 +179,90 @@ def run_task(episode: EpisodeSpec, out: str, videos: str, software: dict | None 
         "artefacts": artefacts,
         "wall_time_s": time.perf_counter() - start,
     }
+
+
+@dataclasses.dataclass(frozen=True)
+class Limits:
+    """The time limits a command was given [s]: `episode_s` and `design_s` (None: sized, `sandbox.episode_budget`)."""
+
+    episode_s: float | None = None
+    design_s: float | None = None
+
+    def budget(self, episode: EpisodeSpec, videos: str):
+        """The `sandbox.Budget` of `episode`'s task with `videos` ("failures" may run a failed episode twice)."""
+        from swerve.scenarios.suite.sandbox import episode_budget
+
+        runs = 2 if videos == "failures" else 1
+        return episode_budget(episode.spec().duration_s, runs, self.episode_s, self.design_s)
+
+
+_SANDBOXES = threading.local()  # each thread's own child process (a worker runs one task at a time per thread)
+
+
+def _sandbox():
+    from swerve.scenarios.suite.sandbox import Sandbox
+
+    sandbox = getattr(_SANDBOXES, "sandbox", None)
+    if sandbox is None:
+        import atexit
+
+        sandbox = _SANDBOXES.sandbox = Sandbox()
+        atexit.register(sandbox.close)
+    return sandbox
+
+
+def close_sandbox() -> None:
+    """Kill this thread's episode process, if it has one (`run_task` starts it again when needed)."""
+    sandbox = getattr(_SANDBOXES, "sandbox", None)
+    if sandbox is not None:
+        sandbox.close()
+
+
+def _checked_outcome(value, episode: EpisodeSpec) -> dict:
+    """The child's answer as `done_row` takes it; ValueError naming what is wrong with it."""
+    if not isinstance(value, dict):
+        raise ValueError("the episode's process answered something that is not an outcome")
+    kinds = {"passed": bool, "verdict": str, "feasibility": dict, "summary": dict, "wall_time_s": (int, float)}
+    for key, kind in kinds.items():
+        if not isinstance(value.get(key), kind):
+            raise ValueError(f"the episode's process answered an outcome without a valid {key!r}")
+    if value["summary"].get("passed") is not value["passed"]:
+        raise ValueError("the episode's process answered an outcome whose summary says otherwise")
+    if value.get("artefacts") not in (None, artefact_folder(episode)):
+        raise ValueError("the episode's process answered an artefact folder that is not the episode's")
+    return value
+
+
+def run_task(
+    episode: EpisodeSpec,
+    out: str,
+    videos: str,
+    software: dict | None = None,
+    limits: Limits | None = None,
+    stop: bool = False,
+) -> dict:
+    """Run `episode` in this (worker) process's sandbox (`sandbox.Sandbox`, a child process); the task's result.
+
+    The child runs `episode_outcome(episode, out, videos)`: `out` is the sweep folder (absolute), `videos` one
+    of `VIDEO_CHOICES`. This process checks its answer. The result is {"status": "done", "outcome": ...} or
+    {"status": "error" or "timeout", "message": one line, "wall_time_s"}: what the controller's code did
+    (ended its process, crashed, hung past the budget of `limits`, a `Limits`) is the episode's outcome, never
+    this process's end. `software` is the client's `software_identity()`: a worker with another raises
+    `SoftwareMismatch` instead of running. With `stop`, a signal to this process (one that is not a Dask
+    worker) interrupts the task at once (KeyboardInterrupt).
+    """
+    if software is not None and software != provenance.software_identity():
+        raise SoftwareMismatch(f"worker runs swerve {provenance.software_identity()}, the client {software}")
+    budget = (limits or Limits()).budget(episode, videos)
+    done = _sandbox().run(
+        "swerve.scenarios.suite.sweep:episode_outcome", (episode, str(out), videos), budget, stop=stop
+    )
+    if done.status == "done":
+        try:
+            return {"status": "done", "outcome": _checked_outcome(done.value, episode)}
+        except ValueError as error:
+            return {"status": "error", "message": str(error), "wall_time_s": done.wall_time_s}
+    return {"status": done.status, "message": done.message, "wall_time_s": done.wall_time_s}
 
 
 def _now() -> str:
@@ -223,19 +307,36 @@ def error_row(episode: EpisodeSpec, position: int, attempts: int, error: BaseExc
     """The stored row of an episode (`position` in the expansion, `attempts` so
     far) whose task raised `error` (after the retries).
     """
-    message = f"error: {type(error).__name__}: {error}".splitlines()[0][:2000]
+    return failed_row(episode, position, attempts, "error", f"{type(error).__name__}: {error}", None)
+
+
+def failed_row(
+    episode: EpisodeSpec, position: int, attempts: int, status: str, message: str, wall_time_s: float | None
+) -> dict:
+    """The stored row of an episode (`position` in the expansion, `attempts` so far) whose task did not finish:
+    `status` "error" or "timeout", `message` one line (stored as the verdict "STATUS: MESSAGE"), `wall_time_s`
+    what it took until it ended (None: unknown)."""
+    lines = escaped_surrogates(message).splitlines()
     return {
         **_base_row(episode, position, attempts),
-        "status": "error",
+        "status": status,
         "passed": None,
-        "verdict": message,
+        "verdict": f"{status}: {lines[0] if lines else ''}"[:2000],
         "feasible": None,
         "feasibility": None,
         "summary": None,
         "artefacts": None,
-        "wall_time_s": None,
+        "wall_time_s": wall_time_s,
         "finished_at": _now(),
     }
+
+
+def row_of(episode: EpisodeSpec, position: int, attempts: int, task: dict) -> dict:
+    """The stored row of an episode (`position` in the expansion, `attempts` so far) whose task (`run_task`)
+    returned `task`."""
+    if task["status"] == "done":
+        return done_row(episode, position, attempts, task["outcome"])
+    return failed_row(episode, position, attempts, task["status"], task["message"], task.get("wall_time_s"))
 
 
 def campaign_content(episodes) -> str:
@@ -465,8 +566,8 @@ def _close(client, own: bool) -> None:
         cluster.close()
 
 
-def _collect(db, client, todo, attempts, out: Path, videos: str, software: dict, progress: bool, counts: dict) -> None:
-    """Submit `todo` and store each result as it comes, counted in `counts` ("stored", "errors").
+def _collect(db, client, todo, attempts, out: Path, videos: str, software: dict, limits, progress, counts) -> None:
+    """Submit `todo` and store each result as it comes, counted in `counts` ("stored", "errors", "timeouts").
 
     A signal stops it between two stored episodes (KeyboardInterrupt), the tasks not yet done cancelled.
     """
@@ -481,6 +582,7 @@ def _collect(db, client, todo, attempts, out: Path, videos: str, software: dict,
             str(out),
             videos,
             software,
+            limits,
             pure=False,
             retries=1,
             key=f"episode-{episode.identity[:16]}-{time.time_ns()}",
@@ -498,10 +600,11 @@ def _collect(db, client, todo, attempts, out: Path, videos: str, software: dict,
                 position, episode = futures.pop(future)
                 count = attempts.get(episode.identity, 0) + 1
                 try:
-                    row = done_row(episode, position, count, future.result())
+                    row = row_of(episode, position, count, future.result())
                 except Exception as error:  # noqa: BLE001 - the episode's failure, stored; the sweep goes on
                     row = error_row(episode, position, count, error)
-                    counts["errors"] += 1
+                counts["errors"] += row["status"] != "done"
+                counts["timeouts"] += row["status"] == "timeout"
                 results.record(db, row)
                 counts["stored"] += 1
                 bar.update(1)
@@ -521,6 +624,7 @@ def sweep(
     client=None,
     progress: bool = True,
     dashboard: str | None = None,
+    limits: Limits | None = None,
 ) -> SweepReport:
     """Run every episode of `campaign` not yet done in `out` (module docstring); returns the `SweepReport`.
 
@@ -528,7 +632,8 @@ def sweep(
     tcp://host:port) nor `client` (an existing `distributed.Client`, kept
     open) is given; `dashboard` the local cluster's dashboard address
     (`make_client`). `videos` is one of `VIDEO_CHOICES`; `progress` shows a
-    tqdm bar on stderr.
+    tqdm bar on stderr; `limits` the time limits of each episode (`Limits`,
+    default sized from the simulated time).
 
     SIGINT and SIGTERM (`swerve.common.stopping.STOP`, or Python's
     KeyboardInterrupt) stop the sweep between two stored episodes: the
@@ -545,18 +650,20 @@ def sweep(
         client = make_client(workers, scheduler, dashboard)
     try:
         with results.writer_lock(out, f"swerve sweep {campaign.name}"):  # one writer per folder
-            return _sweep(campaign, out, episodes, workers, scheduler, videos, client, own, progress, dashboard)
+            return _sweep(campaign, out, episodes, workers, scheduler, videos, client, own, progress, dashboard, limits)
     finally:
         if own and scheduler:
             _close(client, own)
 
 
-def _sweep(campaign, out, episodes, workers, scheduler, videos, client, own, progress, dashboard) -> SweepReport:
+def _sweep(
+    campaign, out, episodes, workers, scheduler, videos, client, own, progress, dashboard, limits
+) -> SweepReport:
     db = results.open_db(results.db_path(out))
     try:
         todo, attempts = pending(db, campaign, episodes)
         remove_leftovers(out)
-        counts = {"stored": 0, "errors": 0}
+        counts = {"stored": 0, "errors": 0, "timeouts": 0}
         interrupted = None
         software = provenance.software_identity()
         local = own and not scheduler  # the sweep's own local cluster, started and closed here
@@ -568,7 +675,7 @@ def _sweep(campaign, out, episodes, workers, scheduler, videos, client, own, pro
                     client = make_client(workers, None, dashboard)  # a signal meanwhile waits for its end
                 try:
                     STOP.check()
-                    _collect(db, client, todo, attempts, out, videos, software, progress, counts)
+                    _collect(db, client, todo, attempts, out, videos, software, limits, progress, counts)
                 finally:
                     hold("cluster-stop")
                     _close(client, local)
@@ -589,6 +696,7 @@ def _sweep(campaign, out, episodes, workers, scheduler, videos, client, own, pro
             feasible,
             not_run=len(todo) - counts["stored"],
             interrupted=interrupted,
+            timeouts=counts["timeouts"],
         )
     finally:
         db.close()

@@ -61,11 +61,13 @@ from swerve.scenarios.suite.campaign import NOT_AXES, Campaign, EpisodeSpec, _li
 from swerve.scenarios.suite.sweep import (
     DEFAULT_WORKERS,
     VIDEO_CHOICES,
-    done_row,
+    Limits,
+    close_sandbox,
     error_row,
     pending,
     remove_leftovers,
     replay_command,
+    row_of,
     run_task,
 )
 from swerve.scenarios.world.loader import _parse_value, library_names, load_scenario
@@ -344,7 +346,7 @@ class Outcome:
         ]
         if self.count("not run"):
             counts.append(f"{self.count('not run')} not run")
-        where = "this process" if self.in_process else f"{self.workers} worker processes"
+        where = "one child process" if self.in_process else f"{self.workers} worker processes"
         now = f"{self.ran} run now" + (f" in {where}" if self.ran else "")
         return (
             f"swerve test: {counted(len(self.cases), 'run')}: {', '.join(counts)}; {now}, "
@@ -377,6 +379,7 @@ def run_plan(
     videos: str = "failures",
     in_process: bool | None = None,
     progress: bool = True,
+    limits: Limits | None = None,
 ) -> Outcome:
     """Run every run of `plan` not yet done in the folder `out` (module docstring) and return the `Outcome`.
 
@@ -392,9 +395,12 @@ def run_plan(
     videos : str
         One of `sweep.VIDEO_CHOICES`: which runs write their folder (summary, record, video).
     in_process : bool, optional
-        Force the runs into this process (True) or onto the cluster (False); None: `runs_in_process`.
+        Force the runs into one child process of this one (True) or onto the cluster (False); None:
+        `runs_in_process`.
     progress : bool
         Show a progress bar on stderr.
+    limits : sweep.Limits, optional
+        The time limits of each run (default: sized from its simulated time, `sandbox.episode_budget`).
 
     SIGINT and SIGTERM (`swerve.common.stopping.STOP`, installed by
     `swerve.cli.main`, or Python's KeyboardInterrupt) end the runs between two
@@ -409,10 +415,10 @@ def run_plan(
     out = Path(out).resolve()
     episodes = plan.episodes()
     with results.writer_lock(out, "swerve test"):  # one writer per folder
-        return _run_locked(plan, out, episodes, workers, videos, in_process, progress, started_at, start)
+        return _run_locked(plan, out, episodes, workers, videos, in_process, progress, limits, started_at, start)
 
 
-def _run_locked(plan, out, episodes, workers, videos, in_process, progress, started_at, start) -> Outcome:
+def _run_locked(plan, out, episodes, workers, videos, in_process, progress, limits, started_at, start) -> Outcome:
     db = results.open_db(results.db_path(out))
     try:
         todo, attempts = pending(db, plan, episodes)
@@ -425,11 +431,11 @@ def _run_locked(plan, out, episodes, workers, videos, in_process, progress, star
             pass
         elif local:
             remove_leftovers(out)
-            _run_here(out, todo, videos, progress)
+            _run_here(out, todo, videos, progress, limits)
         else:
             from swerve.scenarios.suite.sweep import sweep
 
-            interrupted = sweep(plan, out, workers=workers, videos=videos, progress=progress).interrupted
+            interrupted = sweep(plan, out, workers=workers, videos=videos, progress=progress, limits=limits).interrupted
     except KeyboardInterrupt as error:  # what ran is stored, one transaction per run; report it
         interrupted = interrupted_name(error)
     interrupted = interrupted or STOP.received
@@ -457,11 +463,12 @@ def _run_locked(plan, out, episodes, workers, videos, in_process, progress, star
     )
 
 
-def _run_here(out: Path, todo, videos: str, progress: bool) -> None:
-    """The runs `todo` ((position, episode) pairs) in this process, each stored as `sweep.sweep` stores it.
+def _run_here(out: Path, todo, videos: str, progress: bool, limits: Limits | None) -> None:
+    """The runs `todo` ((position, episode) pairs) one after the other in one child process of this one
+    (`sweep.run_task`), each stored as `sweep.sweep` stores it.
 
-    A signal interrupts a run at once (`STOP.interruptible`: its artefacts' folder is removed, nothing is
-    stored of it); the store itself is never interrupted.
+    A signal interrupts a run at once (its process is killed, its partial folder removed, nothing is stored of
+    it); the store itself is never interrupted.
     """
     from tqdm import tqdm
 
@@ -473,15 +480,17 @@ def _run_here(out: Path, todo, videos: str, progress: bool) -> None:
             for position, episode in todo:
                 count = attempts.get(episode.identity, 0) + 1
                 try:
-                    with STOP.interruptible():
-                        outcome = run_task(episode, str(out), videos, software)
-                    row = done_row(episode, position, count, outcome)
+                    row = row_of(episode, position, count, run_task(episode, str(out), videos, software, limits, True))
+                except KeyboardInterrupt:
+                    remove_leftovers(out)  # the run's process is gone: what it was writing is not an episode
+                    raise
                 except Exception as error:  # noqa: BLE001 - the run's failure, stored as an error; the others go on
                     row = error_row(episode, position, count, error)
                 results.record(db, row)
                 bar.update(1)
                 STOP.check()
     finally:
+        close_sandbox()
         db.close()
 
 
@@ -522,8 +531,9 @@ def failure_message(criterion: dict, verdict: str) -> str:
 
 def _error_of(row: dict | None, summary: dict | None) -> dict | None:
     """{"type", "message", "traceback"} of a run that could not run, or None."""
-    if row is not None and row["status"] == "error":
-        return {"type": "task error", "message": row["verdict"], "traceback": None}
+    if row is not None and row["status"] in ("error", "timeout"):
+        kind = "timeout" if row["status"] == "timeout" else "task error"
+        return {"type": kind, "message": row["verdict"], "traceback": None}
     if summary is None:
         return None
     fault = summary.get("controller_error")

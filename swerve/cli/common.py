@@ -53,6 +53,33 @@ def bounded(low, high, low_inclusive=True, unit=""):
     return parse
 
 
+def add_time_limit_options(parser) -> None:
+    """--episode-timeout and --design-timeout: the wall-clock limits of each episode a child process runs
+    (`swerve.scenarios.suite.sandbox`); `time_limits(args)` reads them."""
+    from swerve.scenarios.suite.sandbox import DESIGN_S, RUN_BASE_S, RUN_PER_SIMULATED_S
+
+    parser.add_argument(
+        "--episode-timeout",
+        type=bounded(0.0, 1e6, low_inclusive=False, unit=" s"),
+        metavar="S",
+        help=f"wall-clock limit of each episode, its designs aside [s]; past it the episode is killed and stored "
+        f"as a timeout (default {RUN_BASE_S:g} s + {RUN_PER_SIMULATED_S:g} s per simulated second of each run)",
+    )
+    parser.add_argument(
+        "--design-timeout",
+        type=bounded(0.0, 1e6, low_inclusive=False, unit=" s"),
+        metavar="S",
+        help=f"wall-clock limit of each controller design in an episode [s] ({DESIGN_S:g})",
+    )
+
+
+def time_limits(args):
+    """The `sweep.Limits` of --episode-timeout and --design-timeout."""
+    from swerve.scenarios.suite.sweep import Limits
+
+    return Limits(args.episode_timeout, args.design_timeout)
+
+
 def add_plant_options(parser):
     """--plant-mu, --plant-mass-scale, --delay-ms: the car differs from the one the gain was designed for."""
     parser.add_argument(

@@ -7,7 +7,15 @@ import importlib.util
 import signal
 import sys
 
-from swerve.cli.common import EXIT_OK, UsageError, add_output_file, bounded_int, output_folder
+from swerve.cli.common import (
+    EXIT_OK,
+    UsageError,
+    add_output_file,
+    add_time_limit_options,
+    bounded_int,
+    output_folder,
+    time_limits,
+)
 from swerve.common.stopping import STOP
 
 #: The commands of this module and their one-line help, listed by `swerve --help` without building them.
@@ -97,6 +105,7 @@ def add_commands(commands) -> None:
         default="failures",
         help="episode folders with video: for the failed episodes, all, none (failures)",
     )
+    add_time_limit_options(sweep)
     add_output_file(sweep, "--csv", help="also export the results as CSV here, one row per episode")
     sweep.add_argument("--force", action="store_true", help="replace an existing --csv file")
     sweep.set_defaults(handler=run_sweep)
@@ -123,6 +132,7 @@ def run_sweep(args):
         scheduler=args.scheduler,
         videos=args.videos,
         dashboard=args.dashboard,
+        limits=time_limits(args),
     )  # a signal stops it between two stored episodes: the report says so
     if args.csv is not None:
         db = results.open_db(results.db_path(args.out))

@@ -14,7 +14,16 @@ import signal
 import sys
 from pathlib import Path
 
-from swerve.cli.common import EXIT_OK, UsageError, add_output_file, bounded_int, output_folder, target_folder
+from swerve.cli.common import (
+    EXIT_OK,
+    UsageError,
+    add_output_file,
+    add_time_limit_options,
+    bounded_int,
+    output_folder,
+    target_folder,
+    time_limits,
+)
 from swerve.cli.control_commands import controller_argument, controller_choices
 from swerve.common.stopping import STOP
 
@@ -104,6 +113,7 @@ def add_commands(commands) -> None:
         default="failures",
         help="which runs write summary.json, episode.npz and episode.mp4: failures, all, none (failures)",
     )
+    add_time_limit_options(test)
     test.set_defaults(handler=run_test, replaceable=junit_of_this_store)
 
 
@@ -165,7 +175,9 @@ def run_test(args):
     plan = _plan(args)  # SpecError, CampaignError: ValueErrors, one line, exit 2
     plan.episodes()  # every run resolved now: a bad combination is refused before any runs
     out = _results_folder(args.out)
-    outcome = testing.run_plan(plan, out, workers=args.workers, videos=args.videos)  # a signal: stops, returns
+    outcome = testing.run_plan(
+        plan, out, workers=args.workers, videos=args.videos, limits=time_limits(args)
+    )  # a signal: stops, returns
     interrupted = outcome.interrupted or STOP.received
     print(testing.table(outcome.cases))
     bad = [case for case in outcome.cases if case.status in ("failed", "error")]

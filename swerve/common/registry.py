@@ -152,6 +152,11 @@ class Registry:
             return {"selected": "path", "path": name, "distribution": None}
         raise ValueError(f"unknown {self.kind} {name!r} (available: {self.describe()})")
 
+    def load(self, name: str, path: str) -> type:
+        """The class at the "module:Class" `path` that `name` stands for, imported now (not kept): ValueError with
+        one line naming the problem (not importable, raised or exited on import, wrong base)."""
+        return self._load(name, path)
+
     def _load(self, name: str, path: str) -> type:
         module, _, attribute = path.partition(":")
         try:

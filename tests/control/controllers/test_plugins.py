@@ -17,7 +17,6 @@ import re
 import sys
 import time
 import tomllib
-import types
 from pathlib import Path
 
 import numpy as np
@@ -241,10 +240,14 @@ def test_a_ref_is_resolved_once_then_passed_as_it_is(counted_controller):
     from swerve.scenarios.world.loader import load_scenario
 
     ref = resolve_controller(counted_controller.path)
+    # resolved in a child process: imported, looked up and hashed there, not here
+    assert counted_controller.count("import", here=False) == 1 and counted_controller.count("lookup", here=False) == 1
+    assert counted_controller.count("import", here=True) == 0 and counted_controller.module not in sys.modules
+    assert ref.package_sha256 is not None and ref.source_file.endswith("counted_controller.py")
     assert (
         isinstance(ref, ControllerRef) and ref.selected == "path" and ref.cls.name == "counted" and str(ref) == ref.name
     )
-    assert counted_controller.count("import") == 1 and counted_controller.count("lookup") == 1
+    assert counted_controller.count("import", here=True) == 1  # imported here on first use of its class
     assert resolve_controller(ref) is ref  # an object already resolved is passed through untouched
     with pytest.raises(dataclasses.FrozenInstanceError):
         ref.name = "other"
@@ -261,15 +264,15 @@ def test_a_ref_is_resolved_once_then_passed_as_it_is(counted_controller):
         and spec.to_dict()["controller"] == {"kind": ref.name}
     )
     assert dataclasses.replace(spec, duration_s=5.0).controller.ref is ref
-    assert counted_controller.count("lookup") == 1
-    # a spec that names it in its data resolves it in its validation, once
+    assert counted_controller.count("lookup", here=False) == 1
+    # a spec that names it in its data resolves it in its validation, once (in a second child)
     named = load_scenario("highway-obstacle", [f'controller.kind="{ref.name}"'])
     assert (
         named.controller == spec.controller
         and named.controller.ref == ref
         and named.controller.ref is named.controller.ref
     )
-    assert counted_controller.count("lookup") == 2 and counted_controller.count("import") == 1
+    assert counted_controller.count("lookup", here=False) == 2 and counted_controller.count("import", here=True) == 1
 
 
 def test_each_command_resolves_its_controller_once(counted_controller, capsys, tmp_path):
@@ -301,8 +304,11 @@ def test_each_command_resolves_its_controller_once(counted_controller, capsys, t
         counted_controller.reset()
         status, err = _main(argv, capsys)
         assert status == 0, (command, err)
-        assert counted_controller.count("lookup") == 1, command
-    assert counted_controller.count("import") == 0  # imported by the first command only: one process
+        # one look-up in the child that resolves the name, one where it runs: in this process for maneuver
+        # and run, in the child process of its runs for test, which never imports it here
+        assert counted_controller.count("lookup", here=False) == (1 if command != "test" else 2), command
+        assert counted_controller.count("lookup", here=True) == (1 if command != "test" else 0), command
+    assert counted_controller.count("import", here=True) == 0  # imported here by the first command only
     maneuver = json.loads((tmp_path / "maneuver" / "summary.json").read_text())
     run = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert maneuver["controller_identity"] == run["controller_identity"] == resolve_controller(path).identity
@@ -464,7 +470,7 @@ def test_the_proxy_is_seen_as_the_controller_it_contains_and_pickles():
         contain("lpv")
 
 
-def test_a_controller_that_fails_to_be_created_or_to_design_is_a_design_fault(installed):
+def test_a_controller_that_fails_to_be_created_or_to_design_is_a_design_fault(installed, tmp_path, monkeypatch):
     with pytest.raises(ControllerFault) as caught:
         contain(resolve_controller("broken_controllers:RaiseInDesign")).design(
             straight_reference(20.0, VehicleParams(), 1.0, 1e-3), VehicleParams()
@@ -472,23 +478,22 @@ def test_a_controller_that_fails_to_be_created_or_to_design_is_a_design_fault(in
     assert caught.value.phase == "design" and caught.value.message == "ZeroDivisionError: float division by zero"
     assert "broken_controllers.py" in caught.value.traceback
 
-    class Unbuildable(Controller):
-        name = "unbuildable"
-
-        def __init__(self):
-            raise OSError("no licence server")
-
-        def design(self, reference, params):
-            raise AssertionError("never")
-
-    module = types.ModuleType("swerve_test_unbuildable")
-    module.Unbuildable = Unbuildable
-    sys.modules[module.__name__] = module
+    # a module on the path (resolved in a child process, created here)
+    (tmp_path / "swerve_test_unbuildable.py").write_text(
+        "from swerve.control.controllers.base import Controller\n\n\n"
+        "class Unbuildable(Controller):\n"
+        "    name = 'unbuildable'\n\n"
+        "    def __init__(self):\n"
+        "        raise OSError('no licence server')\n\n"
+        "    def design(self, reference, params):\n"
+        "        raise AssertionError('never')\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
     try:
         with pytest.raises(ControllerFault, match="failed in design: OSError: no licence server"):
             contain(resolve_controller("swerve_test_unbuildable:Unbuildable"))
     finally:
-        del sys.modules[module.__name__]
+        sys.modules.pop("swerve_test_unbuildable", None)
 
     class NotALaw(Controller):
         name = "not-a-law"

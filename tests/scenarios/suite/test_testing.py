@@ -112,7 +112,7 @@ def test_the_default_scenario_passes_on_both_engines_and_a_rerun_resumes(tmp_pat
         ("highway-env", "0", "lpv", "PASS"),
         ("sumo", "0", "lpv", "PASS"),
     ]
-    assert "2 runs: 2 passed, 0 failed, 0 errors; 2 run now in this process" in printed
+    assert "2 runs: 2 passed, 0 failed, 0 errors; 2 run now in one child process" in printed
     root = _junit(report)
     _check_counts(root)
     (suite,) = root.findall("testsuite")
@@ -248,8 +248,8 @@ def _wait_for(predicate, process, what):
     "options, runs, where, name",
     [
         # 60 s simulated: here (the hit is at 5.2 s)
-        (["--seeds", "0-9", "--set", "duration_s=6"], 10, "this process", "SIGINT"),
-        (["--seeds", "0-9", "--set", "duration_s=6"], 10, "this process", "SIGTERM"),
+        (["--seeds", "0-9", "--set", "duration_s=6"], 10, "one child process", "SIGINT"),
+        (["--seeds", "0-9", "--set", "duration_s=6"], 10, "one child process", "SIGTERM"),
         pytest.param(
             ["--seeds", "0-11"], 12, "2 worker processes", "SIGINT", marks=[pytest.mark.cluster, pytest.mark.slow]
         ),
