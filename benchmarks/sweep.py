@@ -12,6 +12,14 @@ entry speeds x 2 obstacle distances), no videos. Measured, wall clock:
 - the same episodes as separate `swerve run --no-video` commands, each paying
   the start of a process (imports, kernels, library): what a shell loop costs.
 
+`--memory N` measures instead one worker's memory over a sweep of N episodes
+(highway-obstacle, seeds 0 to N-1, 3 s each): the resident memory of the Dask
+worker process and of the sandbox child it runs the episodes in
+(`swerve.scenarios.suite.sandbox`, replaced every `RECYCLE_AFTER` episodes),
+sampled twice a second, printed every N/10 episodes, and the growth of each
+as a least-squares slope [MB/episode] after the first 50 episodes; target
+<= 0.1 MB/episode over 500.
+
 `--smoke` runs every part at tiny sizes (one episode of 4 s) in seconds and
 asserts nothing about time: it is CI's check that this script still runs.
 """
@@ -109,6 +117,77 @@ def shell_loop(campaign, folder: Path) -> float:
     return time.perf_counter() - start
 
 
+def _rss_mb(process) -> float:
+    try:
+        return process.memory_info().rss / 2**20
+    except Exception:  # noqa: BLE001 - a child that was just replaced
+        return float("nan")
+
+
+def worker_memory(folder: Path, episodes: int) -> None:
+    """One worker's memory over a sweep of `episodes` episodes (module docstring): printed."""
+    import threading
+
+    import numpy as np
+    import psutil
+
+    from swerve.scenarios.suite.sandbox import RECYCLE_AFTER
+    from swerve.scenarios.suite.sweep import make_client
+
+    path = folder / "memory.toml"
+    path.write_text(
+        'name = "memory"\nscenarios = ["highway-obstacle"]\nengines = ["highway-env"]\ncontrollers = ["lpv"]\n'
+        f'seeds = "0-{episodes - 1}"\n[axes]\n"duration_s" = [3.0]\n'
+    )
+    campaign = load_campaign(path)
+    out = folder / "memory"
+    client = make_client(1, None)
+    try:
+        (pid,) = client.run(os.getpid).values()
+        worker = psutil.Process(pid)
+        samples, done = [], threading.Event()
+
+        def sample():
+            database = out / "results.sqlite"
+            while not done.wait(0.5):
+                try:
+                    db = sqlite3.connect(f"file:{database}?mode=ro", uri=True)
+                    stored = db.execute("SELECT COUNT(*) FROM episodes").fetchone()[0]
+                    db.close()
+                except sqlite3.Error:
+                    continue
+                children = worker.children(recursive=True)
+                samples.append((stored, _rss_mb(worker), sum(_rss_mb(child) for child in children)))
+
+        sampler = threading.Thread(target=sample, daemon=True)
+        sampler.start()
+        start = time.perf_counter()
+        report = sweep(campaign, out, videos="none", progress=False, client=client)
+        elapsed = time.perf_counter() - start
+        done.set()
+        sampler.join()
+    finally:
+        cluster = client.cluster
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    print(f"{report.line()} in {elapsed:.0f} s; the sandbox is replaced every {RECYCLE_AFTER} episodes")
+    print("episodes stored | worker RSS [MB] | sandbox RSS [MB] | both [MB]")
+    step = max(1, episodes // 10)
+    shown = set()
+    for stored, worker_mb, sandbox_mb in samples:
+        mark = stored // step
+        if mark not in shown and stored:
+            shown.add(mark)
+            print(f"{stored:15d} | {worker_mb:15.1f} | {sandbox_mb:16.1f} | {worker_mb + sandbox_mb:9.1f}")
+    data = np.array([s for s in samples if s[0] >= min(50, episodes // 2) and np.isfinite(s[2])])
+    if len(data) >= 3:
+        for column, name in ((1, "worker"), (2, "sandbox"), (None, "worker + sandbox")):
+            values = data[:, 1] + data[:, 2] if column is None else data[:, column]
+            slope = np.polyfit(data[:, 0], values, 1)[0]
+            print(f"growth, {name}: {slope:+.3f} MB/episode (target <= 0.1)")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
@@ -116,9 +195,14 @@ def main() -> None:
     )
     parser.add_argument("--skip-shell", action="store_true", help="skip the swerve run loop (the slowest part)")
     parser.add_argument("--smoke", action="store_true", help="every part at tiny sizes, in seconds (CI)")
+    parser.add_argument("--memory", type=int, metavar="N", help="measure one worker's memory over N episodes instead")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
+        if args.memory is not None or args.smoke:
+            worker_memory(folder, 3 if args.smoke else args.memory)
+            if not args.smoke:
+                return
         if args.smoke:
             args.skip_shell = False
         if args.smoke:

@@ -100,7 +100,8 @@ def test_it(swerve_run):
     )
     result = pytester.runpytest(*_plugin_args(), "-p", "no:cacheprovider", "-p", "no:warnings")
     result.assert_outcomes(passed=1)
-    assert counted_controller.count("lookup") == 1
+    # once in the child that resolves the name, once where the episode runs (the test's process)
+    assert counted_controller.count("lookup", here=False) == 1 and counted_controller.count("lookup", here=True) == 1
 
 
 def test_a_bad_marker_fails_the_test_in_one_line(pytester):

@@ -22,7 +22,6 @@ from __future__ import annotations
 import concurrent.futures
 import dataclasses
 import math
-import multiprocessing
 import time
 
 import numpy as np
@@ -171,11 +170,11 @@ def _percentiles(durations_s, name) -> dict:
 
 
 def _episode(task) -> dict:
-    """One scenario run of the comparison (in a worker process): its verdict and the few fields the table needs.
+    """One scenario run of the comparison (in a sandbox's child process): its verdict and the few fields the
+    table needs.
 
-    The task's controller is the `ControllerRef` resolved in the parent: it
-    pickles its class by reference, so the worker imports the class's module
-    and does not look the name up again.
+    The task's controller is the `ControllerRef` resolved in the parent: the
+    child imports its class (`ControllerRef.cls`) and does not resolve the name again.
     """
     controller, scenario, overrides, engine, seed = task
     try:
@@ -200,66 +199,138 @@ def _episode_tasks(options: CompareOptions, controllers: tuple[ControllerRef, ..
     return tasks
 
 
-def compare(options: CompareOptions, progress=None) -> dict:
+def measure(ref: ControllerRef, options: CompareOptions) -> dict:
+    """One controller's design time, step cost, paper case on every plant and region of attraction (in the
+    sandbox's child process: `compare`); JSON-ready."""
+    reference, params = paper_reference(), VehicleParams()
+    measured = {}
+    # contained: a user's controller that fails does so here, as one line (the processes of the region
+    # of attraction below get the plain class, which has run by then)
+    controller = contain(ref, period_s=1.0 / CONTROL_HZ, timed=False)
+    measured["design_time_s"] = _fresh_design_time(controller, reference, params)
+    measured["step_cost"] = _step_cost(controller, reference, params)
+    cases = {}
+    for plant_name, (plant, delay_s) in PLANTS.items():
+        run = simulate_tracking(
+            reference,
+            controller.design(reference, params),
+            PAPER_CASE_ERROR,
+            plant,
+            control_dt=1.0 / CONTROL_HZ,
+            delay_s=delay_s,
+        )
+        cases[plant_name] = tracking_figures(run)
+        if plant_name == "nominal":
+            measured["trace"] = {
+                "t_s": run.t[:: INTEGRATION_HZ // CONTROL_HZ].tolist(),
+                "lateral_error_m": run.errors[:: INTEGRATION_HZ // CONTROL_HZ, Y].tolist(),
+            }
+    measured["paper_case"] = cases
+    roa = controller_region_of_attraction(
+        ref.cls(),
+        reference,
+        params,
+        params,
+        options.roa_grid,
+        options.roa_range_mps,
+        control_dt=1.0 / CONTROL_HZ,
+        workers=options.workers,
+    )
+    measured["roa"] = {
+        **roa.summary(),
+        "dv0": roa.dv0.tolist(),
+        "du0": roa.du0.tolist(),
+        "converged": roa.converged.tolist(),
+    }
+    return measured
+
+
+#: [s] What a controller's measurement (`measure`) simulates besides its region of attraction: the fresh
+#: design's check, 12 step-cost runs and 4 paper cases of the 6 s paper maneuver.
+_MEASURE_SIMULATED_S = 16 * 6.0
+
+
+def measure_budget(options: CompareOptions, limits=None):
+    """The `sandbox.Budget` of one controller's `measure`: sized from what it simulates (the region of
+    attraction's grid shared by `options.workers` processes) plus one fresh design (`sandbox.episode_budget`),
+    or `limits` (a `sweep.Limits`) when they say."""
+    from swerve.scenarios.suite.sandbox import DESIGN_S, episode_budget
+
+    simulated = _MEASURE_SIMULATED_S + options.roa_grid**2 * 6.0 / max(1, options.workers)
+    episode_s = getattr(limits, "episode_s", None)
+    design_s = getattr(limits, "design_s", None)
+    sized = episode_budget(simulated, 1, None, design_s)
+    run_s = episode_s if episode_s is not None else sized.run_s + (design_s or DESIGN_S)
+    return dataclasses.replace(sized, run_s=run_s)
+
+
+def _episodes_isolated(tasks, workers: int, limits) -> list[dict]:
+    """`_episode` of each task in `workers` sandboxes, each task within its budget; in task order."""
+    import threading
+
+    from swerve.scenarios.suite.sandbox import Sandbox, episode_budget
+
+    local = threading.local()
+    sandboxes = []
+
+    def one(task) -> dict:
+        sandbox = getattr(local, "sandbox", None)
+        if sandbox is None:
+            sandbox = local.sandbox = Sandbox()
+            sandboxes.append(sandbox)
+        controller, scenario, overrides, engine, seed = task
+        simulated = load_scenario(scenario, list(overrides), controller=controller).duration_s
+        budget = episode_budget(simulated, 1, getattr(limits, "episode_s", None), getattr(limits, "design_s", None))
+        done = sandbox.run("swerve.scenarios.suite.compare:_episode", (task,), budget)
+        if done.status == "done" and isinstance(done.value, dict) and isinstance(done.value.get("passed"), bool):
+            return {"passed": done.value["passed"], "verdict": str(done.value.get("verdict"))}
+        return {"passed": False, "verdict": done.line() if done.status != "done" else "error: no verdict"}
+
+    try:
+        with concurrent.futures.ThreadPoolExecutor(workers) as pool:
+            return list(pool.map(one, tasks))
+    finally:
+        for sandbox in sandboxes:
+            sandbox.close()
+
+
+def compare(options: CompareOptions, progress=None, limits=None) -> dict:
     """Every measurement of the module docstring for each controller of `options`; JSON-ready.
 
-    `progress(what)` is told each stage.
+    `progress(what)` is told each stage. Each controller is measured in a child process of its own
+    (`sandbox.Sandbox`, within `measure_budget`), one after the other, so that its timings are alone on the
+    machine; its scenario runs then run in `options.workers` child processes, each within its episode budget
+    (`limits`, a `sweep.Limits`: default sized from the simulated time). A controller whose measurement fails,
+    ends its process or runs past its budget is left out of the tables, with its one-line reason in
+    `not_measured`; a scenario run that does is a failed run with that reason as its verdict.
     """
+    from swerve.scenarios.suite.sandbox import Sandbox
+
     say = progress or (lambda what: None)
     started = time.perf_counter()
     controllers = tuple(resolve_controller(c) for c in options.controllers)  # ValueError (one line) for a bad name
-    reference, params = paper_reference(), VehicleParams()
-    results = {ref.name: {} for ref in controllers}
-    for ref in controllers:  # timings first, alone on the machine
-        name = ref.name
-        say(f"{name}: design, paper case and robustness")
-        # contained: a user's controller that fails does so here, as one line (the processes of the region
-        # of attraction below get the plain class, which has run by then)
-        controller = contain(ref, period_s=1.0 / CONTROL_HZ, timed=False)
-        results[name]["design_time_s"] = _fresh_design_time(controller, reference, params)
-        results[name]["step_cost"] = _step_cost(controller, reference, params)
-        cases = {}
-        for plant_name, (plant, delay_s) in PLANTS.items():
-            run = simulate_tracking(
-                reference,
-                controller.design(reference, params),
-                PAPER_CASE_ERROR,
-                plant,
-                control_dt=1.0 / CONTROL_HZ,
-                delay_s=delay_s,
-            )
-            cases[plant_name] = tracking_figures(run)
-            if plant_name == "nominal":
-                results[name]["trace"] = {
-                    "t_s": run.t[:: INTEGRATION_HZ // CONTROL_HZ].tolist(),
-                    "lateral_error_m": run.errors[:: INTEGRATION_HZ // CONTROL_HZ, Y].tolist(),
-                }
-        results[name]["paper_case"] = cases
+    results, not_measured = {}, {}
     for ref in controllers:
-        name = ref.name
-        say(f"{name}: region of attraction, {options.roa_grid} x {options.roa_grid}")
-        roa = controller_region_of_attraction(
-            ref.cls(),
-            reference,
-            params,
-            params,
-            options.roa_grid,
-            options.roa_range_mps,
-            control_dt=1.0 / CONTROL_HZ,
-            workers=options.workers,
+        say(
+            f"{ref.name}: design, paper case, robustness and region of attraction ({options.roa_grid} x "
+            f"{options.roa_grid}), in a process of its own"
         )
-        results[name]["roa"] = {
-            **roa.summary(),
-            "dv0": roa.dv0.tolist(),
-            "du0": roa.du0.tolist(),
-            "converged": roa.converged.tolist(),
-        }
-    tasks = _episode_tasks(options, controllers)
+        with Sandbox() as sandbox:
+            done = sandbox.run(
+                "swerve.scenarios.suite.compare:measure",
+                (ref, options),
+                measure_budget(options, limits),
+                what="measurement",
+            )
+        if done.status == "done" and isinstance(done.value, dict):
+            results[ref.name] = done.value
+        else:
+            not_measured[ref.name] = done.line()
+            say(f"{ref.name}: not measured: {done.line()}")
+    measured = [ref for ref in controllers if ref.name in results]
+    tasks = _episode_tasks(options, tuple(measured))
     say(f"{len(tasks)} episodes (ISO 3888-2 speeds and the scenario library) on {options.workers} processes")
-    with concurrent.futures.ProcessPoolExecutor(
-        options.workers, mp_context=multiprocessing.get_context("spawn")
-    ) as pool:
-        outcomes = list(pool.map(_episode, tasks))
+    outcomes = _episodes_isolated(tasks, options.workers, limits) if tasks else []
     for name in results:
         results[name]["iso3888_2"] = {"speeds_kmh": list(options.iso_speeds_kmh), "passed": [], "verdicts": []}
         results[name]["library"] = {}
@@ -280,5 +351,6 @@ def compare(options: CompareOptions, progress=None) -> dict:
         "control_hz": CONTROL_HZ,
         "integration_hz": INTEGRATION_HZ,
         "controllers": results,
+        "not_measured": not_measured,
         "wall_time_s": time.perf_counter() - started,
     }

@@ -100,6 +100,10 @@ def markdown(result: dict) -> str:
         lines += [
             f"- {name} on {e}: {run['scenario']} (seed {run['seed']}): {run['verdict']}" for name, e, run in failures
         ]
+    not_measured = result.get("not_measured") or {}
+    if not_measured:
+        lines += ["", "Controllers that could not be measured (left out of the tables):", ""]
+        lines += [f"- {name}: {reason}" for name, reason in not_measured.items()]
     return "\n".join(lines) + "\n"
 
 
@@ -113,6 +117,8 @@ def figures(result: dict, folder: Path) -> list[Path]:
     controllers = result["controllers"]
     names = list(controllers)
     written = []
+    if not names:  # none measured: nothing to draw
+        return written
     columns = [
         ("max_lateral_error_m", "max |lateral error| [cm]", 100.0),
         ("rms_lateral_error_m", "RMS lateral error [cm]", 100.0),

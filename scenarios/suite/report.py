@@ -574,7 +574,8 @@ def _page(folder: Path, campaign: Campaign, axes, out: Path) -> str:
         parts.append("</table>")
     if errors:
         parts.append(
-            f"<h2>Errors</h2><p>{len(errors)} episodes ended in an error (not counted in the rates).</p>"
+            f"<h2>Errors</h2><p>{len(errors)} episodes ended in an error or past their time limit "
+            "(not counted in the rates).</p>"
             "<table><tr><th>scenario</th><th>engine</th><th>controller</th><th>seed</th><th>axes</th><th>replay</th></tr>"
         )
         for e in errors[:WORST_CASES]:

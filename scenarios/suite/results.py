@@ -26,7 +26,7 @@ Schema (read by the report; do not change it without the report)::
              wall_time_s REAL, finished_at TEXT)
 
 `overrides` is a JSON list of "key=value" strings, `axes` a JSON object axis
--> value, `status` 'done' or 'error' (then `verdict` holds the error message
+-> value, `status` 'done', 'error' or 'timeout' (then `verdict` holds the message
 and `passed`, `summary` are NULL), `passed` and `feasible` 0/1 (`feasible`
 NULL when the feasibility model does not apply), `feasibility` and `summary`
 JSON (strict: `swerve.common.jsonio`), `replay` the `swerve run` command that

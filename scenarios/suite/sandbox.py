@@ -52,8 +52,8 @@ DESIGN_S = 900.0
 START_S = 300.0
 #: Tasks after which a child is replaced by a new one.
 RECYCLE_AFTER = 200
-#: Only swerve's own functions run in a child: a task names one of these packages' functions.
-TASK_PREFIX = "swerve."
+#: Only swerve's own functions run in a child: a task names a function of a module under this prefix.
+TASK_PREFIXES = ("swerve.",)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -98,11 +98,13 @@ _CHILD_CODE = "from swerve.scenarios.suite.sandbox import _child_main; _child_ma
 class Sandbox:
     """A child process that runs swerve's functions for this process, one task at a time (module docstring).
 
-    Use as a context manager, or `close` it: the child is killed.
+    Use as a context manager, or `close` it: the child is killed. `prefixes` are the module prefixes of the
+    functions it runs (`TASK_PREFIXES`; tests add their own).
     """
 
-    def __init__(self, recycle_after: int = RECYCLE_AFTER):
+    def __init__(self, recycle_after: int = RECYCLE_AFTER, prefixes: tuple[str, ...] = TASK_PREFIXES):
         self.recycle_after = recycle_after
+        self.prefixes = tuple(prefixes)
         self._child: child_process.Child | None = None
         self._tasks = 0
 
@@ -129,21 +131,23 @@ class Sandbox:
                 child.process.wait(timeout=30)
                 words = child.ended_words()
                 child.close()
-                raise RuntimeError(f"the episode process did not start: it {words}") from None
+                raise RuntimeError(f"a sandbox process did not start: it {words}") from None
             if message != {"ready": True}:
                 child.close()
-                raise RuntimeError(f"the episode process did not start within {START_S:g} s: {str(message)[:200]}")
+                raise RuntimeError(f"a sandbox process did not start within {START_S:g} s: {str(message)[:200]}")
             self._child, self._tasks = child, 0
         return self._child
 
-    def run(self, function: str, args: tuple, budget: Budget, stop: bool = False) -> TaskOutcome:
+    def run(self, function: str, args: tuple, budget: Budget, stop: bool = False, what: str = "episode") -> TaskOutcome:
         """Run `function` ("swerve.module:name") on `args` in the child, within `budget`; its `TaskOutcome`.
+
+        `what` the task is, in its messages ("episode", "measurement").
 
         With `stop`, a stop request (`STOP`, a signal to this process) kills the task at once and raises
         KeyboardInterrupt, as an episode run in this process would be interrupted.
         """
-        if not function.startswith(TASK_PREFIX):
-            raise ValueError(f"a sandbox runs swerve's own functions, not {function!r}")
+        if not function.startswith(self.prefixes):
+            raise ValueError(f"this sandbox runs functions of {', '.join(self.prefixes)}, not {function!r}")
         child = self._ready_child()
         child.clear_log()
         started = time.monotonic()
@@ -151,7 +155,7 @@ class Sandbox:
             child.send({"function": function, "args": args})
         except child_process.ChildEnded:
             self.close()
-            return TaskOutcome("error", message="the episode process ended before its task", wall_time_s=0.0)
+            return TaskOutcome("error", message=f"the {what}'s process ended before its task", wall_time_s=0.0)
         self._tasks += 1
         design_started: float | None = None
         designed_s = 0.0  # time spent in finished designs: not part of the run budget
@@ -165,7 +169,7 @@ class Sandbox:
                 over = f"a design ran past its {budget.design_s:g} s limit (--design-timeout)"
             else:
                 limit_at = started + designed_s + budget.run_s
-                over = f"the episode ran past its {budget.run_s:g} s limit (--episode-timeout), designs aside"
+                over = f"the {what} ran past its {budget.run_s:g} s limit (--episode-timeout), designs aside"
             # polled when stoppable: a signal is seen within a tenth of a second
             deadline = min(limit_at, time.monotonic() + 0.1) if stop else limit_at
             try:
@@ -175,7 +179,7 @@ class Sandbox:
                 words = child.ended_words() if str(why) == "end of file" else f"sent {why}"
                 self.close()
                 return TaskOutcome(
-                    "error", message=f"the episode's process ended before its result: it {words}", wall_time_s=elapsed()
+                    "error", message=f"the {what}'s process ended before its result: it {words}", wall_time_s=elapsed()
                 )
             if message is None:
                 if stop and STOP.received is not None:
@@ -199,7 +203,7 @@ class Sandbox:
                 return TaskOutcome("error", message=fault[:2000], wall_time_s=elapsed())
             self.close()
             return TaskOutcome(
-                "error", message=f"the episode's process answered {str(message)[:200]}", wall_time_s=elapsed()
+                "error", message=f"the {what}'s process answered {str(message)[:200]}", wall_time_s=elapsed()
             )
 
 

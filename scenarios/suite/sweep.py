@@ -9,7 +9,8 @@ run one task at a time, `dask worker ADDRESS --nthreads 1`, and see `out` at
 the same path). One simulation per process at a time is what libsumo allows.
 
 Tasks are submitted with `pure=False` and `retries=1`: a task that raises is
-retried once by the scheduler; a worker that dies has its tasks rescheduled
+retried once by the scheduler (a task raises only when the worker itself fails: what the episode does is its
+result); a worker that dies has its tasks rescheduled
 (up to the scheduler's `allowed-failures`). An episode that still fails is
 stored with status 'error' and its message as `verdict`; the sweep goes on.
 A worker whose swerve source differs from the client's refuses the task
@@ -26,8 +27,14 @@ never inside the cluster's start-up or shut-down (`sweep`); the workers ignore
 SIGINT (`worker_ignores_sigint`), and what a worker killed mid-episode left in
 `episodes/` is removed (`remove_leftovers`).
 
-The task (`run_task`, in the worker) loads the spec, runs the episode with
-`run_episode` and computes the feasibility (`feasibility.feasibility`).
+The task (`run_task`, in the worker) runs the episode in the worker's
+sandbox, a child process (`sandbox.Sandbox`), within its time limits
+(`Limits`): there `episode_outcome` loads the spec, runs the episode with
+`run_episode` and computes the feasibility (`feasibility.feasibility`). The
+worker itself never imports a controller: a child that ends, crashes or runs
+past its limit is the episode's outcome, stored as an 'error' or a 'timeout'
+row (rerun on a resume, as errors are), and the worker goes on with a new
+child.
 Videos: "none" no artefacts; "all" every episode writes its folder
 `episodes/<identity[:16]>` (record, summary, video); "failures" runs without
 outputs, then runs the failed ones again with them (the same seed gives the
@@ -197,6 +204,7 @@ class Limits:
 
 
 _SANDBOXES = threading.local()  # each thread's own child process (a worker runs one task at a time per thread)
+_EVERY_SANDBOX: list = []  # every thread's, for a worker that closes (`worker_ignores_sigint`'s teardown)
 
 
 def _sandbox():
@@ -207,6 +215,7 @@ def _sandbox():
         import atexit
 
         sandbox = _SANDBOXES.sandbox = Sandbox()
+        _EVERY_SANDBOX.append(sandbox)
         atexit.register(sandbox.close)
     return sandbox
 
@@ -215,6 +224,13 @@ def close_sandbox() -> None:
     """Kill this thread's episode process, if it has one (`run_task` starts it again when needed)."""
     sandbox = getattr(_SANDBOXES, "sandbox", None)
     if sandbox is not None:
+        sandbox.close()
+
+
+def close_every_sandbox() -> None:
+    """Kill every thread's episode process in this process: a worker that closes (a stopped sweep) leaves no
+    child writing into the folder after it."""
+    for sandbox in list(_EVERY_SANDBOX):
         sandbox.close()
 
 
@@ -510,13 +526,17 @@ def worker_ignores_sigint():
     A Ctrl-C in a terminal reaches the whole process group: the workers would die mid-run printing their
     tracebacks, while the client, which handles the signal, ends them itself when it stops. The plugin travels
     in the worker's start-up arguments, so the worker ignores SIGINT before it even builds its `Worker` (in
-    its first second or so, while Python and distributed import, it does not yet). Ignoring SIGINT in the
+    its first second or so, while Python and distributed import, it does not yet). Its teardown kills the
+    worker's episode processes (`close_every_sandbox`). Ignoring SIGINT in the
     client while the cluster starts, as processes inherit it, would lose a SIGINT meant for the client.
     """
     from distributed.diagnostics.plugin import WorkerPlugin
 
     class WorkerIgnoresSigint(WorkerPlugin):
         name = "swerve-worker-ignores-sigint"
+
+        def teardown(self, worker):
+            close_every_sandbox()  # the worker closes: its episodes' processes end with it, not half a second later
 
         def __reduce__(self):
             return (_ignore_sigint, (os.getpid(),))

@@ -6,15 +6,18 @@ import argparse
 import sys
 
 from swerve.cli.common import (
+    EXIT_INTERNAL,
     EXIT_OK,
     OutputFolder,
     add_out_options,
     add_output_file,
+    add_time_limit_options,
     bounded_int,
     target_folder,
+    time_limits,
     write_json,
 )
-from swerve.cli.control_commands import controller_choices, controller_failed
+from swerve.cli.control_commands import controller_choices
 from swerve.cli.library_commands import number_list, whole_list
 
 
@@ -114,13 +117,13 @@ def add_commands(commands) -> None:
     )
     compare.add_argument("--seeds", type=seed_list, default=default.seeds, help="traffic seeds of the library runs (0)")
     compare.add_argument("--workers", type=bounded_int(1, 64), default=default.workers, help="processes (2)")
+    add_time_limit_options(compare)
     add_out_options(compare, "compare.md, compare.json and the figures")
     add_output_file(compare, "--json", help="write the result as JSON here too")
     compare.set_defaults(handler=run_compare)
 
 
 def run_compare(args):
-    from swerve.control.controllers.contained import ControllerFault
     from swerve.scenarios.suite.compare import CompareOptions, compare
     from swerve.scenarios.suite.compare_report import figures, markdown
 
@@ -137,10 +140,13 @@ def run_compare(args):
         seeds=args.seeds,
         workers=args.workers,
     )
-    try:
-        result = compare(options, progress=lambda what: print(f"compare: {what}", file=sys.stderr, flush=True))
-    except ControllerFault as fault:  # a contained controller's code failed outside an episode: one line, exit 1
-        return controller_failed(fault)
+    # each controller is measured in a child process: one whose code fails, ends its process or hangs is left
+    # out of the tables with its reason, and the command exits 1
+    result = compare(
+        options,
+        progress=lambda what: print(f"compare: {what}", file=sys.stderr, flush=True),
+        limits=time_limits(args),
+    )
     table = markdown(result)
     with outputs as work:
         (work / "compare.md").write_text(table)
@@ -152,4 +158,6 @@ def run_compare(args):
         print(f"wrote {args.json}")
     for path in outputs.written:
         print(f"wrote {path}")
-    return EXIT_OK
+    for name, reason in result["not_measured"].items():
+        print(f"swerve: compare: controller {name} not measured: {reason}", file=sys.stderr)
+    return EXIT_INTERNAL if result["not_measured"] else EXIT_OK

@@ -220,7 +220,7 @@ def controller_law(args, design, params, controller=None):
 
 
 def controller_failed(fault) -> int:
-    """A controller fault in roa, maneuver or compare: one line on stderr (the
+    """A controller fault in roa or maneuver: one line on stderr (the
     user traceback with SWERVE_DEBUG=1), exit 1.
 
     Exit 1, not 2: the controller was loaded and the computation began

@@ -276,6 +276,21 @@ class _Result:
 
 
 @pytest.mark.cluster
+class _InThisProcess:
+    """A sandbox that runs its task in this process (the test's fakes reach it), raising faults as the child's
+    answer would report them."""
+
+    def run(self, function, args, budget, stop=False, what="episode"):
+        from swerve.common.jsonio import json_ready
+        from swerve.scenarios.suite.sandbox import TaskOutcome
+
+        assert function == "swerve.scenarios.suite.sweep:episode_outcome" and budget.run_s > 0
+        try:
+            return TaskOutcome("done", value=json_ready(sweep_module.episode_outcome(*args)))
+        except Exception as error:  # noqa: BLE001 - what the child would answer
+            return TaskOutcome("error", message=f"{type(error).__name__}: {error}")
+
+
 def test_an_episode_that_raises_is_stored_as_an_error_and_the_sweep_goes_on(tmp_path, monkeypatch):
     from distributed import Client, LocalCluster
 
@@ -294,6 +309,7 @@ def test_an_episode_that_raises_is_stored_as_an_error_and_the_sweep_goes_on(tmp_
         return _Result({"passed": passed, "verdict": "fine" if passed else "collided", "wall_time_s": 0.1})
 
     monkeypatch.setattr(sweep_module, "_run", fake_run)
+    monkeypatch.setattr(sweep_module, "_sandbox", _InThisProcess)  # the fake reaches the episodes (a threads cluster)
     out = tmp_path / "sweep"
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
         with Client(cluster) as client:
@@ -309,7 +325,7 @@ def test_an_episode_that_raises_is_stored_as_an_error_and_the_sweep_goes_on(tmp_
     error = stored[broken]
     assert error["status"] == "error" and error["passed"] is None and error["summary"] is None
     assert error["verdict"] == "error: RuntimeError: the engine fell over"
-    assert calls.count((broken, False)) == 2  # retried once by the scheduler
+    assert calls.count((broken, False)) == 1  # an episode's failure is the task's result: not retried
     # --videos failures: the failed episode ran again with outputs, into its folder; the others left none
     assert stored[failing]["artefacts"] == f"episodes/{failing[:16]}" and (out / stored[failing]["artefacts"]).is_dir()
     assert (failing, True) in calls and stored[episodes[0].identity]["artefacts"] is None
