@@ -11,6 +11,7 @@ of commands lives in its own module and adds its sub-parsers with `add_commands`
 from __future__ import annotations
 
 import argparse
+import errno
 import os
 import signal
 import sys
@@ -156,6 +157,11 @@ def _exit_status(error: Exception) -> int:
     if isinstance(error, BrokenPipeError):  # the reader of our output left (swerve library | head): nothing failed
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # so that the exit's flush stays quiet
         return EXIT_OK
+    if isinstance(error, OSError) and error.errno == errno.ENAMETOOLONG:  # a path given, wherever it was used
+        name = str(error.filename)
+        name = name if len(name) <= 200 else f"{name[:200]}… ({len(name)} characters)"
+        print(f"swerve: error: a file name longer than the file system allows: {name}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     if os.environ.get("SWERVE_DEBUG"):
         traceback.print_exception(error)
     print(

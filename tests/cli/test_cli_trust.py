@@ -169,6 +169,12 @@ def test_scenario_names_never_escape_the_runs_folder(tmp_path, monkeypatch):
         (["synth", "--export", "/no/such/folder/k.npz"], "does not exist"),
         (["run", "/"], "is a folder"),
         (["run", "--seed", "-1"], "--seed"),
+        # names longer than the file system allows (NAME_MAX 255 on Linux), shown shortened
+        (["run", "z" * 100_000], "not a library name, and not a usable path"),
+        (["run", "z" * 300 + ".toml"], "not a library name, and not a usable path"),
+        (["test", "z" * 1000], "a file name longer than the file system allows"),
+        (["run", "--no-video", "--out", "/tmp/" + "q" * 300], "a file name longer than the file system allows"),
+        (["sweep", "smoke", "--out", "/tmp/" + "q" * 300], "a file name longer than the file system allows"),
     ],
 )
 def test_bad_paths_and_numbers_are_refused_before_any_computation(argv, fragment, capsys, monkeypatch):
@@ -190,7 +196,7 @@ def test_bad_paths_and_numbers_are_refused_before_any_computation(argv, fragment
     monkeypatch.setattr(runner, "run_episode", computation("an episode"))
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and fragment in err[0] and err[0].startswith("swerve: error:")
+    assert len(err) == 1 and fragment in err[0] and err[0].startswith("swerve: error:") and len(err[0]) < 1000
     assert not reached  # refused up front, not after (or during) a design
 
 
