@@ -160,7 +160,7 @@ class Child:
         return how + self.log_tail()
 
     def log_tail(self) -> str:
-        """'; it printed: ...' (the last line of its stdout and stderr, shortened), or ''."""
+        """'; it printed: ...' (the last line of its stdout and stderr, or its fatal error's, shortened), or ''."""
         try:
             with open(self.log, "rb") as handle:
                 handle.seek(max(0, os.fstat(handle.fileno()).st_size - 4 * LOG_TAIL_CHARS))
@@ -170,7 +170,9 @@ class Child:
         lines = [line.strip() for line in text.splitlines() if line.strip()]
         if not lines:
             return ""
-        last = lines[-1]
+        # a crash's own words (Python's fault handler lists the extension modules after them)
+        fatal = [line for line in lines if line.startswith("Fatal Python error")]
+        last = fatal[-1] if fatal else lines[-1]
         return f"; it printed: {last[:LOG_TAIL_CHARS]}" + ("…" if len(last) > LOG_TAIL_CHARS else "")
 
     def clear_log(self) -> None:

@@ -61,7 +61,7 @@ CONTROLLERS = {  # controller -> (test's result, stored status, what its message
     "open-loop": ("PASS", "done", None),
     "hostile:ExitsQuietly": ("ERROR", "done", "SystemExit: 0"),
     "hostile:EndsProcess": ("ERROR", "error", "exited with code 3"),
-    "hostile:Crashes": ("ERROR", "error", "killed by SIGSEGV"),
+    "hostile:Crashes": ("ERROR", "error", "was killed by SIG"),  # SIGSEGV, or SIGABRT from a fault handler
     "hostile:Hangs": ("ERROR", "timeout", f"ran past its {EPISODE_S:g} s limit"),
     "hostile:LoopsInDesign": ("ERROR", "timeout", f"a design ran past its {DESIGN_S:g} s limit"),
 }
