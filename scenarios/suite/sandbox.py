@@ -21,9 +21,10 @@ A budget has two parts, both wall-clock seconds: each controller design
 (creating the controller and each `design` call, which the child announces
 through `contained.PHASE_LISTENER`) gets `design_s`; everything else of the
 task together gets `run_s`. `episode_budget` sizes them from the episode's
-simulated time (README, "Time limits"): `RUN_BASE_S` plus `RUN_PER_SIMULATED_S`
-for each simulated second of each run the task makes, and `DESIGN_S` per
-design; a command's `--episode-timeout` and `--design-timeout` replace them.
+simulated time (docs/controller-api.md, "Where your code runs, and for how
+long"): `RUN_BASE_S` plus `RUN_PER_SIMULATED_S` for each simulated second of
+each run the task makes, and `DESIGN_S` per design; a command's
+`--episode-timeout` and `--design-timeout` replace them.
 
 A child is replaced after `RECYCLE_AFTER` tasks, so that whatever a
 controller or a library keeps between episodes cannot make it grow without
@@ -43,8 +44,8 @@ from swerve.common.stopping import STOP
 
 #: [s] The run budget of any task, whatever it simulates (start-up, loading the maneuver library, writing).
 RUN_BASE_S = 120.0
-#: [s] The run budget for each simulated second of each run (about 20 to 100 times what one takes on a 2-core
-#: machine: README, "Time limits").
+#: [s] The run budget for each simulated second of each run: far above what one takes on a 2-core machine
+#: (the MPC's solves, about 2 ms a tick at 120 Hz, the slowest: docs/controllers-mpc.md).
 RUN_PER_SIMULATED_S = 20.0
 #: [s] The budget of each controller design (the first robust LPV synthesis on a fresh machine takes minutes).
 DESIGN_S = 900.0

@@ -117,14 +117,23 @@ def _check_rows(rows):
         if status == "timeout":  # killed at its limit, not long after: the time from a hang to its row
             limit = EPISODE_S if "Hangs" in name else DESIGN_S
             assert limit <= row["wall_time_s"] < limit + 10.0, (name, row["wall_time_s"])
-    assert rows["open-loop"]["passed"] is True  # the negative control: the harness itself passes a sound run
+    assert rows["open-loop"]["passed"] == 1  # the negative control: the harness itself passes a sound run
 
 
 def test_swerve_test_writes_every_verdict_whatever_the_controllers_do(hostile, tmp_path):
     out, junit = tmp_path / "out", tmp_path / "junit.xml"
     limits = ["--episode-timeout", str(EPISODE_S), "--design-timeout", str(DESIGN_S)]
     done = _swerve(
-        "test", str(_campaign(tmp_path)), "--out", str(out), "--junit", str(junit), "--videos", "none", *limits
+        "test",
+        "--campaign",
+        str(_campaign(tmp_path)),
+        "--out",
+        str(out),
+        "--junit",
+        str(junit),
+        "--videos",
+        "none",
+        *limits,
     )
     assert done.returncode == 1, done.stderr  # a run in error: exit 1, never 0, never the controller's 3
     assert "Traceback" not in done.stderr
@@ -159,7 +168,8 @@ def test_a_module_that_ends_or_hangs_its_import_is_refused_in_one_line(action, s
     import swerve.control.controllers as controllers
 
     monkeypatch.setenv("HOSTILE_ON_IMPORT", action)
-    monkeypatch.setattr(controllers, "PROBE_TIMEOUT_S", 2.0)
+    if action == "hang":  # the bound, not a measurement: a child that starts slowly under load says the same
+        monkeypatch.setattr(controllers, "PROBE_TIMEOUT_S", 2.0)
     started = time.monotonic()
     with pytest.raises(ValueError) as refusal:
         resolve_controller("hostile:Hangs")
