@@ -17,8 +17,9 @@ entry speeds x 2 obstacle distances), no videos. Measured, wall clock:
 worker process and of the sandbox child it runs the episodes in
 (`swerve.scenarios.suite.sandbox`, replaced every `RECYCLE_AFTER` episodes),
 sampled twice a second, printed every N/10 episodes, and the growth of each
-as a least-squares slope [MB/episode] after the first 50 episodes; target
-<= 0.1 MB/episode over 500.
+as a least-squares slope [MB/episode]: the worker's after its first 50
+episodes, the sandbox's within each of its lives; target <= 0.1 MB/episode
+over 500.
 
 `--smoke` runs every part at tiny sizes (one episode of 4 s) in seconds and
 asserts nothing about time: it is CI's check that this script still runs.
@@ -182,10 +183,19 @@ def worker_memory(folder: Path, episodes: int) -> None:
             print(f"{stored:15d} | {worker_mb:15.1f} | {sandbox_mb:16.1f} | {worker_mb + sandbox_mb:9.1f}")
     data = np.array([s for s in samples if s[0] >= min(50, episodes // 2) and np.isfinite(s[2])])
     if len(data) >= 3:
-        for column, name in ((1, "worker"), (2, "sandbox"), (None, "worker + sandbox")):
-            values = data[:, 1] + data[:, 2] if column is None else data[:, column]
-            slope = np.polyfit(data[:, 0], values, 1)[0]
-            print(f"growth, {name}: {slope:+.3f} MB/episode (target <= 0.1)")
+        slope = np.polyfit(data[:, 0], data[:, 1], 1)[0]
+        print(f"growth, worker: {slope:+.3f} MB/episode (target <= 0.1)")
+    # the sandbox's growth within each of its lives (its first 20 episodes aside: start-up and first loads)
+    lives = {}
+    for stored, _, sandbox_mb in samples:
+        if np.isfinite(sandbox_mb) and stored % RECYCLE_AFTER >= min(20, episodes // 2):
+            lives.setdefault(stored // RECYCLE_AFTER, []).append((stored, sandbox_mb))
+    slopes = [np.polyfit(*np.array(life).T, 1)[0] for life in lives.values() if len({s for s, _ in life}) >= 3]
+    if slopes:
+        print(
+            f"growth, sandbox, within each of its {len(slopes)} lives: at most {max(slopes):+.3f} MB/episode "
+            "(target <= 0.1)"
+        )
 
 
 def main() -> None:
