@@ -43,10 +43,10 @@ from swerve.common import child_process
 from swerve.common.stopping import STOP
 
 #: [s] The run budget of any task, whatever it simulates (start-up, loading the maneuver library, writing).
-RUN_BASE_S = 120.0
+RUN_BASE_S = 60.0
 #: [s] The run budget for each simulated second of each run: far above what one takes on a 2-core machine
 #: (the MPC's solves, about 2 ms a tick at 120 Hz, the slowest: docs/controllers-mpc.md).
-RUN_PER_SIMULATED_S = 20.0
+RUN_PER_SIMULATED_S = 10.0
 #: [s] The budget of each controller design (the first robust LPV synthesis on a fresh machine takes minutes).
 DESIGN_S = 900.0
 #: [s] How long a new child may take to import swerve and say it is ready (not part of any task's budget).
