@@ -12,18 +12,21 @@ built (a `ControllerRef` given is taken as it is); every run of the plan, its
 identity, its row and its JUnit properties take that object.
 
 Running (`run_plan`): the episodes not yet done in `OUT/results.sqlite` (the
-sweep's store, `results`) run either in this process, one after the other, or
-through `sweep.sweep` on a Dask cluster. Both call `sweep.run_task`, store the
-same row and write the same artefacts (`--videos`): the runs are
-deterministic, so the same seed gives the same result either way. In this
-process when there is one run to do or the runs to do simulate at most
-`IN_PROCESS_MAX_SIMULATED_S` in all (README, "Testing your own controller":
-measured on 2 idle cores, a local cluster of two workers costs about 2.3 s
-more than this process before its first result (starting, importing and
-loading the maneuver library in each worker), then runs about 1.6 times as
-fast; the two break even at 4 to 5 runs of the default scenario, 12 s
-simulated in about 1 s each). Rerunning the same plan on the same folder resumes:
-what is done is not run again, errors are.
+sweep's store, `results`) run either one after the other in one child process
+of this one, or through `sweep.sweep` on a Dask cluster, each worker with its
+own child. Both call `sweep.run_task`, store the same row and write the same
+artefacts (`--videos`): the runs are deterministic, so the same seed gives the
+same result either way. This process never imports or runs the controller
+(`sandbox`): a run whose process ends, crashes or passes its time limit
+(`sweep.Limits`) is an error row, and the table and the JUnit file are written
+all the same. In one child when there is one run to do or the runs to do
+simulate at most `IN_PROCESS_MAX_SIMULATED_S` in all (docs/howto/test-your-controller.md:
+measured on 2 idle cores before the runs moved to a child process, a
+local cluster of two workers cost about 2.3 s more before its first result
+(starting, importing and loading the maneuver library in each worker), then ran
+about 1.6 times as fast; the two broke even at 4 to 5 runs of the default
+scenario, 12 s simulated in about 1 s each). Rerunning the same plan on the
+same folder resumes: what is done is not run again, errors are.
 
 Identities: the campaign's (`campaign.episode_identity`), which for a
 controller that is not built in (an installed plug-in or a module:Class
@@ -74,7 +77,7 @@ from swerve.scenarios.world.loader import _parse_value, library_names, load_scen
 
 #: The scenario `swerve test` runs when none is given.
 DEFAULT_SCENARIO = "highway-obstacle"
-#: [s] Runs to do that simulate at most this much in all run in this process (five of the default scenario).
+#: [s] Runs to do that simulate at most this much in all run in one child process (five of the default scenario).
 IN_PROCESS_MAX_SIMULATED_S = 60.0
 #: The campaign name of a plan built from scenarios (what the results store records).
 PLAN_NAME = "swerve-test"
@@ -355,7 +358,7 @@ class Outcome:
 
 
 def runs_in_process(episodes: Sequence[EpisodeSpec], force: bool | None = None) -> bool:
-    """Whether `episodes` (the runs to do) run in this process: one run, or at
+    """Whether `episodes` (the runs to do) run in one child process (not on the cluster): one run, or at
     most `IN_PROCESS_MAX_SIMULATED_S` simulated.
 
     `force` True or False decides instead (tests, benchmarks).
@@ -404,7 +407,7 @@ def run_plan(
 
     SIGINT and SIGTERM (`swerve.common.stopping.STOP`, installed by
     `swerve.cli.main`, or Python's KeyboardInterrupt) end the runs between two
-    stored runs (in this process, one running is interrupted at once and not
+    stored runs (in the child process, one running is killed at once and not
     stored; on the cluster, `sweep.sweep`'s stop); the outcome is returned all
     the same, `interrupted` naming the signal, with what was stored.
     """
