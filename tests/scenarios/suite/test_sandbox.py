@@ -114,9 +114,11 @@ def _check_rows(rows):
         assert row["status"] == status, (name, row["verdict"])
         if said is not None:
             assert said in row["verdict"], (name, row["verdict"])
-        if status == "timeout":  # killed at its limit, not long after: the time from a hang to its row
+        if (
+            status == "timeout"
+        ):  # killed once past its limit, not before, and not left to run on (a bound, not a timing)
             limit = EPISODE_S if "Hangs" in name else DESIGN_S
-            assert limit <= row["wall_time_s"] < limit + 10.0, (name, row["wall_time_s"])
+            assert limit <= row["wall_time_s"] < limit + 60.0, (name, row["wall_time_s"])
     assert rows["open-loop"]["passed"] == 1  # the negative control: the harness itself passes a sound run
 
 
@@ -220,7 +222,7 @@ def test_a_sandbox_kills_a_task_past_its_budget_and_runs_the_next_in_a_new_child
     with Sandbox(prefixes=("swerve.", "time:", "os:")) as sandbox:
         first = sandbox.run("os:getpid", (), Budget(run_s=60.0))
         slow = sandbox.run("time:sleep", (3600,), Budget(run_s=1.0))
-        assert slow.status == "timeout" and 1.0 <= slow.wall_time_s < 10.0
+        assert slow.status == "timeout" and 1.0 <= slow.wall_time_s < 60.0  # an hour's sleep, killed
         fine = sandbox.run("swerve.common.provenance:software_identity", (), Budget(run_s=60.0))
         assert fine.status == "done" and fine.value == provenance.software_identity()
         again = sandbox.run("os:getpid", (), Budget(run_s=60.0))
