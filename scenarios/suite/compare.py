@@ -200,8 +200,8 @@ def _episode_tasks(options: CompareOptions, controllers: tuple[ControllerRef, ..
 
 
 def measure(ref: ControllerRef, options: CompareOptions) -> dict:
-    """One controller's design time, step cost, paper case on every plant and region of attraction (in the
-    sandbox's child process: `compare`); JSON-ready."""
+    """The controller `ref`'s design time, step cost, paper case on every plant and region of attraction on the
+    grid of `options` (in the sandbox's child process: `compare`); JSON-ready."""
     reference, params = paper_reference(), VehicleParams()
     measured = {}
     # contained: a user's controller that fails does so here, as one line (the processes of the region
