@@ -23,9 +23,17 @@ version's behaviour). When no lane change alone clears
 the steering are tried the same way, on the sides free for a car that brakes
 (M28): they arrive later and slower, which is what a slower car in the
 target lane, or an obstacle too close for a coasting lane change, needs.
-Nothing clears, or no lane is free: brake in lane at `brake_mps2`, or harder,
-up to 0.9 mu g, when that would not stop in time (`braking_decel`), reported
-as side "brake".
+When none clears `clearance_m` (`below_the_margin`): the brake in lane is
+predicted too (at `brake_mps2`, or harder, up to 0.9 mu g, when that would not
+stop in time: `braking_decel`). When it is predicted to stop at least
+STOP_MARGIN_M behind the actors in its path without touching any actor, it
+is taken (side "brake"). When it is predicted to hit, or to stop inside that
+margin, the lane change tried with the largest positive predicted clearance
+is taken instead, the gentler on a tie (within CLEARANCE_TIE_M: the longer
+steering period, whose peak lateral acceleration is the lower, then the
+lighter braking during the steering, then the order tried). No lane change
+with a positive predicted clearance (or no free lane): brake in lane. The
+summary's `decision_rule` names the rule that chose (`RULES`).
 
 Re-check (`avoidance.recheck`): every traffic step of the lane change, what
 is left of it is predicted again against the actors and the traffic near
@@ -37,6 +45,11 @@ lane change is aborted: the ego brakes at
 whichever braking is predicted to keep clearer (the lane it is in on a tie;
 `aborted_at_s` in the summary).
 
+A lane change taken below `clearance_m` is aborted only when what is left of
+it is predicted to come closer than the smaller of RECHECK_MARGIN_M and half
+the clearance it was taken with: it was chosen knowing it would pass closer
+than RECHECK_MARGIN_M, and braking was predicted to be worse.
+
 An agent that decides itself (`swerve.scenarios.episode.gym_env`) takes the same
 plans through `AvoidanceDecision.take` with the side it chose (and, when no
 period clears, the shortest period there instead of braking) and
@@ -45,6 +58,7 @@ period clears, the shortest period there instead of braking) and
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
@@ -70,6 +84,108 @@ STOP_MARGIN_M = 2.0  # [m] a brake in lane aims to stop this far behind the acto
 BRAKE_FRICTION_USE = 0.9  # a brake in lane decelerates at most at this share of mu g
 RECHECK_REACH_M = 80.0  # traffic farther than this along the road cannot meet the rest of a lane change
 RECHECK_MARGIN_M = 0.1  # [m] abort when the rest of the lane change is predicted to come closer than this
+CLEARANCE_TIE_M = 0.01  # [m] predicted clearances this close are a tie, for the choice below the margin
+
+# The rules that choose the plan at the trigger (the summary's `decision_rule`), module docstring
+CLEARED = "cleared the margin"
+FIXED_PERIOD = "fixed period: no clearance check"
+BEST_BRAKING_HITS = "best clearance below the margin: braking predicted to hit"
+BEST_BRAKING_SHORT = "best clearance below the margin: braking stops inside its margin"
+BRAKING_OUTSIDE = "braking: stops outside its margin"
+BRAKING_NO_POSITIVE = "braking: no lane change with a positive predicted clearance"
+AGENT_SHORTEST = "the agent's side: its shortest period, none cleared"
+AGENT_BRAKE = "braking: the agent's command"
+RULES = (
+    CLEARED,
+    FIXED_PERIOD,
+    BEST_BRAKING_HITS,
+    BEST_BRAKING_SHORT,
+    BRAKING_OUTSIDE,
+    BRAKING_NO_POSITIVE,
+    AGENT_SHORTEST,
+    AGENT_BRAKE,
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class BrakingPrediction:
+    """The brake in lane as predicted at the trigger.
+
+    Attributes
+    ----------
+    decel_mps2 : float
+        Its deceleration (`AvoidanceDecision.braking_decel`) [m/s^2].
+    clearance_m : float
+        Its predicted clearance to every actor [m] (<= 0: it is predicted to hit one; inf: no actor).
+    stop_gap_m : float
+        Its predicted clearance to the actors in the ego's path [m], where it stops behind
+        them (inf: none in its path).
+    """
+
+    decel_mps2: float
+    clearance_m: float
+    stop_gap_m: float
+
+    @property
+    def hits(self) -> bool:
+        """Predicted to touch an actor."""
+        return self.clearance_m <= 0.0
+
+    @property
+    def keeps_margin(self) -> bool:
+        """Predicted to touch no actor and to stop at least STOP_MARGIN_M behind those in its path."""
+        return not self.hits and self.stop_gap_m >= STOP_MARGIN_M
+
+    def to_dict(self) -> dict:
+        """JSON-ready (an infinite clearance is null)."""
+        finite = lambda value: None if math.isinf(value) else value  # noqa: E731
+        return {
+            "brake_mps2": self.decel_mps2,
+            "predicted_clearance_m": finite(self.clearance_m),
+            "stop_gap_m": finite(self.stop_gap_m),
+        }
+
+
+def gentleness(candidate: dict) -> tuple[float, float]:
+    """The order of gentleness of a lane change tried, smaller first: the longer steering period (the lower peak
+    lateral acceleration for the same offset, about 1 / T^2), then the lighter braking during the steering."""
+    return (-float(candidate["period_s"]), float(candidate.get("brake_mps2", 0.0)))
+
+
+def below_the_margin(candidates: list[dict], braking: BrakingPrediction) -> tuple[int | None, str]:
+    """When no lane change cleared `avoidance.clearance_m`: which one to take instead, if any, and the rule why.
+
+    Parameters
+    ----------
+    candidates : list of dict
+        The lane changes tried, in the order tried (the trigger event's `candidates`): each with
+        `period_s`, `brake_mps2` and `predicted_clearance_m` [m] (a candidate without a predicted
+        clearance, or with null, is not counted).
+    braking : BrakingPrediction
+        The brake in lane, predicted.
+
+    Returns
+    -------
+    (int or None, str)
+        The index in `candidates` of the lane change to take, None to brake in lane; and the
+        rule that chose (one of `RULES`). Braking predicted to keep its margin (no contact, its stop
+        STOP_MARGIN_M or more behind the actors in its path) is taken. Otherwise the lane change with
+        the largest positive predicted clearance; of those within CLEARANCE_TIE_M of it, the gentlest
+        (`gentleness`), then the first tried. None positive: braking, the fallback.
+    """
+    if braking.keeps_margin:
+        return None, BRAKING_OUTSIDE
+    positive = [
+        (index, candidate["predicted_clearance_m"])
+        for index, candidate in enumerate(candidates)
+        if candidate.get("predicted_clearance_m") is not None and candidate["predicted_clearance_m"] > 0.0
+    ]
+    if not positive:
+        return None, BRAKING_NO_POSITIVE
+    best = max(clearance for _, clearance in positive)
+    tied = [index for index, clearance in positive if clearance >= best - CLEARANCE_TIE_M]
+    chosen = min(tied, key=lambda index: (gentleness(candidates[index]), index))
+    return chosen, BEST_BRAKING_HITS if braking.hits else BEST_BRAKING_SHORT
 
 
 def closest_approach(ego_x, ego_speed, other: Body, horizon_s: float, ego_decel_mps2=0.0, braking_s=0.0) -> float:
@@ -146,7 +262,10 @@ class AvoidanceDecision:
             "candidates": [],
             "aborted_at_s": None,
             "lane_change_brake_mps2": None,
+            "decision_rule": None,
+            "braking": None,
         }
+        self._recheck_margin_m = RECHECK_MARGIN_M  # smaller for a lane change taken below the margin
         self._boxes: PlanBoxes | None = None  # the re-check's boxes of the lane change's tails
         if planner is not None and planner.controller.avoids:
             load_kernels()  # the prediction's kernel, before the episode: the trigger's decision time holds none of it
@@ -191,9 +310,10 @@ class AvoidanceDecision:
         if self._boxes is None or self._boxes.states is not ego.plan.states:
             self._boxes = PlanBoxes(ego.plan.states, dt)  # once per lane change
         box = self._boxes.box(row, lead)
-        near = may_come_within(rest, dt, lead, self.params, others, RECHECK_MARGIN_M, box)
+        margin = self._recheck_margin_m
+        near = may_come_within(rest, dt, lead, self.params, others, margin, box)
         gap = predicted_clearance(rest, dt, lead, self.params, near)
-        if gap >= RECHECK_MARGIN_M:
+        if gap >= margin:
             return None
         width, lanes = self.spec.road.lane_width_m, self.spec.road.lanes
         here = lane_of(ego.state[Y], width, lanes)
@@ -231,19 +351,28 @@ class AvoidanceDecision:
         order; None chooses them as the trigger does (`free_sides` from traffic and actors, or
         spec.avoidance.side). A side the road has no lane on is skipped. On each side the
         library's periods are tried gentlest first; then, when none clears, the same with the
-        lane changes that brake (`Planner.braking_levels`). When none clears, `fallback` "brake" brakes
-        in lane (side "brake"); "shortest" takes the shortest period that exists on the first
-        side that has one, and when no side has one leaves the ego's plan as it was: the
-        outcome's side is None and its `refused` says why.
+        lane changes that brake (`Planner.braking_levels`); the first that clears
+        `avoidance.clearance_m` is taken (rule "cleared the margin"; a fixed period is taken
+        unchecked). When none clears, `fallback` "brake" predicts the brake in lane
+        (`BrakingPrediction`) and chooses by `below_the_margin`: braking when it is predicted to
+        stop outside its margin; else the lane change tried with the largest positive predicted
+        clearance, the gentler on a tie; braking when none is positive. `fallback` "shortest"
+        (an agent's) takes the shortest period that exists on the first side that has one, and
+        when no side has one leaves the ego's plan as it was: the outcome's side is None and its
+        `refused` says why. The outcome's `decision_rule` names the rule that chose (`RULES`),
+        its `braking` the brake in lane predicted (null when it was not).
         """
         started = time.perf_counter()
         spec, planner = self.spec, self.planner
         reference = ego.plan.state_at(now)
         lane = lane_of(reference[Y], spec.road.lane_width_m, spec.road.lanes)
         speed = float(reference[V])
+        lead = ego.state[V] - speed
         ttc = self._ttc(ego, hazards)
         fixed = spec.avoidance.period_s != "auto"
         plan, side, period, brake, candidates, shortest = None, "brake", None, None, [], None
+        placed_at = {}  # index in candidates -> (plan, side, period, level), for the choice below the margin
+        rule, braking = None, None
         for level in (0.0, *planner.braking_levels()):  # the sides of a braking stage are found only when it is reached
             stage_sides = sides if sides is not None else self._sides(ego, lane, traffic + hazards, level)
             for candidate_side in stage_sides:
@@ -261,12 +390,13 @@ class AvoidanceDecision:
                     if level == 0.0 and (shortest is None or shortest[1] == candidate_side):
                         shortest = (placed, candidate_side, candidate_period)
                     if not fixed:
-                        lead = ego.state[V] - speed
                         gap = predicted_clearance(placed.states, self.planner.dt_s, lead, self.params, hazards)
+                        placed_at[len(candidates)] = (placed, candidate_side, candidate_period, level)
                         candidates.append({**tried, "predicted_clearance_m": None if math.isinf(gap) else gap})
                         if gap < spec.avoidance.clearance_m:
                             continue
                     plan, side, period, brake = placed, candidate_side, candidate_period, level
+                    rule = FIXED_PERIOD if fixed else CLEARED
                     break
                 if plan is not None:
                     break
@@ -277,15 +407,39 @@ class AvoidanceDecision:
                 reasons = sorted({candidate["result"] for candidate in candidates}) or ["no side to try"]
                 return {**self._outcome(now, None, None, ttc, candidates, started), "refused": "; ".join(reasons)}
             plan, side, period = shortest
-            brake = 0.0
+            brake, rule = 0.0, AGENT_SHORTEST
         if plan is None:
-            plan = planner.brake(now, reference[X], lane, speed, self.braking_decel(ego, hazards))
+            decel = self.braking_decel(ego, hazards)
+            braking_plan = planner.brake(now, reference[X], lane, speed, decel)
+            braking = self._predict_braking(ego, braking_plan, lead, hazards, decel)
+            chosen, rule = below_the_margin(candidates, braking)
+            if chosen is None:
+                plan = braking_plan
+            else:
+                plan, side, period, brake = placed_at[chosen]
+                clearance = candidates[chosen]["predicted_clearance_m"]
+                self._recheck_margin_m = min(RECHECK_MARGIN_M, 0.5 * clearance)
         ego.state[V] += spec.ego.dv0_mps
         ego.state[U] += spec.ego.du0_mps
         ego.set_plan(plan)
         self.triggered = True
-        self.outcome = {**self._outcome(now, side, period, ttc, candidates, started), "lane_change_brake_mps2": brake}
+        self.outcome = {
+            **self._outcome(now, side, period, ttc, candidates, started, rule),
+            "lane_change_brake_mps2": brake,
+            "braking": None if braking is None else braking.to_dict(),
+        }
         return self.outcome
+
+    def _predict_braking(self, ego: EgoModel, plan, lead_mps, hazards: list[Body], decel) -> BrakingPrediction:
+        """The brake in lane `plan` predicted as the lane changes are (`predicted_clearance`, the ego leading its
+        reference by `lead_mps` t): against every actor, and against those in the ego's path."""
+        dt = self.planner.dt_s
+        in_the_way = [body for body in hazards if in_path(ego.state, self.params, body)]
+        return BrakingPrediction(
+            float(decel),
+            predicted_clearance(plan.states, dt, lead_mps, self.params, hazards),
+            predicted_clearance(plan.states, dt, lead_mps, self.params, in_the_way),
+        )
 
     def braking_decel(self, ego: EgoModel, hazards: list[Body]) -> float:
         """The deceleration of a brake in lane [m/s^2]: `brake_mps2`, or full braking when that would not stop in time.
@@ -330,7 +484,7 @@ class AvoidanceDecision:
             self.outcome["aborted_at_s"] = now
             return {"event": "abort", "lane": lane}
         self.triggered = True
-        self.outcome = self._outcome(now, "brake", None, ttc, [], started)
+        self.outcome = self._outcome(now, "brake", None, ttc, [], started, AGENT_BRAKE)
         return dict(self.outcome)
 
     def _ttc(self, ego: EgoModel, hazards) -> float:
@@ -339,7 +493,7 @@ class AvoidanceDecision:
         return min((time_to_collision(ego.state, self.params, body) for body in in_the_way), default=math.inf)
 
     @staticmethod
-    def _outcome(now, side, period, ttc, candidates, started) -> dict:
+    def _outcome(now, side, period, ttc, candidates, started, rule=None) -> dict:
         ttc = None if math.isinf(ttc) else ttc
         return {
             "side": side,
@@ -350,4 +504,6 @@ class AvoidanceDecision:
             "candidates": candidates,
             "aborted_at_s": None,
             "lane_change_brake_mps2": None,
+            "decision_rule": rule,
+            "braking": None,
         }

@@ -642,6 +642,17 @@ _field(
     label="lane-change braking",
 )
 _field(
+    "decision_rule",
+    "",
+    'the rule that chose the plan at the trigger (`decision.RULES`): "cleared the margin", "best clearance below '
+    'the margin: braking predicted to hit", "braking: stops outside its margin", ...; null: no trigger',
+    "decision",
+    _outcome("decision_rule"),
+    label="rule",
+    printout="trigger",
+    live=True,
+)
+_field(
     "library",
     "",
     "the maneuver library's use: identity (its hash), used (false: the laws were designed before the "

@@ -122,3 +122,92 @@ def test_a_lane_change_that_brakes_frees_the_side_a_slower_car_closes():
     roomy = [Body(60.0, lane_centre(1, width), 17.0, 4.5, 1.8)]  # 20 m more room: 29 m minus the bodies
     assert free_sides(spec, 0.0, 28.0, params.length, 0, roomy, 5.0, 3.0, 2.0) == ["left"]
     assert free_sides(spec, 0.0, 28.0, params.length, 0, roomy, 5.0) == []
+
+
+def _tried(period_s, clearance_m, brake_mps2=0.0, side="left"):
+    return {"side": side, "period_s": period_s, "brake_mps2": brake_mps2, "predicted_clearance_m": clearance_m}
+
+
+def test_below_the_margin_the_largest_positive_clearance_is_taken_when_braking_would_hit():
+    from swerve.scenarios.drive import decision
+    from swerve.scenarios.drive.decision import BrakingPrediction, below_the_margin
+
+    hits = BrakingPrediction(8.83, -1.4, -1.4)  # full braking from 70 km/h needs 21.4 m and has 20 m
+    tried = [
+        _tried(3.0, -0.2),
+        {"side": "left", "period_s": 3.0, "brake_mps2": 3.0, "result": "not in the library for this speed and road"},
+        _tried(2.0, 0.31),
+        _tried(2.5, 0.12, brake_mps2=3.0),
+    ]
+    assert below_the_margin(tried, hits) == (2, decision.BEST_BRAKING_HITS)
+    # stopping 1 m behind it, inside the brake's own 2 m margin, is no better: the same lane change
+    short = BrakingPrediction(8.83, 1.0, 1.0)
+    assert decision.STOP_MARGIN_M == 2.0
+    assert below_the_margin(tried, short) == (2, decision.BEST_BRAKING_SHORT)
+    # a brake that stops 3 m short (outside its margin) and touches nothing stays the choice
+    assert below_the_margin(tried, BrakingPrediction(6.0, 3.0, 3.0)) == (None, decision.BRAKING_OUTSIDE)
+    # an actor 1.7 m beside the lane (3.5 m lanes) and none in the path: braking keeps its margin
+    assert below_the_margin(tried, BrakingPrediction(6.0, 1.7, math.inf)) == (None, decision.BRAKING_OUTSIDE)
+
+
+def test_below_the_margin_only_a_positive_clearance_counts():
+    from swerve.scenarios.drive import decision
+    from swerve.scenarios.drive.decision import BrakingPrediction, below_the_margin
+
+    hits = BrakingPrediction(8.83, -1.4, -1.4)
+    # touching (0) and overlapping (< 0) are not clearances; no lane change tried at all is braking as well
+    assert below_the_margin([_tried(3.0, -0.2), _tried(2.0, 0.0)], hits) == (None, decision.BRAKING_NO_POSITIVE)
+    assert below_the_margin([], hits) == (None, decision.BRAKING_NO_POSITIVE)
+    assert below_the_margin([_tried(2.0, None)], hits) == (None, decision.BRAKING_NO_POSITIVE)
+
+
+def test_below_the_margin_a_tie_goes_to_the_gentler():
+    from swerve.scenarios.drive.decision import CLEARANCE_TIE_M, BrakingPrediction, below_the_margin
+
+    hits = BrakingPrediction(8.83, -1.4, -1.4)
+    assert CLEARANCE_TIE_M == 0.01
+    # 0.300 and 0.305 m are a tie (within 1 cm): the 2.5 s lane change (about 0.64 times the 2.0 s one's
+    # peak lateral acceleration, (2.0 / 2.5)^2) is gentler, though tried later here
+    assert below_the_margin([_tried(2.0, 0.305), _tried(2.5, 0.300)], hits)[0] == 1
+    # 2 cm apart is no tie: the larger clearance
+    assert below_the_margin([_tried(2.0, 0.32), _tried(2.5, 0.30)], hits)[0] == 0
+    # the same period: the one that does not brake during the steering is the gentler
+    assert below_the_margin([_tried(2.5, 0.30, brake_mps2=3.0), _tried(2.5, 0.30)], hits)[0] == 1
+    # the same period and braking on both sides: the first tried (the better free side)
+    assert below_the_margin([_tried(2.0, 0.30, side="right"), _tried(2.0, 0.30)], hits)[0] == 0
+
+
+def _obstacle_20m(engine_name):
+    # highway-obstacle, seed 3, the stopped car appearing 20 m ahead at 70 km/h (TTC 1.03 s at once)
+    return run_episode(load_scenario("highway-obstacle", ["obstacle.distance_m=20"]), engine_name, seed=3, video=False)
+
+
+@pytest.mark.each_engine("engine_name")
+def test_an_obstacle_20_m_ahead_is_avoided_by_the_lane_change_closest_to_the_margin(engine_name):
+    from swerve.scenarios.drive import decision
+
+    result = _obstacle_20m(engine_name)
+    summary = result.summary
+    trigger = next(event for event in result.events if event["event"] == "trigger")
+    # full braking from 19.4 m/s stops in 19.4^2 / (2 x 0.9 g) = 21.4 m: more than the 20 m it has
+    assert trigger["braking"]["predicted_clearance_m"] < 0.0
+    predicted = [c["predicted_clearance_m"] for c in trigger["candidates"] if "predicted_clearance_m" in c]
+    assert 0.0 < max(predicted) < 0.5  # none clears avoidance.clearance_m; one is positive
+    assert summary["decision_rule"] == decision.BEST_BRAKING_HITS
+    assert summary["side"] == "left" and summary["period_s"] == 2.0 and summary["lane_change_brake_mps2"] == 0.0
+    # avoided: no contact, at about the clearance predicted (a lower bound, up to the tracking's centimetres); the
+    # scenario's acceptance asks for 0.5 m (acceptance.min_clearance_m), which it honestly fails, and nothing else
+    assert not summary["collided"]
+    assert summary["min_clearance_obstacle_m"] > 0.8 * max(predicted)
+    failed = {criterion["name"] for criterion in summary["criteria"] if not criterion["passed"]}
+    assert failed == {"min_clearance_m"}, summary["verdict"]
+
+
+def test_an_obstacle_20_m_ahead_is_hit_when_below_the_margin_means_braking(monkeypatch):
+    # negative control: the rule before, braking whenever no lane change clears the margin
+    from swerve.scenarios.drive import decision
+
+    monkeypatch.setattr(decision, "below_the_margin", lambda candidates, braking: (None, "the rule before"))
+    summary = _obstacle_20m("highway-env").summary
+    assert summary["side"] == "brake" and summary["decision_rule"] == "the rule before"
+    assert summary["collided"] and summary["collided_with"] == "obstacle"
