@@ -225,7 +225,7 @@ def _probe(name: str, path: str) -> tuple[str | None, str | None, str | None]:
         try:
             message = child.receive(time.monotonic() + PROBE_TIMEOUT_S)
         except child_process.ChildEnded:
-            child.process.wait(timeout=30)
+            child.reap()
             raise ValueError(
                 f"cannot load controller {name!r} from {path}: importing it ended its process (it "
                 f"{child.ended_words()})"

@@ -19,7 +19,8 @@ What can happen to a task (`TaskOutcome.status`):
 
 A budget has two parts, both wall-clock seconds: each controller design
 (creating the controller and each `design` call, which the child announces
-through `contained.PHASE_LISTENER`) gets `design_s`; everything else of the
+through `contained.PHASE_LISTENER`) gets `design_s`, for up to `MAX_DESIGNS`
+designs (later ones count against the run budget); everything else of the
 task together gets `run_s`. `episode_budget` sizes them from the episode's
 simulated time (docs/controller-api.md, "Where your code runs, and for how
 long"): `RUN_BASE_S` plus `RUN_PER_SIMULATED_S` for each simulated second of
@@ -49,6 +50,8 @@ RUN_BASE_S = 60.0
 RUN_PER_SIMULATED_S = 10.0
 #: [s] The budget of each controller design (the first robust LPV synthesis on a fresh machine takes minutes).
 DESIGN_S = 900.0
+#: The designs of one task that get their own budget (an episode designs one law per maneuver, a handful).
+MAX_DESIGNS = 16
 #: [s] How long a new child may take to import swerve and say it is ready (not part of any task's budget).
 START_S = 300.0
 #: Tasks after which a child is replaced by a new one.
@@ -129,7 +132,7 @@ class Sandbox:
             try:
                 message = child.receive(time.monotonic() + START_S)
             except child_process.ChildEnded:
-                child.process.wait(timeout=30)
+                child.reap()
                 words = child.ended_words()
                 child.close()
                 raise RuntimeError(f"a sandbox process did not start: it {words}") from None
@@ -160,6 +163,7 @@ class Sandbox:
         self._tasks += 1
         design_started: float | None = None
         designed_s = 0.0  # time spent in finished designs: not part of the run budget
+        designs = 0  # past MAX_DESIGNS, designs count against the run budget: no child escapes it by announcing
 
         def elapsed() -> float:
             return time.monotonic() - started
@@ -176,7 +180,7 @@ class Sandbox:
             try:
                 message = child.receive(deadline)
             except child_process.ChildEnded as why:
-                child.process.wait(timeout=30)
+                child.reap()
                 words = child.ended_words() if str(why) == "end of file" else f"sent {why}"
                 self.close()
                 return TaskOutcome(
@@ -191,8 +195,8 @@ class Sandbox:
                     return TaskOutcome("timeout", message=over + "; its process was killed", wall_time_s=elapsed())
                 continue
             if "phase" in message:
-                if message["phase"] == "design" and design_started is None:
-                    design_started = time.monotonic()
+                if message["phase"] == "design" and design_started is None and designs < MAX_DESIGNS:
+                    design_started, designs = time.monotonic(), designs + 1
                 elif message["phase"] == "command" and design_started is not None:
                     designed_s += time.monotonic() - design_started
                     design_started = None

@@ -122,6 +122,14 @@ class Child:
     def alive(self) -> bool:
         return self.process.poll() is None
 
+    def reap(self, timeout_s: float = 5.0) -> None:
+        """Wait up to `timeout_s` for a child whose pipe closed to end, then end it (it may have closed the pipe
+        and lived on)."""
+        try:
+            self.process.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            self.kill()
+
     def kill(self) -> None:
         """End the child and everything it started (its process group), and close the pipes."""
         if self.process.poll() is None:
