@@ -319,6 +319,7 @@ def _synthesize_fresh(reference, params, options):
         ],
         "solver": synthesis.solver,
         "status": synthesis.status,
+        "lmi_check": {"accepted_by": synthesis.acceptance, **synthesis.residuals},
         "solve_time_s": synthesis.solve_time_s,
         "design_time_s": time.perf_counter() - started,
         "gain_bound_scaled": synthesis.gain_bound,

@@ -74,6 +74,18 @@ def add_commands(commands) -> None:
     figures.set_defaults(handler=run_figures)
 
 
+def _lmi_line(check) -> str:
+    """The LMIs measured at the accepted point (`swerve.control.synthesis.check_lmis`), and how it was accepted."""
+    if not isinstance(check, dict) or check.get("right_max") is None:
+        return "lmis         not measured"
+    how = "solver optimal" if check["accepted_by"] == "optimal" else f"accepted by its residuals ({check['status']})"
+    return (
+        f"lmis         {how}: right edge max eig {check['right_max']:.6g}, left edge min eig "
+        f"{check['left_min']:.6g}, min eig Q {check['q_min']:.10g}, cond Q {check['q_condition']:.3g}"
+        + ("" if check["holds"] else " (short of the stated margins)")
+    )
+
+
 def print_synth(report, verified: bool):
     """Print the synthesis `report`; `verified` is `Design.verified`: the checks passed on the gain returned."""
     case = report["paper_case"]
@@ -94,6 +106,7 @@ def print_synth(report, verified: bool):
     lines += [
         f"solver       {report['solver']} ({report['status']}), {report['solve_time_s']:.2f} s"
         + (" [from cache]" if report["from_cache"] else ""),
+        _lmi_line(report.get("lmi_check")),
         f"vertices     closed-loop Re in [{poles['real_min']:.3f}, {poles['real_max']:.3f}]"
         f" -> {'inside' if poles['in_strip'] else 'OUTSIDE'} the strip",
         f"gain         ||K||_2 = {report['gain_norm']:.4g} (mixed units), "
