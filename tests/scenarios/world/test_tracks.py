@@ -107,10 +107,19 @@ def test_lpv_passes_iso3888_2_at_the_stated_speed(engine):
     assert PASSING_SPEED_KMH - 3.6 * math.sqrt(2 * 1.0 * 10.0) < summary["entry_speed_kmh"] < PASSING_SPEED_KMH
 
 
+@pytest.mark.sumo
+def test_lpv_passes_iso3888_1_on_both_engines():
+    # its dry-road gain is one the solver stops short of "optimal" on, accepted by its measured LMIs
+    # (control/synthesis.py, check_lmis); designed once (the test design store), then run on each engine
+    for engine in ("highway-env", "sumo"):
+        summary = run_episode(load_scenario("iso3888-1"), engine, video=False).summary
+        assert summary["passed"], (engine, summary["verdict"])
+        assert summary["cone_hits"] == 0 and summary["gates_missed"] == 0 and summary["track_margin_m"] > 0.0
+
+
 @pytest.mark.each_engine("engine")
 def test_lqr_passes_iso3888_1_at_its_library_speed(engine):
-    # the LPV controller has no verified gain for this reference on a fresh design cache (README, "Known
-    # limitations"); the scenario's outcome is covered with the time-varying LQR, designed on the same reference
+    # the scenario's outcome with the time-varying LQR, designed on the same reference, too
     summary = run_episode(load_scenario("iso3888-1", ["controller.kind=lqr"]), engine, video=False).summary
     assert summary["passed"], summary["verdict"]
     assert summary["cone_hits"] == 0 and summary["gates_missed"] == 0 and summary["gates_not_reached"] == 0
