@@ -1,11 +1,15 @@
-"""The actuator layer every controller's command passes through: limits and an anti-lock brake.
+"""The actuator layer every controller's command passes through: the axle split, limits and an anti-lock brake.
 
 A controller computes a raw command [delta_f, tau_f, tau_r]; the car applies
-it through `actuate`, once per control tick, in this order: a rear drive
-demand is moved to the front axle (the rear axle only brakes), steering rate
-(from the previous command), steering angle, torque ranges, then the anti-lock
-brake (README, departures 15 and 17). The same compiled function serves the
-static-gain fast path and every other controller.
+it through `actuate`, once per control tick, in this order: the two axle
+torques are summed into one net torque and split again by one rule (a front-
+driven car: a driving net torque on the front axle alone, a braking one shared
+by the brake balance, `split_net_torque`), steering rate (from the previous
+command), steering angle, torque ranges, then the anti-lock brake (README,
+departures 15 and 17; docs/model-notes.md M19). The same compiled function
+serves the static-gain fast path and every other controller, so that a
+feed-forward and a feedback summed per axle (front drive against rear brake)
+never reach the car.
 """
 
 from __future__ import annotations
@@ -15,7 +19,7 @@ import math
 
 import numpy as np
 
-from swerve.vehicle.dynamics import _LF, _RE, _VFLOOR
+from swerve.vehicle.dynamics import _LF, _LR, _RE, _VFLOOR
 from swerve.vehicle.jit import numba
 from swerve.vehicle.state import OMEGA_F, STEER, TAU_F, TAU_R, R, U, V
 
@@ -34,11 +38,23 @@ class ActuatorLimits:
         |d delta_f / dt| bound [rad/s].
     tau_front_nm, tau_rear_nm : (float, float)
         (min, max) axle torque [N m]; negative brakes.
-    rear_excess_to_front : bool
-        A front-driven car: the part of a rear command above the rear maximum
-        (a drive demand on a brake-only axle) is added to the front command
-        instead of being clipped away. In a bicycle model the two axles' torques
-        act on the car almost alike (same longitudinal force, no yaw moment).
+    net_torque_split : bool
+        A front-driven car whose axle torques come from one net demand
+        (`split_net_torque`): the raw front and rear torques are summed, and the
+        sum is split by one rule before the torque ranges: a driving (positive)
+        net torque goes to the front axle alone, a braking one is shared by
+        `brake_front_share`. Front drive and rear brake (or the reverse) then
+        never act at once, whatever the law (a feed-forward plus a feedback
+        split per axle would otherwise fight). In a bicycle model the two axles'
+        torques act on the car almost alike (same longitudinal force, no yaw
+        moment), so the split keeps what moves the car, the net torque, and
+        removes only the front-against-rear direction (docs/model-notes.md M19,
+        M20). False: each axle gets its own command, clipped to its range.
+    brake_front_share : float or None
+        The brake balance: the front axle's share of a braking net torque, in
+        [0, 1]. None: the static load share l_r / L of the car being driven
+        (0.6 for the default car), the split the net-torque design and the
+        braking references use (`swerve.control.design.torque_split`).
     anti_lock : bool
         An anti-lock brake: an axle's brake torque is scaled down linearly as
         its wheel's braking slip grows from ABS_SLIP_START to ABS_SLIP_FULL,
@@ -50,8 +66,9 @@ class ActuatorLimits:
     steer_rate_max_radps: float = 0.8
     tau_front_nm: tuple = (-4000.0, 2000.0)
     tau_rear_nm: tuple = (-2000.0, 0.0)
-    rear_excess_to_front: bool = True
+    net_torque_split: bool = True
     anti_lock: bool = True
+    brake_front_share: float | None = None
 
     def __post_init__(self) -> None:
         if not (self.steer_max_rad > 0 and self.steer_rate_max_radps > 0):
@@ -60,17 +77,21 @@ class ActuatorLimits:
             low, high = getattr(self, name)
             if not low <= 0.0 <= high:
                 raise ValueError(f"{name} must bracket 0, got {(low, high)}")
+        share = self.brake_front_share
+        if share is not None and not (isinstance(share, (int, float)) and 0.0 <= share <= 1.0):
+            raise ValueError(f"brake_front_share must be None or lie in [0, 1], got {share!r}")
 
     def as_array(self) -> np.ndarray:
-        """The limits as the float64 array `actuate` reads (order of the attributes)."""
+        """The limits as the float64 array `actuate` reads (order of the attributes; NaN for a share of None)."""
         return np.array(
             [
                 self.steer_max_rad,
                 self.steer_rate_max_radps,
                 *self.tau_front_nm,
                 *self.tau_rear_nm,
-                float(self.rear_excess_to_front),
+                float(self.net_torque_split),
                 float(self.anti_lock),
+                math.nan if self.brake_front_share is None else float(self.brake_front_share),
             ]
         )
 
@@ -79,6 +100,44 @@ class ActuatorLimits:
         """No limits and no anti-lock: the command reaches the car as computed."""
         big = 1e12
         return cls(big, big, (-big, big), (-big, big), False, False)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def split_net_torque(net_nm, front_brake_share):
+    """(front, rear) axle torques [N m] of a front-driven car for the net torque `net_nm` [N m].
+
+    The one rule of the actuator layer (`ActuatorLimits.net_torque_split`): a
+    driving net torque (>= 0) goes to the front axle alone, the driven one; a
+    braking one is shared by the brake balance, `front_brake_share` of it on the
+    front axle. Both axles never have torques of opposite signs.
+    """
+    if net_nm >= 0.0:
+        return net_nm, 0.0
+    return front_brake_share * net_nm, (1.0 - front_brake_share) * net_nm
+
+
+def brake_front_share(limits: ActuatorLimits, params) -> float:
+    """The front share of a braking net torque for the car `params`: `limits.brake_front_share`, or l_r / L."""
+    if limits.brake_front_share is not None:
+        return float(limits.brake_front_share)
+    return params.lr / params.wheelbase
+
+
+def axle_torques(net_nm, params, limits: ActuatorLimits | None = None):
+    """(front, rear) axle torques [N m] the actuator layer makes of the net torque `net_nm` [N m] (arrays too).
+
+    `split_net_torque` with the brake balance of `limits` (default
+    `ActuatorLimits()`) for the car `params`, before the torque ranges: what a
+    reference's feed-forward should hold so that the actuator layer passes it
+    unchanged.
+    """
+    share = brake_front_share(limits or ActuatorLimits(), params)
+    net = np.asarray(net_nm, dtype=np.float64)
+    front = np.where(net >= 0.0, net, share * net)
+    rear = np.where(net >= 0.0, 0.0, (1.0 - share) * net)
+    if front.ndim == 0:
+        return float(front), float(rear)
+    return front, rear
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -103,12 +162,12 @@ def _anti_lock(x, out, limits, p):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _apply_limits(command, previous_steer, tick_s, limits, out):
-    """Limit a raw command into `out`; returns True if any limit was active."""
-    if limits[6] > 0.0 and command[TAU_R] > limits[5]:
-        # The rear axle only brakes: a rear drive demand is delivered by the front axle.
-        command[TAU_F] += command[TAU_R] - limits[5]
-        command[TAU_R] = limits[5]
+def _apply_limits(command, previous_steer, tick_s, limits, p, out):
+    """Split and limit a raw command into `out`; returns True if any limit was active (the split is none)."""
+    if limits[6] > 0.0:
+        # One net torque, split by one rule: drive on the front axle, brake by the brake balance.
+        share = p[_LR] / (p[_LF] + p[_LR]) if math.isnan(limits[8]) else limits[8]
+        command[TAU_F], command[TAU_R] = split_net_torque(command[TAU_F] + command[TAU_R], share)
     rate_step = limits[1] * tick_s
     steer = min(max(command[STEER], previous_steer - rate_step), previous_steer + rate_step)
     out[STEER] = min(max(steer, -limits[0]), limits[0])
@@ -125,7 +184,8 @@ def actuate(raw, x, previous_steer, tick_s, limits, p, out):
     ----------
     raw : ndarray, shape (3,)
         The controller's command [delta_f (rad), tau_f (N m), tau_r (N m)]; it may
-        be modified (the rear drive demand moved to the front).
+        be modified (its torques replaced by the split of their sum,
+        `split_net_torque`, when `limits` asks for it).
     x : ndarray, shape (8,)
         The car's state [SI units, rad], for the anti-lock's wheel slips.
     previous_steer : float
@@ -144,7 +204,7 @@ def actuate(raw, x, previous_steer, tick_s, limits, p, out):
     bool
         True when a limit or the anti-lock changed the command.
     """
-    limited = _apply_limits(raw, previous_steer, tick_s, limits, out)
+    limited = _apply_limits(raw, previous_steer, tick_s, limits, p, out)
     released = _anti_lock(x, out, limits, p)
     return limited or released
 
@@ -186,3 +246,28 @@ def delay_command(raw, actuator):
             actuator[first + 3 * k + i] = actuator[first + 3 * (k + 1) + i]
         actuator[first + 3 * (ticks - 1) + i] = raw[i]
         raw[i] = oldest
+
+
+def split_branches(gain, params, limits: ActuatorLimits | None = None) -> dict[str, np.ndarray]:
+    """The gains (3, n) that reach the car when the actuator layer splits the torques of u = u0 + `gain` dx.
+
+    With `ActuatorLimits.net_torque_split` the split is piecewise linear in the
+    command: the torque rows of `gain` are summed into one net row, which goes
+    to the front axle alone while the net torque drives (branch "drive") and
+    is shared by the brake balance while it brakes ("brake"). Around a
+    reference whose inputs the split passes unchanged (`axle_torques`), the
+    loop is then A + B G with G one of these, switching between them with the
+    sign of the net torque: a design is verified on both (`swerve.control.design`).
+    Without the split (`limits`, default `ActuatorLimits()`) the gain reaches
+    the car as it is ("as computed"). `params` is the car, for the brake balance.
+    """
+    gain = np.asarray(gain, dtype=np.float64)
+    limits = limits or ActuatorLimits()
+    if not limits.net_torque_split:
+        return {"as computed": gain.copy()}
+    share = brake_front_share(limits, params)
+    net = gain[TAU_F] + gain[TAU_R]
+    drive, brake = gain.copy(), gain.copy()
+    drive[TAU_F], drive[TAU_R] = net, 0.0
+    brake[TAU_F], brake[TAU_R] = share * net, (1.0 - share) * net
+    return {"brake": brake, "drive": drive}

@@ -30,7 +30,7 @@ import numpy as np
 from swerve.vehicle import INPUT_NAMES, VehicleParams
 
 from . import cache, verify
-from .actuators import ActuatorLimits
+from .actuators import ActuatorLimits, split_branches
 from .linearize import SLOW, Linearization, linearize, reduce_wheels
 from .polytope import TYPICAL_INPUT, TYPICAL_STATE, build_polytope
 from .reference import ManeuverSpec, Reference, reference_maneuver, straight_reference
@@ -158,13 +158,14 @@ def torque_split(params: VehicleParams) -> np.ndarray:
     """(3, 2) map from the design inputs [delta_f, tau_net] to [delta_f, tau_f, tau_r].
 
     The net torque is shared as the static axle loads, front l_r / L: at
-    gentle braking both axles then use the same fraction of their grip. A drive
-    demand on the brake-only rear axle is moved to the front by the actuator
-    layer (`swerve.control.actuators`), so a driving net torque ends up all on
-    the front. Designing on the net torque removes the front-minus-rear
-    direction, which barely moves the car (the two torques reach it through
-    the same longitudinal force) and which a gain-norm objective leaves large
-    (docs/model-notes.md M20).
+    gentle braking both axles then use the same fraction of their grip. It is
+    the actuator layer's brake balance; a driving net torque is put on the
+    front axle alone by that layer (`swerve.control.actuators.split_net_torque`,
+    applied to feed-forward and feedback summed), and the verification checks
+    the gain on both branches (`_verify`). Designing on the net torque removes
+    the front-minus-rear direction, which barely moves the car (the two torques
+    reach it through the same longitudinal force) and which a gain-norm
+    objective leaves large (docs/model-notes.md M19, M20).
     """
     front = params.lr / params.wheelbase
     return np.array([[1.0, 0.0], [0.0, front], [0.0, 1.0 - front]])
@@ -221,18 +222,32 @@ def torque_components(gain, params: VehicleParams) -> dict:
 def _verify(reference, family, linearizations, gain, options) -> tuple[dict, np.ndarray]:
     """The checks of `swerve.control.verify` on every car of the family.
 
-    Returns the JSON-ready report (with `passed` and `failed`) and the
-    frozen-time worst real part along the reference of each car (cars, T).
+    The linear checks run on the gain as the actuator layer applies it
+    (`swerve.control.actuators.split_branches`): `linear` on the braking
+    branch (the net torque shared by the brake balance; for a net-torque
+    design, whose split is that balance, the gain itself) and `linear_drive`
+    on the driving branch (the net torque on the front axle alone); a failure
+    of the latter is named "drive branch: ...". The nonlinear runs go through
+    the actuator layer itself. Returns the JSON-ready report (with `passed` and
+    `failed`) and the frozen-time worst real part along the reference of each
+    car on the braking branch (cars, T).
     """
     limits = ActuatorLimits()
     cars, failed, frozen_traces = [], [], []
     for (label, plant), lin in zip(family, linearizations):
         a_exact, b_exact = lin.exact()
-        linear = verify.linear_checks(lin.t, a_exact, b_exact, gain, options.strip)
+        branches = split_branches(gain, plant, limits)
+        linear = verify.linear_checks(lin.t, a_exact, b_exact, branches.get("brake", gain), options.strip)
         frozen_traces.append(linear.pop("_frozen_worst_real_t"))
         nonlinear = verify.nonlinear_check(reference, gain, plant, limits)
         failed += [f"{label}: {name}" for name in verify.verdict(linear, nonlinear)]
-        cars.append({"plant": label, "linear": linear, "nonlinear": nonlinear})
+        car = {"plant": label, "linear": linear}
+        if "drive" in branches:
+            drive = verify.linear_checks(lin.t, a_exact, b_exact, branches["drive"], options.strip)
+            drive.pop("_frozen_worst_real_t")
+            failed += [f"{label}: drive branch: {name}" for name in verify.linear_verdict(drive)]
+            car["linear_drive"] = drive
+        cars.append({**car, "nonlinear": nonlinear})
     delayed = verify.nonlinear_check(reference, gain, family[0][1], limits, options.verify_delay_s)
     if not delayed["converged"]:
         failed.append(f"nominal with a {options.verify_delay_s * 1e3:g} ms delay: nonlinear_paper_case")

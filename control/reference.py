@@ -22,6 +22,7 @@ from scipy.optimize import root
 from swerve.vehicle import VehicleParams, derivatives, free_rolling_state, lft_terms, simulate
 
 from . import cache
+from .actuators import axle_torques
 
 SIDES = ("left", "right")
 
@@ -150,13 +151,12 @@ def steering_profile(t, amplitudes, start_s, period_s):
 def brake_torques(brake_mps2: float, params: VehicleParams) -> tuple[float, float]:
     """(front, rear) wheel torques [N m] that brake the car by about `brake_mps2` [m/s^2]: m a r_e, split lr : lf.
 
-    The static load split, as the brake in lane of the scenarios: each axle's
+    The actuator layer's brake balance (`swerve.control.actuators.axle_torques`),
+    the static load split, as the brake in lane of the scenarios: each axle's
     share of the force is its share of the load, so both tires use the same
     part of their grip on a level road before load transfer.
     """
-    total = -params.mass * brake_mps2 * params.wheel_radius
-    front = params.lr / params.wheelbase
-    return front * total, (1.0 - front) * total
+    return axle_torques(-params.mass * brake_mps2 * params.wheel_radius, params)
 
 
 def _inputs(spec: ManeuverSpec, amplitudes, params: VehicleParams) -> np.ndarray:

@@ -113,7 +113,11 @@ def nonlinear_check(reference, gain, plant, limits, delay_s=0.0, initial_error=P
     }
 
 
+def linear_verdict(linear: dict) -> list[str]:
+    """Names of the failed linear checks of one car and one gain (empty when they pass)."""
+    return [name for name in ("worst_direction_ok", "transient_ok", "frozen_ok") if not linear[name]]
+
+
 def verdict(linear: dict, nonlinear: dict) -> list[str]:
     """Names of the failed checks of one car (empty when it passes)."""
-    failed = [name for name in ("worst_direction_ok", "transient_ok", "frozen_ok") if not linear[name]]
-    return failed + ([] if nonlinear["converged"] else ["nonlinear_paper_case"])
+    return linear_verdict(linear) + ([] if nonlinear["converged"] else ["nonlinear_paper_case"])

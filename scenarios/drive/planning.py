@@ -18,7 +18,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from swerve.control.actuators import ActuatorLimits
+from swerve.control.actuators import ActuatorLimits, axle_torques
 from swerve.control.controllers import Controller
 from swerve.control.controllers.lpv import LpvController
 from swerve.control.design import CRUISE_REFERENCE_S
@@ -261,9 +261,11 @@ class Planner:
 
         At constant speed the reference is the steady cruise at that speed
         (`cruise_inputs`). A changing speed takes the steady cruise of the
-        nearest 0.1 m/s (solved once each) and adds the torque m a r_e to it:
-        to the front axle when driving, shared as the static loads when
-        braking, as `brake` does. The plan covers `horizon_s`.
+        nearest 0.1 m/s (solved once each) and adds the torque m a r_e to its
+        net torque; the sum is split over the axles by the actuator layer's
+        one rule (`swerve.control.actuators.axle_torques`: drive on the front
+        axle, brake by the brake balance), so the feed-forward never has the
+        front axle driving against a braking rear one. The plan covers `horizon_s`.
         """
         trim_speed = speed_mps if accel_mps2 == 0.0 else round(speed_mps, 1)
         if trim_speed not in self._cruise_trims:  # renewals reuse the speed: solve its trim once
@@ -285,9 +287,7 @@ class Planner:
             states[:, OMEGA_R] *= scale
             states[:, X] = x_ref + speed_mps * moving + 0.5 * accel_mps2 * moving**2
             extra = self.params.mass * accel_mps2 * self.params.wheel_radius * (speed > 0)
-            front = 1.0 if accel_mps2 > 0 else self.params.lr / self.params.wheelbase
-            held[:, 1] += front * extra
-            held[:, 2] += (1.0 - front) * extra
+            held[:, 1], held[:, 2] = axle_torques(held[:, 1] + held[:, 2] + extra, self.params)
         law = self._cruise_law(speed_mps)
         return Plan("cruise", start_s, self.dt_s, states, held, law)
 
@@ -343,12 +343,10 @@ class Planner:
         states[:, OMEGA_F] = states[:, OMEGA_R] = speed / self.params.wheel_radius
         states[:, X] = x_ref + distance
         states[:, Y] = lane_centre(lane, self.spec.road.lane_width_m)
-        # Brake torque for the deceleration, split by the static load share (front lr / L).
+        # Brake torque for the deceleration, split by the actuator layer's brake balance (front lr / L).
         total = -self.params.mass * decel * self.params.wheel_radius
-        front = self.params.lr / self.params.wheelbase
         inputs = np.zeros((rows, 3))
-        inputs[:, 1] = np.where(speed > 0, front * total, 0.0)
-        inputs[:, 2] = np.where(speed > 0, (1 - front) * total, 0.0)
+        inputs[:, 1], inputs[:, 2] = axle_torques(np.where(speed > 0, total, 0.0), self.params)
         cruise_law = self._cruise_law(speed_mps)
         gain = cruise_law.static_gain.copy()
         gain[:, X] = 0.0

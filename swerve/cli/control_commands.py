@@ -106,18 +106,27 @@ def print_synth(report, verified: bool):
     ]
     verification = report["verification"]
     limits = verification["thresholds"]
+    branches = any("linear_drive" in car for car in verification["cars"])
     lines.append(
         f"verification {'PASSED' if verified else 'FAILED'}: per car, the worst-direction growth "
         f"of the time-varying linear loop (<= 10^{limits['worst_direction_max_log10']:g}, peak <= "
         f"{limits['transient_peak_max']:g}), the frozen-time worst Re (<= {limits['frozen_max_real']:g} 1/s), "
-        "the paper case"
+        "the paper case" + ("; linear checks on the braking / driving branch of the axle split" if branches else "")
     )
     for car in verification["cars"]:
         lin, run = car["linear"], car["nonlinear"]
         after = run["max_lateral_error_after_2s_m"]
+        drive = car.get("linear_drive")
         lines.append(
             f"  {car['plant']:<30} 10^{lin['worst_log10']:+.2f} (peak 10^{lin['peak_log10']:+.2f}), "
-            f"Re {lin['frozen_worst_real']:+.3f}, paper case {run['status']}"
+            f"Re {lin['frozen_worst_real']:+.3f}"
+            + (
+                f" / 10^{drive['worst_log10']:+.2f} (peak 10^{drive['peak_log10']:+.2f}), "
+                f"Re {drive['frozen_worst_real']:+.3f}"
+                if drive is not None
+                else ""
+            )
+            + f", paper case {run['status']}"
             + (f" {after * 100:.2f} cm" if after is not None else "")
         )
     delayed = verification["delayed"]

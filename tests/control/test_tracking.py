@@ -87,7 +87,7 @@ def test_rear_drive_demand_goes_to_the_front_axle(default_design, params):
     error[0] = -1.0  # too slow: the controller asks for drive torque
     shared = simulate_tracking(default_design.reference, default_design.K, error, params)
     clipped = simulate_tracking(
-        default_design.reference, default_design.K, error, params, ActuatorLimits(rear_excess_to_front=False)
+        default_design.reference, default_design.K, error, params, ActuatorLimits(net_torque_split=False)
     )
     assert np.all(shared.commands[:, 2] <= 0.0)
     assert shared.commands[0, 1] > clipped.commands[0, 1]

@@ -173,3 +173,29 @@ def test_only_a_controller_that_designs_as_the_library_takes_its_gains():
     assert not designs_as_the_library(_OwnDesign(), nominal)
     assert not designs_as_the_library(LpvController(NOMINAL_DESIGN), nominal)
     assert not designs_as_the_library(LqrController(), nominal)
+
+
+def test_a_plan_s_feed_forward_never_drives_one_axle_against_the_other(params):
+    from swerve.scenarios.drive.planning import Planner
+
+    planner = Planner(load_scenario("highway-obstacle"), params, LpvController())
+    speed = 70.0 / 3.6
+    cruise_torque = planner.cruise(0.0, 0.0, 1, speed).inputs[0, 1]
+    assert cruise_torque > 50.0  # r_e (drag + rolling resistance) at 70 km/h, about 98 N m, on the front axle
+    m_r = params.mass * params.wheel_radius
+    front_share = params.lr / params.wheelbase
+    # -0.1 m/s^2 is -43 N m: the net torque still drives, so it is all on the front axle (the old split gave
+    # front +72, rear -17); -0.4 m/s^2 is -174 N m: the net brakes, shared by the brake balance
+    for accel in (-0.1, -0.4, 0.5):
+        plan = planner.cruise(0.0, 0.0, 1, speed, accel)
+        moving = plan.states[:, 0] > 0.0
+        front, rear = plan.inputs[moving, 1], plan.inputs[moving, 2]
+        assert np.all(front * rear >= 0.0) and np.all(rear <= 0.0)
+        trim = planner.cruise(0.0, 0.0, 1, round(speed, 1)).inputs[0, 1]
+        assert front + rear == pytest.approx(np.full(front.shape, trim + m_r * accel))
+        if trim + m_r * accel < 0.0:
+            assert front == pytest.approx(front_share * (front + rear))
+    brake = planner.brake(0.0, 0.0, 1, speed, 6.0)
+    moving = brake.states[:, 0] > 0.0
+    assert brake.inputs[moving, 1] == pytest.approx(np.full(moving.sum(), -front_share * m_r * 6.0))
+    assert brake.inputs[moving, 2] == pytest.approx(np.full(moving.sum(), -(1 - front_share) * m_r * 6.0))

@@ -40,8 +40,8 @@ Rules, from the car (nothing tuned per test):
   reference's centre of gravity ahead of the car's, along the reference's
   heading), added to the reference's axle torques and split as the static
   loads (front l_r / L, rear l_f / L, as swerve's own controllers split a net
-  torque; a drive demand on the brake-only rear axle is moved to the front by
-  the actuator layer). Faster than the reference, or ahead of it, tau_net is
+  torque; the actuator layer splits the sum again, drive on the front axle
+  alone, brake by the brake balance). Faster than the reference, or ahead of it, tau_net is
   negative: it brakes. On the point mass s'' = -tau_net / (m r_e) the loop is
   critically damped at the lateral loop's pace 1 / T_la: Kv = 2 m r_e / T_la,
   Ks = m r_e / T_la^2 (the gains of swerve's Stanley PI, whose integral of
