@@ -25,10 +25,10 @@ from swerve.vehicle.state import V
 TOLERANCE_NM = 1e-6
 FRONT_SHARE = 1.59 / 2.65  # l_r / L of VehicleParams(): the static load split the net-torque feedback used
 
-#: What differs from the library spec, to keep the run short or to give it a plan: dense-following repeats its
-#: pattern after 20 s of its 60; the LPV controller has no verified gain for iso3888-1 on a fresh design cache
-#: (README, "Known limitations"), so that track is driven by the time-varying LQR, as tests/scenarios/world/
-#: test_tracks.py does (the same spec: its design is shared through the session's design cache).
+#: What differs from the library spec, to keep the run short: dense-following repeats its pattern after 20 s of
+#: its 60; iso3888-1 is driven by the time-varying LQR, as one of tests/scenarios/world/test_tracks.py's runs is
+#: (the same spec: its design is shared through the session's design cache; the LPV gain's fresh design for that
+#: track, minutes on 2 cores, is tested there once).
 OVERRIDES = {"dense-following": ["duration_s=20"], "iso3888-1": ["controller.kind=lqr"]}
 
 
