@@ -97,11 +97,16 @@ class Child:
 
         ChildEnded when the child ended, or sent too much or something that is not a JSON object.
         """
-        if len(self._pending) < FRAME.size:
-            more = _read_exactly(self.messages_fd, FRAME.size - len(self._pending), deadline)
-            if more is None:
+        while len(self._pending) < FRAME.size:  # a header read in parts is kept across deadlines
+            wait = None if deadline is None else deadline - time.monotonic()
+            if wait is not None and wait <= 0:
                 return None
-            self._pending += more
+            ready, _, _ = select.select([self.messages_fd], [], [], None if wait is None else min(wait, 0.2))
+            if ready:
+                chunk = os.read(self.messages_fd, FRAME.size - len(self._pending))
+                if not chunk:
+                    raise ChildEnded("end of file")
+                self._pending += chunk
         (length,) = FRAME.unpack(self._pending)
         if length > MAX_MESSAGE_BYTES:
             raise ChildEnded(f"a message of {length} bytes (at most {MAX_MESSAGE_BYTES})")
