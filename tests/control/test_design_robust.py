@@ -106,9 +106,10 @@ def test_a_gain_that_fails_a_check_is_reported_and_never_drives(params, default_
 
 
 def test_an_inaccurate_lmi_solution_is_re_solved_then_refused(monkeypatch):
+    # a solver that returns no point at all: no attempt's point can pass its residual check (control/synthesis.py)
     import cvxpy as cp
 
-    from swerve.control.synthesis import RETRY_SETTINGS, SynthesisInfeasible, synthesize
+    from swerve.control.synthesis import ATTEMPTS, SynthesisInfeasible, synthesize
 
     calls = []
 
@@ -121,4 +122,4 @@ def test_an_inaccurate_lmi_solution_is_re_solved_then_refused(monkeypatch):
     b = np.array([[[0.0], [1.0]]])
     with pytest.raises(SynthesisInfeasible, match="optimal_inaccurate"):
         synthesize(a, b, (-40.0, -1.0), np.ones(2), np.ones(1))
-    assert len(calls) == len(RETRY_SETTINGS["CLARABEL"])
+    assert len(calls) == len(ATTEMPTS["CLARABEL"])
