@@ -347,12 +347,17 @@ def default_design(params):
 
 
 #: With pytest-xdist, these test files are handed out first (`--dist loadfile --no-loadscope-reorder`): they
-#: take the longest (about 80, 55 and 45 s on an idle 2-core machine), and started last they would leave one
-#: worker running alone at the end. A file missing here only costs some parallelism.
+#: take the longest (on 2 idle cores, 2026-12-24, from a fresh .test-cache: test_compare 180-260 s, test_sweep
+#: about 250 s, test_axle_torques about 120 s, test_following 100 s, test_sandbox and test_testing about 80 s
+#: each), and started last they would leave one worker running alone at the end. A file missing here only
+#: costs some parallelism.
 LONGEST_FIRST = (
     "scenarios/suite/test_compare.py",
-    "scenarios/drive/test_following.py",
     "scenarios/suite/test_sweep.py",
+    "scenarios/episode/test_axle_torques.py",
+    "scenarios/drive/test_following.py",
+    "scenarios/suite/test_sandbox.py",
+    "scenarios/suite/test_testing.py",
 )
 
 

@@ -54,8 +54,9 @@ HOSTILE = textwrap.dedent(
                 pass
     """
 )
-#: [s] The limits the tests give: far above what an episode of `DURATION_S` takes, far below the defaults.
-EPISODE_S, DESIGN_S = 20.0, 10.0
+#: [s] The limits the tests give: far above what an episode of `DURATION_S` takes (about 2 s on an idle 2-core
+#: machine, 6 s under load), far below the defaults.
+EPISODE_S, DESIGN_S = 15.0, 6.0
 DURATION_S = 4.0  # the default scenario's avoidance starts at about 2.5 s: every hostile command runs
 CONTROLLERS = {  # controller -> (test's result, stored status, what its message says)
     "open-loop": ("PASS", "done", None),
@@ -79,9 +80,9 @@ def hostile(tmp_path, monkeypatch):
     sys.modules.pop("hostile", None)
 
 
-def _campaign(tmp_path):
+def _campaign(tmp_path, controllers=tuple(CONTROLLERS)):
     path = tmp_path / "hostile.toml"
-    names = ", ".join(f'"{name}"' for name in CONTROLLERS)
+    names = ", ".join(f'"{name}"' for name in controllers)
     path.write_text(
         f'name = "hostile"\nscenarios = ["highway-obstacle"]\ncontrollers = [{names}]\nseeds = [0]\n'
         f"[axes]\nduration_s = [{DURATION_S}]\n"
@@ -107,9 +108,10 @@ def _stored(out):
         db.close()
 
 
-def _check_rows(rows):
-    assert set(rows) == set(CONTROLLERS)
-    for name, (_, status, said) in CONTROLLERS.items():
+def _check_rows(rows, controllers=tuple(CONTROLLERS)):
+    assert set(rows) == set(controllers)
+    for name in controllers:
+        _, status, said = CONTROLLERS[name]
         row = rows[name]
         assert row["status"] == status, (name, row["verdict"])
         if said is not None:
@@ -154,13 +156,19 @@ def test_swerve_test_writes_every_verdict_whatever_the_controllers_do(hostile, t
             assert error.get("type") == "timeout"
 
 
+#: The sweep's controllers: a worker's child that ends, and one killed past its limit, beside a sound one (the
+#: other kinds go through the same `run_task` in `swerve test` above).
+ON_THE_CLUSTER = ("open-loop", "hostile:EndsProcess", "hostile:Hangs")
+
+
 def test_swerve_sweep_stores_every_row_and_goes_on(hostile, tmp_path):
     out = tmp_path / "sweep"
     limits = ["--episode-timeout", str(EPISODE_S), "--design-timeout", str(DESIGN_S)]
-    done = _swerve("sweep", str(_campaign(tmp_path)), "--out", str(out), "--videos", "none", "--workers", "2", *limits)
+    campaign = _campaign(tmp_path, ON_THE_CLUSTER)
+    done = _swerve("sweep", str(campaign), "--out", str(out), "--videos", "none", "--workers", "2", *limits)
     assert done.returncode == 0, done.stderr
-    assert "6 run" in done.stdout and "4 errors (2 past their time limit)" in done.stdout, done.stdout
-    _check_rows(_stored(out))
+    assert "3 run" in done.stdout and "2 errors (1 past their time limit)" in done.stdout, done.stdout
+    _check_rows(_stored(out), ON_THE_CLUSTER)
 
 
 @pytest.mark.parametrize(
