@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+from swerve.common.text import shortened
 from swerve.common.toml_data import TomlDataError, parse_toml
 from swerve.control.controllers import ControllerRef
 from swerve.scenarios.world.spec import SECTIONS, TOP_LEVEL, ScenarioSpec, SpecError, spec_from_dict
@@ -92,14 +93,6 @@ def library_names() -> list[str]:
     return sorted(p.stem for p in LIBRARY.glob("*.toml"))
 
 
-#: [characters] How much of a name or path a message repeats.
-SHOWN_CHARACTERS = 200
-
-
-def _shown(text: str) -> str:
-    return text if len(text) <= SHOWN_CHARACTERS else f"{text[:SHOWN_CHARACTERS]}… ({len(text)} characters)"
-
-
 def _read_document(name_or_path: str) -> dict:
     path = Path(name_or_path)
     try:
@@ -107,13 +100,14 @@ def _read_document(name_or_path: str) -> dict:
         folder, file = a_path and path.is_dir(), a_path and path.is_file()
     except OSError as error:  # a name longer than the file system allows, for one
         raise SpecError(
-            f"unknown scenario {_shown(name_or_path)!r}: not a library name, and not a usable path ({error.strerror})"
+            f"unknown scenario {shortened(name_or_path)!r}: not a library name, and not a usable path "
+            f"({error.strerror})"
         ) from None
     if a_path:
         if folder:
-            raise SpecError(f"scenario {_shown(name_or_path)} is a folder, expected a TOML file or a library name")
+            raise SpecError(f"scenario {shortened(name_or_path)} is a folder, expected a TOML file or a library name")
         if not file:
-            raise SpecError(f"scenario file {_shown(name_or_path)} does not exist")
+            raise SpecError(f"scenario file {shortened(name_or_path)} does not exist")
         try:
             text = path.read_text(encoding="utf-8")
         except UnicodeDecodeError as error:
@@ -122,7 +116,7 @@ def _read_document(name_or_path: str) -> dict:
             raise SpecError(f"{name_or_path}: cannot be read ({error.strerror})") from None
     else:
         if name_or_path not in library_names():
-            raise SpecError(f"unknown scenario {_shown(name_or_path)!r} (library: {', '.join(library_names())})")
+            raise SpecError(f"unknown scenario {shortened(name_or_path)!r} (library: {', '.join(library_names())})")
         text = (LIBRARY / f"{name_or_path}.toml").read_text()
     try:
         return parse_toml(text)

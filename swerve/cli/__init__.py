@@ -158,8 +158,9 @@ def _exit_status(error: Exception) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # so that the exit's flush stays quiet
         return EXIT_OK
     if isinstance(error, OSError) and error.errno == errno.ENAMETOOLONG:  # a path given, wherever it was used
-        name = str(error.filename)
-        name = name if len(name) <= 200 else f"{name[:200]}… ({len(name)} characters)"
+        from swerve.common.text import shortened
+
+        name = shortened(str(error.filename))
         print(f"swerve: error: a file name longer than the file system allows: {name}", file=sys.stderr)
         return EXIT_BAD_INPUT
     if os.environ.get("SWERVE_DEBUG"):

@@ -36,6 +36,8 @@ import threading
 import time
 from pathlib import Path
 
+from swerve.common.text import shortened
+
 FRAME = struct.Struct("!Q")
 #: [bytes] The largest message a child may send (an episode's summary is well under 1 MB).
 MAX_MESSAGE_BYTES = 64 * 2**20
@@ -185,8 +187,7 @@ class Child:
             return ""
         # a crash's own words (Python's fault handler lists the extension modules after them)
         fatal = [line for line in lines if line.startswith("Fatal Python error")]
-        last = fatal[-1] if fatal else lines[-1]
-        return f"; it printed: {last[:LOG_TAIL_CHARS]}" + ("…" if len(last) > LOG_TAIL_CHARS else "")
+        return f"; it printed: {shortened(fatal[-1] if fatal else lines[-1], LOG_TAIL_CHARS)}"
 
     def clear_log(self) -> None:
         """Empty the log (the child appends to it): each task's failure quotes its own lines."""

@@ -25,3 +25,9 @@ def described(error: BaseException) -> str:
     except Exception:  # noqa: BLE001 - a user's exception whose __str__ raises still gets a message
         return f"<{type(error).__name__} whose message cannot be shown>"
     return escaped_surrogates(text)
+
+
+def shortened(text: str, limit: int = 200) -> str:
+    """`text` cut to its first `limit` characters, with its length said, when it is longer: a message names a huge
+    input (a 100 000-character name) without repeating all of it."""
+    return text if len(text) <= limit else f"{text[:limit]}… ({len(text)} characters)"

@@ -8,10 +8,10 @@ import os
 import subprocess
 import sys
 import textwrap
-import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+import psutil
 import pytest
 
 from swerve.control.controllers import resolve_controller
@@ -100,6 +100,18 @@ def _swerve(*argv, timeout=600):
     )
 
 
+def _live_children(marker: str) -> list:
+    """This process's live descendants whose command line holds `marker`."""
+    found = []
+    for child in psutil.Process().children(recursive=True):
+        try:
+            if child.status() != psutil.STATUS_ZOMBIE and marker in " ".join(child.cmdline()):
+                found.append(child)
+        except psutil.NoSuchProcess:
+            pass
+    return found
+
+
 def _stored(out):
     db = results.open_db(results.db_path(out))
     try:
@@ -116,11 +128,9 @@ def _check_rows(rows, controllers=tuple(CONTROLLERS)):
         assert row["status"] == status, (name, row["verdict"])
         if said is not None:
             assert said in row["verdict"], (name, row["verdict"])
-        if (
-            status == "timeout"
-        ):  # killed once past its limit, not before, and not left to run on (a bound, not a timing)
+        if status == "timeout":  # killed once past its limit, not before (the run's own clock, not the test's)
             limit = EPISODE_S if "Hangs" in name else DESIGN_S
-            assert limit <= row["wall_time_s"] < limit + 60.0, (name, row["wall_time_s"])
+            assert row["wall_time_s"] >= limit and "its process was killed" in row["verdict"], (name, row)
     assert rows["open-loop"]["passed"] == 1  # the negative control: the harness itself passes a sound run
 
 
@@ -180,11 +190,10 @@ def test_a_module_that_ends_or_hangs_its_import_is_refused_in_one_line(action, s
     monkeypatch.setenv("HOSTILE_ON_IMPORT", action)
     if action == "hang":  # the bound, not a measurement: a child that starts slowly under load says the same
         monkeypatch.setattr(controllers, "PROBE_TIMEOUT_S", 2.0)
-    started = time.monotonic()
     with pytest.raises(ValueError) as refusal:
         resolve_controller("hostile:Hangs")
     assert said in str(refusal.value) and len(str(refusal.value).splitlines()) == 1
-    assert time.monotonic() - started < 60.0 and "hostile" not in sys.modules
+    assert "hostile" not in sys.modules and not _live_children("_probe_child")  # the hung probe was ended
 
 
 def test_the_cli_refuses_a_module_that_ends_its_process_on_import(hostile, tmp_path):
@@ -230,7 +239,8 @@ def test_a_sandbox_kills_a_task_past_its_budget_and_runs_the_next_in_a_new_child
     with Sandbox(prefixes=("swerve.", "time:", "os:")) as sandbox:
         first = sandbox.run("os:getpid", (), Budget(run_s=60.0))
         slow = sandbox.run("time:sleep", (3600,), Budget(run_s=1.0))
-        assert slow.status == "timeout" and 1.0 <= slow.wall_time_s < 60.0  # an hour's sleep, killed
+        # an hour's sleep, killed once past its second (the sandbox's own clock): its process is gone
+        assert slow.status == "timeout" and slow.wall_time_s >= 1.0 and not psutil.pid_exists(first.value)
         fine = sandbox.run("swerve.common.provenance:software_identity", (), Budget(run_s=60.0))
         assert fine.status == "done" and fine.value == provenance.software_identity()
         again = sandbox.run("os:getpid", (), Budget(run_s=60.0))
