@@ -21,6 +21,7 @@ import dataclasses
 import functools
 import hashlib
 import inspect
+import math
 import os
 import sys
 import time
@@ -71,6 +72,11 @@ class ControllerRef:
         What the import probe found of a controller that is not built in:
         (source file, its SHA-256, the package's SHA-256), the properties of
         the same names. None for a built-in, whose class is imported here.
+    options : tuple of (str, scalar)
+        Constructor keywords, sorted by name (`with_options`): the controller
+        is `cls(**dict(options))` (`create`). Empty for the controller as
+        shipped; a tuned one (`swerve tune`) carries its parameters here, and
+        they are part of its identity.
     """
 
     name: str
@@ -78,6 +84,7 @@ class ControllerRef:
     path: str
     distribution: tuple[str, str] | None = None
     code: tuple[str | None, str | None, str | None] | None = dataclasses.field(default=None, compare=False)
+    options: tuple = ()
 
     def __str__(self) -> str:
         return self.name
@@ -88,6 +95,30 @@ class ControllerRef:
     def __setstate__(self, state):
         for key, value in state.items():
             object.__setattr__(self, key, value)
+
+    def with_options(self, **options) -> ControllerRef:
+        """The same controller created with the constructor keywords `options` (scalars: bool, int, float, str).
+
+        ValueError, one line, for a value that is not a finite scalar; the
+        constructor itself checks the names and ranges when it is called (`create`).
+        """
+        for key, value in options.items():
+            finite = not isinstance(value, float) or math.isfinite(value)
+            if not (isinstance(value, (bool, int, float, str)) and finite):
+                raise ValueError(f"controller {self.name!r}: option {key}={value!r} is not a finite number or a string")
+        return dataclasses.replace(self, options=tuple(sorted(options.items())))
+
+    def create(self):
+        """A new controller: the class created with the ref's `options`."""
+        return self.cls(**dict(self.options))
+
+    @property
+    def label(self) -> str:
+        """The name, with the options when there are any: "lqr (position_tolerance_m=1.1)"."""
+        if not self.options:
+            return self.name
+        shown = (f"{key}={value:.4g}" if isinstance(value, float) else f"{key}={value}" for key, value in self.options)
+        return f"{self.name} ({', '.join(shown)})"
 
     @property
     def builtin(self) -> bool:
@@ -159,7 +190,7 @@ class ControllerRef:
         distribution = (
             None if self.distribution is None else {"name": self.distribution[0], "version": self.distribution[1]}
         )
-        return {
+        identity = {
             "name": self.name,
             "selected": self.selected,
             "path": self.path,
@@ -168,6 +199,9 @@ class ControllerRef:
             "source_sha256": self.source_sha256,
             "package_sha256": self.package_sha256,
         }
+        if self.options:
+            identity["options"] = dict(self.options)
+        return identity
 
 
 def resolve_controller(name: str | ControllerRef) -> ControllerRef:

@@ -5,8 +5,8 @@ This is the public plug-in API; docs/controller-api.md states it in full
 returns, the rates, the actuator layer, the real-time budget, and what
 happens when user code raises or returns something that is not a command).
 
-A controller is created from nothing but its class, with no argument
-(`contained.contain`); the class is what `resolve_controller` finds in the
+A controller is created from its class with the keywords of its
+`ControllerRef.options`, none as shipped (`contained.contain`); the class is what `resolve_controller` finds in the
 registry `swerve.control.controllers.CONTROLLERS` for a built-in name, an
 installed plug-in's name (entry-point group `swerve.controllers`) or a
 "module:Class" path. Before an episode it is
@@ -45,11 +45,17 @@ class Controller(abc.ABC):
         The time one `Law.command` call may take [s]; None means one control
         period, 1 / rates.control_hz (8.33 ms at the default 120 Hz). Calls
         over it are counted in the summary's `controller_timing`, not failed.
+    ungated : dict
+        Constructor keywords that make it hand out a law its own checks would
+        refuse (the LPV controller's `require_verified=False`): a comparison
+        runs every controller ungated and applies one gate to all
+        (`swerve.control.verify.gate`). Empty for a controller without checks of its own.
     """
 
     name: ClassVar[str]
     avoids: ClassVar[bool] = True
     budget_s: ClassVar[float | None] = None
+    ungated: ClassVar[dict] = {}
 
     @abc.abstractmethod
     def design(self, reference: Reference, params: VehicleParams) -> Law:

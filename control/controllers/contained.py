@@ -417,7 +417,7 @@ def contain(controller: ControllerRef, period_s: float | None = None, timed: boo
         )
     _entering("design")
     try:
-        inner = controller.cls()
+        inner = controller.create()
     except KeyboardInterrupt:
         raise
     except BaseException as error:  # noqa: BLE001 - user code (SystemExit, GeneratorExit included)

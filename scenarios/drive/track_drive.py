@@ -262,6 +262,27 @@ def fixed_reference(
     return TrackFit(spec, tuple(float(a) for a in amplitudes), start_x, gate_margin(placed, track.gates), None)
 
 
+def track_fit(spec, track: Track, params: VehicleParams) -> TrackFit:
+    """The reference fit of the scenario `spec`'s track `track` for the car `params`: searched (`fit_reference`)
+    when its `track.steer_period_s` is "auto", else with that period (`fixed_reference`)."""
+    t, speed, dt = spec.track, spec.ego.speed_kmh, spec.integration_dt_s
+    if t.steer_period_s == "auto":
+        return fit_reference(track, speed, t.side, params, dt, ActuatorLimits())
+    return fixed_reference(track, speed, t.side, params, dt, float(t.steer_period_s))
+
+
+def track_reference(spec, params: VehicleParams):
+    """(the reference an episode of the track scenario `spec` drives, None) or (None, why there is none).
+
+    The same fit as the episode's (`TrackDrive`), from the same cache: what a
+    comparison verifies a controller's law on (`swerve.scenarios.suite.compare`).
+    """
+    fit = track_fit(spec, track_for(spec.track, params), params)
+    if fit.spec is None:
+        return None, fit.reason
+    return build(fit.spec, params, fit.amplitudes_rad), None
+
+
 class TrackDrive:
     """An episode's track: its reference and law made before the episode, its start, its monitor.
 
@@ -275,15 +296,11 @@ class TrackDrive:
         self.spec, self.params = spec, params
         t = spec.track
         self.track = track_for(t, params)
-        speed, dt = spec.ego.speed_kmh, spec.integration_dt_s
-        if t.steer_period_s == "auto":
-            self.fit = fit_reference(self.track, speed, t.side, params, dt, ActuatorLimits())
-        else:
-            self.fit = fixed_reference(self.track, speed, t.side, params, dt, float(t.steer_period_s))
+        self.fit = track_fit(spec, self.track, params)
         self.maneuver, self.design_reason, self.design_tier = None, None, None
         if self.fit.spec is not None and planner.controller.avoids:
             self._design(planner.controller, build(self.fit.spec, params, self.fit.amplitudes_rad))
-        hz, v = spec.rates.traffic_hz, speed / 3.6
+        hz, v = spec.rates.traffic_hz, spec.ego.speed_kmh / 3.6
         self.start_s = math.ceil((t.start_m + self.fit.start_x_m) / v * hz - 1e-9) / hz
         front = float(ego.state[X]) + front_ahead_m(params)
         lane_y = lane_centre(spec.ego.lane, spec.road.lane_width_m)
