@@ -22,6 +22,8 @@ an exception or a non-finite command ends the episode as a failed outcome
 from __future__ import annotations
 
 import abc
+import inspect
+import math
 from typing import ClassVar
 
 from swerve.vehicle import VehicleParams
@@ -45,11 +47,18 @@ class Controller(abc.ABC):
         The time one `Law.command` call may take [s]; None means one control
         period, 1 / rates.control_hz (8.33 ms at the default 120 Hz). Calls
         over it are counted in the summary's `controller_timing`, not failed.
+    tunable : dict
+        What `swerve tune` (`swerve.scenarios.suite.tune`) may vary: constructor
+        keyword -> spec, a spec being a continuous range (low, high, "log") or
+        (low, high, "linear"), or a tuple of choices. The class created with no
+        argument is the controller as shipped; {} (the default) is nothing to
+        tune. `tunable_space` checks it.
     """
 
     name: ClassVar[str]
     avoids: ClassVar[bool] = True
     budget_s: ClassVar[float | None] = None
+    tunable: ClassVar[dict] = {}
 
     @abc.abstractmethod
     def design(self, reference: Reference, params: VehicleParams) -> Law:
@@ -73,3 +82,43 @@ class Controller(abc.ABC):
             `swerve.control.synthesis.SynthesisInfeasible` says that there is
             no law for it; any other exception is a controller fault.
         """
+
+
+SCALES = ("log", "linear")
+
+
+def tunable_space(controller_class) -> dict:
+    """`controller_class.tunable`, checked: name -> ("range", low, high, scale) or ("choice", choices).
+
+    Parameters
+    ----------
+    controller_class : type
+        A `Controller` subclass.
+
+    Raises
+    ------
+    ValueError
+        One line naming the first entry that is not a constructor keyword or
+        not a spec (a range needs finite low < high, and low > 0 on a log
+        scale; a choice at least one value).
+    """
+    space = getattr(controller_class, "tunable", None) or {}
+    if not isinstance(space, dict):
+        raise ValueError(f"{controller_class.__name__}.tunable must be a dict, got {type(space).__name__}")
+    keywords = inspect.signature(controller_class).parameters
+    checked = {}
+    for name, spec in space.items():
+        where = f"{controller_class.__name__}.tunable[{name!r}]"
+        if name not in keywords and not any(k.kind is inspect.Parameter.VAR_KEYWORD for k in keywords.values()):
+            raise ValueError(f"{where}: {name!r} is not a keyword of the constructor")
+        if not isinstance(spec, tuple) or not spec:
+            raise ValueError(f"{where}: expected (low, high, 'log' or 'linear') or a tuple of choices, got {spec!r}")
+        numbers = [v for v in spec[:2] if isinstance(v, (int, float)) and not isinstance(v, bool)]
+        if len(spec) == 3 and len(numbers) == 2 and spec[2] in SCALES:
+            low, high, scale = float(spec[0]), float(spec[1]), spec[2]
+            if not (math.isfinite(low) and math.isfinite(high) and low < high and (scale == "linear" or low > 0.0)):
+                raise ValueError(f"{where}: the range needs finite low < high (low > 0 on a log scale), got {spec!r}")
+            checked[name] = ("range", low, high, scale)
+        else:
+            checked[name] = ("choice", spec)
+    return checked

@@ -17,6 +17,7 @@ class LpvController(Controller):
     """u = u0(t) + K dx with K from `swerve.control.design` (cached on disk by what determines it)."""
 
     name = "lpv"
+    tunable = {"strip_right": (-3.0, -0.3, "linear"), "objective": ("min-gain", "feasibility")}  # swerve tune
 
     def __init__(self, options: DesignOptions = DEFAULT_DESIGN):
         self.options = options

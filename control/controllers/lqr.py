@@ -34,15 +34,17 @@ gains are designed for one control period (`LqrController(control_dt_s=...)`,
 gets the gain of the tick its time falls in, a slightly different optimum.
 
 Weights: Bryson's rule, Q_ii = 1 / x_i,tol^2, R_jj = 1 / u_j,tol^2, with one
-rule for the tolerances, stated once and never tuned per test:
+rule for the tolerances, the same for every state the law is judged on:
 
-- states: the convergence box of the region-of-attraction study
-  (`swerve.control.roa.CONVERGENCE_BOX`) scaled so that its lateral entry
-  becomes the lateral error the maneuver can afford, the lane margin
-  (LANE_WIDTH_M - car width) / 2 = 1.1 m (the side of the car reaches the lane
-  marking): a factor 22 on the default car. The box says how the errors weigh
-  against each other; the margin says how large they may be on the way:
-  v, u 1.1 m/s, r 0.22 rad/s, x_L 4.4 m, y_L 1.1 m, psi 0.22 rad;
+- positions: x_L and y_L both get the lane margin (LANE_WIDTH_M - car
+  width) / 2 = 1.1 m (the side of the car reaches the lane marking): an error
+  of that size along or across the track is the same loss of clearance to a
+  body around the car;
+- rates and heading: the convergence box of the region-of-attraction study
+  (`swerve.control.roa.CONVERGENCE_BOX`) scaled by the lane factor, the
+  margin over the box's lateral entry: 22 on the default car. The box says
+  how the errors weigh against each other; the margin says how large they
+  may be on the way: v, u 1.1 m/s, r 0.22 rad/s, psi 0.22 rad;
 - steering: mu N_f / C_alpha, the slip angle at which a front tire's linear
   force reaches its grip (N_f its static load, 0.069 rad on the default car):
   past it more steering gives no more lateral force, so the actuator's 0.6 rad
@@ -50,12 +52,23 @@ rule for the tolerances, stated once and never tuned per test:
 - net torque: 2000 N m, the smallest magnitude of the net-torque range (the
   front axle's drive limit; braking reaches 6000 N m).
 
-A first rule, the box times 6 (the paper's 0.3 m/s initial speed errors over
+History (changed twice, each time once, by a rule, never tuned per test). A
+first rule, the box times 6 (the paper's 0.3 m/s initial speed errors over
 the box's 0.05 m/s), tracked the nominal car, mu 0.6 and mass x1.2 as well, but
 its steering loop (a closed-loop pole at -55 1/s) limit-cycled with the 50 ms
 transport delay every design here is verified with; the loop holds that delay
-from a factor 12 on, and the lane-margin rule (22) holds 100 ms
-(docs/controllers-lqr-stanley.md).
+from a factor 12 on, and the lane-margin factor (22) holds 100 ms
+(docs/controllers-lqr-stanley.md). The second rule applied the factor 22 to
+every entry of the box, x_L included: x_L's tolerance was then 4.4 m (the
+box's 0.2 m times 22), four times y_L's, which left a slow along-track mode
+(-0.2 1/s) that the convergence criterion (|x_L| <= 0.2 m at the end of the
+6 s reference) does not wait for: LQR converged from 62 % of the shoot-out's
+9 x 9 region-of-attraction grid, every miss along the track. It was changed
+once, to the rule above (both positions at the lane margin), not tuned.
+
+`LqrController`'s keywords `position_tolerance_m`, `rate_tolerance_factor`
+and `steering_tolerance_scale` (its `tunable` space, for `swerve tune`)
+replace the rule's numbers; their defaults are the rule.
 """
 
 from __future__ import annotations
@@ -92,24 +105,61 @@ def steering_tolerance(params: VehicleParams) -> float:
 
 
 def tolerance_factor(params: VehicleParams) -> float:
-    """The factor on `CONVERGENCE_BOX`: the lane margin (LANE_WIDTH_M - width) / 2 over the box's y_L (22 here)."""
-    return 0.5 * (LANE_WIDTH_M - params.width) / CONVERGENCE_BOX["y_L"]
+    """The lane factor on `CONVERGENCE_BOX`: the lane margin (LANE_WIDTH_M - width) / 2 over the box's y_L (22 here)."""
+    return position_tolerance(params) / CONVERGENCE_BOX["y_L"]
 
 
-def state_tolerances(params: VehicleParams) -> np.ndarray:
-    """Bryson tolerances (6,) of the reduced state [dv, du, dr, x_L, y_L, d psi] [m/s, m/s, rad/s, m, m, rad]."""
-    return tolerance_factor(params) * np.array([CONVERGENCE_BOX[name] for name in _BOX_ORDER])
+def position_tolerance(params: VehicleParams) -> float:
+    """The Bryson tolerance of x_L and y_L [m]: the lane margin (LANE_WIDTH_M - width) / 2 (1.1 m here)."""
+    return 0.5 * (LANE_WIDTH_M - params.width)
 
 
-def bryson_weights(params: VehicleParams, state_weight_scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+def state_tolerances(
+    params: VehicleParams, position_tolerance_m: float | None = None, rate_tolerance_factor: float | None = None
+) -> np.ndarray:
+    """Bryson tolerances (6,) of the reduced state [dv, du, dr, x_L, y_L, d psi] [m/s, m/s, rad/s, m, m, rad].
+
+    Parameters
+    ----------
+    params : VehicleParams
+        The car designed for.
+    position_tolerance_m : float or None
+        x_L's and y_L's tolerance [m]; None for the rule, `position_tolerance`.
+    rate_tolerance_factor : float or None
+        The factor on the box's v, u, r and psi; None for the rule, `tolerance_factor`.
+    """
+    factor = tolerance_factor(params) if rate_tolerance_factor is None else float(rate_tolerance_factor)
+    tolerances = factor * np.array([CONVERGENCE_BOX[name] for name in _BOX_ORDER])
+    position = position_tolerance(params) if position_tolerance_m is None else float(position_tolerance_m)
+    tolerances[[_BOX_ORDER.index("x_L"), _BOX_ORDER.index("y_L")]] = position
+    return tolerances
+
+
+def bryson_weights(
+    params: VehicleParams,
+    state_weight_scale: float = 1.0,
+    position_tolerance_m: float | None = None,
+    rate_tolerance_factor: float | None = None,
+    steering_tolerance_scale: float = 1.0,
+) -> tuple[np.ndarray, np.ndarray]:
     """Q (6, 6) and R (2, 2) on the reduced state and [delta_f, tau_net] by Bryson's rule (module docstring).
 
-    `state_weight_scale` multiplies Q (1 for the rule; 0 for no state cost,
-    the negative control: the gain is then zero).
+    Parameters
+    ----------
+    params : VehicleParams
+        The car designed for.
+    state_weight_scale : float
+        Multiplies Q (1 for the rule; 0 for no state cost, the negative
+        control: the gain is then zero).
+    position_tolerance_m, rate_tolerance_factor : float or None
+        Those of `state_tolerances` (None: the rule).
+    steering_tolerance_scale : float
+        Multiplies the steering tolerance `steering_tolerance` (1: the rule).
     """
-    tolerances = state_tolerances(params)
+    tolerances = state_tolerances(params, position_tolerance_m, rate_tolerance_factor)
     q = state_weight_scale * np.diag(1.0 / tolerances**2)
-    r = np.diag([1.0 / steering_tolerance(params) ** 2, 1.0 / TORQUE_TOLERANCE_NM**2])
+    steering = steering_tolerance_scale * steering_tolerance(params)
+    r = np.diag([1.0 / steering**2, 1.0 / TORQUE_TOLERANCE_NM**2])
     return q, r
 
 
@@ -195,6 +245,13 @@ class TimeVaryingGainLaw(Law):
         return reference_input + self.gain_at(time_s) @ (state - reference_state)
 
 
+def _positive(value) -> bool:
+    try:
+        return 0.0 < float(value) < math.inf and not isinstance(value, bool)
+    except (TypeError, ValueError):
+        return False
+
+
 class LqrController(Controller):
     """Time-varying LQR on the exact linearization along the reference (module docstring).
 
@@ -206,17 +263,46 @@ class LqrController(Controller):
     state_weight_scale : float
         Multiplies Bryson's Q; 1 is the rule, 0 removes the state cost (the
         gain is then zero: open loop, the negative control).
+    position_tolerance_m : float or None
+        x_L's and y_L's Bryson tolerance [m]; None is the rule, the lane margin.
+    rate_tolerance_factor : float or None
+        The factor on the convergence box's v, u, r and psi; None is the rule, the lane factor.
+    steering_tolerance_scale : float
+        Multiplies the steering tolerance; 1 is the rule.
     """
 
     name = "lqr"
+    #: What `swerve tune` may vary (`base.Controller.tunable`); the defaults above are the rule.
+    tunable = {
+        "position_tolerance_m": (0.2, 4.4, "log"),
+        "rate_tolerance_factor": (5.0, 50.0, "log"),
+        "steering_tolerance_scale": (0.3, 3.0, "log"),
+    }
 
-    def __init__(self, control_dt_s: float = DEFAULT_CONTROL_DT_S, state_weight_scale: float = 1.0):
+    def __init__(
+        self,
+        control_dt_s: float = DEFAULT_CONTROL_DT_S,
+        state_weight_scale: float = 1.0,
+        position_tolerance_m: float | None = None,
+        rate_tolerance_factor: float | None = None,
+        steering_tolerance_scale: float = 1.0,
+    ):
         if not control_dt_s > 0.0:
             raise ValueError(f"control_dt_s must be positive, got {control_dt_s!r}")
         if not state_weight_scale >= 0.0:
             raise ValueError(f"state_weight_scale must be >= 0, got {state_weight_scale!r}")
+        for name, value in (
+            ("position_tolerance_m", position_tolerance_m),
+            ("rate_tolerance_factor", rate_tolerance_factor),
+            ("steering_tolerance_scale", steering_tolerance_scale),
+        ):
+            if value is not None and not _positive(value):
+                raise ValueError(f"{name} must be a positive finite number, got {value!r}")
         self.control_dt_s = float(control_dt_s)
         self.state_weight_scale = float(state_weight_scale)
+        self.position_tolerance_m = None if position_tolerance_m is None else float(position_tolerance_m)
+        self.rate_tolerance_factor = None if rate_tolerance_factor is None else float(rate_tolerance_factor)
+        self.steering_tolerance_scale = float(steering_tolerance_scale)
 
     def design(self, reference: Reference, params: VehicleParams) -> TimeVaryingGainLaw:
         """The gains K_k at every control tick along `reference` for the car `params` (a few tens of ms)."""
@@ -227,7 +313,13 @@ class LqrController(Controller):
         split = torque_split(params)
         a_slow, b_slow = reduce_wheels(a, b)
         ad, bd = zoh(a_slow, b_slow @ split, self.control_dt_s)
-        q, r = bryson_weights(params, self.state_weight_scale)
+        q, r = bryson_weights(
+            params,
+            self.state_weight_scale,
+            self.position_tolerance_m,
+            self.rate_tolerance_factor,
+            self.steering_tolerance_scale,
+        )
         if np.any(q):
             terminal = solve_discrete_are(ad[-1], bd[-1], q, r)
         else:
@@ -239,6 +331,12 @@ class LqrController(Controller):
             "controller": self.name,
             "control_dt_s": self.control_dt_s,
             "state_weight_scale": self.state_weight_scale,
+            "state_tolerances": dict(
+                zip(
+                    _BOX_ORDER, state_tolerances(params, self.position_tolerance_m, self.rate_tolerance_factor).tolist()
+                )
+            ),
+            "steering_tolerance_rad": self.steering_tolerance_scale * steering_tolerance(params),
             "reference": {"kind": reference.kind, **dataclasses.asdict(reference.spec)},
         }
         return TimeVaryingGainLaw(gains, self.control_dt_s, identity)

@@ -129,8 +129,10 @@ class MpcOptions:
             raise ValueError("nodes, node_s and control_dt_s must be positive")
         if self.node_s < self.control_dt_s * (1 - 1e-9):
             raise ValueError(f"node_s {self.node_s} s is shorter than the control period {self.control_dt_s} s")
-        if not (self.tolerance_scale > 0.0 and self.state_weight >= 0.0):
-            raise ValueError("tolerance_scale must be positive and state_weight not negative")
+        if not (0.0 < self.tolerance_scale < math.inf and self.state_weight >= 0.0):
+            raise ValueError("tolerance_scale must be positive and finite and state_weight not negative")
+        if not 0.0 <= self.rate_weight < math.inf:
+            raise ValueError(f"rate_weight must be a finite number >= 0, got {self.rate_weight!r}")
         if self.solver not in ("OSQP", "CLARABEL"):
             raise ValueError(f"solver must be OSQP or CLARABEL, got {self.solver!r}")
 
@@ -525,12 +527,33 @@ class MpcLaw(Law):
 
 
 class MpcController(Controller):
-    """Linear time-varying MPC on the exact linearization (module docstring), one law per reference."""
+    """Linear time-varying MPC on the exact linearization (module docstring), one law per reference.
+
+    Parameters
+    ----------
+    options : MpcOptions
+        How the MPC is made (default `DEFAULT_MPC`, the rule).
+    tolerance_scale, rate_weight : float or None
+        Replace the fields of the same names of `options` (None: keep them):
+        Bryson's factor on the convergence box and the steering-rate weight.
+    """
 
     name = "mpc"
+    #: What `swerve tune` may vary (`base.Controller.tunable`); the defaults are `DEFAULT_MPC`'s.
+    tunable = {"tolerance_scale": (1.0, 10.0, "log"), "rate_weight": (0.1, 10.0, "log")}
 
-    def __init__(self, options: MpcOptions = DEFAULT_MPC):
-        self.options = options
+    def __init__(
+        self,
+        options: MpcOptions = DEFAULT_MPC,
+        tolerance_scale: float | None = None,
+        rate_weight: float | None = None,
+    ):
+        replaced = {
+            name: float(value)
+            for name, value in (("tolerance_scale", tolerance_scale), ("rate_weight", rate_weight))
+            if value is not None
+        }
+        self.options = dataclasses.replace(options, **replaced) if replaced else options  # checked there
 
     def design(self, reference: Reference, params: VehicleParams) -> MpcLaw:
         """The MPC law along `reference` for the car `params`: discrete models, terminal costs, the compiled problem."""

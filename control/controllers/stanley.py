@@ -32,7 +32,9 @@ l_r^2 C_r) / (I_zz v_d)) / 2 (C per axle, two tires): 0.102 s at 70 km/h.
 - k_soft = 1 m/s (keeps the law defined at standstill; 5 % of the gain at
   70 km/h);
 - PI: the speed error critically damped at the same pace 1 / tau_e on the
-  point mass v' = tau_net / (m r_e): Kp = 2 m r_e / tau_e, Ki = m r_e / tau_e^2.
+  point mass v' = tau_net / (m r_e): Kp = 2 m r_e / tau_e, Ki = m r_e / tau_e^2
+  (`StanleyController(speed_time_constant_s=...)` sets another pace; the
+  keywords are its `tunable` space, for `swerve tune`).
 
 A law carries the integrator: `design` makes a fresh one per law, and a law
 is meant for one run at a time (the scenario runner designs one law per
@@ -98,15 +100,22 @@ class StanleyGains:
     integral_limits: tuple
 
 
-def stanley_gains(speed_mps: float, params: VehicleParams, limits: ActuatorLimits | None = None) -> StanleyGains:
+def stanley_gains(
+    speed_mps: float,
+    params: VehicleParams,
+    limits: ActuatorLimits | None = None,
+    speed_time_constant_s: float | None = None,
+) -> StanleyGains:
     """The gains of the module docstring's rule at the design speed `speed_mps` [m/s] for the car `params`.
 
     `limits` (default `ActuatorLimits()`) gives the net-torque range the
-    integral is clamped to.
+    integral is clamped to. `speed_time_constant_s` [s] is the speed PI's
+    pace in place of the rule's tau_e (None: tau_e, the cross-track pace).
     """
     limits = limits or ActuatorLimits()
     lag = lateral_time_constant(speed_mps, params)
     tau_e = LATERAL_DECADE * lag
+    tau_speed = tau_e if speed_time_constant_s is None else float(speed_time_constant_s)
     v = max(speed_mps, K_SOFT_MPS)
     mass_radius = params.mass * params.wheel_radius
     net_range = (limits.tau_front_nm[0] + limits.tau_rear_nm[0], limits.tau_front_nm[1] + limits.tau_rear_nm[1])
@@ -114,8 +123,8 @@ def stanley_gains(speed_mps: float, params: VehicleParams, limits: ActuatorLimit
         k=(K_SOFT_MPS + v) / (v * tau_e),
         k_soft=K_SOFT_MPS,
         k_yaw=lag,
-        kp=2.0 * mass_radius / tau_e,
-        ki=mass_radius / tau_e**2,
+        kp=2.0 * mass_radius / tau_speed,
+        ki=mass_radius / tau_speed**2,
         integral_limits=net_range,
     )
 
@@ -183,24 +192,46 @@ class StanleyController(Controller):
     cross_track_scale, yaw_damping_scale : float
         Multiply k and k_yaw; 1 is the rule, 0 switches the term off (with
         both 0, only the heading term steers: the negative control).
+    speed_time_constant_s : float or None
+        The speed PI's critically damped time constant [s]; None is the rule,
+        tau_e (the cross-track error's, 1.02 s at 70 km/h).
     """
 
     name = "stanley"
+    #: What `swerve tune` may vary (`base.Controller.tunable`); the defaults above are the rule.
+    tunable = {
+        "cross_track_scale": (0.3, 3.0, "log"),
+        "yaw_damping_scale": (0.3, 3.0, "log"),
+        "speed_time_constant_s": (0.2, 2.0, "log"),
+    }
 
-    def __init__(self, cross_track_scale: float = 1.0, yaw_damping_scale: float = 1.0):
+    def __init__(
+        self,
+        cross_track_scale: float = 1.0,
+        yaw_damping_scale: float = 1.0,
+        speed_time_constant_s: float | None = None,
+    ):
         if not (cross_track_scale >= 0.0 and yaw_damping_scale >= 0.0):
             raise ValueError("the gain scales must be >= 0")
+        if speed_time_constant_s is not None and not 0.0 < speed_time_constant_s < math.inf:
+            raise ValueError(f"speed_time_constant_s must be a positive finite time, got {speed_time_constant_s!r}")
         self.cross_track_scale = float(cross_track_scale)
         self.yaw_damping_scale = float(yaw_damping_scale)
+        self.speed_time_constant_s = None if speed_time_constant_s is None else float(speed_time_constant_s)
 
     def design(self, reference: Reference, params: VehicleParams) -> StanleyLaw:
         """A fresh law (its own integrator) for `reference` on the car `params`."""
-        gains = stanley_gains(float(reference.states[0, V]), params)
+        gains = stanley_gains(float(reference.states[0, V]), params, speed_time_constant_s=self.speed_time_constant_s)
         scaled = {"k": gains.k * self.cross_track_scale, "k_yaw": gains.k_yaw * self.yaw_damping_scale}
         gains = dataclasses.replace(gains, **scaled)
         identity = {
             "controller": self.name,
             "gains": {"k": gains.k, "k_soft": gains.k_soft, "k_yaw": gains.k_yaw, "kp": gains.kp, "ki": gains.ki},
+            "parameters": {
+                "cross_track_scale": self.cross_track_scale,
+                "yaw_damping_scale": self.yaw_damping_scale,
+                "speed_time_constant_s": self.speed_time_constant_s,
+            },
             "reference": {"kind": reference.kind, **dataclasses.asdict(reference.spec)},
         }
         return StanleyLaw(gains, params, identity)

@@ -16,17 +16,19 @@ from swerve.control.controllers.lqr import (
     LANE_WIDTH_M,
     LqrController,
     TimeVaryingGainLaw,
+    bryson_weights,
     jacobians,
     riccati_gains,
+    steering_tolerance,
     zoh,
 )
-from swerve.control.controllers.stanley import StanleyController
+from swerve.control.controllers.stanley import StanleyController, lateral_time_constant, stanley_gains
 from swerve.control.design import PAPER_CASE_ERROR
 from swerve.control.linearize import linearize
 from swerve.control.reference import ManeuverSpec, reference_maneuver
 from swerve.control.roa import CONVERGENCE_BOX, converged_mask
 from swerve.control.tracking import Status, simulate_tracking
-from swerve.vehicle.state import PSI, STEER, V, Y
+from swerve.vehicle.state import PSI, STEER, U, V, Y
 
 CONTROL_DT = 1.0 / 120.0  # the scenario runner's control rate, on a reference at its 960 Hz integration step
 INITIAL_OVER_BOX = PAPER_CASE_ERROR[V] / CONVERGENCE_BOX["v"]  # 6
@@ -159,3 +161,73 @@ def test_the_lateral_budget_is_the_default_roads_lane():
     from swerve.scenarios.world.spec import RoadSpec
 
     assert RoadSpec().lane_width_m == LANE_WIDTH_M
+
+
+def _rule_tolerances(params, position_m=None, factor=None):
+    """The Bryson tolerances the LQR rule states, from the road and the car: [v, u, r, x_L, y_L, psi]."""
+    from swerve.scenarios.world.spec import RoadSpec
+
+    margin = 0.5 * (RoadSpec().lane_width_m - params.width)  # the side of the car at the lane marking
+    factor = margin / CONVERGENCE_BOX["y_L"] if factor is None else factor
+    position = margin if position_m is None else position_m
+    box = CONVERGENCE_BOX
+    return np.array([factor * box["v"], factor * box["u"], factor * box["r"], position, position, factor * box["psi"]])
+
+
+@pytest.mark.parametrize("width_m", [1.8, 2.0])
+def test_lqr_weights_put_both_positions_at_the_lane_margin(params, width_m):
+    car = params.replace(width=width_m)
+    q, r = bryson_weights(car)
+    expected = _rule_tolerances(car)
+    np.testing.assert_allclose(np.diag(q), 1.0 / expected**2, rtol=1e-12)
+    assert q[3, 3] == q[4, 4]  # x_L and y_L: the same loss of clearance
+    np.testing.assert_allclose(np.diag(r), [1.0 / steering_tolerance(car) ** 2, 1.0 / 2000.0**2], rtol=1e-12)
+    # The keywords replace the rule's numbers, one each.
+    q, r = bryson_weights(car, 1.0, position_tolerance_m=0.5, rate_tolerance_factor=10.0, steering_tolerance_scale=2)
+    np.testing.assert_allclose(np.diag(q), 1.0 / _rule_tolerances(car, 0.5, 10.0) ** 2, rtol=1e-12)
+    assert r[0, 0] == pytest.approx(1.0 / (2.0 * steering_tolerance(car)) ** 2)
+
+
+def test_lqr_converges_from_the_grid_corners_and_the_old_rule_did_not(reference, params):
+    # The shoot-out's region-of-attraction grid spans +-4 m/s in (dv0, du0); x_L at 4.4 m (the box's
+    # 0.2 m times the lane factor, the previous rule) leaves a slow along-track mode.
+    corners = [(dv, du) for dv in (-4.0, 4.0) for du in (-4.0, 4.0)]
+    for position_m, converges in ((None, True), (22 * CONVERGENCE_BOX["x_L"], False)):
+        law = LqrController(position_tolerance_m=position_m).design(reference, params)
+        outcomes = []
+        for dv, du in corners:
+            start = np.zeros(8)
+            start[V], start[U] = dv, du
+            outcomes.append(_converged(_run(reference, law, params, start)))
+        assert all(outcomes) if converges else not all(outcomes), (position_m, outcomes)
+
+
+@pytest.mark.parametrize(
+    "keyword, value",
+    [("position_tolerance_m", 0.0), ("rate_tolerance_factor", -1.0), ("steering_tolerance_scale", float("nan"))],
+)
+def test_lqr_refuses_a_bad_tolerance_in_one_line(keyword, value):
+    with pytest.raises(ValueError, match=keyword) as error:
+        LqrController(**{keyword: value})
+    assert len(str(error.value).splitlines()) == 1
+
+
+def test_lqr_identity_holds_the_tolerances(reference, params):
+    law = LqrController(position_tolerance_m=0.7).design(reference, params)
+    tolerances = law.identity["state_tolerances"]
+    assert tolerances["x_L"] == tolerances["y_L"] == 0.7
+    assert law.identity["steering_tolerance_rad"] == steering_tolerance(params)
+
+
+def test_stanley_speed_time_constant_sets_the_pi(reference, params):
+    speed = float(reference.states[0, V])
+    mass_radius = params.mass * params.wheel_radius
+    tau_e = 10.0 * lateral_time_constant(speed, params)  # the rule: the cross-track pace
+    rule = stanley_gains(speed, params)
+    assert rule.kp == pytest.approx(2.0 * mass_radius / tau_e) and rule.ki == pytest.approx(mass_radius / tau_e**2)
+    law = StanleyController(speed_time_constant_s=0.5).design(reference, params)
+    assert law.gains.kp == pytest.approx(2.0 * mass_radius / 0.5) and law.gains.ki == pytest.approx(mass_radius / 0.25)
+    assert law.gains.k == pytest.approx(rule.k)  # the lateral gains keep the rule
+    assert law.identity["parameters"]["speed_time_constant_s"] == 0.5
+    with pytest.raises(ValueError, match="speed_time_constant_s"):
+        StanleyController(speed_time_constant_s=0.0)

@@ -287,3 +287,13 @@ def test_the_dpp_check_catches_the_quad_form_pitfall():
             p.value = value
             problem.solve(solver="OSQP")
     assert any("not DPP" in str(w.message) for w in caught)
+
+
+def test_the_tunable_keywords_replace_the_options_fields_and_are_checked():
+    assert MpcController().options == MpcOptions()  # the shipped controller: the defaults
+    tuned = MpcController(tolerance_scale=5.0, rate_weight=0.5)
+    assert tuned.options == MpcOptions(tolerance_scale=5.0, rate_weight=0.5)
+    for keyword, value in (("tolerance_scale", 0.0), ("rate_weight", -1.0), ("tolerance_scale", math.nan)):
+        with pytest.raises(ValueError, match=keyword) as error:
+            MpcController(**{keyword: value})
+        assert len(str(error.value).splitlines()) == 1
