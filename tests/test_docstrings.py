@@ -42,6 +42,7 @@ MODULES = (
     "swerve.control.controllers.mpc",
     "swerve.control.controllers.contained",
     "swerve.scenarios.suite.testing",
+    "swerve.scenarios.suite.tune",
     "swerve.scenarios.suite.junit",
     "swerve.pytest_plugin",
     "swerve.control.library",

@@ -44,7 +44,7 @@ NOTHING_TO_TUNE = "nothing to tune"
 
 
 def controller_class(ref_or_class) -> tuple[str, type]:
-    """(name, class) of a `ControllerRef`, a `Controller` subclass or a name `resolve_controller` takes."""
+    """(name, class) of `ref_or_class`: a `ControllerRef`, a `Controller` subclass or a name to resolve."""
     if isinstance(ref_or_class, str):
         ref_or_class = resolve_controller(ref_or_class)
     if isinstance(ref_or_class, ControllerRef):

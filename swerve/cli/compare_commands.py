@@ -1,4 +1,5 @@
-"""The shoot-out command: compare (every controller on the same references, plants and scenarios)."""
+"""The shoot-out commands: compare (every controller on the same references, plants and scenarios) and tune
+(every controller's own parameters on the same budget and objective)."""
 
 from __future__ import annotations
 
@@ -12,7 +13,9 @@ from swerve.cli.common import (
     add_out_options,
     add_output_file,
     add_time_limit_options,
+    bounded,
     bounded_int,
+    seed,
     target_folder,
     time_limits,
     write_json,
@@ -33,6 +36,7 @@ def seed_list(text: str) -> tuple[int, ...]:
 #: The commands of this module and their one-line help, listed by `swerve --help` without building them.
 COMMANDS = {
     "compare": "the controller shoot-out: a table (Markdown, JSON) and figures",
+    "tune": "every controller's tunable parameters on the same budget and objective: shipped against tuned",
 }
 
 
@@ -121,6 +125,72 @@ def add_commands(commands) -> None:
     add_out_options(compare, "compare.md, compare.json and the figures")
     add_output_file(compare, "--json", help="write the result as JSON here too")
     compare.set_defaults(handler=run_compare)
+    _add_tune(commands)
+
+
+def _add_tune(commands) -> None:
+    from swerve.scenarios.suite.compare import COMPARED
+
+    tune = commands.add_parser("tune", help=COMMANDS["tune"])
+    tune.add_argument(
+        "--controllers",
+        type=controller_list,
+        default=COMPARED,
+        metavar="NAME,...",
+        help=f"controllers to tune, each {controller_choices()} ({','.join(COMPARED)})",
+    )
+    tune.add_argument(
+        "--budget",
+        type=bounded_int(1, 1024),
+        default=8,
+        help="candidate designs per controller, the shipped one included, 1 to 1024 (8)",
+    )
+    tune.add_argument(
+        "--grid", type=bounded_int(2, 33), default=5, help="region-of-attraction grid points per axis, 2 to 33 (5)"
+    )
+    tune.add_argument(
+        "--range-mps",
+        type=bounded(0.0, 10.0, low_inclusive=False, unit=" m/s"),
+        default=4.0,
+        help="the grid's half-width in dv0 and du0 [m/s], in (0, 10] (4)",
+    )
+    tune.add_argument("--workers", type=bounded_int(1, 64), default=2, help="processes (2)")
+    tune.add_argument("--seed", type=seed, default=0, help="the Sobol sequence's scrambling seed (0)")
+    add_output_file(tune, "--json", help="write every trial as JSON here")
+    tune.set_defaults(handler=run_tune)
+
+
+def run_tune(args):
+    import time
+
+    from swerve.scenarios.suite.tune import table, tune
+
+    started = time.perf_counter()
+    results, not_tuned = {}, {}
+    for ref in args.controllers:  # refs, or the default's names
+        name = getattr(ref, "name", ref)
+        try:
+            results[name] = tune(
+                ref,
+                budget=args.budget,
+                grid=args.grid,
+                range_mps=args.range_mps,
+                workers=args.workers,
+                seed=args.seed,
+                progress=lambda what: print(f"tune: {what}", file=sys.stderr, flush=True),
+            )
+        except ValueError as error:  # a `tunable` that is not a space: that controller only
+            not_tuned[name] = str(error)
+    wall_time_s = time.perf_counter() - started
+    if results:
+        print(table(results), end="")
+    print(f"wall time {wall_time_s:.1f} s")
+    if args.json:
+        write_json(args.json, {"controllers": results, "not_tuned": not_tuned, "wall_time_s": wall_time_s})
+        print(f"wrote {args.json}")
+    for name, reason in not_tuned.items():
+        print(f"swerve: tune: controller {name} not tuned: {reason}", file=sys.stderr)
+    return EXIT_INTERNAL if not_tuned else EXIT_OK
 
 
 def run_compare(args):

@@ -134,6 +134,7 @@ def test_maneuver_and_roa_take_any_controller(controller, tmp_path):
         "roa",
         "figures",
         "compare",
+        "tune",
         "precompute",
         "library",
         "sweep",
