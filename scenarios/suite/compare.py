@@ -43,7 +43,6 @@ from swerve.control.reference import ManeuverSpec, reference_maneuver
 from swerve.control.roa import controller_region_of_attraction, converged_mask
 from swerve.control.synthesis import SynthesisInfeasible
 from swerve.control.tracking import Status, simulate_tracking
-from swerve.control.verify import GATE_RUNS
 from swerve.control.verify import gate as verify_gate
 from swerve.scenarios.episode.runner import run_episode
 from swerve.scenarios.world.loader import library_names, load_scenario
@@ -228,7 +227,7 @@ def gate_on(controller, reference, params: VehicleParams, workers: int = 1) -> d
     """The one gate (`swerve.control.verify.gate`) of `controller`'s law along `reference`; JSON-ready."""
     family, excluded = gate_family(reference, params)
     return verify_gate(
-        controller, reference, params, family, excluded=excluded, control_dt=1.0 / CONTROL_HZ, workers=workers
+        controller, reference, params, family, exclusions=excluded, control_dt=1.0 / CONTROL_HZ, workers=workers
     )
 
 
@@ -299,6 +298,9 @@ def iso_gate(ref: ControllerRef, speed_kmh: float) -> dict:
         return {"passed": False, "failed": [f"no law: {error}"]}
 
 
+#: The runs of one gate (`swerve.control.verify.gate`): the paper case on each of the family's 9 cars, the
+#: delayed one, and the linear checks' 9 (one from no error, one per error state).
+GATE_RUNS = 9 + 1 + 9
 #: [s] What a controller's measurement (`measure`) simulates besides its region of attraction: the fresh
 #: design's check, 12 step-cost runs and 4 paper cases of the 6 s paper maneuver, and the gate's runs.
 _MEASURE_SIMULATED_S = (16 + GATE_RUNS) * 6.0

@@ -17,6 +17,9 @@ vary (`Controller.tunable`, checked by `base.tunable_space`), and gets:
   as in `compare`; ties go to the lower RMS lateral error of the nominal paper
   case, then to the earlier candidate (the shipped one first).
 
+Every candidate is created with its class's `Controller.ungated` keywords
+(the LPV controller's `require_verified=False`), as `compare` runs it: the
+objective judges it, not a check of its own that the others do not have.
 A candidate whose construction or design raises (an infeasible LMI,
 `SynthesisInfeasible`; a ValueError of a keyword) is a failed trial with its
 one-line reason, below every scored one; it never ends the tuning. The best
@@ -204,12 +207,13 @@ def tune(ref_or_class, budget=8, grid=5, range_mps=4.0, workers=2, seed=0, progr
     name, cls = controller_class(ref_or_class)
     space = tunable_space(cls)
     shipped = shipped_parameters(cls, space)
+    ungated_keywords = dict(getattr(cls, "ungated", {}) or {})
     trials = []
     chosen_list = candidates(space, budget, seed)
     for index, chosen in enumerate(chosen_list):
         parameters = dict(shipped) if chosen is None else chosen
-        try:
-            controller = cls() if chosen is None else cls(**chosen)
+        try:  # ungated (`Controller.ungated`): the objective judges a candidate, not its own checks
+            controller = cls(**{**ungated_keywords, **(chosen or {})})
             score, reason = score_candidate(controller, grid, range_mps, workers), None
         except Exception as error:  # noqa: BLE001 - a candidate that cannot be designed is a failed trial
             score, reason = None, _one_line(error)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from swerve.cli.common import (
     EXIT_INTERNAL,
@@ -88,6 +89,43 @@ def _engines():
     return ENGINES.names()
 
 
+#: The largest `--tuned` file read [bytes]: a tuning record of four controllers is a few tens of kB.
+TUNED_FILE_MAX_BYTES = 8 * 2**20
+
+
+def tuned_file(text):
+    """`--tuned FILE`: ((name, ((keyword, value), ...)), ...), each controller's best parameters of a
+    `swerve tune --json` file whose best candidate is not the shipped one; one-line errors."""
+    import json
+
+    path = Path(text)
+    try:
+        if path.stat().st_size > TUNED_FILE_MAX_BYTES:
+            raise argparse.ArgumentTypeError(f"{text}: larger than {TUNED_FILE_MAX_BYTES} bytes")
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise argparse.ArgumentTypeError(f"cannot read {text}: {error}") from None
+    controllers = data.get("controllers") if isinstance(data, dict) else None
+    if not isinstance(controllers, dict):
+        raise argparse.ArgumentTypeError(f"{text} is not the JSON of `swerve tune --json` (no 'controllers')")
+    tuned = []
+    for name, record in controllers.items():
+        best = record.get("best") if isinstance(record, dict) else None
+        parameters = best.get("parameters") if isinstance(best, dict) else None
+        if not isinstance(parameters, dict) or not isinstance(best.get("candidate"), int):
+            raise argparse.ArgumentTypeError(f"{text}: controller {name!r} has no best candidate's parameters")
+        if best["candidate"] == 0 or best.get("score") is None:
+            continue  # the shipped one is the best: nothing tuned
+        kept = {}
+        for key, value in parameters.items():
+            if value is not None and not isinstance(value, (bool, int, float, str)):
+                raise argparse.ArgumentTypeError(f"{text}: controller {name!r}: {key}={value!r} is not a scalar")
+            if value is not None:
+                kept[key] = value
+        tuned.append((str(name), tuple(sorted(kept.items()))))
+    return tuple(tuned)
+
+
 def add_commands(commands) -> None:
     from swerve.scenarios.suite.compare import COMPARED, CompareOptions
 
@@ -121,6 +159,25 @@ def add_commands(commands) -> None:
     )
     compare.add_argument("--seeds", type=seed_list, default=default.seeds, help="traffic seeds of the library runs (0)")
     compare.add_argument("--workers", type=bounded_int(1, 64), default=default.workers, help="processes (2)")
+    compare.add_argument(
+        "--tune-budget",
+        type=bounded_int(0, 64),
+        default=default.tune_budget,
+        help=f"candidates each controller is tuned with, the same for all (swerve tune); 0: as shipped only "
+        f"({default.tune_budget})",
+    )
+    compare.add_argument(
+        "--tune-grid",
+        type=bounded_int(2, 9),
+        default=default.tune_grid,
+        help=f"the tuning's region-of-attraction grid points per axis ({default.tune_grid})",
+    )
+    compare.add_argument(
+        "--tuned",
+        type=tuned_file,
+        metavar="FILE",
+        help="the JSON of an earlier `swerve tune --json`: its best parameters instead of tuning again",
+    )
     add_time_limit_options(compare)
     add_out_options(compare, "compare.md, compare.json and the figures")
     add_output_file(compare, "--json", help="write the result as JSON here too")
@@ -209,6 +266,9 @@ def run_compare(args):
         engines=args.engines,
         seeds=args.seeds,
         workers=args.workers,
+        tune_budget=args.tune_budget,
+        tune_grid=args.tune_grid,
+        tuned=args.tuned or (),
     )
     # each controller is measured in a child process: one whose code fails, ends its process or hangs is left
     # out of the tables with its reason, and the command exits 1
