@@ -8,7 +8,8 @@ negative control. The default, `DEFAULT_DESIGN` (= `ROBUST_DESIGN`), designs on
 the reduced model (wheel spin eliminated by singular perturbation: it is 40
 times faster than anything the controller moves), on steering and one net
 torque (`torque_split`, docs/model-notes.md M20), over the reference and a
-family of cars (`plant_family`: road friction, mass and yaw inertia, M22), and
+family of cars (`plant_family`: road friction, mass and yaw inertia, M22, less
+the cars whose mu g is below the reference's peak acceleration), and
 minimises the gain norm in the strip [-40, -1]. The right edge -1 instead of
 the paper's -2 was chosen on measurement: a faster edge tracks a mismatched car
 more closely but its larger gain saturates the tires from large errors, and
@@ -23,6 +24,7 @@ import dataclasses
 import hashlib
 import itertools
 import json
+import math
 import time
 
 import numpy as np
@@ -182,13 +184,7 @@ def _design_model(lin: Linearization, options: DesignOptions):
     return a, b, index
 
 
-def plant_family(params: VehicleParams, options: DesignOptions) -> list[tuple[str, VehicleParams]]:
-    """The cars a design must hold: the nominal `params` first, then every corner of the uncertainty box.
-
-    The box scales road friction, mass and yaw inertia by `options.mu_scale`,
-    `mass_scale` and `inertia_scale` (each a (low, high) pair); a pair (1, 1)
-    adds no corner. Labels say how each car differs ("mu x0.6, mass x1.2, ...").
-    """
+def _family_and_exclusions(params, options, peak_accel_mps2):
     family = [("nominal", params)]
     axes = [
         ("mu", "mu", options.mu_scale),
@@ -203,7 +199,53 @@ def plant_family(params: VehicleParams, options: DesignOptions) -> list[tuple[st
             changes["mu"] = min(changes["mu"], 2.0)
         label = ", ".join(f"{name} x{factor:g}" for (name, _, _), factor in zip(axes, corner) if factor != 1.0)
         family.append((label, params.replace(**changes)))
-    return family
+    if peak_accel_mps2 is None:
+        return family, []
+    peak = float(peak_accel_mps2)
+    if not (math.isfinite(peak) and peak >= 0.0):
+        raise ValueError(f"peak_accel_mps2 must be a finite number >= 0 or None, got {peak_accel_mps2!r}")
+    kept, excluded = family[:1], []
+    for label, plant in family[1:]:
+        grip = plant.mu * plant.g
+        if grip < peak:
+            reason = f"mu g = {grip:.2f} m/s^2 below the reference's peak {peak:.2f} m/s^2"
+            excluded.append({"plant": label, "mu": float(plant.mu), "reason": reason})
+        else:
+            kept.append((label, plant))
+    return kept, excluded
+
+
+def plant_family(
+    params: VehicleParams, options: DesignOptions, peak_accel_mps2: float | None = None
+) -> list[tuple[str, VehicleParams]]:
+    """The cars a design must hold: the nominal `params` first, then every corner of the uncertainty box.
+
+    The box scales road friction, mass and yaw inertia by `options.mu_scale`,
+    `mass_scale` and `inertia_scale` (each a (low, high) pair); a pair (1, 1)
+    adds no corner. Labels say how each car differs ("mu x0.6, mass x1.2, ...").
+
+    Friction rule: with `peak_accel_mps2` [m/s^2], the reference's peak
+    horizontal acceleration (`Reference.peak_accel_mps2`, the |(a_x, a_y)| the
+    friction circle bounds), a corner whose mu g is below it is left out: its
+    tires cannot give the acceleration the reference itself needs, so no
+    controller could make that car follow the reference, and holding it would
+    ask the design for the impossible (ISO 3888-2 at 56 km/h peaks at about
+    0.86 g: the mu x0.6 corners drop out). The nominal car is never left out
+    (a reference the design car cannot follow is the reference's fault: the
+    maneuver library refuses such references). `family_exclusions` names the
+    cars left out and why; None (the default) leaves none out.
+    """
+    return _family_and_exclusions(params, options, peak_accel_mps2)[0]
+
+
+def family_exclusions(params: VehicleParams, options: DesignOptions, peak_accel_mps2: float | None) -> list[dict]:
+    """The cars `plant_family(params, options, peak_accel_mps2)` leaves out, JSON-ready.
+
+    One {"plant": label, "mu": road friction, "reason": "mu g = ... below the
+    reference's peak ..."} per car, in the family's order; empty for a
+    `peak_accel_mps2` of None.
+    """
+    return _family_and_exclusions(params, options, peak_accel_mps2)[1]
 
 
 def torque_components(gain, params: VehicleParams) -> dict:
@@ -289,7 +331,8 @@ def effective_strip(strip, vertices_a) -> tuple[float, float]:
 
 def _synthesize_fresh(reference, params, options):
     started = time.perf_counter()
-    family = plant_family(params, options)
+    peak = reference.peak_accel_mps2
+    family = plant_family(params, options, peak)
     linearizations = [linearize(reference, plant, stride=options.stride) for _, plant in family]
     models = [_design_model(lin, options) for lin in linearizations]
     index = models[0][2]
@@ -327,6 +370,7 @@ def _synthesize_fresh(reference, params, options):
         "design_states": names,
         "design_inputs": list(input_names),
         "plants": [label for label, _ in family],
+        "family_excluded": family_exclusions(params, options, peak),
         "vertices": polytope.vertex_count,
         "parameters": [
             {"entry": label, "lower": float(lo), "upper": float(hi), "score": None if np.isnan(s) else float(s)}
@@ -451,7 +495,7 @@ def design_on_reference(
     limits = limits or ActuatorLimits()
     started = time.perf_counter()
     key = cache.cache_key("design", reference_kind=reference.kind, spec=reference.spec, params=params, options=options)
-    report_keys = ("verification", "strip", "torque")
+    report_keys = ("verification", "strip", "torque", "family_excluded")
     needed = {"K": (3, len(ERROR_STATE_NAMES)), "report_json": cache.Field((), kind="json", json_keys=report_keys)}
     stored = cache.load(key, needed) if use_cache else None
     report = json.loads(str(stored.pop("report_json"))) if stored is not None else None

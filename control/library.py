@@ -32,7 +32,10 @@ on every car of the design's family):
 
 An entry that fails the robust design (road friction down to 0.6 mu) is
 tried again with a dry-road family (down to 0.8 mu) and then serves roads of
-at least that friction only (`Entry.mu_low`). Entries that cannot be made are
+at least that friction only (`Entry.mu_low`). A tier whose family would leave
+cars out for friction (their mu g below the reference's peak,
+`swerve.control.design.plant_family`) is not tried: it would not hold the
+friction its `mu_low` would claim. Entries that cannot be made are
 kept in the library with their reason, never dropped.
 
 Cruise gains (lane keeping) are kept on a speed grid too, each checked over
@@ -70,6 +73,7 @@ from .design import (
     ERROR_STATE_NAMES,
     DesignOptions,
     design_on_reference,
+    family_exclusions,
     plant_family,
 )
 from .linearize import linearize
@@ -359,6 +363,10 @@ def build_entry(
     reasons, status = [], "infeasible"
     for tier in tiers:
         name = f"mu down to {tier.mu_scale[0] * params.mu:g}"
+        excluded = family_exclusions(params, tier, peak)
+        if excluded:  # the tier would not hold its lowest friction: `mu_low` would overstate what the entry serves
+            reasons.append(f"{name}: {len(excluded)} cars of its family left out, {excluded[0]['reason']}")
+            continue
         try:
             design = design_on_reference(reference, params, tier, check_paper_case=False)
         except SynthesisInfeasible as error:
@@ -368,7 +376,7 @@ def build_entry(
         if not design.verified:
             reasons.append(f"{name}: " + "; ".join(design.report["verification"]["failed"][:3]))
             continue
-        family = plant_family(params, tier)
+        family = plant_family(params, tier, peak)  # the design's own family
         margins = [m / 3.6 for m in grid.speed_margins_kmh(speed_kmh)]
         failure = _speed_error_check(reference, design.K, family, margins)
         failure = failure or _mirror_check(grid, spec, reference, design.K, params)
