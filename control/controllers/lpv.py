@@ -36,6 +36,7 @@ class LpvController(Controller):
 
     name = "lpv"
     tunable = {"strip_right": (-3.0, -0.3, "linear"), "objective": ("min-gain", "feasibility")}  # swerve tune
+    ungated = {"require_verified": False}  # compare: one gate for all (Controller.ungated)
 
     def __init__(
         self,

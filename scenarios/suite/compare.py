@@ -224,7 +224,8 @@ def gate_family(reference, params: VehicleParams) -> tuple[list, list]:
 
 
 def gate_on(controller, reference, params: VehicleParams, workers: int = 1) -> dict:
-    """The one gate (`swerve.control.verify.gate`) of `controller`'s law along `reference`; JSON-ready."""
+    """The one gate (`swerve.control.verify.gate`) of `controller`'s law along `reference` for the car `params`,
+    its runs split over `workers` processes; JSON-ready."""
     family, excluded = gate_family(reference, params)
     return verify_gate(
         controller, reference, params, family, exclusions=excluded, control_dt=1.0 / CONTROL_HZ, workers=workers

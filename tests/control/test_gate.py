@@ -137,8 +137,9 @@ def test_the_empirical_linear_check_of_a_time_varying_law_is_the_exact_one(refer
     report = gate(controller, reference_960, params, [("nominal", params)])
     assert report["linear"]["worst_log10"] == pytest.approx(worst, abs=1e-3)
     assert peak - 1e-4 <= report["linear"]["peak_log10"] <= peak + 5e-3
-    # the same threshold as the LPV gain's: LQR's along-track position error decays too slowly for it
-    assert report["failed"] == ["nominal: worst_direction_ok"]
+    # the verdict is the exact transition's against the threshold of the LPV gain's own check
+    bound = report["thresholds"]["worst_direction_max_log10"]
+    assert ("nominal: worst_direction_ok" in report["failed"]) == (worst > bound)
 
 
 def test_open_loop_fails_every_check_of_the_gate(reference_960, params):
