@@ -215,7 +215,9 @@ def tune(ref_or_class, budget=8, grid=5, range_mps=4.0, workers=2, seed=0, progr
         try:  # ungated (`Controller.ungated`): the objective judges a candidate, not its own checks
             controller = cls(**{**ungated_keywords, **(chosen or {})})
             score, reason = score_candidate(controller, grid, range_mps, workers), None
-        except Exception as error:  # noqa: BLE001 - a candidate that cannot be designed is a failed trial
+        except KeyboardInterrupt:
+            raise
+        except BaseException as error:  # noqa: BLE001 - a candidate that cannot be designed (or exits) is a failed trial
             score, reason = None, _one_line(error)
         trial = {"candidate": index, "parameters": parameters, "score": score, "reason": reason}
         trials.append(trial)

@@ -652,3 +652,19 @@ def test_subprocesses_find_the_plug_in_through_pythonpath(installed):
         [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True, cwd=installed
     )
     assert out.stdout.strip() == "swerve_pure_pursuit"
+
+
+def test_a_ref_with_options_creates_its_controller_with_them_and_names_them_in_its_identity():
+    import pickle
+
+    shipped = resolve_controller("lqr")
+    tuned = shipped.with_options(position_tolerance_m=0.7, rate_tolerance_factor=30.0)
+    assert tuned != shipped and tuned.options == (("position_tolerance_m", 0.7), ("rate_tolerance_factor", 30.0))
+    assert "options" not in shipped.identity and tuned.identity["options"] == dict(tuned.options)
+    assert pickle.loads(pickle.dumps(tuned)) == tuned  # the options travel to the process that creates it
+    created = tuned.create()
+    assert (created.position_tolerance_m, created.rate_tolerance_factor) == (0.7, 30.0)
+    assert tuned.label == "lqr (position_tolerance_m=0.7, rate_tolerance_factor=30)"
+    for bad in (float("nan"), [1.0], None):
+        with pytest.raises(ValueError, match="is not a finite number or a string"):
+            shipped.with_options(position_tolerance_m=bad)
