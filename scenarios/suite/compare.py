@@ -189,8 +189,9 @@ def _episode(task) -> dict:
     The task's controller is the `ControllerRef` resolved in the parent: the
     child imports its class (`ControllerRef.cls`) and does not resolve the name again.
     """
-    controller, scenario, overrides, engine, seed = task
+    controller, scenario, overrides, engine, seed, gated = task
     try:
+        controller = controller if gated else ungated(controller)  # here, in the child: the class is user code
         summary = run_episode(
             load_scenario(scenario, list(overrides), controller=controller), engine, seed=seed, video=False
         ).summary
@@ -200,19 +201,20 @@ def _episode(task) -> dict:
 
 
 def _episode_tasks(options: CompareOptions, variants: dict) -> list[tuple]:
-    """(key, controller, scenario, overrides, engine, seed) of every scenario run: the ISO 3888-2 speeds for
-    every variant, run ungated (`ungated`), and the library's scenarios for the shipped ones, as a user runs them."""
+    """(key, controller, scenario, overrides, engine, seed, gated) of every scenario run: the ISO 3888-2 speeds
+    for every variant, run ungated (`ungated`, applied in the child that runs it), and the library's scenarios for
+    the shipped ones, gated as a user runs them."""
     scenarios = options.scenarios if options.scenarios is not None else library_names()
     tasks = []
     for key, ref in variants.items():
         for speed in options.iso_speeds_kmh:
-            tasks.append((key, ungated(ref), "iso3888-2", (f"ego.speed_kmh={speed}",), "highway-env", 0))
+            tasks.append((key, ref, "iso3888-2", (f"ego.speed_kmh={speed}",), "highway-env", 0, False))
         if key[1] != "shipped":
             continue
         for scenario in scenarios:
             for engine in options.engines:
                 for seed in options.seeds:
-                    tasks.append((key, ref, scenario, (), engine, seed))
+                    tasks.append((key, ref, scenario, (), engine, seed, True))
     return tasks
 
 
@@ -236,6 +238,7 @@ def measure(ref: ControllerRef, options: CompareOptions) -> dict:
     """The controller `ref`'s design time, step cost, paper case on every plant, region of attraction on the
     grid of `options` and gate on the paper's reference (in the sandbox's child process: `compare`); JSON-ready."""
     reference, params = paper_reference(), VehicleParams()
+    ref = ungated(ref)  # here, in the child: the class is user code, never imported by the parent
     measured = {}
     # contained: a user's controller that fails does so here, as one line (the processes of the region
     # of attraction below get the plain controller, which has run by then)
@@ -287,6 +290,7 @@ def iso_gate(ref: ControllerRef, speed_kmh: float) -> dict:
     """
     from swerve.scenarios.drive.track_drive import track_reference
 
+    ref = ungated(ref)  # here, in the child: the class is user code
     spec = load_scenario("iso3888-2", [f"ego.speed_kmh={speed_kmh:g}"], controller=ref)
     params = VehicleParams(mu=spec.road.mu)
     reference, reason = track_reference(spec, params)
@@ -364,7 +368,7 @@ def _episodes_isolated(tasks, workers: int, limits) -> list[dict]:
 
     jobs = []
     for task in tasks:
-        controller, scenario, overrides, engine, seed = task
+        controller, scenario, overrides, engine, seed, _ = task
         simulated = load_scenario(scenario, list(overrides), controller=controller).duration_s
         budget = episode_budget(simulated, 1, getattr(limits, "episode_s", None), getattr(limits, "design_s", None))
         jobs.append(("swerve.scenarios.suite.compare:_episode", (task,), budget, "episode"))
@@ -501,7 +505,7 @@ def compare(options: CompareOptions, progress=None, limits=None) -> dict:
         with Sandbox() as sandbox:
             done = sandbox.run(
                 "swerve.scenarios.suite.compare:measure",
-                (ungated(ref), options),
+                (ref, options),
                 measure_budget(options, limits),
                 what="measurement",
             )
@@ -517,7 +521,7 @@ def compare(options: CompareOptions, progress=None, limits=None) -> dict:
     for key in results:
         results[key]["iso3888_2"] = {"speeds_kmh": list(options.iso_speeds_kmh), "passed": [], "verdicts": []}
         results[key]["library"] = {}
-    for (key, _, scenario, overrides, engine, seed), outcome in zip(tasks, outcomes):
+    for (key, _, scenario, overrides, engine, seed, _), outcome in zip(tasks, outcomes):
         if scenario == "iso3888-2" and overrides:
             results[key]["iso3888_2"]["passed"].append(outcome["passed"])
             results[key]["iso3888_2"]["verdicts"].append(outcome["verdict"])
@@ -528,7 +532,7 @@ def compare(options: CompareOptions, progress=None, limits=None) -> dict:
         passed = [speed for speed, ok in zip(iso["speeds_kmh"], iso["passed"]) if ok]
         iso["highest_passed_kmh"] = max(passed) if passed else None
     say("the ISO 3888-2 gates, from each controller's highest passed speed down")
-    _iso_gates({key: ungated(ref) for key, ref in measured.items()}, results, options, limits)
+    _iso_gates(measured, results, options, limits)
     table = {}
     for (name, variant), measurement in results.items():
         entry = table.setdefault(name, {})
@@ -562,6 +566,6 @@ FAIRNESS_RULE = (
 
 def ungated(ref: ControllerRef) -> ControllerRef:
     """`ref` with its class's `Controller.ungated` keywords added: it hands out the law its own checks would
-    refuse, and the one gate judges it like every other."""
+    refuse, and the one gate judges it like every other. It imports the class: only a sandbox's child calls it."""
     extra = getattr(ref.cls, "ungated", {}) or {}
     return ref.with_options(**{**extra, **dict(ref.options)}) if extra else ref

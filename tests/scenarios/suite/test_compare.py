@@ -51,6 +51,8 @@ def test_compare_writes_every_controller_and_column(tmp_path, capsys):
         "2",
         "--tune-grid",
         "2",
+        "--workers",  # one process: no pool to start for each region of attraction, gate and tuning candidate
+        "1",
         "--out",
         str(out),
     ]
