@@ -19,7 +19,7 @@ import numpy as np
 from swerve.control import cache
 from swerve.control.actuators import ActuatorLimits
 from swerve.control.controllers.lpv import LpvController
-from swerve.control.design import DEFAULT_DESIGN
+from swerve.control.design import DEFAULT_DESIGN, plant_family
 from swerve.control.double_lane_change import DoubleLaneChangeSpec, build, shoot
 from swerve.control.library import DRY_ROAD_DESIGN
 from swerve.control.reference import ManeuverSpec, cruise_inputs, reference_maneuver
@@ -326,7 +326,9 @@ class TrackDrive:
                 reasons.append("; ".join(checks[:2]) + (f" and {len(checks) - 2} more" if len(checks) > 2 else ""))
                 continue
             if isinstance(tier, LpvController):  # the tier is the friction its gain is robust down to
-                self.design_tier = f"mu down to {tier.options.mu_scale[0] * self.params.mu:g}"
+                # the family is friction-aware: the cars the reference's peak leaves out do not count
+                family = plant_family(self.params, tier.options, reference.peak_accel_mps2)
+                self.design_tier = f"mu down to {min(plant.mu for _, plant in family):g}"
             return
         self.design_reason = "; ".join(reasons)
 

@@ -18,8 +18,8 @@ the scenario runner (control 120 Hz, integration 960 Hz). Measured for each:
   and the highest one whose law also passes the gate;
 - the scenario library's verdicts on the engines asked for;
 - each controller as shipped and tuned with the same budget of candidates on
-  the same objective (`swerve.scenarios.suite.tune`): the measurements above
-  but the library's scenarios and the cost, again for the tuned one;
+  the same objective (`swerve.scenarios.suite.tune`): every measurement here
+  but the library's scenarios, again for the tuned one;
 - the cost of a control step (median and 99th percentile of the law's call;
   for a static gain also its share of the compiled loop) and of a fresh design
   (the LPV gain's without its disk cache).
@@ -459,6 +459,8 @@ def _tuned_refs(controllers, options, say, limits) -> tuple[dict, dict]:
         best = record.get("best") or {}
         if record.get("given"):
             parameters = record["parameters"]
+            if not parameters:
+                continue  # given as the shipped one
         elif best.get("candidate", 0) != 0 and best.get("score") is not None:
             parameters = best["parameters"]
         else:

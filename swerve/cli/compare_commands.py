@@ -95,7 +95,7 @@ TUNED_FILE_MAX_BYTES = 8 * 2**20
 
 def tuned_file(text):
     """`--tuned FILE`: ((name, ((keyword, value), ...)), ...), each controller's best parameters of a
-    `swerve tune --json` file whose best candidate is not the shipped one; one-line errors."""
+    `swerve tune --json` file (none where its best candidate is the shipped one); one-line errors."""
     import json
 
     path = Path(text)
@@ -115,7 +115,8 @@ def tuned_file(text):
         if not isinstance(parameters, dict) or not isinstance(best.get("candidate"), int):
             raise argparse.ArgumentTypeError(f"{text}: controller {name!r} has no best candidate's parameters")
         if best["candidate"] == 0 or best.get("score") is None:
-            continue  # the shipped one is the best: nothing tuned
+            tuned.append((str(name), ()))  # the shipped one is the best: nothing tuned, nothing to search again
+            continue
         kept = {}
         for key, value in parameters.items():
             if value is not None and not isinstance(value, (bool, int, float, str)):

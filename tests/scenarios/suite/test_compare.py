@@ -96,3 +96,24 @@ def test_compare_writes_every_controller_and_column(tmp_path, capsys):
     ):
         assert column in table
     assert {p.name for p in out.iterdir()} >= {"compare.md", "compare.json", "bars.png", "roa.png", "traces.png"}
+
+
+def test_tuned_file_takes_the_best_parameters_and_refuses_what_is_not_a_tuning(tmp_path):
+    import argparse
+
+    from swerve.cli.compare_commands import tuned_file
+
+    path = tmp_path / "tune.json"
+    best = {"candidate": 3, "score": {"converged": 25}, "parameters": {"cross_track_scale": 1.5, "yaw": None}}
+    shipped = {"candidate": 0, "score": {"converged": 28}, "parameters": {"strip_right": -1.0}}
+    path.write_text(json.dumps({"controllers": {"stanley": {"best": best}, "lpv": {"best": shipped}}}))
+    # a None is the controller's own rule (left to its constructor); a shipped best is given, with nothing tuned
+    assert tuned_file(str(path)) == (("stanley", (("cross_track_scale", 1.5),)), ("lpv", ()))
+    for text in (
+        "[]",
+        '{"controllers": {"lqr": {"best": {"candidate": 1, "score": {}, "parameters": {"a": [1]}}}}}',
+        "{",
+    ):
+        path.write_text(text)
+        with pytest.raises(argparse.ArgumentTypeError):
+            tuned_file(str(path))
