@@ -419,7 +419,11 @@ def _iso_gates(variants, results, options, limits) -> None:
             iso = results[key]["iso3888_2"]
             index = iso["speeds_kmh"].index(speed)
             outcome = _gate_outcome(done)
-            iso["gates"][index] = {"passed": outcome["passed"], "failed": outcome.get("failed", [])}
+            iso["gates"][index] = {
+                "passed": outcome["passed"],
+                "failed": outcome.get("failed", []),
+                "family_excluded": outcome.get("family_excluded", []),
+            }
             iso["verified"][index] = outcome["passed"]
             if outcome["passed"]:
                 iso["highest_verified_kmh"] = speed

@@ -174,6 +174,17 @@ def markdown(result: dict) -> str:
                 gate_failures.append(f"- {label}, ISO 3888-2 at {speed:g} km/h: {'; '.join(checked['failed'][:4])}")
     if gate_failures:
         lines += ["", "Gates that failed (the first checks named):", "", *gate_failures]
+    left_out = {}  # speed -> the cars the friction-aware family left out there (the same for every controller)
+    for _, r in _rows(controllers):
+        for speed, checked in zip(r["iso3888_2"]["speeds_kmh"], r["iso3888_2"].get("gates") or []):
+            if checked is not None and checked.get("family_excluded"):
+                left_out[speed] = checked["family_excluded"]
+    if left_out:
+        lines += ["", "Cars the gate's friction-aware family left out (their mu g below the reference's peak):", ""]
+        lines += [
+            f"- ISO 3888-2 at {speed:g} km/h: {', '.join(car['plant'] for car in cars)} ({cars[0]['reason']})"
+            for speed, cars in sorted(left_out.items())
+        ]
     failures = [
         (name, e, run)
         for name, r in controllers.items()
