@@ -225,6 +225,17 @@ def _runs(task) -> list[tuple]:
     return out
 
 
+def in_processes(function, tasks) -> list:
+    """[function(task) for task in tasks], here for one task, else one spawned process per task (a pool:
+    libraries with threads, no fork); `function` must be module-level and the tasks must pickle."""
+    if len(tasks) == 1:
+        return [function(tasks[0])]
+    import multiprocessing
+
+    with multiprocessing.get_context("spawn").Pool(len(tasks)) as pool:
+        return pool.map(function, tasks)
+
+
 def controller_region_of_attraction(
     controller,
     reference,
@@ -261,13 +272,7 @@ def controller_region_of_attraction(
     points = list(zip(dv0, du0))
     shares = [points[k::workers] for k in range(workers)]
     tasks = [(controller, reference, design_params, plant, share, limits, control_dt, delay_s) for share in shares]
-    if workers == 1:
-        results = [_runs(tasks[0])]
-    else:
-        import multiprocessing
-
-        with multiprocessing.get_context("spawn").Pool(workers) as pool:  # libraries with threads: no fork
-            results = pool.map(_runs, tasks)
+    results = in_processes(_runs, tasks)
     outcome = [None] * len(points)
     for k, result in enumerate(results):
         outcome[k::workers] = result

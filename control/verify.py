@@ -39,7 +39,7 @@ from swerve.vehicle.state import N_STATES, Y
 
 from .actuators import ActuatorLimits
 from .polytope import TYPICAL_STATE
-from .roa import CONVERGENCE_BOX, converged_mask
+from .roa import CONVERGENCE_BOX, converged_mask, in_processes
 from .synthesis import SynthesisInfeasible
 from .tracking import RAN, simulate_tracking
 
@@ -306,13 +306,7 @@ def gate(
         (controller, reference, params, limits, control_dt, [runs[i] for i in share], law if parts == 1 else None)
         for share in shares
     ]
-    if parts == 1:
-        results = [_gate_runs(tasks[0])]
-    else:
-        import multiprocessing
-
-        with multiprocessing.get_context("spawn").Pool(parts) as pool:  # libraries with threads: no fork
-            results = pool.map(_gate_runs, tasks)
+    results = in_processes(_gate_runs, tasks)
     outcome = [None] * len(runs)
     for share, result in zip(shares, results):
         for i, value in zip(share, result):

@@ -313,16 +313,9 @@ _MEASURE_SIMULATED_S = (16 + GATE_RUNS) * 6.0
 
 def measure_budget(options: CompareOptions, limits=None):
     """The `sandbox.Budget` of one controller's `measure`: sized from what it simulates (the region of
-    attraction's grid shared by `options.workers` processes) plus one fresh design (`sandbox.episode_budget`),
+    attraction's grid shared by `options.workers` processes) plus one fresh design (`_budget`),
     or `limits` (a `sweep.Limits`) when they say."""
-    from swerve.scenarios.suite.sandbox import DESIGN_S, episode_budget
-
-    simulated = _MEASURE_SIMULATED_S + options.roa_grid**2 * 6.0 / max(1, options.workers)
-    episode_s = getattr(limits, "episode_s", None)
-    design_s = getattr(limits, "design_s", None)
-    sized = episode_budget(simulated, 1, None, design_s)
-    run_s = episode_s if episode_s is not None else sized.run_s + (design_s or DESIGN_S)
-    return dataclasses.replace(sized, run_s=run_s)
+    return _budget(_MEASURE_SIMULATED_S + options.roa_grid**2 * 6.0 / max(1, options.workers), 1, limits)
 
 
 def _budget(simulated_s: float, designs: int, limits):
