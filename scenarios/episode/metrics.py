@@ -30,6 +30,7 @@ import numpy as np
 
 from swerve.control.tracking import Status
 from swerve.scenarios.drive.ego import EgoModel
+from swerve.scenarios.world.feasibility import PhysicalLimit, physical_limit
 from swerve.scenarios.world.geometry import Body, ego_body, ego_reach, lane_of
 from swerve.scenarios.world.overlap import body_distance, first_overlap, load_kernels
 from swerve.scenarios.world.spec import ScenarioSpec
@@ -180,6 +181,11 @@ class Measured:
         """`ContainedController.timing` (calls, median_us, p99_us, ...), None without a controller."""
         return None if self.controller is None else self.controller.timing()
 
+    @functools.cached_property
+    def limit(self) -> PhysicalLimit:
+        """The spec's physical limit for this ego (`physical_limit`): computed from the spec alone."""
+        return physical_limit(self.spec, self.params)
+
     @property
     def outcome(self) -> dict:
         """The decision's outcome (`AvoidanceDecision.outcome`)."""
@@ -244,6 +250,7 @@ SOURCES = {
     "record": "the ego's time series (states, commands, reference at the control rate)",
     "monitor": "the EpisodeMonitor's checks after every traffic step",
     "decision": "the avoidance decision's outcome",
+    "limit": "the point-mass friction-circle limit of the spec (swerve.scenarios.world.feasibility.physical_limit)",
     "ego": "the ego model's status and actuator flags",
     "episode": "the episode loop: its planner, engine, containment and cone track",
     "verdict": "episode_verdict, from the fields before it and the spec's acceptance",
@@ -479,6 +486,35 @@ _field(
     printout="obstacle",
     report=True,
     live=True,
+)
+_field(
+    "limit",
+    "",
+    "the point-mass friction-circle limit (docs/feasibility.md): applicable, reason, gap_m, brake_m, steer_m, "
+    "combined_m, distance_m (the least gap any controller could avoid from), way, margin_m, latest_trigger_ttc_s",
+    "limit",
+    lambda m: m.limit.to_dict(),
+)
+_field(
+    "limit_margin_m",
+    "m",
+    "the gap at the obstacle's appearance minus the limit's distance [m]: > 0 avoidable by an ideal point mass, "
+    "<= 0 not; null: the limit does not apply",
+    "limit",
+    lambda m: m.limit.margin_m if m.limit.applicable else None,
+    label="margin to the limit",
+    fmt=".1f",
+    report=True,
+)
+_field(
+    "limit_verdict",
+    "",
+    'the outcome against the limit: "avoided 5.5 m from the limit (...)", "hit although 3.2 m beyond the '
+    'limit (...)", "hit 1.0 m inside the limit: no controller could avoid it"; null: the limit does not apply',
+    "limit",
+    lambda m: m.limit.words(m.collided_with is not None) if m.limit.applicable else None,
+    label="outcome",
+    printout="obstacle",
 )
 _field(
     "max_lateral_error_m",

@@ -502,3 +502,107 @@ def feasibility(spec: ScenarioSpec, params: VehicleParams, traffic_beside_blocks
         can_steer=can_steer,
         can_combine=can_combine,
     )
+
+
+@dataclasses.dataclass(frozen=True)
+class PhysicalLimit:
+    """The point-mass friction-circle limit of an episode: the least gap from which any controller could avoid.
+
+    Read from `feasibility` (docs/feasibility.md, "The limit in every
+    verdict"): the same optimistic point mass with |a| <= mu g after the
+    reaction time, so that no real car can avoid from closer.
+
+    Attributes
+    ----------
+    applicable : bool
+        False when the feasibility bound does not apply (`Feasibility.applicable`); then the numbers are NaN.
+    reason : str
+        `Feasibility.reason`.
+    gap_m : float
+        The gap at the obstacle's appearance, ego front to its rear [m].
+    brake_m : float
+        The least gap braking alone needs [m] (`relative_stopping_distance_m` at mu g).
+    steer_m, combined_m : float
+        The least gap steering alone and steering while braking need [m], over the free sides (inf: no side is
+        free, `lateral_clear_distance_m`, `combined_clear_distance_m`).
+    distance_m : float
+        The least of the three: the limit [m].
+    way : str
+        The way that reaches it: "braking", "steering and braking to the left", ...
+    margin_m : float
+        gap_m - distance_m [m]: > 0, the episode was that far beyond the limit (avoidable); <= 0, inside it.
+    latest_trigger_ttc_s : float
+        The latest time to collision at which an ideal controller acting at once could still avoid
+        (distance_m without the reaction's travel over the closing speed) [s]; NaN for a lead that brakes,
+        whose closing is not uniform in time.
+    """
+
+    applicable: bool
+    reason: str
+    gap_m: float = float("nan")
+    brake_m: float = float("nan")
+    steer_m: float = float("nan")
+    combined_m: float = float("nan")
+    distance_m: float = float("nan")
+    way: str = ""
+    margin_m: float = float("nan")
+    latest_trigger_ttc_s: float = float("nan")
+
+    def to_dict(self) -> dict:
+        """JSON-ready: NaN and infinity become None."""
+        return {
+            field.name: (
+                None
+                if isinstance(value := getattr(self, field.name), float) and not np.isfinite(value)
+                else value
+            )
+            for field in dataclasses.fields(self)
+        }
+
+    def words(self, collided: bool) -> str:
+        """The episode's outcome against the limit, in words: "avoided 7.4 m from the limit", "hit although 3.2 m
+        beyond the limit", "hit 1.5 m inside the limit: no controller could avoid it"; `collided`: it hit."""
+        if not self.applicable:
+            return "no limit: " + self.reason
+        distance = abs(self.margin_m)
+        if collided:
+            if self.margin_m > 0:
+                return f"hit although {distance:.1f} m beyond the limit ({self.way} from {self.distance_m:.1f} m)"
+            return f"hit {distance:.1f} m inside the limit: no controller could avoid it"
+        where = "from" if self.margin_m >= 0 else "inside"
+        return f"avoided {distance:.1f} m {where} the limit ({self.way} from {self.distance_m:.1f} m)"
+
+
+def physical_limit(spec: ScenarioSpec, params: VehicleParams) -> PhysicalLimit:
+    """The point-mass friction-circle limit of `spec`'s obstacle for the ego `params` (`PhysicalLimit`).
+
+    The least of the gap braking alone needs and, over the free sides of
+    `feasibility` (traffic beside the ego closing its side), the gaps steering
+    alone and steering while braking need; its margin is the spec's gap minus
+    it. Friction `road.mu` (`params.g`, the ego's size).
+    """
+    found = feasibility(spec, params)
+    if not found.applicable:
+        return PhysicalLimit(applicable=False, reason=found.reason)
+    free = [side for side in found.sides if side.free]
+    ways = {"braking": found.stopping_distance_m}
+    for side in free:
+        ways[f"steering to the {side.side}"] = side.distance_m
+        ways[f"steering and braking to the {side.side}"] = side.combined_distance_m
+    way = min(ways, key=ways.get)
+    distance = ways[way]
+    closing = found.speed_mps - found.lead_speed_mps
+    motion = ACTORS.get(found.actor_kind).lead_motion(spec.actors[found.actor_index])
+    uniform = motion.decel_mps2 <= 0.0 and closing > 0.0
+    return PhysicalLimit(
+        applicable=True,
+        reason=found.reason,
+        gap_m=found.gap_m,
+        brake_m=found.stopping_distance_m,
+        steer_m=min((side.distance_m for side in free), default=float("inf")),
+        combined_m=min((side.combined_distance_m for side in free), default=float("inf")),
+        distance_m=float(distance),
+        way=way,
+        margin_m=float(found.gap_m - distance),
+        latest_trigger_ttc_s=(distance - closing * found.reaction_s) / closing if uniform else float("nan"),
+    )

@@ -23,12 +23,23 @@ def test_lpv_avoids_the_obstacle_in_traffic(seed):
     assert summary["min_clearance_obstacle_m"] > 0.3
     assert summary["max_lateral_error_m"] < 0.10
     assert summary["final_lane"] != 1  # it ended in the lane beside the obstacle's
+    # 60 m ahead at 70 km/h is far beyond the point-mass limit (about 14.5 m, tests/scenarios/world/test_feasibility.py)
+    assert summary["limit"]["applicable"] and summary["limit_margin_m"] > 40.0
+    assert summary["limit_verdict"].startswith(f"avoided {summary['limit_margin_m']:.1f} m from the limit")
 
 
 def test_without_avoidance_the_car_hits_the_obstacle():
     summary = _run("highway-obstacle", ["controller.kind=none"])
     assert not summary["triggered"]
     assert summary["collided"] and summary["collided_with"] == "obstacle"
+    assert summary["limit_verdict"].startswith("hit although")  # avoidable: the limit is 40 m and more closer
+
+
+def test_inside_the_limit_every_controller_hits():
+    # 12 m ahead at 70 km/h: inside the point-mass bound (14.5 m), whatever the controller does
+    summary = _run("highway-obstacle", ["obstacle.distance_m=12", "traffic.vehicles=0"])
+    assert summary["limit_margin_m"] < 0 and summary["collided"]
+    assert summary["limit_verdict"].endswith("no controller could avoid it")
 
 
 def test_dense_traffic_blocks_the_left_lane():

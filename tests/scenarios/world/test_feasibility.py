@@ -15,6 +15,7 @@ from swerve.scenarios.world.feasibility import (
     braking_distance_m,
     combined_clear_distance_m,
     feasibility,
+    physical_limit,
     lateral_clear_distance_m,
     lateral_time_s,
     relative_stopping_distance_m,
@@ -318,3 +319,45 @@ def test_braking_while_steering_matches_a_brute_force(v, h, tr, vo, ao, tb):
         best = min(best, max(shrink.max(), 0.0))
     lead = dict(lead_speed_mps=vo, lead_decel_mps2=ao, lead_brake_after_s=tb)
     assert combined_clear_distance_m(v, h, 1.0, friction, tr, **lead) == pytest.approx(best, abs=0.02)
+
+
+# ---------------------------------------------------------------------------------------------
+# The limit in every verdict.
+
+
+def test_the_limit_by_hand():
+    # debris 25 m ahead at 70 km/h, t_r 0.5 s, offset 2.3 m: steering alone needs 19.44 (0.5 + sqrt(4.6 / 9.81))
+    # = 23.04 m, braking 28.99 m; braking while steering is a little less than steering alone
+    limit = physical_limit(debris_spec(25.0), PARAMS)
+    steer = V70 * (0.5 + np.sqrt(2 * 2.3 / 9.81))
+    assert limit.applicable and limit.steer_m == pytest.approx(steer)
+    assert limit.brake_m == pytest.approx(28.99, abs=0.01)
+    assert steer - 0.6 < limit.combined_m < steer and limit.distance_m == limit.combined_m
+    assert limit.way.startswith("steering and braking")
+    assert limit.margin_m == pytest.approx(25.0 - limit.distance_m)
+    # acting at once, the ideal controller needs distance - v t_r: its time to collision then
+    assert limit.latest_trigger_ttc_s == pytest.approx(limit.distance_m / V70 - 0.5)
+    assert limit.words(collided=False).startswith(f"avoided {limit.margin_m:.1f} m from the limit")
+    assert limit.words(collided=True).startswith(f"hit although {limit.margin_m:.1f} m beyond the limit")
+
+
+def test_the_limit_without_a_free_side_is_braking():
+    both = [{"kind": "blocking", "lane": lane, "appear_s": 0.0, "offset_m": 0.0} for lane in (0, 2)]
+    limit = physical_limit(debris_spec(20.0, actors=both), PARAMS)
+    assert limit.way == "braking" and np.isinf(limit.steer_m) and limit.distance_m == limit.brake_m
+    assert limit.margin_m < 0 and "no controller could avoid it" in limit.words(collided=True)
+    assert json.loads(json.dumps(limit.to_dict(), allow_nan=False))["steer_m"] is None
+
+
+def test_the_limit_is_symmetric_and_does_not_depend_on_the_gap():
+    a = physical_limit(debris_spec(25.0, ego_lane=0), PARAMS)
+    b = physical_limit(debris_spec(25.0, ego_lane=2), PARAMS)
+    assert a.distance_m == pytest.approx(b.distance_m) and a.way.replace("left", "right") == b.way
+    far = physical_limit(debris_spec(60.0), PARAMS)
+    assert far.distance_m == pytest.approx(physical_limit(debris_spec(25.0), PARAMS).distance_m)
+
+
+def test_the_limit_does_not_apply_where_feasibility_does_not():
+    limit = physical_limit(load_scenario("cut-in"), PARAMS)
+    assert not limit.applicable and limit.words(collided=False).startswith("no limit: ")
+    assert limit.to_dict()["distance_m"] is None
