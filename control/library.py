@@ -129,7 +129,7 @@ class LibraryGrid:
     speeds_kmh: tuple = (30.0, 35.0, 40.0, 45.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0, 110.0, 120.0, 130.0)
     lane_widths_m: tuple = (3.0, 3.5, 3.75, 4.0)
     lanes: tuple = (1, 2)
-    periods_s: tuple = (2.0, 2.5, 3.0)
+    periods_s: tuple = (1.5, 1.75, 2.0, 2.5, 3.0)
     settle_s: float = 2.0
     cruise_speeds_mps: tuple = tuple(float(v) for v in range(5, 43))
     dt_s: float = 1.0 / 960.0
@@ -461,19 +461,65 @@ def determinants(grid: LibraryGrid, params: VehicleParams, probe: np.ndarray) ->
     }
 
 
-def build_library(grid: LibraryGrid | None = None, params: VehicleParams | None = None, workers=1, progress=None):
+def _same_making(grid: LibraryGrid, params: VehicleParams, probe: np.ndarray, other: ManeuverLibrary) -> bool:
+    """Whether `other` was made by the code, car, design tiers and friction use `grid` and `params` are built with,
+    with the same reference length and step: then its rows of the points both grids hold are what a build makes."""
+    mine = json.loads(json.dumps(determinants(grid, params, probe)))  # tuples as the stored JSON has them: lists
+    theirs = other.meta["determinants"]
+    same = all(mine[key] == theirs[key] for key in ("format", "params", "designs", "friction_use", "probe_sha256"))
+    return same and (other.grid.settle_s, other.grid.dt_s) == (grid.settle_s, grid.dt_s)
+
+
+def reusable_rows(grid: LibraryGrid, params: VehicleParams, reuse: ManeuverLibrary) -> tuple[dict, dict]:
+    """The rows of `reuse` a build of `grid` for `params` would make again: ({point: entry row}, {speed: cruise row}).
+
+    None when `reuse` was made otherwise (`_same_making`). An entry's row depends on its point, the car, the tiers,
+    the reference length and step, and the speed errors its check starts from (`LibraryGrid.speed_margins_kmh`,
+    from the neighbouring speeds); a cruise row on its speed and the tolerance it is checked over. Rows whose
+    determinants all match are taken; every other point is built.
+    """
+    if not _same_making(grid, params, model_probe(params), reuse):
+        return {}, {}
+    entries, points = {}, set(grid.points())
+    for entry in reuse.entries:
+        if entry.key not in points or entry.speed_kmh not in reuse.grid.speeds_kmh:
+            continue
+        if grid.speed_margins_kmh(entry.speed_kmh) != reuse.grid.speed_margins_kmh(entry.speed_kmh):
+            continue
+        row = {**dataclasses.asdict(entry), "amplitudes_rad": entry.amplitudes_rad.tolist()}
+        row["gain"] = None if not entry.usable else entry.gain.tolist()
+        entries[entry.key] = row
+    cruise = {}
+    if grid.cruise_tolerance_mps == reuse.grid.cruise_tolerance_mps:
+        for row in reuse.cruise:
+            if row["speed_mps"] in grid.cruise_speeds_mps:
+                gain = row["gain"]
+                cruise[row["speed_mps"]] = {**row, "gain": None if np.isnan(gain).any() else gain.tolist()}
+    return entries, cruise
+
+
+def build_library(
+    grid: LibraryGrid | None = None,
+    params: VehicleParams | None = None,
+    workers=1,
+    progress=None,
+    reuse: ManeuverLibrary | None = None,
+):
     """Every entry and cruise gain of `grid` for the car `params`, on `workers` processes; a `ManeuverLibrary`.
 
     `progress(done, total)` is called as results arrive. Designs come from (and
     go to) the design cache, so a rebuild that extends a grid designs only the
-    new entries.
+    new entries. `reuse`: a library whose rows a build would make again
+    (`reusable_rows`: the same code, car and tiers) lends them, and only the
+    other points are built; the meta records how many were taken and from which.
     """
     grid = grid or LibraryGrid()
     params = params or VehicleParams()
     started = time.perf_counter()
-    tasks = [("cruise", grid, params, (v,)) for v in grid.cruise_speeds_mps]
-    tasks += [("entry", grid, params, point) for point in grid.points()]
-    results = []
+    lent_entries, lent_cruise = reusable_rows(grid, params, reuse) if reuse is not None else ({}, {})
+    tasks = [("cruise", grid, params, (v,)) for v in grid.cruise_speeds_mps if v not in lent_cruise]
+    tasks += [("entry", grid, params, point) for point in grid.points() if point not in lent_entries]
+    results = [*lent_cruise.values(), *lent_entries.values()]
     if workers <= 1:
         _single_thread_blas()
         for k, task in enumerate(tasks):
@@ -486,8 +532,12 @@ def build_library(grid: LibraryGrid | None = None, params: VehicleParams | None 
                 results.append(result)
                 if progress:
                     progress(k + 1, len(tasks))
-    cruise = [r for r in results if "speed_mps" in r]
-    entries = [r for r in results if "speed_mps" not in r]
+    order = {point: k for k, point in enumerate(grid.points())}
+    cruise = sorted((r for r in results if "speed_mps" in r), key=lambda r: r["speed_mps"])
+    entries = sorted(
+        (r for r in results if "speed_mps" not in r),
+        key=lambda r: order[(r["speed_kmh"], r["offset_m"], r["period_s"], r["brake_mps2"])],
+    )
     probe = model_probe(params)
     from swerve.common.provenance import software_identity
 
@@ -496,6 +546,9 @@ def build_library(grid: LibraryGrid | None = None, params: VehicleParams | None 
         "built_by": software_identity(),
         "build_time_s": time.perf_counter() - started,
         "workers": workers,
+        "reused": None
+        if reuse is None
+        else {"from": reuse.identity, "entries": len(lent_entries), "cruise": len(lent_cruise)},
     }
     return ManeuverLibrary.from_rows(meta, entries, cruise, probe)
 

@@ -552,9 +552,7 @@ class PhysicalLimit:
         """JSON-ready: NaN and infinity become None."""
         return {
             field.name: (
-                None
-                if isinstance(value := getattr(self, field.name), float) and not np.isfinite(value)
-                else value
+                None if isinstance(value := getattr(self, field.name), float) and not np.isfinite(value) else value
             )
             for field in dataclasses.fields(self)
         }

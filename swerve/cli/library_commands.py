@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from pathlib import Path
 
 from swerve.cli.common import EXIT_OK, bounded, bounded_int, output_file
 
@@ -112,6 +113,13 @@ def add_commands(commands) -> None:
         help=f"straight driving after the steering ({default.settle_s:g})",
     )
     build.add_argument("--workers", type=WORKERS, default=min(2, os.cpu_count() or 1), help="processes (2)")
+    build.add_argument(
+        "--reuse",
+        type=Path,
+        default=None,
+        help="a library whose rows this build would make again (same code, car and design tiers) lends them: "
+        "only the other points are built",
+    )
     build.set_defaults(handler=run_precompute)
 
     describe = commands.add_parser("library", help=COMMANDS["library"])
@@ -122,7 +130,7 @@ def add_commands(commands) -> None:
 def run_precompute(args):
     from tqdm import tqdm
 
-    from swerve.control.library import LibraryGrid, build_library
+    from swerve.control.library import LibraryGrid, ManeuverLibrary, build_library
 
     grid = LibraryGrid(
         speeds_kmh=args.speeds_kmh,
@@ -136,9 +144,15 @@ def run_precompute(args):
     )
     if args.out.exists() and not args.force:
         raise ValueError(f"{args.out} exists (--force replaces it)")
+    reuse = ManeuverLibrary.load(args.reuse) if args.reuse is not None else None
     total = len(grid.points()) + len(grid.cruise_speeds_mps)
+
+    def progress(done, total_tasks):
+        bar.total = total_tasks  # fewer than the grid's when rows are reused
+        bar.update(done - bar.n)
+
     with tqdm(total=total, unit="design", desc="precompute", file=sys.stderr, delay=3.0) as bar:
-        library = build_library(grid, workers=args.workers, progress=lambda done, _: bar.update(done - bar.n))
+        library = build_library(grid, workers=args.workers, progress=progress, reuse=reuse)
     library.save(args.out)
     print("\n".join(library.describe()))
     print(f"wrote {args.out}")

@@ -295,3 +295,29 @@ def test_bad_grids_are_refused_with_the_field_named(field, value, message):
         return
     with pytest.raises(LibraryError, match=message):
         LibraryGrid(**{field: value})
+
+
+def test_a_build_takes_the_rows_a_library_made_by_the_same_code_and_builds_the_rest(shipped):
+    # 70 and 80 km/h keep the speed errors of the shipped grid (half of 10 km/h on each side) and 19-20 m/s the
+    # cruise tolerance (0.5 m/s): their 2 s rows are taken; 1.75 s is not in the shipped grid and is built
+    grid = LibraryGrid(
+        speeds_kmh=(70.0, 80.0),
+        lane_widths_m=(4.0,),
+        lanes=(1,),
+        periods_s=(1.75, 2.0),
+        braking_mps2=(),
+        cruise_speeds_mps=(19.0, 20.0),
+    )
+    built = library_module.build_library(grid, shipped.params, reuse=shipped)
+    assert built.meta["reused"] == {"from": shipped.identity, "entries": 2, "cruise": 2}
+    for speed in (70.0, 80.0):
+        taken, original = built.at(speed, 4.0, 2.0), shipped.at(speed, 4.0, 2.0)
+        assert taken.status == original.status == "ok" and np.array_equal(taken.gain, original.gain)
+        assert built.at(speed, 4.0, 1.75).status in library_module.STATUSES
+    assert [row["speed_mps"] for row in built.cruise] == [19.0, 20.0]
+    # another car lends nothing: its rows would differ
+    heavier = shipped.params.replace(mass=shipped.params.mass * 1.1)
+    assert library_module.reusable_rows(grid, heavier, shipped) == ({}, {})
+    # nor does a grid whose speeds change the speed errors an entry is checked from
+    coarse = LibraryGrid(speeds_kmh=(70.0, 90.0), lane_widths_m=(4.0,), lanes=(1,), periods_s=(2.0,), braking_mps2=())
+    assert library_module.reusable_rows(coarse, shipped.params, shipped)[0] == {}

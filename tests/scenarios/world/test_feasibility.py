@@ -15,9 +15,9 @@ from swerve.scenarios.world.feasibility import (
     braking_distance_m,
     combined_clear_distance_m,
     feasibility,
-    physical_limit,
     lateral_clear_distance_m,
     lateral_time_s,
+    physical_limit,
     relative_stopping_distance_m,
     stopping_distance_m,
 )
