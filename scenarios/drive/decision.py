@@ -2,7 +2,10 @@
 
 Trigger: only an actor in the ego's path (ahead of its front, overlapping its
 width) counts; its time to collision extrapolates its braking (a braking
-lead's), the ego at its speed. Side choice ("auto"): the lane `lanes` over is
+lead's), the ego at its speed. With `avoidance.stop_trigger` the ttc rule also
+holds once stopping STOP_MARGIN_M short of such an actor would take
+STOP_TRIGGER_FRICTION_USE mu g (`stopping_decel`): the threshold grows with the
+stopping distance, at speed and on wet roads before `ttc_s`. Side choice ("auto"): the lane `lanes` over is
 free when, over the longest maneuver (gentlest period plus settling), no
 vehicle in it or in a lane crossed on the way (or moving into one, at its speed
 across the road, within `prediction.LATERAL_HORIZON_S`), the actors included,
@@ -24,8 +27,8 @@ the steering are tried the same way, on the sides free for a car that brakes
 (M28): they arrive later and slower, which is what a slower car in the
 target lane, or an obstacle too close for a coasting lane change, needs.
 When none clears `clearance_m` (`below_the_margin`): the brake in lane is
-predicted too (at `brake_mps2`, or harder, up to 0.9 mu g, when that would not
-stop in time: `braking_decel`). When it is predicted to stop at least
+predicted too (at `brake_mps2`, or, when that would not stop in time, as a
+full brake: planned at all of mu g, predicted at 0.9 mu g, `braking_decel`). When it is predicted to stop at least
 STOP_MARGIN_M behind the actors in its path without touching any actor, it
 is taken (side "brake"). When it is predicted to hit, or to stop inside that
 margin, the lane change tried with the largest positive predicted clearance
@@ -81,7 +84,16 @@ from swerve.vehicle import VehicleParams
 from swerve.vehicle.state import U, V, X, Y
 
 STOP_MARGIN_M = 2.0  # [m] a brake in lane aims to stop this far behind the actor (the following law's s0)
-BRAKE_FRICTION_USE = 0.9  # a brake in lane decelerates at most at this share of mu g
+# A full brake in lane asks for all of mu g and the anti-lock holds the tires near their peak: the car then
+# decelerates at 0.95 mu g over the middle of a stop from 130 km/h on a dry road (measured, docs/guide/avoidance.md;
+# the brake's build-up and the static brake balance keep it under 1). It is predicted at BRAKE_FRICTION_USE mu g,
+# under what it does: a brake planned at 0.9 mu g itself ran at 0.88 mu g (its speed loop lags), and predicted at
+# its planned deceleration it stopped 2 m too late at 130 km/h.
+FULL_BRAKE_FRICTION_USE = 1.0
+BRAKE_FRICTION_USE = 0.9  # a full brake in lane is predicted at this share of mu g
+# `avoidance.stop_trigger`: the trigger fires at the latest when stopping STOP_MARGIN_M short would take this
+# share of mu g, leaving the rest, up to BRAKE_FRICTION_USE, for the detection step and the brake's build-up
+STOP_TRIGGER_FRICTION_USE = 0.8
 RECHECK_REACH_M = 80.0  # traffic farther than this along the road cannot meet the rest of a lane change
 RECHECK_MARGIN_M = 0.1  # [m] abort when the rest of the lane change is predicted to come closer than this
 CLEARANCE_TIE_M = 0.01  # [m] predicted clearances this close are a tie, for the choice below the margin
@@ -277,10 +289,12 @@ class AvoidanceDecision:
         in_the_way = [body for body in hazards if in_path(ego.state, self.params, body)]
         if not in_the_way:
             return False
-        return (
-            a.trigger == "immediate"
-            or min(time_to_collision(ego.state, self.params, body) for body in in_the_way) <= a.ttc_s
-        )
+        if a.trigger == "immediate":
+            return True
+        if min(time_to_collision(ego.state, self.params, body) for body in in_the_way) <= a.ttc_s:
+            return True
+        limit = STOP_TRIGGER_FRICTION_USE * self.params.mu * self.params.g
+        return a.stop_trigger and self.stopping_decel(ego, in_the_way) >= limit
 
     def update(self, now, ego: EgoModel, hazards: list[Body], traffic) -> dict | None:
         """Check the rule at `now`; at the trigger, give the ego its new plan and return the outcome.
@@ -413,7 +427,11 @@ class AvoidanceDecision:
             braking_plan = planner.brake(now, reference[X], lane, speed, decel)
             braking = self._predict_braking(ego, braking_plan, lead, hazards, decel)
             chosen, rule = below_the_margin(candidates, braking)
-            if chosen is None:
+            if chosen is None and decel > self.spec.avoidance.brake_mps2:  # a full brake: all the tires give
+                plan = planner.brake(
+                    now, reference[X], lane, speed, FULL_BRAKE_FRICTION_USE * self.params.mu * self.params.g
+                )
+            elif chosen is None:
                 plan = braking_plan
             else:
                 plan, side, period, brake = placed_at[chosen]
@@ -442,31 +460,37 @@ class AvoidanceDecision:
         )
 
     def braking_decel(self, ego: EgoModel, hazards: list[Body]) -> float:
-        """The deceleration of a brake in lane [m/s^2]: `brake_mps2`, or full braking when that would not stop in time.
+        """The deceleration a brake in lane is predicted with [m/s^2]: `brake_mps2`, or a full brake's when that
+        would not stop in time.
 
         For each actor in the ego's path, the deceleration that keeps
-        STOP_MARGIN_M of its gap: to a standing or braking one's stopping point,
-        v^2 / (2 (gap - margin + v_o^2 / (2 a_o))), to a steady one's speed,
-        (v - v_o)^2 / (2 (gap - margin)). When the largest exceeds `brake_mps2`
-        the car brakes as hard as the road allows, BRAKE_FRICTION_USE mu g (the
+        STOP_MARGIN_M of its gap (`stopping_decel`). When the largest exceeds `brake_mps2`
+        the car brakes as hard as the road allows (`take` plans FULL_BRAKE_FRICTION_USE mu g: the
         anti-lock keeps the wheels turning near the friction limit), as an
         emergency brake does, and not just hard enough: a brake in lane does not
         track its position (`Planner.brake`), so its stopping point drifts by a
-        few metres, more than any margin sized to the metre would leave.
+        few metres, more than any margin sized to the metre would leave. It is
+        predicted at BRAKE_FRICTION_USE mu g, under what that brake achieves.
         """
-        gentle, v = self.spec.avoidance.brake_mps2, float(ego.state[V])
-        most = BRAKE_FRICTION_USE * self.params.mu * self.params.g
-        needed = 0.0
-        for body in hazards:
-            if not in_path(ego.state, self.params, body):
-                continue
+        gentle = self.spec.avoidance.brake_mps2
+        needed = self.stopping_decel(ego, [body for body in hazards if in_path(ego.state, self.params, body)])
+        return gentle if needed <= gentle else max(BRAKE_FRICTION_USE * self.params.mu * self.params.g, gentle)
+
+    def stopping_decel(self, ego: EgoModel, in_the_way: list[Body]) -> float:
+        """The deceleration [m/s^2] that stops the ego STOP_MARGIN_M behind every body of `in_the_way` (0 for none).
+
+        To a standing or braking body's stopping point, v^2 / (2 (gap - margin + v_o^2 / (2 a_o))); behind a
+        steady one, at its speed, (v - v_o)^2 / (2 (gap - margin)); the largest over the bodies.
+        """
+        v, needed = float(ego.state[V]), 0.0
+        for body in in_the_way:
             room = body.x - body.length / 2 - front_x(ego.state, self.params) - STOP_MARGIN_M
             if body.accel < 0.0 or body.speed <= 0.0:  # it stops (or stands): stop behind where it stops
                 ahead = body.speed**2 / (-2.0 * body.accel) if body.accel < 0.0 else 0.0
                 needed = max(needed, v**2 / (2.0 * max(room + ahead, 1e-3)))
             elif v > body.speed:
                 needed = max(needed, (v - body.speed) ** 2 / (2.0 * max(room, 1e-3)))
-        return gentle if needed <= gentle else max(most, gentle)
+        return needed
 
     def brake(self, now, ego: EgoModel, hazards: list[Body]) -> dict:
         """Brake in the lane the car is in from `now` (an agent's command); returns the event (`hazards`: the actors).

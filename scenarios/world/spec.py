@@ -176,6 +176,12 @@ class AvoidanceSpec:
     recheck: bool = spec_field(
         True, {"kind": bool}, "re-check the lane change every step and abort to braking when it would no longer clear"
     )
+    stop_trigger: bool = spec_field(
+        True,
+        {"kind": bool},
+        "the ttc trigger also fires once stopping 2 m short of an actor in the ego's path would take 0.8 mu g: "
+        "at speed and on wet roads before ttc_s, so that braking still stops when no side is free",
+    )
     steer_and_brake: bool = spec_field(
         True,
         {"kind": bool},

@@ -88,6 +88,22 @@ def test_with_both_sides_closed_at_110_kmh_the_ego_still_stops(engine_name):
     assert summary["final_speed_kmh"] < 2.0
 
 
+@pytest.mark.each_engine("engine_name")
+def test_at_speed_on_a_wet_road_the_trigger_comes_while_braking_still_stops(engine_name):
+    # 130 km/h on mu 0.7, both sides closed, a stopped car 150 m ahead. Stopping 2 m short takes 0.8 mu g from
+    # (v^2 / (1.6 mu g) + 2) / v = 3.34 s to collision, checked every traffic step (1/15 s); from the 2.6 s of
+    # ttc_s even mu g would need v^2 / (2 mu g) + 2 = 97 m, and there are 94
+    v, mu, g = 130 / 3.6, 0.7, 9.81
+    expected = (v**2 / (2 * 0.8 * mu * g) + 2.0) / v
+    overrides = ["ego.speed_kmh=130", "road.mu=0.7", "actors.4.distance_m=150", "duration_s=12"]
+    summary = run_episode(load_scenario("blocked-both", overrides), engine_name, video=False).summary
+    assert expected - 1 / 15 - 1e-9 <= summary["ttc_at_trigger_s"] <= expected + 1e-9
+    assert summary["side"] == "brake" and summary["passed"], summary["verdict"]
+    # the negative control: the fixed 2.6 s threshold brakes too late and hits
+    late = run_episode(load_scenario("blocked-both", [*overrides, "avoidance.stop_trigger=false"]), engine_name)
+    assert late.summary["ttc_at_trigger_s"] <= 2.6 and late.summary["collided"]
+
+
 def test_the_closest_approach_of_an_ego_that_brakes_first():
     from swerve.scenarios.drive.decision import closest_approach
 
