@@ -21,11 +21,13 @@ from swerve.vehicle import VehicleParams
 
 SCENARIOS = next(p for p in Path(__file__).resolve().parents if (p / "pyproject.toml").is_file()) / "scenarios"
 SOFTWARE = {"version": "x", "source_sha256": "y"}  # a fixed software identity: the hash then depends on the spec alone
-#: Episode identities computed before issue 22 (the flat ActorSpec) with SOFTWARE, seed 0, highway-env, lpv.
+#: Episode identities with SOFTWARE, seed 0, highway-env, lpv: computed before issue 22 (the flat ActorSpec), and
+#: computed again when issue 26 added the key avoidance.stop_trigger (a new key is a new spec, and must be a new
+#: identity); a refactor of the spec's classes must leave them as they are.
 IDENTITIES_BEFORE = {
-    "highway-obstacle": "784ba9e4e0b0f1031019fa72f19202895810ef60ca1cfe2b4af73ffe007a52c5",
-    "cut-in": "24323cffdcaaca5e56d430e55ca149df11f2331a0517df286b3241efa5f73a0e",
-    "blocked-left": "a5b580880560b468c57d0069b8bc2122af2f79b58020d3cf62942b4bf33737e6",
+    "highway-obstacle": "d56d99e43fe22bf57d1c40a695a01cf7775e50a1df88bf076c8e1ac00591345a",
+    "cut-in": "ce735d8cb803e4e8f530a147e9d01d74da20060635550d299ad05e6f8f03a943",
+    "blocked-left": "9af6cd79ca5068f42289f3b4f0a1d66334a1881d1eede756631fd3315ed5b707",
 }
 
 
