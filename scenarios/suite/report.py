@@ -4,11 +4,18 @@ The page opens from the file system: every path in it is relative, nothing is
 fetched from the network and no JavaScript runs. It shows the campaign's
 identity and success rates (over all episodes and over the feasible ones, per
 controller when there are several), the success rate per value of each axis,
-a heat map over two axes with the feasibility boundary drawn on top, the
-distributions of the summary fields registered for the report
-(`SummaryField.report`: clearance and tracking error; their labels and units
-are the registry's), and the worst cases with the `swerve run ...` command
-that replays each and a link to its video.
+a heat map over two axes with the feasibility boundary drawn on top (and,
+when one axis is the obstacle's distance, the point-mass limit of
+`physical_limit` as lines: `limit_lines`), the distributions of the summary
+fields registered for the report (`SummaryField.report`: clearance and
+tracking error; their labels and units are the registry's), the margins to
+the limit of the passed and the failed episodes with their counts on either
+side of it (`margin_counts`; the margin's own figure, not among the
+distributions), and the worst cases, with their margin, the `swerve run ...`
+command that replays each and a link to its video.
+
+Summaries written before the limit existed have no `limit`: the page says so
+where the limit line and the margins would be.
 
 The database is read only (`mode=ro`): a sweep still writing it is not disturbed.
 matplotlib draws through its Agg canvas on `Figure` objects of its own (no pyplot).
@@ -303,7 +310,244 @@ def boundary_segments(feasible: np.ndarray) -> list:
     return segments
 
 
-def _heat_map(campaign: Campaign, axes: tuple, out: Path) -> str:
+#: The summary field of the margin to the limit; the report gives it a section of its own (`margin_counts`).
+MARGIN = "limit_margin_m"
+#: [m] Limits of one column closer than this are one limit (they differ by rounding, not by their spec).
+LIMIT_TOLERANCE_M = 1e-3
+#: More groups than this draw the least and the greatest limit instead: a line per group would be unreadable.
+MAX_LIMIT_LINES = 4
+LIMIT_LABEL = "limit (point mass)"
+_LIMIT_STYLES = (("tab:blue", "-"), ("tab:purple", "--"), ("navy", ":"), ("tab:blue", "-."))
+
+
+def names_obstacle_distance(key: str) -> bool:
+    """Whether the axis `key` sets the first obstacle's distance: `obstacle.distance_m` or `actors.0.distance_m`,
+    the two spellings `swerve.scenarios.world.loader.apply_overrides` takes for it."""
+    parts = [part.strip() for part in key.strip().split(".")]
+    if parts == ["obstacle", "distance_m"]:
+        return True
+    return (
+        len(parts) == 3
+        and parts[0] == "actors"
+        and parts[1].isdigit()
+        and int(parts[1]) == 0
+        and parts[2] == "distance_m"
+    )
+
+
+def limit_position(distance_m: float, ticks) -> float:
+    """Where `distance_m` lies on a categorical axis whose tick i stands for `ticks`[i] (increasing numbers).
+
+    Linear between the two ticks around it (the cells say nothing of the
+    distances between them: a straight line claims the least); -inf below the
+    first tick and inf above the last (the sweep did not reach the limit
+    there); NaN for NaN.
+    """
+    if math.isnan(distance_m):
+        return math.nan
+    if distance_m < ticks[0]:
+        return -math.inf
+    if distance_m > ticks[-1]:
+        return math.inf
+    return float(np.interp(distance_m, ticks, np.arange(len(ticks))))
+
+
+@dataclass(frozen=True)
+class LimitLine:
+    """One limit line of the heat map: per value of the other axis, the limit and where it lies on the distance axis.
+
+    Attributes
+    ----------
+    label : str
+        Its legend: `LIMIT_LABEL`, with the group it is drawn for ("road.mu=0.7") or "least" / "greatest".
+    distances_m : tuple of float
+        The limit [m] per value of the other axis, in the heat map's order; NaN where no episode gives one.
+    positions : tuple of float
+        The same on the distance axis (`limit_position`): tick indices, linear between them, +-inf beyond them.
+    """
+
+    label: str
+    distances_m: tuple
+    positions: tuple
+
+
+@dataclass(frozen=True)
+class LimitOverlay:
+    """The limit lines of a heat map (`limit_lines`), or why there are none.
+
+    Attributes
+    ----------
+    distance_axis : int or None
+        Which of the heat map's two axes is the obstacle's distance (0: x, 1: y); None when neither is.
+    lines : tuple of LimitLine
+        Empty when there is nothing to draw (`note` says why).
+    split_by : tuple of str
+        The other axes whose values change the limit, a line per combination of their values; empty for a
+        single line and for `spread`.
+    spread : bool
+        The limits of a value of the other axis differ by something no remaining axis explains, or by more than
+        `MAX_LIMIT_LINES` combinations: two lines, the least and the greatest limit of each.
+    left_out : int
+        Episodes with a limit whose gap is not their distance value (an obstacle placed by its time to
+        collision, or another actor assessed): their limit is no distance on this axis.
+    note : str
+        Why there is no line ("" when there is one).
+    """
+
+    distance_axis: int | None
+    lines: tuple = ()
+    split_by: tuple = ()
+    spread: bool = False
+    left_out: int = 0
+    note: str = ""
+
+
+def _number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _number_of(text: str):
+    """The number an axis label stands for (`label` writes numbers as JSON), None for any other label."""
+    try:
+        value = json.loads(text)
+    except ValueError:
+        return None
+    return float(value) if _number(value) else None
+
+
+def _limit_distance(episode: Episode):
+    """The episode's limit distance [m] when the limit applies to it, else None."""
+    limit = episode.summary.get("limit")
+    if not isinstance(limit, dict) or limit.get("applicable") is not True or not _number(limit.get("distance_m")):
+        return None
+    return float(limit["distance_m"])
+
+
+def limit_lines(episodes, axes: tuple, xs=None, ys=None) -> LimitOverlay:
+    """The point-mass limit to draw on the heat map over `axes` when one of them is the obstacle's distance.
+
+    Parameters
+    ----------
+    episodes : sequence of Episode
+        The episodes of the heat map (of its panel), with their summaries' `limit` (`physical_limit`).
+    axes : tuple of two str
+        The heat map's x and y axes; a line is drawn when one names the first obstacle's distance
+        (`names_obstacle_distance`), with a point per value of the other.
+    xs, ys : list of str, optional
+        The heat map's labels of the two axes (`heat_grid`); the episodes' own by default.
+
+    Returns
+    -------
+    LimitOverlay
+        One line when all the episodes of a value of the other axis have the same limit; otherwise a line per
+        combination of the values of the remaining axes that change it (at most `MAX_LIMIT_LINES`), otherwise
+        the least and the greatest. Episodes whose gap is not their distance value are left out.
+    """
+    found = [i for i, key in enumerate(axes) if names_obstacle_distance(key)]
+    if not found:
+        return LimitOverlay(None, note="neither axis is the obstacle's distance (obstacle.distance_m)")
+    distance_axis = found[-1]  # were both, they would set one distance: the y axis, applied last, would win
+    distance_key, other_key = axes[distance_axis], axes[1 - distance_axis]
+    labels = (
+        axis_values(episodes, axes[0]) if xs is None else list(xs),
+        axis_values(episodes, axes[1]) if ys is None else list(ys),
+    )
+    other_labels = labels[1 - distance_axis]
+    ticks = [_number_of(text) for text in labels[distance_axis]]
+    if not ticks or None in ticks or any(b <= a for a, b in zip(ticks, ticks[1:])):
+        return LimitOverlay(distance_axis, note=f"the values of {distance_key} are not increasing numbers")
+    with_limit = [e for e in episodes if isinstance(e.summary.get("limit"), dict)]
+    if not with_limit:
+        return LimitOverlay(distance_axis, note="no episode's summary has a limit (they were written before it)")
+    records, left_out = [], 0  # (index on the other axis, the episode's axes, its limit distance)
+    for e in with_limit:
+        distance = _limit_distance(e)
+        if distance is None or other_key not in e.axes or distance_key not in e.axes:
+            continue
+        gap, value = e.summary["limit"].get("gap_m"), e.axes[distance_key]
+        if not (_number(gap) and _number(value) and math.isclose(gap, value, rel_tol=1e-9, abs_tol=1e-6)):
+            left_out += 1
+            continue
+        records.append((other_labels.index(label(e.axes[other_key])), e.axes, distance))
+    if not records:
+        if left_out:
+            why = f"the gap of the {left_out} episodes with a limit is not their {distance_key}"
+        else:
+            reasons = sorted({str(e.summary["limit"].get("reason")) for e in with_limit})
+            why = f"the limit applies to no episode ({reasons[0]})"
+        return LimitOverlay(distance_axis, left_out=left_out, note=why)
+
+    def line(name: str, chosen: list, pick=min) -> LimitLine:
+        columns = [[] for _ in other_labels]
+        for index, _, distance in chosen:
+            columns[index].append(distance)
+        distances = tuple(pick(c) if c else math.nan for c in columns)
+        return LimitLine(name, distances, tuple(limit_position(d, ticks) for d in distances))
+
+    def groups(keys) -> dict:
+        grouped = defaultdict(list)
+        for record in records:
+            grouped[tuple(label(record[1].get(k)) for k in keys)].append(record)
+        return grouped
+
+    def explained(keys) -> bool:  # one limit per value of the other axis and combination of `keys`' values
+        for members in groups(keys).values():
+            columns = defaultdict(list)
+            for index, _, distance in members:
+                columns[index].append(distance)
+            if any(max(c) - min(c) > LIMIT_TOLERANCE_M for c in columns.values()):
+                return False
+        return True
+
+    if explained(()):
+        return LimitOverlay(distance_axis, (line(LIMIT_LABEL, records),), left_out=left_out)
+    remaining = list(dict.fromkeys(k for _, values, _ in records for k in values if k not in axes))
+    split_by = list(remaining)
+    if explained(split_by):
+        for key in remaining:  # keep only the axes that change the limit: a line per seed or engine says nothing
+            if explained([k for k in split_by if k != key]):
+                split_by.remove(key)
+        grouped = groups(split_by)
+        if len(grouped) <= MAX_LIMIT_LINES:
+
+            def order(combination):  # numbers by value, before any other label
+                return tuple((0, _number_of(v), "") if _number_of(v) is not None else (1, 0.0, v) for v in combination)
+
+            lines = tuple(
+                line(
+                    f"{LIMIT_LABEL}, " + ", ".join(f"{k}={v}" for k, v in zip(split_by, combination)),
+                    grouped[combination],
+                )
+                for combination in sorted(grouped, key=order)
+            )
+            return LimitOverlay(distance_axis, lines, split_by=tuple(split_by), left_out=left_out)
+    least, greatest = line(f"{LIMIT_LABEL}, least", records, min), line(f"{LIMIT_LABEL}, greatest", records, max)
+    return LimitOverlay(distance_axis, (least, greatest), spread=True, left_out=left_out)
+
+
+def _draw_limit(ax, overlay: LimitOverlay, ticks: int) -> None:
+    """The limit lines on a heat map panel; `ticks`: how many values its distance axis has."""
+    for n, line in enumerate(overlay.lines):
+        colour, style = _LIMIT_STYLES[n % len(_LIMIT_STYLES)]
+        along = np.arange(len(line.positions), dtype=float)
+        across = np.array([p if math.isfinite(p) else math.nan for p in line.positions])  # NaN breaks the line
+        points = (along, across) if overlay.distance_axis == 1 else (across, along)
+        ax.plot(*points, color=colour, linestyle=style, linewidth=1.8, marker="o", markersize=3, label=line.label)
+        # beyond the distances swept: a triangle on the edge, pointing the way the limit lies
+        for index, position in enumerate(line.positions):
+            if math.isinf(position):
+                edge = -0.5 if position < 0 else ticks - 0.5
+                if overlay.distance_axis == 1:
+                    where, marker = (index, edge), "v" if position < 0 else "^"
+                else:
+                    where, marker = (edge, index), "<" if position < 0 else ">"
+                ax.plot(*where, marker=marker, color=colour, markersize=6, clip_on=False, linestyle="none")
+    if overlay.lines:
+        ax.legend(fontsize=6, loc="best", framealpha=0.85)
+
+
+def _heat_map(campaign: Campaign, axes: tuple, out: Path) -> tuple:
+    """Draw heatmap.png; return its name and the limit lines of its first panel (all controllers)."""
     from matplotlib.collections import LineCollection
     from matplotlib.patches import Rectangle
 
@@ -314,7 +558,7 @@ def _heat_map(campaign: Campaign, axes: tuple, out: Path) -> str:
     xs, ys = axis_values(campaign.episodes, axes[0]), axis_values(campaign.episodes, axes[1])
     width = max(3.6, 0.55 * len(xs) + 2.0)
     figure = _canvas(width * len(panels), max(3.0, 0.45 * len(ys) + 1.6))
-    image = None
+    image, overlays = None, []
     for p, (title, episodes) in enumerate(panels):
         ax = figure.add_subplot(1, len(panels), p + 1)
         _, _, rate, feasible = heat_grid(episodes, axes, xs, ys)  # shared labels: missing values stay blank
@@ -330,6 +574,9 @@ def _heat_map(campaign: Campaign, axes: tuple, out: Path) -> str:
         segments = boundary_segments(feasible)
         if segments:
             ax.add_collection(LineCollection(segments, colors="black", linewidths=2.5))
+        overlays.append(limit_lines(episodes, axes, xs, ys))
+        if overlays[-1].lines:
+            _draw_limit(ax, overlays[-1], len(ys) if overlays[-1].distance_axis == 1 else len(xs))
         ax.set_xticks(range(len(xs)), xs, fontsize=7)
         ax.set_yticks(range(len(ys)), ys, fontsize=7)
         ax.set_xlim(-0.5, len(xs) - 0.5)
@@ -340,11 +587,16 @@ def _heat_map(campaign: Campaign, axes: tuple, out: Path) -> str:
         ax.set_title(title, fontsize=9)
     figure.colorbar(image, ax=figure.axes, shrink=0.8, label="pass fraction")
     figure.savefig(out / "heatmap.png", dpi=_DPI, bbox_inches="tight")
-    return "heatmap.png"
+    return "heatmap.png", overlays[0]
+
+
+def _distributed_fields() -> tuple:
+    """The reported fields drawn among the distributions: the margin to the limit has its own figure."""
+    return tuple(f for f in reported_fields() if f.name != MARGIN)
 
 
 def _distributions(campaign: Campaign, out: Path) -> str:
-    fields = reported_fields()
+    fields = _distributed_fields()
     figure = _canvas(4.0 * len(fields), 3.0)
     done = [e for e in campaign.episodes if e.done]
     for p, metric in enumerate(fields):
@@ -414,6 +666,151 @@ def _axes_text(values: dict) -> str:
     return ", ".join(f"{k}={label(v)}" for k, v in values.items()) or "-"
 
 
+@dataclass(frozen=True)
+class MarginCounts:
+    """The episodes that ran, by outcome and by the side of the limit they were on (`limit_margin_m`).
+
+    Attributes
+    ----------
+    failed_beyond, failed_inside : int
+        Failed with a margin > 0 (some controller could have avoided: the controller's or the decision's
+        failure) and with one <= 0 (no controller could have).
+    passed_beyond, passed_inside : int
+        Passed with a margin > 0, and with one <= 0: the bound being optimistic, a pass inside it is a fault of
+        the bound or of the episode, and should never be counted.
+    without : int
+        Episodes that ran without a margin: the limit does not apply, or the summary is older than it.
+    passed_median_m, failed_median_m : float
+        The median margin of the passed and of the failed episodes [m]; NaN for none.
+    """
+
+    failed_beyond: int
+    failed_inside: int
+    passed_beyond: int
+    passed_inside: int
+    without: int
+    passed_median_m: float
+    failed_median_m: float
+
+
+def _margins_by_outcome(episodes) -> tuple:
+    """The margins [m] of the passed and of the failed episodes that have one."""
+    done = [e for e in episodes if e.done]
+    passed = [m for e in done if e.passed and not math.isnan(m := e.metric(MARGIN))]
+    failed = [m for e in done if not e.passed and not math.isnan(m := e.metric(MARGIN))]
+    return passed, failed
+
+
+def margin_counts(episodes) -> MarginCounts:
+    """How the episodes that ran among `episodes` fall against the limit (`MarginCounts`; errors not counted)."""
+    passed, failed = _margins_by_outcome(episodes)
+    return MarginCounts(
+        failed_beyond=sum(m > 0 for m in failed),
+        failed_inside=sum(m <= 0 for m in failed),
+        passed_beyond=sum(m > 0 for m in passed),
+        passed_inside=sum(m <= 0 for m in passed),
+        without=sum(e.done for e in episodes) - len(passed) - len(failed),
+        passed_median_m=_median(passed),
+        failed_median_m=_median(failed),
+    )
+
+
+def _margins_figure(campaign: Campaign, out: Path) -> str:
+    passed, failed = _margins_by_outcome(campaign.episodes)
+    figure = _canvas(5.5, 3.0)
+    ax = figure.add_subplot()
+    bins = np.histogram_bin_edges(passed + failed, bins=min(30, max(3, len(passed + failed) // 2)))
+    groups = [(f"passed ({len(passed)})", passed, "tab:green"), (f"failed ({len(failed)})", failed, "tab:red")]
+    groups = [g for g in groups if g[1]]  # matplotlib's stacked histogram wants no empty data set
+    ax.hist([g[1] for g in groups], bins=bins, stacked=True, color=[g[2] for g in groups], label=[g[0] for g in groups])
+    ax.axvline(0.0, color="black", linewidth=1.5, linestyle="--", label="the limit")
+    ax.set_xlabel(summary_field(MARGIN).axis_label() + ": > 0 beyond the limit, avoidable", fontsize=8)
+    ax.set_ylabel("episodes", fontsize=8)
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    return _save(figure, out / "margins.png")
+
+
+def _margins_section(campaign: Campaign, out: Path) -> list:
+    """The margins to the limit: their distribution by outcome and the counts on either side of it."""
+    counts = margin_counts(campaign.episodes)
+    parts = ["<h2>Margins to the limit</h2>"]
+    counted = counts.failed_beyond + counts.failed_inside + counts.passed_beyond + counts.passed_inside
+    if not counted:
+        done = [e for e in campaign.episodes if e.done]
+        if not done:
+            why = "no episode has run yet"
+        elif any(isinstance(e.summary.get("limit"), dict) for e in done):
+            why = f"the limit applies to none of the {len(done)} episodes that ran"
+        else:
+            why = f"the summaries of the {len(done)} episodes that ran were written before the limit (no {MARGIN})"
+        parts.append(f'<p class="note" id="no-margins">no margins to the limit: {_e(why)}</p>')
+        return parts
+    alarm = ' class="alarm"' if counts.passed_inside else ""
+    parts += [
+        "<p>The margin of an episode is its gap at the obstacle's appearance minus the limit, the least gap from "
+        "which an ideal point mass on the friction circle could still have avoided the obstacle "
+        "(docs/feasibility.md). Stacked: passed (green) and failed (red); dashed: the limit, margin 0. "
+        "A failure at a positive margin is the controller's or the decision's, not physics'; "
+        "one at a margin of 0 or less, no controller could have avoided.</p>",
+        f'<p class="figures"><img src="{_margins_figure(campaign, out)}" '
+        'alt="margins to the limit of the passed and the failed episodes"/></p>',
+        "<table><tr><th>outcome</th><th>beyond the limit (margin &gt; 0)</th>"
+        "<th>inside the limit (margin &le; 0)</th><th>median margin</th></tr>",
+        f'<tr class="margins"><td>failed</td><td id="failed-beyond">{counts.failed_beyond}</td>'
+        f'<td id="failed-inside">{counts.failed_inside}</td>'
+        f'<td id="failed-median">{_e(_shown(MARGIN, counts.failed_median_m))}</td></tr>',
+        f'<tr class="margins"><td>passed</td><td id="passed-beyond">{counts.passed_beyond}</td>'
+        f'<td id="passed-inside"{alarm}>{counts.passed_inside}</td>'
+        f'<td id="passed-median">{_e(_shown(MARGIN, counts.passed_median_m))}</td></tr>',
+        "</table>",
+    ]
+    if counts.passed_inside:
+        parts.append(
+            f'<p class="alarm" id="passed-inside-alarm">{counts.passed_inside} episode'
+            f"{'s' if counts.passed_inside != 1 else ''} passed inside the limit: the limit is optimistic, "
+            "so no episode should; a fault of the bound or of the episode (its summary's limit_verdict).</p>"
+        )
+    if counts.without:
+        parts.append(
+            f'<p class="note">{counts.without} episodes that ran have no margin (the limit does not apply, or '
+            "their summaries were written before it): not counted here.</p>"
+        )
+    return parts
+
+
+def _limit_caption(overlay: LimitOverlay, axes: tuple, panels: int) -> str:
+    """The heat map's sentence on the limit lines of its first panel (of `panels`), or why there are none."""
+    if not overlay.lines:
+        return f'<p class="note" id="no-limit-line">no limit line: {_e(overlay.note)}</p>'
+    distance, other = axes[overlay.distance_axis], axes[1 - overlay.distance_axis]
+    beyond, inside = ("above", "below") if overlay.distance_axis == 1 else ("to the right of", "to the left of")
+    if overlay.spread:
+        grouping = (
+            "The limits of a value differ with the other dimensions: the two lines are the least and the "
+            "greatest limit of its episodes."
+        )
+    elif overlay.split_by:
+        grouping = f"One line per value of {_e(', '.join(overlay.split_by))}, which changes the limit."
+    else:
+        grouping = "All the episodes of a value have the same limit."
+    left_out = (
+        f" {overlay.left_out} episodes whose gap is not their {_e(distance)} (placed by a time to collision, or "
+        "another actor assessed) are left out."
+        if overlay.left_out
+        else ""
+    )
+    return (
+        f'<p id="limit-line">The lines "{LIMIT_LABEL}" (legend): the limit of a point mass on the friction circle '
+        "(docs/feasibility.md): for "
+        f"each value of {_e(other)}, the least {_e(distance)} from which an ideal point mass could still have "
+        "avoided the obstacle, placed between the ticks by linear interpolation. Cells "
+        f"{beyond} it could be avoided by that point mass, cells {inside} it by no controller. {grouping} "
+        "A triangle on the edge: the limit lies beyond the distances swept, the way it points."
+        f"{left_out}{' Each panel draws the limit of its own episodes.' if panels > 1 else ''}</p>"
+    )
+
+
 _STYLE = """
 body { font-family: sans-serif; margin: 1.5em; max-width: 80em; }
 table { border-collapse: collapse; margin: 0.5em 0 1em 0; font-size: 0.9em; }
@@ -423,6 +820,7 @@ code { font-size: 0.85em; word-break: break-all; }
 .figures img { margin: 0.3em; border: 1px solid #ddd; }
 .note { color: #555; font-style: italic; }
 td.failed { color: #a00; } td.passed { color: #070; }
+.alarm { color: #a00; font-weight: bold; }
 """
 
 
@@ -539,16 +937,18 @@ def _page(folder: Path, campaign: Campaign, axes, out: Path) -> str:
     elif not episodes:
         parts.append('<p class="note" id="no-heat-map">no heat map: no episodes stored yet</p>')
     else:
+        image, overlay = _heat_map(campaign, axes, out)
         parts += [
             f"<p>Pass fraction per cell of {_e(axes[0])} (x) and {_e(axes[1])} (y), over the other dimensions; "
             "hatched: no episode of the cell was feasible; thick black line: the feasibility boundary.</p>",
-            f'<p class="figures"><img src="{_heat_map(campaign, axes, out)}" '
-            f'alt="heat map over {_e(axes[0])} and {_e(axes[1])}"/></p>',
+            f'<p class="figures"><img src="{image}" alt="heat map over {_e(axes[0])} and {_e(axes[1])}"/></p>',
+            _limit_caption(overlay, axes, panels=1 if len(names) == 1 else 1 + len(names)),
         ]
-    alt = ", ".join(f.label for f in reported_fields())
+    alt = ", ".join(f.label for f in _distributed_fields())
     parts += [
         "<h2>Distributions</h2>",
         f'<p class="figures"><img src="{_distributions(campaign, out)}" alt="{_e(alt)}"/></p>',
+        *_margins_section(campaign, out),
     ]
     worst = worst_cases(episodes)
     parts.append(
@@ -558,7 +958,8 @@ def _page(folder: Path, campaign: Campaign, axes, out: Path) -> str:
     if worst:
         parts.append(
             "<table><tr><th>#</th><th>scenario</th><th>engine</th><th>controller</th><th>seed</th><th>axes</th>"
-            f"<th>outcome</th><th>feasible</th><th>{_e(summary_field(RANKED_BY).label)}</th><th>verdict</th>"
+            f"<th>outcome</th><th>feasible</th><th>{_e(summary_field(RANKED_BY).label)}</th>"
+            f"<th>{_e(summary_field(MARGIN).label)}</th><th>verdict</th>"
             "<th>replay</th><th>video</th></tr>"
         )
         for n, e in enumerate(worst, 1):
@@ -568,7 +969,8 @@ def _page(folder: Path, campaign: Campaign, axes, out: Path) -> str:
                 f'<tr class="worst"><td>{n}</td><td>{_e(e.scenario)}</td><td>{_e(e.engine)}</td>'
                 f"<td>{_e(e.controller)}</td>"
                 f'<td>{_e(e.seed)}</td><td>{_e(_axes_text(e.axes))}</td><td class="{outcome}">{outcome}</td>'
-                f"<td>{feasible}</td><td>{_e(_shown(RANKED_BY, e.metric(RANKED_BY)))}</td><td>{_e(e.verdict)}</td>"
+                f"<td>{feasible}</td><td>{_e(_shown(RANKED_BY, e.metric(RANKED_BY)))}</td>"
+                f"<td>{_e(_shown(MARGIN, e.metric(MARGIN)))}</td><td>{_e(e.verdict)}</td>"
                 f"<td><code>{_e(e.replay)}</code></td><td>{_video_link(folder, e)}</td></tr>"
             )
         parts.append("</table>")

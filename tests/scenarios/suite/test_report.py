@@ -1,7 +1,9 @@
 """`swerve report DIR`: the static HTML page and its figures from a hand-built results.sqlite."""
 
 import json
+import math
 import sqlite3
+import statistics
 from html.parser import HTMLParser
 from pathlib import Path
 from urllib.parse import unquote
@@ -10,7 +12,18 @@ import pytest
 
 from swerve.cli import main
 from swerve.scenarios.suite import results
-from swerve.scenarios.suite.report import boundary_segments, heat_grid, load, success_rate, write_report
+from swerve.scenarios.suite.report import (
+    MAX_LIMIT_LINES,
+    boundary_segments,
+    heat_grid,
+    limit_lines,
+    limit_position,
+    load,
+    margin_counts,
+    names_obstacle_distance,
+    success_rate,
+    write_report,
+)
 
 SCHEMA = """
 CREATE TABLE campaign(key TEXT PRIMARY KEY, value TEXT);
@@ -21,27 +34,36 @@ CREATE TABLE episodes(identity TEXT PRIMARY KEY, position INTEGER, scenario TEXT
 
 
 def build(
-    folder: Path, axes=("ego.speed_kmh", "obstacle.distance_m"), controllers=("lpv", "lqr"), values=(60, 80, 100)
+    folder: Path,
+    axes=("ego.speed_kmh", "obstacle.distance_m"),
+    controllers=("lpv", "lqr"),
+    values=(60, 80, 100),
+    summary_extra=None,
 ):
-    """A campaign over `axes` x `values` x `controllers`; returns the rows as dicts (what the test expects)."""
+    """A campaign over `axes` x `values` x `controllers`; returns the rows as dicts (what the test expects).
+
+    `values`: the values of every axis, or a dict of them per axis. `summary_extra(row)`: keys added to the
+    summary of each episode that ran (its limit), stored in the row as "extra".
+    """
     folder.mkdir(parents=True, exist_ok=True)
     db = sqlite3.connect(folder / "results.sqlite")
     db.executescript(SCHEMA)
+    per_axis = values if isinstance(values, dict) else {key: values for key in axes}
     grid = [{}]
     for key in axes:
-        grid = [{**g, key: v} for g in grid for v in values]
+        grid = [{**g, key: v} for g in grid for v in per_axis[key]]
     rows = []
     for controller in controllers:
         for g in grid:
             n = len(rows)
-            speed = g[axes[0]]
-            infeasible = speed == values[-1] and (len(axes) < 2 or g[axes[1]] == values[0])  # one corner cell
+            speed, speeds = g[axes[0]], per_axis[axes[0]]
+            infeasible = speed == speeds[-1] and (len(axes) < 2 or g[axes[1]] == per_axis[axes[1]][0])  # a corner
             feasible = None if n % 7 == 3 else (0 if infeasible else 1)
             status = "error" if n == 5 else "done"
             passed = (
                 None
                 if status == "error"
-                else int(not infeasible and not (controller == "lqr" and speed == values[1]) and n % 5 != 4)
+                else int(not infeasible and not (controller == "lqr" and speed == speeds[1]) and n % 5 != 4)
             )
             clearance = 0.0 if passed == 0 else 0.2 + 0.1 * n
             overrides = [f"{k}={v}" for k, v in g.items()] + [f"controller.kind={controller}"]
@@ -80,6 +102,7 @@ def build(
     }
     db.executemany("INSERT INTO campaign VALUES (?, ?)", meta.items())
     for r in rows:
+        r["extra"] = summary_extra(r) if summary_extra is not None and r["status"] != "error" else {}
         summary = (
             None
             if r["status"] == "error"
@@ -90,6 +113,7 @@ def build(
                     "max_lateral_error_m": 0.05 + 0.01 * r["position"],
                     "rms_lateral_error_m": 0.02,
                     "collided": r["passed"] == 0,
+                    **r["extra"],
                 }
             )
         )
@@ -286,3 +310,245 @@ def test_the_report_reads_what_a_live_sweep_committed(tmp_path):
         assert [e.verdict for e in campaign.episodes if e.position == 0] == ["committed while live"]
     finally:
         live.close()
+
+
+# The limit: lines on the heat map, the margins' counts, the worst cases' margin
+
+DISTANCES = (30, 40, 60)  # uneven steps: the interpolation between ticks is not a plain rescaling
+LIMITS = {(60, 1.0): 25.0, (60, 0.7): 35.0, (80, 1.0): 45.0, (80, 0.7): 65.0}  # [m] per (speed, mu), made up
+
+
+def limit_summary(limit_m, gap_m):
+    """The summary keys `physical_limit` writes, for a limit of `limit_m` at the gap `gap_m`."""
+    return {
+        "limit": {"applicable": True, "reason": "made up", "gap_m": gap_m, "distance_m": limit_m, "way": "braking"},
+        "limit_margin_m": gap_m - limit_m,
+    }
+
+
+def with_mu(row):
+    axes = row["axes"]
+    return limit_summary(LIMITS[(axes["ego.speed_kmh"], axes["road.mu"])], float(axes["obstacle.distance_m"]))
+
+
+MU_CAMPAIGN = dict(
+    axes=("ego.speed_kmh", "obstacle.distance_m", "road.mu"),
+    controllers=("lpv",),
+    values={"ego.speed_kmh": (60, 80), "obstacle.distance_m": DISTANCES, "road.mu": (1.0, 0.7)},
+    summary_extra=with_mu,
+)
+
+
+@pytest.mark.parametrize(
+    "key, names_it",
+    [
+        ("obstacle.distance_m", True),
+        ("actors.0.distance_m", True),
+        ("actors.00.distance_m", True),  # the loader reads the index as a number
+        ("actors.1.distance_m", False),  # another actor, not the first obstacle
+        ("obstacle.speed_kmh", False),
+        ("ego.speed_kmh", False),
+    ],
+)
+def test_the_obstacle_distance_is_recognised_in_both_spellings(key, names_it):
+    assert names_obstacle_distance(key) is names_it
+
+
+def test_a_limit_lies_between_the_ticks_around_it_linearly():
+    # by hand: 35 m is half-way from 30 (tick 0) to 40 (tick 1); 45 m a quarter of the way from 40 to 60
+    assert limit_position(35.0, DISTANCES) == 0.5
+    assert limit_position(45.0, DISTANCES) == 1.25
+    assert limit_position(30.0, DISTANCES) == 0.0 and limit_position(60.0, DISTANCES) == 2.0
+    assert limit_position(29.9, DISTANCES) == -math.inf and limit_position(60.1, DISTANCES) == math.inf
+    assert math.isnan(limit_position(math.nan, DISTANCES))
+    assert limit_position(50.0, (50,)) == 0.0 and limit_position(49.0, (50,)) == -math.inf
+
+
+def test_the_limit_line_is_drawn_per_friction_when_friction_changes_it(tmp_path):
+    build(tmp_path / "mu", **MU_CAMPAIGN)
+    episodes = load(tmp_path / "mu").episodes
+    overlay = limit_lines(episodes, ("ego.speed_kmh", "obstacle.distance_m"))
+    assert overlay.distance_axis == 1 and overlay.split_by == ("road.mu",) and not overlay.spread
+    assert overlay.left_out == 0 and overlay.note == ""
+    assert [line.label for line in overlay.lines] == [
+        "limit (point mass), road.mu=0.7",
+        "limit (point mass), road.mu=1.0",
+    ]
+    low, dry = overlay.lines
+    # speeds 60, 80 in order; by hand from LIMITS and DISTANCES
+    assert low.distances_m == (35.0, 65.0) and low.positions == (0.5, math.inf)
+    assert dry.distances_m == (25.0, 45.0) and dry.positions == (-math.inf, 1.25)
+    # the distance on x: the same positions, now across the rows
+    swapped = limit_lines(episodes, ("obstacle.distance_m", "ego.speed_kmh"))
+    assert swapped.distance_axis == 0 and [line.positions for line in swapped.lines] == [low.positions, dry.positions]
+    # with mu on the heat map, the speed is what remains to change the limit: a line per speed, over mu 0.7, 1.0
+    per_mu = limit_lines(episodes, ("road.mu", "obstacle.distance_m"))
+    assert per_mu.split_by == ("ego.speed_kmh",) and not per_mu.spread
+    assert [line.distances_m for line in per_mu.lines] == [(35.0, 25.0), (65.0, 45.0)]
+
+    index = write_report(tmp_path / "mu")
+    page = parse(index)
+    assert "heatmap.png" in page.images and "no-limit-line" not in page.ids
+    assert "One line per value of road.mu, which changes the limit." in page.ids["limit-line"]
+    assert "the least obstacle.distance_m" in page.ids["limit-line"]
+
+
+def test_the_least_and_the_greatest_limit_when_no_axis_explains_them(tmp_path):
+    def by_controller(row):  # the controller is no axis: nothing in the axes tells the two limits apart
+        limit = 35.0 if row["controller"] == "lpv" else 50.0
+        return limit_summary(limit, float(row["axes"]["obstacle.distance_m"]))
+
+    build(
+        tmp_path / "two",
+        controllers=("lpv", "lqr"),
+        values={"ego.speed_kmh": (60, 80), "obstacle.distance_m": DISTANCES},
+        summary_extra=by_controller,
+    )
+    episodes = load(tmp_path / "two").episodes
+    overlay = limit_lines(episodes, ("ego.speed_kmh", "obstacle.distance_m"))
+    assert overlay.spread and [line.label for line in overlay.lines] == [
+        "limit (point mass), least",
+        "limit (point mass), greatest",
+    ]
+    assert [line.positions for line in overlay.lines] == [(0.5, 0.5), (1.5, 1.5)]  # 35 m: 0.5; 50 m: 1 + 10/20
+    one = limit_lines([e for e in episodes if e.controller == "lqr"], ("ego.speed_kmh", "obstacle.distance_m"))
+    assert not one.spread and one.lines[0].positions == (1.5, 1.5)  # a controller's own panel: one line
+    assert "the least and the greatest" in parse(write_report(tmp_path / "two")).ids["limit-line"]
+
+
+def test_more_groups_than_lines_draw_the_least_and_the_greatest(tmp_path):
+    frictions = (1.0, 0.9, 0.8, 0.7, 0.6)
+    assert len(frictions) > MAX_LIMIT_LINES
+
+    def by_mu(row):
+        return limit_summary(20.0 / row["axes"]["road.mu"], float(row["axes"]["obstacle.distance_m"]))
+
+    build(
+        tmp_path / "many",
+        axes=("ego.speed_kmh", "obstacle.distance_m", "road.mu"),
+        controllers=("lpv",),
+        values={"ego.speed_kmh": (60, 80), "obstacle.distance_m": DISTANCES, "road.mu": frictions},
+        summary_extra=by_mu,
+    )
+    overlay = limit_lines(load(tmp_path / "many").episodes, ("ego.speed_kmh", "obstacle.distance_m"))
+    assert overlay.spread and [line.distances_m for line in overlay.lines] == [(20.0, 20.0), (20.0 / 0.6,) * 2]
+
+
+def test_episodes_whose_gap_is_not_their_distance_are_left_out(tmp_path):
+    def placed_by_time(row):  # the gap of an obstacle placed by its time to collision, not its distance_m
+        return limit_summary(35.0, 44.4)
+
+    build(tmp_path / "ttc", controllers=("lpv",), values=(30, 40, 60), summary_extra=placed_by_time)
+    episodes = load(tmp_path / "ttc").episodes
+    overlay = limit_lines(episodes, ("ego.speed_kmh", "obstacle.distance_m"))
+    assert overlay.lines == () and overlay.left_out == sum(e.done for e in episodes)
+    assert "is not their obstacle.distance_m" in overlay.note
+    assert "no limit line" in parse(write_report(tmp_path / "ttc")).ids["no-limit-line"]
+
+
+def test_the_margins_are_counted_on_either_side_of_the_limit(tmp_path):
+    def margin(row):  # -2 .. 2 m by position, 0 among them (inside); every sixth one without a limit
+        n = row["position"]
+        if n % 6 == 0:
+            return {"limit": {"applicable": False, "reason": "a cut-in"}, "limit_margin_m": None}
+        return limit_summary(40.0, 40.0 + (n % 5 - 2))
+
+    rows = build(tmp_path / "margins", summary_extra=margin)
+    ran = [r for r in rows if r["passed"] is not None]
+    with_margin = [(r["passed"], r["extra"]["limit_margin_m"]) for r in ran if r["extra"]["limit_margin_m"] is not None]
+    expected = {
+        "failed-beyond": sum(not p and m > 0 for p, m in with_margin),
+        "failed-inside": sum(not p and m <= 0 for p, m in with_margin),
+        "passed-beyond": sum(p and m > 0 for p, m in with_margin),
+        "passed-inside": sum(p and m <= 0 for p, m in with_margin),
+    }
+    assert min(expected.values()) > 0  # the rows reach every cell of the table
+    counts = margin_counts(load(tmp_path / "margins").episodes)
+    assert (counts.failed_beyond, counts.failed_inside, counts.passed_beyond, counts.passed_inside) == tuple(
+        expected.values()
+    )
+    assert counts.without == len(ran) - len(with_margin)
+    assert counts.passed_median_m == statistics.median(m for p, m in with_margin if p)
+    assert counts.failed_median_m == statistics.median(m for p, m in with_margin if not p)
+
+    index = write_report(tmp_path / "margins")
+    page = parse(index)
+    assert "margins.png" in page.images and (index.parent / "margins.png").is_file()
+    for key, count in expected.items():
+        assert page.ids[key] == str(count)
+    assert page.ids["passed-median"] == f"{statistics.median(m for p, m in with_margin if p):.1f} m"
+    assert page.ids["failed-median"] == f"{statistics.median(m for p, m in with_margin if not p):.1f} m"
+    # a pass inside the limit is flagged, in red
+    assert f"{expected['passed-inside']} episodes passed inside the limit" in page.ids["passed-inside-alarm"]
+    assert f'<td id="passed-inside" class="alarm">{expected["passed-inside"]}</td>' in index.read_text()
+    assert "not physics'" in index.read_text()
+    # the worst cases give each one's margin
+    header = next(cells for kind, cells in page.rows if kind is None and "margin to the limit" in cells)
+    column = header.index("margin to the limit")
+    by_seed = {str(r["seed"]): r for r in rows}
+    worst = [cells for kind, cells in page.rows if kind == "worst"]
+    assert worst
+    for cells in worst:
+        margin_m = by_seed[cells[4]]["extra"]["limit_margin_m"]
+        assert cells[column] == ("-" if margin_m is None else f"{margin_m:.1f} m")
+
+
+def test_no_pass_inside_the_limit_raises_no_flag(tmp_path):
+    def beyond_when_passed(row):
+        return limit_summary(40.0, 45.0 if row["passed"] else 38.0)
+
+    build(tmp_path / "clean", summary_extra=beyond_when_passed)
+    index = write_report(tmp_path / "clean")
+    page = parse(index)
+    assert page.ids["passed-inside"] == "0" and "passed-inside-alarm" not in page.ids
+    assert 'class="alarm"' not in index.read_text()
+
+
+def test_older_summaries_without_a_limit_still_render(tmp_path):
+    build(tmp_path / "old")  # summaries as they were before the limit: no limit, no limit_margin_m
+    index = write_report(tmp_path / "old")
+    page = parse(index)
+    assert "heatmap.png" in page.images and "margins.png" not in page.images
+    assert not (index.parent / "margins.png").exists()
+    assert "written before it" in page.ids["no-limit-line"] and "limit-line" not in page.ids
+    assert "no limit_margin_m" in page.ids["no-margins"]
+    worst = [cells for kind, cells in page.rows if kind == "worst"]
+    assert worst and all(cells[9] == "-" for cells in worst)  # the margin column: nothing to show
+    # axes that are not the obstacle's distance: no line either, and the note says why
+    page = parse(write_report(tmp_path / "old", axes=("obstacle.distance_m", "ego.speed_kmh")))
+    assert "written before it" in page.ids["no-limit-line"]
+    build(tmp_path / "speed", axes=("ego.speed_kmh", "road.mu"), controllers=("lpv",), summary_extra=with_mu_free)
+    assert "neither axis is the obstacle's distance" in parse(write_report(tmp_path / "speed")).ids["no-limit-line"]
+
+
+def with_mu_free(row):
+    return limit_summary(30.0, 50.0)
+
+
+def test_one_line_when_the_other_axes_leave_the_limit_alone(tmp_path):
+    def by_speed(row):  # traffic.density does not change it; the speed does
+        axes = row["axes"]
+        return limit_summary(35.0 if axes["ego.speed_kmh"] == 60 else 45.0, float(axes["obstacle.distance_m"]))
+
+    build(
+        tmp_path / "one",
+        axes=("ego.speed_kmh", "obstacle.distance_m", "traffic.density"),
+        controllers=("lpv",),
+        values={"ego.speed_kmh": (60, 80), "obstacle.distance_m": DISTANCES, "traffic.density": (0.5, 1.0)},
+        summary_extra=by_speed,
+    )
+    overlay = limit_lines(load(tmp_path / "one").episodes, ("ego.speed_kmh", "obstacle.distance_m"))
+    assert [(line.label, line.positions) for line in overlay.lines] == [("limit (point mass)", (0.5, 1.25))]
+    assert "All the episodes of a value have the same limit." in parse(write_report(tmp_path / "one")).ids["limit-line"]
+
+
+def test_an_axis_that_leaves_the_limit_alone_splits_no_line(tmp_path):
+    build(
+        tmp_path / "four",
+        axes=("ego.speed_kmh", "obstacle.distance_m", "road.mu", "traffic.density"),
+        controllers=("lpv",),
+        values={**MU_CAMPAIGN["values"], "traffic.density": (0.5, 1.0)},
+        summary_extra=with_mu,
+    )
+    overlay = limit_lines(load(tmp_path / "four").episodes, ("ego.speed_kmh", "obstacle.distance_m"))
+    assert overlay.split_by == ("road.mu",) and len(overlay.lines) == 2
