@@ -81,8 +81,10 @@ from .reference import ManeuverSpec, Reference, build_reference, reference_maneu
 from .synthesis import SynthesisInfeasible
 from .verify import FROZEN_FRACTION, PAPER_CASE_ERROR, nonlinear_check
 
-# 2: entries carry their braking level and the peak of |(a_x, a_y)|; 3: the file carries the hash of its numbers
-LIBRARY_FORMAT = 3
+# 2: entries carry their braking level and the peak of |(a_x, a_y)|; 3: the file carries the hash of its numbers;
+# 4: entries carry their steering shape (a format-3 file's are all "sine": it is read, and lends its rows, as such)
+LIBRARY_FORMAT = 4
+READABLE_FORMATS = (3, 4)
 DEFAULT_PATH = Path(__file__).resolve().parent / "data" / "maneuver-library.npz"
 FRICTION_USE = 0.8
 DRY_ROAD_DESIGN = dataclasses.replace(DEFAULT_DESIGN, mu_scale=(0.8, 1.0))
@@ -124,6 +126,10 @@ class LibraryGrid:
     dt_s : integration step of the references the build verifies [s]
     braking_mps2 : braking levels of the lane changes that brake during the steering [m/s^2] (may be empty)
     braking_lanes : how many lanes those move over (a subset of lanes)
+    emergency_periods_s : periods of the emergency lane changes [s] (`reference.SHAPES`, docs/model-notes.md
+        M29; may be empty): close enough that the sharpest within a road's friction budget is within 0.05-0.1 s
+        of the budget itself
+    emergency_lanes : how many lanes those move over (a subset of lanes)
     """
 
     speeds_kmh: tuple = (30.0, 35.0, 40.0, 45.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0, 110.0, 120.0, 130.0)
@@ -137,6 +143,9 @@ class LibraryGrid:
     # room for the gentlest lane change (2.7-2.8 m/s^2 peak across in 3 s over 4 m): hypot(3, 2.8) = 4.1
     braking_mps2: tuple = (3.0,)
     braking_lanes: tuple = (1,)
+    # 70 km/h on a dry road: 1.55 s is the budget's (0.8 g); 130 km/h: 1.45 s; mu 0.7: 1.7-1.8 s
+    emergency_periods_s: tuple = (1.4, 1.5, 1.55, 1.6, 1.7, 1.8)
+    emergency_lanes: tuple = (1,)
 
     def __post_init__(self) -> None:
         set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731 (normalising a frozen field)
@@ -153,6 +162,12 @@ class LibraryGrid:
         if not set(braking_lanes) <= set(lanes):
             raise LibraryError(f"braking_lanes must be among lanes {lanes}, got {self.braking_lanes!r}")
         set_("braking_lanes", braking_lanes)
+        emergency = self.emergency_periods_s
+        set_("emergency_periods_s", _grid_rule("emergency_periods_s", emergency, 1.0, 6.0) if emergency else ())
+        emergency_lanes = tuple(sorted(set(self.emergency_lanes)))
+        if not set(emergency_lanes) <= set(lanes):
+            raise LibraryError(f"emergency_lanes must be among lanes {lanes}, got {self.emergency_lanes!r}")
+        set_("emergency_lanes", emergency_lanes)
         too_far = [n * w for n in lanes for w in self.lane_widths_m if n * w > 12.0]
         if too_far:
             raise LibraryError(f"lanes x lane_widths_m must stay within 12 m, got {max(too_far):g} m")
@@ -170,17 +185,29 @@ class LibraryGrid:
         """The offsets of the lane changes that brake (`braking_lanes` x lane widths) [m]."""
         return tuple(sorted({round(n * w, 6) for n in self.braking_lanes for w in self.lane_widths_m}))
 
-    def points(self) -> list[tuple[float, float, float, float]]:
-        """Every (speed [km/h], offset [m], period [s], brake [m/s^2]) entry of the grid, coasting ones first."""
-        coasting = [(s, o, p, 0.0) for s in self.speeds_kmh for o in self.offsets_m for p in self.periods_s]
+    @property
+    def emergency_offsets_m(self) -> tuple:
+        """The offsets of the emergency lane changes (`emergency_lanes` x lane widths) [m]."""
+        return tuple(sorted({round(n * w, 6) for n in self.emergency_lanes for w in self.lane_widths_m}))
+
+    def points(self) -> list[tuple[float, float, float, float, str]]:
+        """Every (speed [km/h], offset [m], period [s], brake [m/s^2], shape) entry of the grid: the coasting
+        sine lane changes, those that brake, then the emergency ones."""
+        coasting = [(s, o, p, 0.0, "sine") for s in self.speeds_kmh for o in self.offsets_m for p in self.periods_s]
         braking = [
-            (s, o, p, b)
+            (s, o, p, b, "sine")
             for b in self.braking_mps2
             for s in self.speeds_kmh
             for o in self.braking_offsets_m
             for p in self.periods_s
         ]
-        return coasting + braking
+        emergency = [
+            (s, o, p, 0.0, "emergency")
+            for s in self.speeds_kmh
+            for o in self.emergency_offsets_m
+            for p in self.emergency_periods_s
+        ]
+        return coasting + braking + emergency
 
     def speed_margins_kmh(self, speed_kmh) -> tuple[float, float]:
         """(below, above) [km/h]: how far under and over the grid speed `speed_kmh` a trigger can be and still take it.
@@ -203,9 +230,9 @@ class LibraryGrid:
         gaps = np.diff(self.cruise_speeds_mps)
         return float(gaps.max() / 2) if gaps.size else 0.0
 
-    def maneuver(self, speed_kmh, offset_m, period_s, side="left", brake_mps2=0.0) -> ManeuverSpec:
+    def maneuver(self, speed_kmh, offset_m, period_s, side="left", brake_mps2=0.0, shape="sine") -> ManeuverSpec:
         """The `ManeuverSpec` of a grid point: steering (and braking) from t = 0,
-        `settle_s` of straight driving after it.
+        `settle_s` of straight driving after it, the steering of `shape`.
         """
         return ManeuverSpec(
             speed_kmh=speed_kmh,
@@ -216,6 +243,7 @@ class LibraryGrid:
             duration_s=period_s + self.settle_s,
             dt_s=self.dt_s,
             brake_mps2=brake_mps2,
+            shape=shape,
         )
 
 
@@ -226,7 +254,8 @@ class Entry:
     status is one of STATUSES; only "ok" entries have finite amplitudes and gain.
     brake_mps2 is its braking during the steering (0: coasting). mu_low is the
     lowest road friction the entry's design family holds. peak_accel_mps2 is
-    the reference's largest |(a_x, a_y)|.
+    the reference's largest |(a_x, a_y)|. shape is its steering's
+    (`reference.SHAPES`: "sine" or "emergency").
     """
 
     speed_kmh: float
@@ -240,10 +269,11 @@ class Entry:
     mu_low: float
     peak_accel_mps2: float
     design_key: str | None
+    shape: str = "sine"
 
     @property
-    def key(self) -> tuple[float, float, float, float]:
-        return (self.speed_kmh, self.offset_m, self.period_s, self.brake_mps2)
+    def key(self) -> tuple[float, float, float, float, str]:
+        return (self.speed_kmh, self.offset_m, self.period_s, self.brake_mps2, self.shape)
 
     @property
     def usable(self) -> bool:
@@ -320,12 +350,13 @@ def _mirror_check(grid, entry_spec, reference, gain, params) -> str | None:
 
 
 def _failed_entry(point, status, reason, peak=math.nan) -> dict:
-    speed, offset, period, brake = point
+    speed, offset, period, brake, shape = point
     return {
         "speed_kmh": speed,
         "offset_m": offset,
         "period_s": period,
         "brake_mps2": brake,
+        "shape": shape,
         "status": status,
         "reason": reason,
         "amplitudes_rad": [math.nan] * 2,
@@ -337,16 +368,23 @@ def _failed_entry(point, status, reason, peak=math.nan) -> dict:
 
 
 def build_entry(
-    grid: LibraryGrid, params: VehicleParams, speed_kmh, offset_m, period_s, brake_mps2=0.0, tiers=DESIGN_TIERS
+    grid: LibraryGrid,
+    params: VehicleParams,
+    speed_kmh,
+    offset_m,
+    period_s,
+    brake_mps2=0.0,
+    shape="sine",
+    tiers=DESIGN_TIERS,
 ) -> dict:
     """Reference, designs tier by tier and the library's checks for one lane change (module docstring).
 
-    The entry of `grid` at `speed_kmh` [km/h], `offset_m` [m], `period_s` [s]
-    and `brake_mps2` [m/s^2] (0: coasting), designed with each of `tiers` in
+    The entry of `grid` at `speed_kmh` [km/h], `offset_m` [m], `period_s` [s],
+    `brake_mps2` [m/s^2] (0: coasting) and steering `shape`, designed with each of `tiers` in
     turn until one passes; a row for `ManeuverLibrary.from_rows`.
     """
-    point = (speed_kmh, offset_m, period_s, brake_mps2)
-    spec = grid.maneuver(speed_kmh, offset_m, period_s, brake_mps2=brake_mps2)
+    point = (speed_kmh, offset_m, period_s, brake_mps2, shape)
+    spec = grid.maneuver(speed_kmh, offset_m, period_s, brake_mps2=brake_mps2, shape=shape)
     if brake_mps2 * period_s >= speed_kmh / 3.6:
         return _failed_entry(
             point, "no-reference", f"braking at {brake_mps2:g} m/s^2 stops the car within the {period_s:g} s period"
@@ -388,6 +426,7 @@ def build_entry(
             "offset_m": offset_m,
             "period_s": period_s,
             "brake_mps2": brake_mps2,
+            "shape": shape,
             "status": "ok",
             "reason": "; ".join(reasons),
             "amplitudes_rad": [float(a) for a in reference.amplitudes_rad],
@@ -466,7 +505,8 @@ def _same_making(grid: LibraryGrid, params: VehicleParams, probe: np.ndarray, ot
     with the same reference length and step: then its rows of the points both grids hold are what a build makes."""
     mine = json.loads(json.dumps(determinants(grid, params, probe)))  # tuples as the stored JSON has them: lists
     theirs = other.meta["determinants"]
-    same = all(mine[key] == theirs[key] for key in ("format", "params", "designs", "friction_use", "probe_sha256"))
+    same = theirs["format"] in READABLE_FORMATS  # a format-3 library's rows are those of sine lane changes
+    same = same and all(mine[key] == theirs[key] for key in ("params", "designs", "friction_use", "probe_sha256"))
     return same and (other.grid.settle_s, other.grid.dt_s) == (grid.settle_s, grid.dt_s)
 
 
@@ -536,7 +576,7 @@ def build_library(
     cruise = sorted((r for r in results if "speed_mps" in r), key=lambda r: r["speed_mps"])
     entries = sorted(
         (r for r in results if "speed_mps" not in r),
-        key=lambda r: order[(r["speed_kmh"], r["offset_m"], r["period_s"], r["brake_mps2"])],
+        key=lambda r: order[(r["speed_kmh"], r["offset_m"], r["period_s"], r["brake_mps2"], r.get("shape", "sine"))],
     )
     probe = model_probe(params)
     from swerve.common.provenance import software_identity
@@ -594,6 +634,7 @@ class ManeuverLibrary:
                 float(r["mu_low"]),
                 float(r["peak_accel_mps2"]),
                 r["design_key"],
+                r.get("shape", "sine"),  # a format-3 row has none: every one of them is a sine
             )
             for r in entry_rows
         ]
@@ -643,9 +684,10 @@ class ManeuverLibrary:
             ) from None
         except Exception as error:  # whatever numpy, zipfile or json make of damaged bytes (BadZipFile, EOFError)
             raise LibraryError(f"{path} is not a maneuver library: {type(error).__name__}: {error}") from None
-        if not isinstance(document, dict) or document.get("determinants", {}).get("format") != LIBRARY_FORMAT:
+        if not isinstance(document, dict) or document.get("determinants", {}).get("format") not in READABLE_FORMATS:
             found = document.get("determinants", {}).get("format") if isinstance(document, dict) else None
-            raise LibraryError(f"{path} has library format {found!r}, this version reads {LIBRARY_FORMAT}")
+            readable = " and ".join(map(str, READABLE_FORMATS))
+            raise LibraryError(f"{path} has library format {found!r}, this version reads {readable}")
         if stored != content_digest(arrays):
             raise LibraryError(
                 f"{path}: its numbers do not match the hash stored with them (changed after the build); "
@@ -690,13 +732,13 @@ class ManeuverLibrary:
         return self.stale_reason()
 
     # -- look-ups -----------------------------------------------------------------------------
-    def at(self, speed_kmh, offset_m, period_s, brake_mps2=0.0) -> Entry:
+    def at(self, speed_kmh, offset_m, period_s, brake_mps2=0.0, shape="sine") -> Entry:
         """The entry of the grid point itself (whatever its status); KeyError when the grid has no such point."""
-        return self._index[(float(speed_kmh), float(offset_m), float(period_s), float(brake_mps2))]
+        return self._index[(float(speed_kmh), float(offset_m), float(period_s), float(brake_mps2), shape)]
 
-    def entry(self, speed_mps, offset_m, period_s, road_mu, brake_mps2=0.0) -> Entry | None:
+    def entry(self, speed_mps, offset_m, period_s, road_mu, brake_mps2=0.0, shape="sine") -> Entry | None:
         """The usable entry for a lane change at `speed_mps` [m/s] of `offset_m`
-        [m] in `period_s` [s] on a road of `road_mu`.
+        [m] in `period_s` [s] on a road of `road_mu`, its steering of `shape`.
 
         The nearest grid speed (within `grid.speed_margins_kmh` of it); the offset,
         period and braking `brake_mps2` [m/s^2] as on the grid. None when there
@@ -713,7 +755,7 @@ class ManeuverLibrary:
         matches = offsets[np.abs(offsets - offset_m) <= OFFSET_MATCH_M]
         if not matches.size:
             return None
-        found = self._index.get((nearest, float(matches[0]), float(period_s), float(brake_mps2)))
+        found = self._index.get((nearest, float(matches[0]), float(period_s), float(brake_mps2), shape))
         if found is None or not found.usable or road_mu < found.mu_low - 1e-12:
             return None
         if found.peak_accel_mps2 > FRICTION_USE * road_mu * self.params.g:
@@ -724,7 +766,9 @@ class ManeuverLibrary:
         """The entry's reference to `side`, rebuilt from its amplitudes at step `dt_s` (kept once built)."""
         key = (*entry.key, side, dt_s)
         if key not in self._references:
-            spec = self.grid.maneuver(entry.speed_kmh, entry.offset_m, entry.period_s, side, entry.brake_mps2)
+            spec = self.grid.maneuver(
+                entry.speed_kmh, entry.offset_m, entry.period_s, side, entry.brake_mps2, entry.shape
+            )
             spec = dataclasses.replace(spec, dt_s=dt_s)
             sign = 1.0 if side == "left" else -1.0
             self._references[key] = build_reference(spec, self.params, sign * entry.amplitudes_rad)
@@ -754,30 +798,42 @@ class ManeuverLibrary:
         counts = self.counts()
         dry = sum(e.usable and e.mu_low > self.params.mu * DEFAULT_DESIGN.mu_scale[0] + 1e-9 for e in self.entries)
         lines = [
-            f"maneuver library {self.identity} (format {LIBRARY_FORMAT}), built by swerve "
+            f"maneuver library {self.identity} (format {self.meta['determinants']['format']}), built by swerve "
             f"{self.meta['built_by']['version']} ({self.meta['built_by']['source_sha256']}); "
             f"its numbers match their hash {self.content_sha256[:16]}",
             f"  speeds {', '.join(f'{v:g}' for v in grid.speeds_kmh)} km/h (a trigger takes the nearest; "
             "each entry is verified from the speed errors that brings)",
             f"  offsets {', '.join(f'{v:g}' for v in grid.offsets_m)} m; "
             f"periods {', '.join(f'{v:g}' for v in grid.periods_s)} s; "
-            f"settle {grid.settle_s:g} s; left and right (mirrored)",
+            + (
+                f"emergency periods {', '.join(f'{v:g}' for v in grid.emergency_periods_s)} s; "
+                if grid.emergency_periods_s
+                else ""
+            )
+            + f"settle {grid.settle_s:g} s; left and right (mirrored)",
             f"  {len(self.entries)} lane changes: "
             + ", ".join(f"{n} {status}" for status, n in counts.items() if n)
             + (f" ({dry} of the ok ones for dry roads only)" if dry else ""),
             f"  {sum(r['status'] == 'ok' for r in self.cruise)} of {len(self.cruise)} lane-keeping gains ok "
             f"({grid.cruise_speeds_mps[0]:g}-{grid.cruise_speeds_mps[-1]:g} m/s)",
         ]
-        tables = [(0.0, grid.offsets_m, "coasting")]
-        tables += [(brake, grid.braking_offsets_m, f"braking at {brake:g} m/s^2") for brake in grid.braking_mps2]
-        for brake, offsets, label in tables:
+        tables = [(0.0, grid.offsets_m, grid.periods_s, "sine", "coasting")]
+        tables += [
+            (brake, grid.braking_offsets_m, grid.periods_s, "sine", f"braking at {brake:g} m/s^2")
+            for brake in grid.braking_mps2
+        ]
+        if grid.emergency_periods_s:
+            tables.append((0.0, grid.emergency_offsets_m, grid.emergency_periods_s, "emergency", "emergency"))
+        for brake, offsets, periods, shape, label in tables:
+            width = max(12, 2 + max(len("/".join(f"{p:g}" for p in periods)), 1))
             lines.append(f"  usable periods [s] per speed (rows) and offset (columns), dry road, {label}:")
-            lines.append("    km/h " + "".join(f"{o:>12g}" for o in offsets))
+            lines.append("    km/h " + "".join(f"{o:>{width}g}" for o in offsets))
             for speed in grid.speeds_kmh:
                 cells = []
                 for offset in offsets:
-                    ok = [f"{p:g}" for p in grid.periods_s if self._index[(speed, offset, p, brake)].usable]
-                    cells.append(f"{'/'.join(ok) or '-':>12}")
+                    held = [self._index.get((speed, offset, p, brake, shape)) for p in periods]
+                    ok = [f"{entry.period_s:g}" for entry in held if entry is not None and entry.usable]
+                    cells.append(f"{'/'.join(ok) or '-':>{width}}")
                 lines.append(f"    {speed:4g} " + "".join(cells))
         failed = [e for e in self.entries if not e.usable] + [r for r in self.cruise if r["status"] != "ok"]
         if failed:
@@ -785,6 +841,7 @@ class ManeuverLibrary:
         for item in failed:
             if isinstance(item, Entry):
                 braking = f", braking {item.brake_mps2:g} m/s^2" if item.brake_mps2 else ""
+                braking += ", emergency" if item.shape == "emergency" else ""
                 lines.append(
                     f"    {item.speed_kmh:g} km/h, {item.offset_m:g} m, {item.period_s:g} s{braking}: "
                     f"{item.status}: {item.reason}"

@@ -9,6 +9,14 @@ amplitudes found by shooting on the nonlinear model so that the car ends
 A lane change may also brake (`ManeuverSpec.brake_mps2`): a constant brake
 torque m a r_e during the steering, split as the static axle loads like every
 brake here, the steering shot for the slowing car (docs/model-notes.md M28).
+
+The emergency lane change (`ManeuverSpec.shape` "emergency", docs/model-notes.md
+M29) is not a sine: each lobe is a trapezoid, the steering ramped at
+EMERGENCY_STEER_RATE_RADPS to its amplitude and held there, so that the lateral
+acceleration rises at once and stays near its peak (a bang-bang-like lateral
+profile: all of it towards the side, then all of it back), shot in the same
+way. For the same peak it reaches the offset at the obstacle sooner; the library
+sizes its period to the friction budget.
 """
 
 from __future__ import annotations
@@ -25,6 +33,10 @@ from . import cache
 from .actuators import axle_torques
 
 SIDES = ("left", "right")
+SHAPES = ("sine", "emergency")
+#: [rad/s] The emergency lane change's steering rate on its ramps: 3/4 of the actuator's 0.8 rad/s
+#: (`swerve.control.actuators.ActuatorLimits`), the rest left to the feedback's corrections.
+EMERGENCY_STEER_RATE_RADPS = 0.6
 
 
 class _SteeredSpec:
@@ -67,6 +79,9 @@ class ManeuverSpec(_SteeredSpec):
         Braking during the steering [m/s^2], in [0, 10]: a brake torque of
         m brake_mps2 r_e on the wheels from start_s to start_s + period_s (the
         car slows by about that plus its drag), none after; 0 coasts, as in the paper.
+    shape : str
+        The steering's shape over its period (`steering_profile`): "sine", the paper's two half-sine lobes, or
+        "emergency", two trapezoids ramped at EMERGENCY_STEER_RATE_RADPS.
     """
 
     speed_kmh: float = 70.0
@@ -77,9 +92,12 @@ class ManeuverSpec(_SteeredSpec):
     duration_s: float = 6.0
     dt_s: float = 1e-3
     brake_mps2: float = 0.0
+    shape: str = "sine"
 
     def __post_init__(self) -> None:
         self._check_common()
+        if self.shape not in SHAPES:
+            raise ValueError(f"shape must be one of {', '.join(SHAPES)}, got {self.shape!r}")
         if not (math.isfinite(self.offset_m) and 0.0 <= self.offset_m <= 12.0):
             raise ValueError(f"offset_m must lie in [0, 12], got {self.offset_m!r}")
         if not (math.isfinite(self.brake_mps2) and 0.0 <= self.brake_mps2 <= 10.0):
@@ -133,16 +151,28 @@ class Reference:
         return float(np.max(np.hypot(ax, ay)))
 
 
-def steering_profile(t, amplitudes, start_s, period_s):
-    """One sine period from `start_s`: the first half-lobe scaled by amplitudes[0], the second by amplitudes[1].
+def steering_profile(t, amplitudes, start_s, period_s, shape="sine"):
+    """One steering period from `start_s`: the first lobe scaled by amplitudes[0], the second by amplitudes[1].
 
     Steering angle [rad] at times `t` [s] (array_like), for `amplitudes` (2,)
-    [rad], a start `start_s` [s] and a sine period `period_s` [s]; zero outside
+    [rad], a start `start_s` [s] and a period `period_s` [s]; zero outside
     the period. With both amplitudes positive the car steers left, then right.
+    `shape` "sine": each lobe a half sine. "emergency": each lobe a trapezoid
+    of half the period whose ramps take the steering to its amplitude at
+    EMERGENCY_STEER_RATE_RADPS (the larger amplitude sets them; each at most
+    half the lobe, a triangle then), held in between.
     """
     t = np.asarray(t, dtype=np.float64)
     phase = (t - start_s) / period_s
-    wave = np.sin(2.0 * np.pi * phase)
+    if shape == "emergency":
+        half = 0.5 * period_s
+        ramp = min(0.5 * half, max(abs(float(a)) for a in amplitudes) / EMERGENCY_STEER_RATE_RADPS)
+        ramp = max(ramp, 1e-6)
+        local = np.where(phase < 0.5, t - start_s, t - start_s - half)
+        trapezoid = np.clip(np.minimum(local, half - local) / ramp, 0.0, 1.0)
+        wave = np.where(phase < 0.5, trapezoid, -trapezoid)
+    else:
+        wave = np.sin(2.0 * np.pi * phase)
     first = (phase >= 0.0) & (phase < 0.5)
     second = (phase >= 0.5) & (phase < 1.0)
     return np.where(first, amplitudes[0] * wave, 0.0) + np.where(second, amplitudes[1] * wave, 0.0)
@@ -161,7 +191,7 @@ def brake_torques(brake_mps2: float, params: VehicleParams) -> tuple[float, floa
 
 def _inputs(spec: ManeuverSpec, amplitudes, params: VehicleParams) -> np.ndarray:
     t = spec.dt_s * np.arange(spec.steps)
-    steer = steering_profile(t, amplitudes, spec.start_s, spec.period_s)
+    steer = steering_profile(t, amplitudes, spec.start_s, spec.period_s, spec.shape)
     inputs = np.stack([steer, np.zeros_like(steer), np.zeros_like(steer)], axis=1)
     if spec.brake_mps2 > 0.0:
         steering = (t >= spec.start_s) & (t < spec.start_s + spec.period_s)

@@ -159,9 +159,13 @@ class BrakingPrediction:
 
 
 def gentleness(candidate: dict) -> tuple[float, float]:
-    """The order of gentleness of a lane change tried, smaller first: the longer steering period (the lower peak
-    lateral acceleration for the same offset, about 1 / T^2), then the lighter braking during the steering."""
-    return (-float(candidate["period_s"]), float(candidate.get("brake_mps2", 0.0)))
+    """The order of gentleness of a lane change tried, smaller first: the lower peak acceleration |(a_x, a_y)| of
+    its reference (`peak_accel_mps2`; without one, the longer steering period: the lower peak for the same
+    offset, about 1 / T^2), then the lighter braking during the steering."""
+    brake = float(candidate.get("brake_mps2", 0.0))
+    if candidate.get("peak_accel_mps2") is not None:
+        return (float(candidate["peak_accel_mps2"]), brake)
+    return (-float(candidate["period_s"]), brake)
 
 
 def below_the_margin(candidates: list[dict], braking: BrakingPrediction) -> tuple[int | None, str]:
@@ -274,6 +278,7 @@ class AvoidanceDecision:
             "candidates": [],
             "aborted_at_s": None,
             "lane_change_brake_mps2": None,
+            "lane_change_shape": None,
             "decision_rule": None,
             "braking": None,
         }
@@ -385,6 +390,7 @@ class AvoidanceDecision:
         ttc = self._ttc(ego, hazards)
         fixed = spec.avoidance.period_s != "auto"
         plan, side, period, brake, candidates, shortest = None, "brake", None, None, [], None
+        chosen_shape = None
         placed_at = {}  # index in candidates -> (plan, side, period, level), for the choice below the margin
         rule, braking = None, None
         for level in (0.0, *planner.braking_levels()):  # the sides of a braking stage are found only when it is reached
@@ -393,23 +399,24 @@ class AvoidanceDecision:
                 if target_lane(spec, lane, candidate_side) is None:  # only a forced side can lack its lane
                     candidates.append({"side": candidate_side, "brake_mps2": level, "result": "no lane on that side"})
                     continue
-                for candidate_period in planner.periods():
-                    made = planner.maneuver(speed, candidate_side, candidate_period, level)
-                    tried = {"side": candidate_side, "period_s": candidate_period, "brake_mps2": level}
+                for shape, candidate_period in planner.choices(speed, level):
+                    made = planner.maneuver(speed, candidate_side, candidate_period, level, shape)
+                    tried = {"side": candidate_side, "period_s": candidate_period, "brake_mps2": level, "shape": shape}
                     if made is None:
                         candidates.append({**tried, "result": "not in the library for this speed and road"})
                         continue
                     placed = planner.avoid(now, reference[X], lane, made)
+                    tried["peak_accel_mps2"] = made[0].peak_accel_mps2
                     # periods come gentlest first; the agent's fallback is a lane change that does not brake
                     if level == 0.0 and (shortest is None or shortest[1] == candidate_side):
-                        shortest = (placed, candidate_side, candidate_period)
+                        shortest = (placed, candidate_side, candidate_period, shape)
                     if not fixed:
                         gap = predicted_clearance(placed.states, self.planner.dt_s, lead, self.params, hazards)
-                        placed_at[len(candidates)] = (placed, candidate_side, candidate_period, level)
+                        placed_at[len(candidates)] = (placed, candidate_side, candidate_period, level, shape)
                         candidates.append({**tried, "predicted_clearance_m": None if math.isinf(gap) else gap})
                         if gap < spec.avoidance.clearance_m:
                             continue
-                    plan, side, period, brake = placed, candidate_side, candidate_period, level
+                    plan, side, period, brake, chosen_shape = placed, candidate_side, candidate_period, level, shape
                     rule = FIXED_PERIOD if fixed else CLEARED
                     break
                 if plan is not None:
@@ -420,7 +427,7 @@ class AvoidanceDecision:
             if shortest is None:
                 reasons = sorted({candidate["result"] for candidate in candidates}) or ["no side to try"]
                 return {**self._outcome(now, None, None, ttc, candidates, started), "refused": "; ".join(reasons)}
-            plan, side, period = shortest
+            plan, side, period, chosen_shape = shortest
             brake, rule = 0.0, AGENT_SHORTEST
         if plan is None:
             decel = self.braking_decel(ego, hazards)
@@ -434,7 +441,7 @@ class AvoidanceDecision:
             elif chosen is None:
                 plan = braking_plan
             else:
-                plan, side, period, brake = placed_at[chosen]
+                plan, side, period, brake, chosen_shape = placed_at[chosen]
                 clearance = candidates[chosen]["predicted_clearance_m"]
                 self._recheck_margin_m = min(RECHECK_MARGIN_M, 0.5 * clearance)
         ego.state[V] += spec.ego.dv0_mps
@@ -444,6 +451,7 @@ class AvoidanceDecision:
         self.outcome = {
             **self._outcome(now, side, period, ttc, candidates, started, rule),
             "lane_change_brake_mps2": brake,
+            "lane_change_shape": chosen_shape,
             "braking": None if braking is None else braking.to_dict(),
         }
         return self.outcome
@@ -528,6 +536,7 @@ class AvoidanceDecision:
             "candidates": candidates,
             "aborted_at_s": None,
             "lane_change_brake_mps2": None,
+            "lane_change_shape": None,
             "decision_rule": rule,
             "braking": None,
         }

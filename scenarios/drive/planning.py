@@ -104,13 +104,14 @@ class Planner:
         if self.controller.avoids:
             self._prepare_cruise(0.0)  # holding the car after a stop
             for side in self._possible_sides():
-                for period, brake in [(p, b) for b in (0.0, *self.braking_levels()) for p in self.periods()]:
-                    made = self.maneuver(speed, side, period, brake)
-                    if made is not None and not self.use_library:
-                        # The cruise that follows starts at the reference speed of one of its last rows.
-                        per_traffic_step = self.spec.rates.integration_hz // self.spec.rates.traffic_hz
-                        for end_speed in made[0].states[-per_traffic_step - 2 :, V]:
-                            self._prepare_cruise(float(end_speed))
+                for brake in (0.0, *self.braking_levels()):
+                    for shape, period in self.choices(speed, brake):
+                        made = self.maneuver(speed, side, period, brake, shape)
+                        if made is not None and not self.use_library:
+                            # The cruise that follows starts at the reference speed of one of its last rows.
+                            per_traffic_step = self.spec.rates.integration_hz // self.spec.rates.traffic_hz
+                            for end_speed in made[0].states[-per_traffic_step - 2 :, V]:
+                                self._prepare_cruise(float(end_speed))
         self._prepared = True
 
     def periods(self) -> tuple[float, ...]:
@@ -120,6 +121,28 @@ class Planner:
             return (float(fixed),)
         grid = self.library.grid if self.library is not None else LibraryGrid()
         return tuple(sorted(grid.periods_s, reverse=True))
+
+    def choices(self, speed_mps: float, brake_mps2: float = 0.0) -> list[tuple[str, float]]:
+        """The lane changes a trigger at `speed_mps` [m/s] may choose from, as (shape, period [s]), gentlest first.
+
+        A fixed `avoidance.period_s`: that sine only. Without the library: its grid's sine periods, longest
+        first. From the library: the sine lane changes of its periods and, coasting (`brake_mps2` 0), its
+        emergency ones (docs/model-notes.md M29), those usable on this road at the entry nearest in speed,
+        ordered by their reference's peak acceleration |(a_x, a_y)|, the gentlest first (for the sine ones,
+        the longest period first); a tie goes to the sine, then to the longer period.
+        """
+        if self.spec.avoidance.period_s != "auto" or not self.use_library:
+            return [("sine", period) for period in self.periods()]
+        grid = self.library.grid
+        tried = [("sine", period) for period in grid.periods_s]
+        if brake_mps2 == 0.0:
+            tried += [("emergency", period) for period in grid.emergency_periods_s]
+        usable = []
+        for shape, period in tried:
+            entry = self.library.entry(speed_mps, self._offset_m(), period, self.params.mu, brake_mps2, shape)
+            if entry is not None:
+                usable.append((entry.peak_accel_mps2, shape != "sine", -period, shape, period))
+        return [(shape, period) for *_, shape, period in sorted(usable)]
 
     def braking_levels(self) -> tuple[float, ...]:
         """The decelerations [m/s^2] of the lane changes that brake (`avoidance.steer_and_brake`), from the library.
@@ -181,10 +204,11 @@ class Planner:
         maneuvers = [
             {
                 "use": f"avoid {side} at {speed:g} km/h in {period:g} s"
-                + (f" braking {brake:g} m/s^2" if brake else ""),
+                + (f" braking {brake:g} m/s^2" if brake else "")
+                + (f" ({shape})" if shape != "sine" else ""),
                 **made[1].identity,
             }
-            for (speed, period, side, brake), made in sorted(self._maneuvers.items())
+            for (speed, period, side, brake, shape), made in sorted(self._maneuvers.items())
             if made is not None
         ]
         return cruise + maneuvers
@@ -193,18 +217,19 @@ class Planner:
     def _offset_m(self) -> float:
         return self.spec.avoidance.lanes * self.spec.road.lane_width_m
 
-    def maneuver(self, speed_mps, side, period_s, brake_mps2=0.0):
+    def maneuver(self, speed_mps, side, period_s, brake_mps2=0.0, shape="sine"):
         """(reference, law) of the lane change to `side` at `speed_mps` in `period_s`, None when there is none.
 
         `brake_mps2` > 0: the lane change that brakes at that level during the
-        steering (the library's only, `braking_levels`). From the library: the
+        steering (the library's only, `braking_levels`); `shape` "emergency": the
+        library's emergency lane change (`choices`). From the library: the
         entry nearest in speed (None when the library has no usable one for
         this road). Without it: designed at the speed rounded to 1 km/h,
         before the episode only; during it an unprepared one is None.
         """
         if self.use_library:
-            entry = self.library.entry(speed_mps, self._offset_m(), period_s, self.params.mu, brake_mps2)
-            key = (None if entry is None else entry.speed_kmh, period_s, side, brake_mps2)
+            entry = self.library.entry(speed_mps, self._offset_m(), period_s, self.params.mu, brake_mps2, shape)
+            key = (None if entry is None else entry.speed_kmh, period_s, side, brake_mps2, shape)
             if entry is None or key in self._maneuvers:
                 return None if entry is None else self._maneuvers[key]
             reference = self.library.reference(entry, side, self.dt_s)
@@ -217,6 +242,7 @@ class Planner:
                         "offset_m": entry.offset_m,
                         "period_s": entry.period_s,
                         "brake_mps2": entry.brake_mps2,
+                        "shape": entry.shape,
                         "side": side,
                     },
                     "design_key": entry.design_key,
@@ -226,9 +252,9 @@ class Planner:
                 law = self.controller.design(reference, self.params)
             self._maneuvers[key] = (reference, law)
             return self._maneuvers[key]
-        key = (float(round(speed_mps * 3.6)), period_s, side, brake_mps2)
+        key = (float(round(speed_mps * 3.6)), period_s, side, brake_mps2, shape)
         if key not in self._maneuvers:
-            if self._prepared or brake_mps2:
+            if self._prepared or brake_mps2 or shape != "sine":
                 return None
             reference = reference_maneuver(self.maneuver_spec(speed_mps, side, period_s), self.params)
             self._maneuvers[key] = (reference, self.controller.design(reference, self.params))

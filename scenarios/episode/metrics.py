@@ -678,6 +678,16 @@ _field(
     label="lane-change braking",
 )
 _field(
+    "lane_change_shape",
+    "",
+    'the steering of the lane change taken: "sine" (the paper\'s) or "emergency" (trapezoid lobes, docs/model-notes.md '
+    "M29); null: none taken",
+    "decision",
+    _outcome("lane_change_shape"),
+    label="steering",
+    printout="trigger",
+)
+_field(
     "decision_rule",
     "",
     'the rule that chose the plan at the trigger (`decision.RULES`): "cleared the margin", "best clearance below '
