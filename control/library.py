@@ -140,8 +140,10 @@ class LibraryGrid:
     cruise_speeds_mps: tuple = tuple(float(v) for v in range(5, 43))
     dt_s: float = 1.0 / 960.0
     # 3 m/s^2 (0.31 g) leaves the wettest road the robust design holds (mu 0.6: 0.8 mu g = 4.7 m/s^2 of grip)
-    # room for the gentlest lane change (2.7-2.8 m/s^2 peak across in 3 s over 4 m): hypot(3, 2.8) = 4.1
-    braking_mps2: tuple = (3.0,)
+    # room for the gentlest lane change (2.7-2.8 m/s^2 peak across in 3 s over 4 m): hypot(3, 2.8) = 4.1.
+    # 1.5 m/s^2 takes less of the speed in a period: below 70 km/h, where the polytope of a lane change that
+    # brakes at 3 m/s^2 grows too wide for the LMIs, it is designed and verified (issue 26)
+    braking_mps2: tuple = (1.5, 3.0)
     braking_lanes: tuple = (1,)
     # 70 km/h on a dry road: 1.55 s is the budget's (0.8 g); 130 km/h: 1.45 s; mu 0.7: 1.7-1.8 s
     emergency_periods_s: tuple = (1.4, 1.5, 1.55, 1.6, 1.7, 1.8)
@@ -607,9 +609,9 @@ class ManeuverLibrary:
         self.entries = entries
         self.cruise = cruise
         self.probe = probe
-        self.grid = LibraryGrid(
-            **{k: tuple(v) if isinstance(v, list) else v for k, v in meta["determinants"]["grid"].items()}
-        )
+        # a format-3 grid has no emergency lane changes: its missing fields are empty, not today's defaults
+        stored_grid = {"emergency_periods_s": (), **meta["determinants"]["grid"]}
+        self.grid = LibraryGrid(**{k: tuple(v) if isinstance(v, list) else v for k, v in stored_grid.items()})
         self.params = VehicleParams(**meta["determinants"]["params"])
         # the hash of the library's numbers: checked against the file by `load`, else computed from them
         self.content_sha256 = content_sha256 or content_digest(self._arrays())
@@ -648,6 +650,8 @@ class ManeuverLibrary:
         rows = [
             {**dataclasses.asdict(e), "amplitudes_rad": e.amplitudes_rad.tolist(), "gain": None} for e in self.entries
         ]
+        if self.meta["determinants"]["format"] == 3:  # its rows had no shape (all sine): its numbers stay its own
+            rows = [{k: v for k, v in row.items() if k != "shape"} for row in rows]
         cruise = [{**row, "gain": None} for row in self.cruise]
         document = {**self.meta, "entries": rows, "cruise": cruise}
         return {

@@ -285,13 +285,15 @@ def test_a_changed_model_makes_the_library_stale(shipped):
         ("speeds_kmh", (math.nan,), "speeds_kmh must lie in"),
         ("braking_mps2", (12.0,), "braking_mps2 must lie in"),
         ("braking_lanes", (3,), "braking_lanes must be among lanes"),
+        ("emergency_lanes", (2, 3), "emergency_lanes must be among lanes"),
+        ("emergency_periods_s", (0.5,), "emergency_periods_s must lie in"),
         ("lane_widths_m", (5.0,), None),  # allowed alone; with 3 lanes it exceeds 12 m
     ],
 )
 def test_bad_grids_are_refused_with_the_field_named(field, value, message):
     if message is None:
         with pytest.raises(LibraryError, match="within 12 m"):
-            LibraryGrid(**{field: value}, lanes=(3,), braking_lanes=())
+            LibraryGrid(**{field: value}, lanes=(3,), braking_lanes=(), emergency_lanes=())
         return
     with pytest.raises(LibraryError, match=message):
         LibraryGrid(**{field: value})

@@ -63,7 +63,12 @@ def test_a_damaged_cache_entry_is_recomputed(params, tmp_path, monkeypatch):
 
 @pytest.mark.parametrize(
     "changes, message",
-    [({"speed_kmh": 5.0}, "speed_kmh"), ({"offset_m": -1.0}, "offset_m"), ({"side": "up"}, "side must be one of")],
+    [
+        ({"speed_kmh": 5.0}, "speed_kmh"),
+        ({"offset_m": -1.0}, "offset_m"),
+        ({"side": "up"}, "side must be one of"),
+        ({"shape": "square"}, "shape must be one of"),
+    ],
 )
 def test_bad_specs_are_rejected(changes, message):
     with pytest.raises(ValueError, match=message):
@@ -103,3 +108,52 @@ def test_a_lane_change_that_brakes_slows_the_car_by_its_brake_and_still_reaches_
     assert free.states[end, 5] - slow.states[end, 5] == pytest.approx(3.0 * share * 2.5**2 / 2, rel=0.05)
     mirrored = reference_maneuver(dataclasses.replace(braking, side="right"), params)
     np.testing.assert_allclose(mirrored.states[:, 6], -slow.states[:, 6], atol=1e-7)
+
+
+def _emergency(period_s, params, speed_kmh=70.0, side="left"):
+    spec = ManeuverSpec(
+        speed_kmh=speed_kmh,
+        offset_m=4.0,
+        side=side,
+        start_s=0.0,
+        period_s=period_s,
+        duration_s=period_s + 2.0,
+        dt_s=1 / 960,
+        shape="emergency",
+    )
+    return reference_maneuver(spec, params)
+
+
+def test_the_emergency_lane_change_ramps_at_its_rate_then_holds(params):
+    reference = _emergency(1.7, params)
+    steer = reference.inputs[:, 0]
+    # shot to the offset with a straight heading, as the sine
+    assert reference.states[-1, 6] == pytest.approx(4.0, abs=1e-5) and abs(reference.states[-1, 7]) < 1e-6
+    rate = np.abs(np.diff(steer)) / reference.spec.dt_s
+    assert rate.max() <= reference_module.EMERGENCY_STEER_RATE_RADPS * (1 + 1e-9)
+    # the trapezoid holds its amplitude between the ramps: a plateau of steps with no change at all
+    first = steer[: int(0.85 / reference.spec.dt_s)]
+    assert np.sum(np.isclose(first, first.max(), rtol=0, atol=1e-12)) * reference.spec.dt_s > 0.4
+    # the mirror image to the right
+    right = _emergency(1.7, params, side="right")
+    np.testing.assert_allclose(right.states[:, 6], -reference.states[:, 6], atol=1e-6)
+
+
+def test_at_the_same_peak_the_emergency_lane_change_reaches_the_obstacle_sooner(params):
+    # the needed offset at a stopped car: 0.9 + 1.0 + 0.5 = 2.4 m. A held steering keeps the lateral acceleration
+    # near its peak, where a sine only touches it: for the same peak |a| the trapezoid gets there first
+    emergency = _emergency(1.7, params)
+    target_peak = emergency.peak_accel_mps2
+
+    def sine(period_s):
+        spec = ManeuverSpec(speed_kmh=70.0, offset_m=4.0, start_s=0.0, period_s=period_s, duration_s=period_s + 2.0)
+        return reference_maneuver(dataclasses.replace(spec, dt_s=1 / 960), params)
+
+    low, high = 1.5, 2.5  # the sine's peak falls as its period grows (about 1 / T^2): bisect to the same peak
+    for _ in range(12):
+        middle = 0.5 * (low + high)
+        low, high = (middle, high) if sine(middle).peak_accel_mps2 > target_peak else (low, middle)
+    matched = sine(high)
+    assert matched.peak_accel_mps2 <= target_peak
+    reach = lambda r: r.t[np.argmax(r.states[:, 6] >= 2.4)]  # noqa: E731
+    assert reach(emergency) < reach(matched) - 0.03

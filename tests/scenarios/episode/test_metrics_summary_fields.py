@@ -102,6 +102,7 @@ def _measured(result, spec, **parts) -> Measured:
                 "decision_time_ms",
                 "aborted_at_s",
                 "lane_change_brake_mps2",
+                "lane_change_shape",
                 "decision_rule",
             )
         }
