@@ -509,10 +509,15 @@ _field(
 _field(
     "limit_verdict",
     "",
-    'the outcome against the limit: "avoided 5.5 m from the limit (...)", "hit although 3.2 m beyond the '
-    'limit (...)", "hit 1.0 m inside the limit: no controller could avoid it"; null: the limit does not apply',
+    'the outcome against the limit: "avoided 5.5 m from the limit (...)", "missed it by 0.07 m, not the 0.5 m '
+    'the limit keeps, ...", "hit although 3.2 m beyond the limit (...)", "hit 1.0 m inside the limit: no '
+    'controller could avoid it"; null: the limit does not apply',
     "limit",
-    lambda m: m.limit.words(m.collided_with is not None) if m.limit.applicable else None,
+    lambda m: (
+        m.limit.words(m.collided_with is not None, _finite_or_none(m.monitor.min_clearance_actors))
+        if m.limit.applicable
+        else None
+    ),
     label="outcome",
     printout="obstacle",
 )

@@ -535,6 +535,8 @@ class PhysicalLimit:
         The latest time to collision at which an ideal controller acting at once could still avoid
         (distance_m without the reaction's travel over the closing speed) [s]; NaN for a lead that brakes,
         whose closing is not uniform in time.
+    clearance_m : float
+        The gap the limit keeps from the obstacle when it steers past (`avoidance.clearance_m`) [m].
     """
 
     applicable: bool
@@ -547,6 +549,7 @@ class PhysicalLimit:
     way: str = ""
     margin_m: float = float("nan")
     latest_trigger_ttc_s: float = float("nan")
+    clearance_m: float = float("nan")
 
     def to_dict(self) -> dict:
         """JSON-ready: NaN and infinity become None."""
@@ -557,16 +560,25 @@ class PhysicalLimit:
             for field in dataclasses.fields(self)
         }
 
-    def words(self, collided: bool) -> str:
+    def words(self, collided: bool, min_clearance_m: float | None = None) -> str:
         """The episode's outcome against the limit, in words: "avoided 7.4 m from the limit", "hit although 3.2 m
-        beyond the limit", "hit 1.5 m inside the limit: no controller could avoid it"; `collided`: it hit."""
+        beyond the limit", "hit 1.5 m inside the limit: no controller could avoid it", or, when it passed
+        closer than the limit's `clearance_m`, "missed it by 0.07 m, not the 0.5 m the limit keeps, 1.5 m
+        beyond the limit". `collided`: it hit; `min_clearance_m`: its smallest gap to the actors [m] (None:
+        not measured)."""
         if not self.applicable:
             return "no limit: " + self.reason
         distance = abs(self.margin_m)
+        where = "beyond" if self.margin_m > 0 else "inside"
         if collided:
             if self.margin_m > 0:
                 return f"hit although {distance:.1f} m beyond the limit ({self.way} from {self.distance_m:.1f} m)"
             return f"hit {distance:.1f} m inside the limit: no controller could avoid it"
+        if min_clearance_m is not None and min_clearance_m < self.clearance_m:
+            return (
+                f"missed it by {min_clearance_m:.2f} m, not the {self.clearance_m:g} m the limit keeps, "
+                f"{distance:.1f} m {where} the limit ({self.way} from {self.distance_m:.1f} m)"
+            )
         where = "from" if self.margin_m >= 0 else "inside"
         return f"avoided {distance:.1f} m {where} the limit ({self.way} from {self.distance_m:.1f} m)"
 
@@ -603,4 +615,5 @@ def physical_limit(spec: ScenarioSpec, params: VehicleParams) -> PhysicalLimit:
         way=way,
         margin_m=float(found.gap_m - distance),
         latest_trigger_ttc_s=(distance - closing * found.reaction_s) / closing if uniform else float("nan"),
+        clearance_m=spec.avoidance.clearance_m,
     )

@@ -47,7 +47,8 @@ def test_the_shipped_library_lists_what_it_could_not_make(shipped):
     grid = shipped.grid
     coasting = len(grid.speeds_kmh) * len(grid.offsets_m) * len(grid.periods_s)
     braking = len(grid.braking_mps2) * len(grid.speeds_kmh) * len(grid.braking_offsets_m) * len(grid.periods_s)
-    assert sum(counts.values()) == coasting + braking
+    emergency = len(grid.speeds_kmh) * len(grid.emergency_offsets_m) * len(grid.emergency_periods_s)
+    assert sum(counts.values()) == coasting + braking + emergency
     assert {e.key for e in shipped.entries} == set(grid.points())
     for entry in shipped.entries:
         assert entry.usable == (entry.status == "ok")
@@ -87,7 +88,7 @@ def test_braking_lane_changes_are_held_and_brake_on_the_friction_circle(shipped,
         lost = reference.states[0, 0] - reference.states[int(round(entry.period_s / grid.dt_s)), 0]
         assert lost > 0.9 * entry.brake_mps2 * entry.period_s
     # a car that the brake would stop before the lane change ends has no such entry
-    stopped = shipped.at(30.0, 4.0, 3.0, grid.braking_mps2[0])
+    stopped = shipped.at(30.0, 4.0, 3.0, grid.braking_mps2[-1])  # 3 m/s^2 for 3 s: more than 30 km/h
     assert stopped.status == "no-reference" and "stops the car" in stopped.reason
 
 
@@ -301,13 +302,14 @@ def test_bad_grids_are_refused_with_the_field_named(field, value, message):
 
 def test_a_build_takes_the_rows_a_library_made_by_the_same_code_and_builds_the_rest(shipped):
     # 70 and 80 km/h keep the speed errors of the shipped grid (half of 10 km/h on each side) and 19-20 m/s the
-    # cruise tolerance (0.5 m/s): their 2 s rows are taken; 1.75 s is not in the shipped grid and is built
+    # cruise tolerance (0.5 m/s): their 2 s rows are taken; 2.25 s is not in the shipped grid and is built
     grid = LibraryGrid(
         speeds_kmh=(70.0, 80.0),
         lane_widths_m=(4.0,),
         lanes=(1,),
-        periods_s=(1.75, 2.0),
+        periods_s=(2.0, 2.25),
         braking_mps2=(),
+        emergency_periods_s=(),
         cruise_speeds_mps=(19.0, 20.0),
     )
     built = library_module.build_library(grid, shipped.params, reuse=shipped)
@@ -315,11 +317,35 @@ def test_a_build_takes_the_rows_a_library_made_by_the_same_code_and_builds_the_r
     for speed in (70.0, 80.0):
         taken, original = built.at(speed, 4.0, 2.0), shipped.at(speed, 4.0, 2.0)
         assert taken.status == original.status == "ok" and np.array_equal(taken.gain, original.gain)
-        assert built.at(speed, 4.0, 1.75).status in library_module.STATUSES
+        assert built.at(speed, 4.0, 2.25).status in library_module.STATUSES
     assert [row["speed_mps"] for row in built.cruise] == [19.0, 20.0]
     # another car lends nothing: its rows would differ
     heavier = shipped.params.replace(mass=shipped.params.mass * 1.1)
     assert library_module.reusable_rows(grid, heavier, shipped) == ({}, {})
     # nor does a grid whose speeds change the speed errors an entry is checked from
-    coarse = LibraryGrid(speeds_kmh=(70.0, 90.0), lane_widths_m=(4.0,), lanes=(1,), periods_s=(2.0,), braking_mps2=())
+    coarse = LibraryGrid(
+        speeds_kmh=(70.0, 90.0),
+        lane_widths_m=(4.0,),
+        lanes=(1,),
+        periods_s=(2.0,),
+        braking_mps2=(),
+        emergency_periods_s=(),
+    )
     assert library_module.reusable_rows(coarse, shipped.params, shipped)[0] == {}
+
+
+def test_the_emergency_lane_changes_are_held_verified_and_listed(shipped, capsys):
+    grid = shipped.grid
+    assert grid.emergency_periods_s and grid.emergency_lanes == (1,)
+    for speed in (70.0, 100.0, 130.0):  # highway speeds, where the obstacle is closest to the limit
+        held = [shipped.at(speed, 4.0, period, 0.0, "emergency") for period in grid.emergency_periods_s]
+        usable = [entry for entry in held if entry.usable]
+        assert usable, f"no emergency lane change at {speed:g} km/h"
+        for entry in usable:  # within the friction budget, and a gain the design family made
+            assert entry.peak_accel_mps2 <= FRICTION_USE * 9.81 + 0.01 and entry.design_key
+            assert entry.mu_low in (0.6, 0.8)
+    # the entries the friction refuses are kept with their reason, as every other lane change
+    refused = [e for e in shipped.entries if e.shape == "emergency" and not e.usable]
+    assert refused and all(e.reason for e in refused)
+    assert main(["library"]) == 0
+    assert "dry road, emergency:" in capsys.readouterr().out

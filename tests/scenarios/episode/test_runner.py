@@ -42,6 +42,18 @@ def test_inside_the_limit_every_controller_hits():
     assert summary["limit_verdict"].endswith("no controller could avoid it")
 
 
+def test_near_the_limit_the_emergency_lane_change_keeps_the_margin_the_sharpest_sine_does_not():
+    # 18 m at 70 km/h on a free road, 3.5 m beyond the point-mass limit (14.5 m): the trapezoid steering reaches
+    # the 2.4 m offset at the stopped car sooner than any sine within the friction budget (docs/model-notes.md M29)
+    summary = _run("highway-obstacle", ["obstacle.distance_m=18", "traffic.vehicles=0"])
+    assert summary["passed"] and summary["lane_change_shape"] == "emergency", summary["verdict"]
+    assert summary["min_clearance_obstacle_m"] >= 0.5
+    # the negative control: the sharpest sine the library holds for it (1.75 s), forced, passes closer than 0.5 m
+    forced = _run("highway-obstacle", ["obstacle.distance_m=18", "traffic.vehicles=0", "avoidance.period_s=1.75"])
+    assert forced["lane_change_shape"] == "sine" and forced["min_clearance_obstacle_m"] < 0.5
+    assert forced["limit_verdict"].startswith("missed it by")
+
+
 def test_dense_traffic_blocks_the_left_lane():
     summary = _run("highway-obstacle-dense")
     assert summary["side"] in ("right", "brake")

@@ -361,3 +361,10 @@ def test_the_limit_does_not_apply_where_feasibility_does_not():
     limit = physical_limit(load_scenario("cut-in"), PARAMS)
     assert not limit.applicable and limit.words(collided=False).startswith("no limit: ")
     assert limit.to_dict()["distance_m"] is None
+
+
+def test_a_pass_closer_than_the_limit_keeps_is_no_avoidance_in_its_sense():
+    limit = physical_limit(debris_spec(25.0), PARAMS)  # the limit keeps clearance_m = 0.4 m (debris_spec)
+    assert limit.clearance_m == 0.4
+    assert limit.words(collided=False, min_clearance_m=0.07).startswith("missed it by 0.07 m, not the 0.4 m")
+    assert limit.words(collided=False, min_clearance_m=0.45).startswith("avoided")
