@@ -16,7 +16,8 @@ ranked by that closest approach, largest first; left wins a tie (the
 overtaking side).
 
 Period ("auto", sized to the danger, docs/model-notes.md M25): on the best
-free side, the gentlest period of the library whose lane change, placed at
+free side, the gentlest lane change of the library (`Planner.choices`: sine
+and emergency ones, the lowest peak first) whose lane change, placed at
 the trigger, keeps the actors at least `clearance_m` away
 (`prediction.predicted_clearance`) and whose peak lateral acceleration the
 road's friction allows; if none clears there, the next free side. A fixed
@@ -32,9 +33,9 @@ full brake: planned at all of mu g, predicted at 0.9 mu g, `braking_decel`). Whe
 STOP_MARGIN_M behind the actors in its path without touching any actor, it
 is taken (side "brake"). When it is predicted to hit, or to stop inside that
 margin, the lane change tried with the largest positive predicted clearance
-is taken instead, the gentler on a tie (within CLEARANCE_TIE_M: the longer
-steering period, whose peak lateral acceleration is the lower, then the
-lighter braking during the steering, then the order tried). No lane change
+is taken instead, the gentler on a tie (within CLEARANCE_TIE_M: the lower
+peak acceleration of its reference, `gentleness`, then the lighter braking
+during the steering, then the order tried). No lane change
 with a positive predicted clearance (or no free lane): brake in lane. The
 summary's `decision_rule` names the rule that chose (`RULES`).
 
