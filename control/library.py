@@ -145,8 +145,8 @@ class LibraryGrid:
     # brakes at 3 m/s^2 grows too wide for the LMIs, it is designed and verified (issue 26)
     braking_mps2: tuple = (1.5, 3.0)
     braking_lanes: tuple = (1,)
-    # 70 km/h on a dry road: 1.55 s is the budget's (0.8 g); 130 km/h: 1.45 s; mu 0.7: 1.7-1.8 s
-    emergency_periods_s: tuple = (1.4, 1.5, 1.55, 1.6, 1.7, 1.8)
+    # 70 km/h on a dry road: 1.55 s is the budget's (0.8 g); 130 km/h: 1.45 s; mu 0.7: 1.8-1.9 s; mu 0.6: 2-2.2 s
+    emergency_periods_s: tuple = (1.4, 1.5, 1.55, 1.6, 1.7, 1.8, 1.9, 2.0, 2.2)
     emergency_lanes: tuple = (1,)
 
     def __post_init__(self) -> None:

@@ -357,8 +357,9 @@ class AvoidanceDecision:
         if spec.avoidance.side != "auto":  # a forced side is taken as long as the road has the lane
             return [spec.avoidance.side] if target_lane(spec, lane, spec.avoidance.side) is not None else []
         longest = max(self.planner.periods()) + spec.avoidance.settle_s
-        # a braking lane change brakes for its period: the shortest one slows the car least
-        braking_s = min(self.planner.periods()) if brake_mps2 else 0.0
+        # a braking lane change brakes for its period: the shortest one there is at this speed slows the car least
+        held = [period for _, period in self.planner.choices(float(ego.state[V]), brake_mps2)] if brake_mps2 else []
+        braking_s = min(held or self.planner.periods()) if brake_mps2 else 0.0
         return free_sides(
             spec, ego.state[X], ego.state[V], self.params.length, lane, others, longest, brake_mps2, braking_s
         )
