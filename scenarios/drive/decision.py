@@ -393,7 +393,7 @@ class AvoidanceDecision:
         fixed = spec.avoidance.period_s != "auto"
         plan, side, period, brake, candidates, shortest = None, "brake", None, None, [], None
         chosen_shape = None
-        placed_at = {}  # index in candidates -> (plan, side, period, level), for the choice below the margin
+        placed_at = {}  # index in candidates -> (plan, side, period, level, shape), for the choice below the margin
         rule, braking = None, None
         for level in (0.0, *planner.braking_levels()):  # the sides of a braking stage are found only when it is reached
             stage_sides = sides if sides is not None else self._sides(ego, lane, traffic + hazards, level)
