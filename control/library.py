@@ -4,7 +4,9 @@ An entry is a lane change to the left at an entry speed, a lateral offset, a
 steering period and a braking level (`ManeuverSpec` with start 0 and
 `LibraryGrid.settle_s` of straight driving after the steering): coasting
 (brake 0), or braking at `LibraryGrid.braking_mps2` during the steering, for
-the lane changes of `LibraryGrid.braking_lanes` lanes (docs/model-notes.md M28). What determines its reference is the
+the lane changes of `LibraryGrid.braking_lanes` lanes (docs/model-notes.md M28); and the emergency
+lane changes (steering `shape` "emergency", trapezoid lobes, docs/model-notes.md M29) at
+`LibraryGrid.emergency_periods_s` for `LibraryGrid.emergency_lanes` lanes. What determines its reference is the
 car and the two steering amplitudes of the shooting (`reference.steering_profile`):
 the library keeps those two numbers and rebuilds the reference (one
 open-loop simulation, a few milliseconds) when it is needed. The gain (3, 8)

@@ -101,6 +101,18 @@ def add_commands(commands) -> None:
         help=f"lanes those move over ({show(default.braking_lanes)})",
     )
     build.add_argument(
+        "--emergency-periods-s",
+        type=optional_list,
+        default=default.emergency_periods_s,
+        help=f"periods of the emergency lane changes, or none ({show(default.emergency_periods_s)})",
+    )
+    build.add_argument(
+        "--emergency-lanes",
+        type=whole_list,
+        default=default.emergency_lanes,
+        help=f"lanes those move over ({show(default.emergency_lanes)})",
+    )
+    build.add_argument(
         "--cruise-speeds-mps",
         type=number_list,
         default=default.cruise_speeds_mps,
@@ -141,6 +153,8 @@ def run_precompute(args):
         cruise_speeds_mps=args.cruise_speeds_mps,
         braking_mps2=args.braking_mps2,
         braking_lanes=args.braking_lanes,
+        emergency_periods_s=args.emergency_periods_s,
+        emergency_lanes=args.emergency_lanes,
     )
     if args.out.exists() and not args.force:
         raise ValueError(f"{args.out} exists (--force replaces it)")
