@@ -352,16 +352,19 @@ class AvoidanceDecision:
             "braking_clearance_m": {str(k): v[1] for k, v in braking.items()},
         }
 
-    def _sides(self, ego, lane, others, brake_mps2=0.0) -> list[str]:
+    def _sides(self, ego, lane, others, brake_mps2=0.0, period_s=None) -> list[str]:
+        """The free sides (`free_sides`) for a coasting lane change, over the longest maneuver; for one that brakes
+        at `brake_mps2` in `period_s`, over its own length (the period and the settling after it), braking for its
+        period: after it the following law keeps the ego behind a slower car, and `min_gap_m` is its room."""
         spec = self.spec
         if spec.avoidance.side != "auto":  # a forced side is taken as long as the road has the lane
             return [spec.avoidance.side] if target_lane(spec, lane, spec.avoidance.side) is not None else []
-        longest = max(self.planner.periods()) + spec.avoidance.settle_s
-        # a braking lane change brakes for its period: the shortest one there is at this speed slows the car least
-        held = [period for _, period in self.planner.choices(float(ego.state[V]), brake_mps2)] if brake_mps2 else []
-        braking_s = min(held or self.planner.periods()) if brake_mps2 else 0.0
+        if brake_mps2 and period_s is not None:
+            horizon, braking_s = period_s + spec.avoidance.settle_s, period_s
+        else:
+            horizon, braking_s = max(self.planner.periods()) + spec.avoidance.settle_s, 0.0
         return free_sides(
-            spec, ego.state[X], ego.state[V], self.params.length, lane, others, longest, brake_mps2, braking_s
+            spec, ego.state[X], ego.state[V], self.params.length, lane, others, horizon, brake_mps2, braking_s
         )
 
     def take(self, now, ego: EgoModel, hazards: list[Body], traffic: list[Body], sides=None, fallback="brake") -> dict:
@@ -396,14 +399,25 @@ class AvoidanceDecision:
         placed_at = {}  # index in candidates -> (plan, side, period, level, shape), for the choice below the margin
         rule, braking = None, None
         for level in (0.0, *planner.braking_levels()):  # the sides of a braking stage are found only when it is reached
-            stage_sides = sides if sides is not None else self._sides(ego, lane, traffic + hazards, level)
+            free_for = {}  # a braking stage: the sides free for each of its lane changes, by period
+            if sides is not None:
+                stage_sides = sides
+            elif level == 0.0:
+                stage_sides = self._sides(ego, lane, traffic + hazards)
+            else:
+                for _, period_s in planner.choices(speed, level):
+                    free_for[period_s] = self._sides(ego, lane, traffic + hazards, level, period_s)
+                stage_sides = list(dict.fromkeys(side for found in free_for.values() for side in found))
             for candidate_side in stage_sides:
                 if target_lane(spec, lane, candidate_side) is None:  # only a forced side can lack its lane
                     candidates.append({"side": candidate_side, "brake_mps2": level, "result": "no lane on that side"})
                     continue
                 for shape, candidate_period in planner.choices(speed, level):
-                    made = planner.maneuver(speed, candidate_side, candidate_period, level, shape)
                     tried = {"side": candidate_side, "period_s": candidate_period, "brake_mps2": level, "shape": shape}
+                    if free_for and candidate_side not in free_for.get(candidate_period, ()):
+                        candidates.append({**tried, "result": "the target lane is not free for it"})
+                        continue
+                    made = planner.maneuver(speed, candidate_side, candidate_period, level, shape)
                     if made is None:
                         candidates.append({**tried, "result": "not in the library for this speed and road"})
                         continue

@@ -193,24 +193,30 @@ def test_below_the_margin_a_tie_goes_to_the_gentler():
     assert below_the_margin([_tried(2.0, 0.30, side="right"), _tried(2.0, 0.30)], hits)[0] == 0
 
 
-def _obstacle_20m(engine_name):
-    # highway-obstacle, seed 3, the stopped car appearing 20 m ahead at 70 km/h (TTC 1.03 s at once)
-    return run_episode(load_scenario("highway-obstacle", ["obstacle.distance_m=20"]), engine_name, seed=3, video=False)
+def _obstacle_17m(engine_name):
+    # highway-obstacle, seed 3, the stopped car appearing 17 m ahead at 70 km/h (TTC 0.87 s at once): 2.5 m beyond
+    # the point-mass limit, and closer than any lane change of the library can keep 0.5 m from it
+    return run_episode(load_scenario("highway-obstacle", ["obstacle.distance_m=17"]), engine_name, seed=3, video=False)
 
 
 @pytest.mark.each_engine("engine_name")
-def test_an_obstacle_20_m_ahead_is_avoided_by_the_lane_change_closest_to_the_margin(engine_name):
+def test_an_obstacle_17_m_ahead_is_avoided_by_the_lane_change_closest_to_the_margin(engine_name):
     from swerve.scenarios.drive import decision
 
-    result = _obstacle_20m(engine_name)
+    result = _obstacle_17m(engine_name)
     summary = result.summary
     trigger = next(event for event in result.events if event["event"] == "trigger")
-    # full braking from 19.4 m/s stops in 19.4^2 / (2 x 0.9 g) = 21.4 m: more than the 20 m it has
+    # full braking from 19.4 m/s stops in 19.4^2 / (2 x 0.9 g) = 21.4 m: more than the 17 m it has
     assert trigger["braking"]["predicted_clearance_m"] < 0.0
     predicted = [c["predicted_clearance_m"] for c in trigger["candidates"] if "predicted_clearance_m" in c]
     assert 0.0 < max(predicted) < 0.5  # none clears avoidance.clearance_m; one is positive
     assert summary["decision_rule"] == decision.BEST_BRAKING_HITS
-    assert summary["side"] == "left" and summary["period_s"] == 2.0 and summary["lane_change_brake_mps2"] == 0.0
+    chosen = max(
+        (c for c in trigger["candidates"] if c.get("predicted_clearance_m") is not None),
+        key=lambda c: c["predicted_clearance_m"],
+    )
+    assert summary["side"] == chosen["side"] == "left" and summary["period_s"] == chosen["period_s"]
+    assert summary["lane_change_shape"] == chosen["shape"] and summary["lane_change_brake_mps2"] == 0.0
     # avoided: no contact, at about the clearance predicted (a lower bound, up to the tracking's centimetres); the
     # scenario's acceptance asks for 0.5 m (acceptance.min_clearance_m), which it honestly fails, and nothing else
     assert not summary["collided"]
@@ -219,11 +225,11 @@ def test_an_obstacle_20_m_ahead_is_avoided_by_the_lane_change_closest_to_the_mar
     assert failed == {"min_clearance_m"}, summary["verdict"]
 
 
-def test_an_obstacle_20_m_ahead_is_hit_when_below_the_margin_means_braking(monkeypatch):
+def test_an_obstacle_17_m_ahead_is_hit_when_below_the_margin_means_braking(monkeypatch):
     # negative control: the rule before, braking whenever no lane change clears the margin
     from swerve.scenarios.drive import decision
 
     monkeypatch.setattr(decision, "below_the_margin", lambda candidates, braking: (None, "the rule before"))
-    summary = _obstacle_20m("highway-env").summary
+    summary = _obstacle_17m("highway-env").summary
     assert summary["side"] == "brake" and summary["decision_rule"] == "the rule before"
     assert summary["collided"] and summary["collided_with"] == "obstacle"
