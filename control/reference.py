@@ -16,7 +16,7 @@ EMERGENCY_STEER_RATE_RADPS to its amplitude and held there, so that the lateral
 acceleration rises at once and stays near its peak (a bang-bang-like lateral
 profile: all of it towards the side, then all of it back), shot in the same
 way. For the same peak it reaches the offset at the obstacle sooner; the library
-sizes its period to the friction budget.
+holds it on a grid of periods close to the friction budget.
 """
 
 from __future__ import annotations

@@ -491,7 +491,8 @@ _field(
     "limit",
     "",
     "the point-mass friction-circle limit (docs/feasibility.md): applicable, reason, gap_m, brake_m, steer_m, "
-    "combined_m, distance_m (the least gap any controller could avoid from), way, margin_m, latest_trigger_ttc_s",
+    "combined_m, distance_m (the least gap any controller could avoid from), way, margin_m, latest_trigger_ttc_s, "
+    "clearance_m (the gap it keeps)",
     "limit",
     lambda m: m.limit.to_dict(),
 )

@@ -46,7 +46,9 @@ def test_the_summary_says_what_produced_it(tmp_path):
         assert design["library"] == library.identity
         if "entry" in design:
             entry = design["entry"]
-            found = library.at(entry["speed_kmh"], entry["offset_m"], entry["period_s"], entry["brake_mps2"])
+            found = library.at(
+                entry["speed_kmh"], entry["offset_m"], entry["period_s"], entry["brake_mps2"], entry["shape"]
+            )
             assert found.usable and found.design_key == design["design_key"]
     keys = {design["design_key"] for design in summary["designs"]}
     assert keys and {plan["design_key"] for plan in summary["plans"]} <= keys
