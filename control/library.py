@@ -514,15 +514,18 @@ def _same_making(grid: LibraryGrid, params: VehicleParams, probe: np.ndarray, ot
     return same and (other.grid.settle_s, other.grid.dt_s) == (grid.settle_s, grid.dt_s)
 
 
-def reusable_rows(grid: LibraryGrid, params: VehicleParams, reuse: ManeuverLibrary) -> tuple[dict, dict]:
+def reusable_rows(
+    grid: LibraryGrid, params: VehicleParams, reuse: ManeuverLibrary, probe: np.ndarray | None = None
+) -> tuple[dict, dict]:
     """The rows of `reuse` a build of `grid` for `params` would make again: ({point: entry row}, {speed: cruise row}).
 
-    None when `reuse` was made otherwise (`_same_making`). An entry's row depends on its point, the car, the tiers,
+    Both empty when `reuse` was made otherwise (`_same_making`; `probe`: the code's `model_probe`, computed
+    when not given). An entry's row depends on its point, the car, the tiers,
     the reference length and step, and the speed errors its check starts from (`LibraryGrid.speed_margins_kmh`,
     from the neighbouring speeds); a cruise row on its speed and the tolerance it is checked over. Rows whose
     determinants all match are taken; every other point is built.
     """
-    if not _same_making(grid, params, model_probe(params), reuse):
+    if not _same_making(grid, params, model_probe(params) if probe is None else probe, reuse):
         return {}, {}
     entries, points = {}, set(grid.points())
     for entry in reuse.entries:
@@ -560,7 +563,8 @@ def build_library(
     grid = grid or LibraryGrid()
     params = params or VehicleParams()
     started = time.perf_counter()
-    lent_entries, lent_cruise = reusable_rows(grid, params, reuse) if reuse is not None else ({}, {})
+    probe = model_probe(params)
+    lent_entries, lent_cruise = reusable_rows(grid, params, reuse, probe) if reuse is not None else ({}, {})
     tasks = [("cruise", grid, params, (v,)) for v in grid.cruise_speeds_mps if v not in lent_cruise]
     tasks += [("entry", grid, params, point) for point in grid.points() if point not in lent_entries]
     results = [*lent_cruise.values(), *lent_entries.values()]
@@ -580,9 +584,8 @@ def build_library(
     cruise = sorted((r for r in results if "speed_mps" in r), key=lambda r: r["speed_mps"])
     entries = sorted(
         (r for r in results if "speed_mps" not in r),
-        key=lambda r: order[(r["speed_kmh"], r["offset_m"], r["period_s"], r["brake_mps2"], r.get("shape", "sine"))],
+        key=lambda r: order[(r["speed_kmh"], r["offset_m"], r["period_s"], r["brake_mps2"], r["shape"])],
     )
-    probe = model_probe(params)
     from swerve.common.provenance import software_identity
 
     meta = {

@@ -22,6 +22,7 @@ holds it on a grid of periods close to the friction budget.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -138,12 +139,12 @@ class Reference:
     xdot: np.ndarray
     kind: str = "lane-change"
 
-    @property
+    @functools.cached_property  # the decision asks it of every lane change it tries: computed once
     def peak_lateral_accel_mps2(self) -> float:
         ay = self.xdot[:, 1] + self.states[:, 2] * self.states[:, 0]
         return float(np.max(np.abs(ay)))
 
-    @property
+    @functools.cached_property
     def peak_accel_mps2(self) -> float:
         """The largest horizontal acceleration of the body [m/s^2], |(a_x, a_y)|: what the friction circle bounds."""
         ax = self.xdot[:, 0] - self.states[:, 2] * self.states[:, 1]

@@ -399,20 +399,21 @@ class AvoidanceDecision:
         placed_at = {}  # index in candidates -> (plan, side, period, level, shape), for the choice below the margin
         rule, braking = None, None
         for level in (0.0, *planner.braking_levels()):  # the sides of a braking stage are found only when it is reached
+            choices = planner.choices(speed, level)
             free_for = {}  # a braking stage: the sides free for each of its lane changes, by period
             if sides is not None:
                 stage_sides = sides
             elif level == 0.0:
                 stage_sides = self._sides(ego, lane, traffic + hazards)
             else:
-                for _, period_s in planner.choices(speed, level):
+                for _, period_s in choices:
                     free_for[period_s] = self._sides(ego, lane, traffic + hazards, level, period_s)
                 stage_sides = list(dict.fromkeys(side for found in free_for.values() for side in found))
             for candidate_side in stage_sides:
                 if target_lane(spec, lane, candidate_side) is None:  # only a forced side can lack its lane
                     candidates.append({"side": candidate_side, "brake_mps2": level, "result": "no lane on that side"})
                     continue
-                for shape, candidate_period in planner.choices(speed, level):
+                for shape, candidate_period in choices:
                     tried = {"side": candidate_side, "period_s": candidate_period, "brake_mps2": level, "shape": shape}
                     if free_for and candidate_side not in free_for.get(candidate_period, ()):
                         candidates.append({**tried, "result": "the target lane is not free for it"})

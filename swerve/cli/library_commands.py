@@ -88,30 +88,25 @@ def add_commands(commands) -> None:
     build.add_argument(
         "--periods-s", type=number_list, default=default.periods_s, help=f"steering periods ({show(default.periods_s)})"
     )
-    build.add_argument(
-        "--braking-mps2",
-        type=optional_list,
-        default=default.braking_mps2,
-        help=f"braking levels of the lane changes that also brake, or none ({show(default.braking_mps2)})",
-    )
-    build.add_argument(
-        "--braking-lanes",
-        type=whole_list,
-        default=default.braking_lanes,
-        help=f"lanes those move over ({show(default.braking_lanes)})",
-    )
-    build.add_argument(
-        "--emergency-periods-s",
-        type=optional_list,
-        default=default.emergency_periods_s,
-        help=f"periods of the emergency lane changes, or none ({show(default.emergency_periods_s)})",
-    )
-    build.add_argument(
-        "--emergency-lanes",
-        type=whole_list,
-        default=default.emergency_lanes,
-        help=f"lanes those move over ({show(default.emergency_lanes)})",
-    )
+    # the two families beside the coasting sine lane changes: their levels (or none) and the lanes they move over
+    for levels, lanes, what in (
+        ("braking_mps2", "braking_lanes", "braking levels of the lane changes that also brake"),
+        ("emergency_periods_s", "emergency_lanes", "periods of the emergency lane changes"),
+    ):
+        values = getattr(default, levels)
+        build.add_argument(
+            "--" + levels.replace("_", "-"),
+            type=optional_list,
+            default=values,
+            help=f"{what}, or none ({show(values)})",
+        )
+        values = getattr(default, lanes)
+        build.add_argument(
+            "--" + lanes.replace("_", "-"),
+            type=whole_list,
+            default=values,
+            help=f"lanes those move over ({show(values)})",
+        )
     build.add_argument(
         "--cruise-speeds-mps",
         type=number_list,
