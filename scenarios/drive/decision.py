@@ -27,6 +27,9 @@ version's behaviour). When no lane change alone clears
 the steering are tried the same way, on the sides free for a car that brakes
 (M28): they arrive later and slower, which is what a slower car in the
 target lane, or an obstacle too close for a coasting lane change, needs.
+Such a lane change hands over to the following law once its steering has
+ended (`Planner.avoid`), so its target lane is judged with the ego braking
+for the period and then following (`following_motion`, `free_sides`).
 When none clears `clearance_m` (`below_the_margin`): the brake in lane is
 predicted too (at `brake_mps2`, or, when that would not stop in time, as a
 full brake: planned at all of mu g, predicted at 0.9 mu g, `braking_decel`). When it is predicted to stop at least
@@ -70,6 +73,7 @@ from typing import ClassVar
 import numpy as np
 
 from swerve.scenarios.drive.ego import EgoModel
+from swerve.scenarios.drive.following import FOLLOW_RANGE_M, MAX_DECEL_MPS2, STATIONARY_MPS, following_accel
 from swerve.scenarios.drive.planning import SIDES, Planner, target_lane
 from swerve.scenarios.drive.prediction import (
     LATERAL_HORIZON_S,
@@ -99,6 +103,10 @@ STOP_TRIGGER_FRICTION_USE = 0.8
 RECHECK_REACH_M = 80.0  # traffic farther than this along the road cannot meet the rest of a lane change
 RECHECK_MARGIN_M = 0.1  # [m] abort when the rest of the lane change is predicted to come closer than this
 CLEARANCE_TIE_M = 0.01  # [m] predicted clearances this close are a tie, for the choice below the margin
+FOLLOW_PREDICTION_S = 30.0  # [s] past its end a lane change that brakes is predicted while it closes, this long
+# [m/s] the following law reaches its leader's speed only asymptotically: closing slower than this, the approach
+# is over (what is left of it, decimetres for IDM, is far inside min_gap_m's metres)
+SETTLED_CLOSING_MPS = 0.1
 
 # The rules that choose the plan at the trigger (the summary's `decision_rule`), module docstring
 CLEARED = "cleared the margin"
@@ -227,14 +235,79 @@ def closest_approach(ego_x, ego_speed, other: Body, horizon_s: float, ego_decel_
     return min(abs(p) for p in points)
 
 
+def following_motion(
+    spec: ScenarioSpec, ego_x, ego_speed, ego_length, leaders, decel_mps2, braking_s, maneuver_s, follow_decel_mps2
+) -> tuple[np.ndarray, np.ndarray, bool]:
+    """(t, x, closing): the ego's centre along the road [m] at t = 0, dt, ... (dt one traffic step) through a lane
+    change that brakes and hands over to the following law (`Planner.follow`), predicted; `closing` is True when
+    it still closes on its leader at the prediction's end (it reached it, or FOLLOW_PREDICTION_S past the plan's
+    end it has not stopped closing).
+
+    The ego brakes at `decel_mps2` for `braking_s` (its steering), coasts (the lane change settling) until the
+    following law (`following_accel`) brakes, and from then on, and from `maneuver_s` (the plan's end) in any
+    case, moves as that law says behind the nearest of `leaders` (the target lane's bodies, each at its speed,
+    chosen as `following.leader` chooses), braking at most `follow_decel_mps2` (what the tires give). Past
+    `maneuver_s` it runs on while it still closes on the leader faster than SETTLED_CLOSING_MPS.
+    """
+    dt = 1.0 / spec.rates.traffic_hz
+    desired, time_gap = spec.ego.speed_kmh / 3.6, spec.ego.time_gap_s
+    t, x, v, handed, closing = 0.0, float(ego_x), float(ego_speed), False, True
+    times, xs = [t], [x]
+    while closing and t < maneuver_s + FOLLOW_PREDICTION_S - 1e-9:
+        ahead = None
+        for body in leaders:
+            gap = body.x + body.speed * t - body.length / 2 - (x + ego_length / 2)
+            if gap > -body.length and body.speed >= STATIONARY_MPS and gap < FOLLOW_RANGE_M:
+                if ahead is None or gap < ahead[1]:
+                    ahead = (body, gap)
+        if ahead is not None and ahead[1] <= 0.0:
+            break  # it reached its leader: still closing, as far as the side is concerned
+        if t >= maneuver_s - 1e-9 and (ahead is None or v <= ahead[0].speed + SETTLED_CLOSING_MPS):
+            closing = False  # the nearest approach is behind
+            break
+        if t < braking_s - 1e-9:
+            accel = -decel_mps2
+        else:
+            law = max(following_accel(v, desired, time_gap, ahead), -follow_decel_mps2)
+            handed = handed or law < 0.0 or t >= maneuver_s - 1e-9
+            accel = law if handed else 0.0
+        moved = max(v + accel * dt, 0.0)
+        x += 0.5 * (v + moved) * dt
+        v, t = moved, t + dt
+        times.append(t)
+        xs.append(x)
+    return np.array(times), np.array(xs), closing
+
+
+def approach_along(times, ego_xs, other: Body, until_s: float) -> float:
+    """Smallest centre distance along x between the ego at (`times`, `ego_xs`) and `other` at its speed, over
+    [0, until_s] (0 when they pass each other)."""
+    kept = times <= until_s + 1e-9
+    gaps = other.x + other.speed * times[kept] - ego_xs[kept]
+    if gaps.min() <= 0.0 <= gaps.max():
+        return 0.0
+    return float(np.abs(gaps).min())
+
+
 def free_sides(
-    spec: ScenarioSpec, ego_x, ego_speed, ego_length, lane, others, maneuver_s, ego_decel_mps2=0.0, braking_s=0.0
+    spec: ScenarioSpec,
+    ego_x,
+    ego_speed,
+    ego_length,
+    lane,
+    others,
+    maneuver_s,
+    ego_decel_mps2=0.0,
+    braking_s=0.0,
+    follow_decel_mps2=None,
 ) -> list[str]:
     """The sides whose target lane is free (module docstring), best first; spec.avoidance.side restricts them.
 
     `others` includes the actors; every lane the maneuver crosses must be free.
     `ego_decel_mps2`, `braking_s`: the ego brakes that hard that long first
-    (`closest_approach`), for a lane change that brakes.
+    (`closest_approach`), for a lane change that brakes. `follow_decel_mps2`: such a lane change hands over
+    to the following law, which brakes at most that hard (`following_motion`): the bodies ahead are judged
+    while the ego closes on the target lane's leader, the ones behind over `maneuver_s`.
     """
     wanted = spec.avoidance.side
     width, lanes = spec.road.lane_width_m, spec.road.lanes
@@ -243,13 +316,25 @@ def free_sides(
         if target_lane(spec, lane, side) is None or (wanted != "auto" and side != wanted):
             continue
         crossed = {lane + sign * k for k in range(1, spec.avoidance.lanes + 1)}
+        motion = None
+        if follow_decel_mps2 is not None:
+            target = lane + sign * spec.avoidance.lanes
+            leaders = [other for other in others if lane_of(other.y, width, lanes) == target]
+            *motion, closing = following_motion(
+                spec, ego_x, ego_speed, ego_length, leaders, ego_decel_mps2, braking_s, maneuver_s, follow_decel_mps2
+            )
+            if closing:  # no end of the approach in sight: as good as reaching the leader
+                continue
         worst = np.inf
         for other in others:
             # in a crossed lane now, or moving into one within the lateral horizon (a car cutting across)
             drifted = other.y + other.lateral_speed * LATERAL_HORIZON_S
             if {lane_of(other.y, width, lanes), lane_of(drifted, width, lanes)} & crossed:
                 bodies = (ego_length + other.length) / 2
-                approach = closest_approach(ego_x, ego_speed, other, maneuver_s, ego_decel_mps2, braking_s)
+                if motion is None:
+                    approach = closest_approach(ego_x, ego_speed, other, maneuver_s, ego_decel_mps2, braking_s)
+                else:  # the ones behind brake for the ego themselves past the maneuver
+                    approach = approach_along(*motion, other, np.inf if other.x > ego_x else maneuver_s)
                 worst = min(worst, approach - bodies)
         if worst >= spec.avoidance.min_gap_m:
             clearance[side] = worst
@@ -369,12 +454,24 @@ class AvoidanceDecision:
         spec = self.spec
         if spec.avoidance.side != "auto":  # a forced side is taken as long as the road has the lane
             return [spec.avoidance.side] if target_lane(spec, lane, spec.avoidance.side) is not None else []
+        follow_decel = None
         if brake_mps2 and period_s is not None:
             horizon, braking_s = period_s + spec.avoidance.settle_s, period_s
+            if spec.ego.follow:  # it hands over to the following law (`Planner.avoid`)
+                follow_decel = min(MAX_DECEL_MPS2, BRAKE_FRICTION_USE * self.params.mu * self.params.g)
         else:
             horizon, braking_s = max(self.planner.periods()) + spec.avoidance.settle_s, 0.0
         return free_sides(
-            spec, ego.state[X], ego.state[V], self.params.length, lane, others, horizon, brake_mps2, braking_s
+            spec,
+            ego.state[X],
+            ego.state[V],
+            self.params.length,
+            lane,
+            others,
+            horizon,
+            brake_mps2,
+            braking_s,
+            follow_decel,
         )
 
     def take(self, now, ego: EgoModel, hazards: list[Body], traffic: list[Body], sides=None, fallback="brake") -> dict:

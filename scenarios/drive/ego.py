@@ -40,6 +40,9 @@ class Plan:
     states : (M + 1, 8) reference states in the road frame
     inputs : (M + 1, 3) reference inputs
     law : the law that tracks it
+    follow_from_s : time [s] from which the following law takes the plan over when it brakes (a lane
+        change that brakes, once its steering has ended: `swerve.scenarios.drive.planning.Planner.follow`),
+        or None (never: the plan runs to its end)
     """
 
     kind: str
@@ -48,6 +51,7 @@ class Plan:
     states: np.ndarray
     inputs: np.ndarray
     law: Law
+    follow_from_s: float | None = None
 
     def state_at(self, time_s: float) -> np.ndarray:
         row = min(max(int(round((time_s - self.start_s) / self.dt_s)), 0), self.states.shape[0] - 1)

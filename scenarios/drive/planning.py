@@ -321,12 +321,17 @@ class Planner:
     def follow(self, now_s, ego: EgoModel, bodies) -> None:
         """Give the cruising ego the plan of the following law for the coming
         step (`swerve.scenarios.drive.following`).
+
+        A lane change past its `Plan.follow_from_s` (its steering over) is taken over when the law brakes;
+        otherwise it settles on to its end, as every other lane change does.
         """
         ref = ego.plan.state_at(now_s)
         lane = lane_of(ref[Y], self.spec.road.lane_width_m, self.spec.road.lanes)
         ahead = leader(ego.state, self.params, self.spec.road.lane_width_m, bodies)
         speed = float(ref[V])
         accel = following_accel(speed, self.spec.ego.speed_kmh / 3.6, self.spec.ego.time_gap_s, ahead)
+        if ego.plan.kind != "cruise" and accel >= 0.0:
+            return  # a lane change handed over only to brake
         if (accel == 0.0 and ego.plan.states[-1, V] == speed) or (speed <= 0.0 and accel <= 0.0):
             return  # steady already (a free road at the desired speed), or standing: the plan holds
         # replanned every traffic step: a few steps of reference are enough
@@ -334,12 +339,21 @@ class Planner:
         ego.set_plan(self.cruise(now_s, ref[X], lane, speed, accel, horizon))
 
     def avoid(self, start_s, x_ref, lane, maneuver) -> Plan:
-        """The lane change `maneuver` (reference, law) placed at (x_ref, centre of `lane`) at `start_s`."""
+        """The lane change `maneuver` (reference, law) placed at (x_ref, centre of `lane`) at `start_s`.
+
+        A lane change that brakes hands over to the following law once its steering has ended
+        (`Plan.follow_from_s`, `follow`): it was chosen for a target lane where the ego may go on
+        braking behind a slower car (`swerve.scenarios.drive.decision.free_sides`).
+        """
         reference, law = maneuver
         states = reference.states.copy()
         states[:, X] += x_ref
         states[:, Y] += lane_centre(lane, self.spec.road.lane_width_m)
-        return Plan("avoid", start_s, self.dt_s, states, reference.inputs.copy(), law)
+        steering = reference.spec
+        follow_from = None
+        if steering.brake_mps2 > 0.0:
+            follow_from = start_s + steering.start_s + steering.period_s - float(reference.t[0])
+        return Plan("avoid", start_s, self.dt_s, states, reference.inputs.copy(), law, follow_from)
 
     def continuation(self, plan: Plan, time_s: float) -> Plan:
         """What follows `plan` from `time_s`: keep braking (or stand) after a brake, else cruise on.

@@ -185,7 +185,7 @@ class Episode:
                         }
                     )
                 actor.act(now, engine, world)
-            if follow and self.spec.ego.follow and ego.plan.kind == "cruise":  # before an avoidance and after it
+            if follow and self.spec.ego.follow and self._follows(now):  # before an avoidance, after it, or late in it
                 actors = self.hazards() if self.decision.follows_actors else []  # the reference driver's are its own
                 self.planner.follow(now, ego, engine.traffic(within_m=FOLLOW_RANGE_M) + actors)
             if self.course is not None:
@@ -221,6 +221,11 @@ class Episode:
             self.events.append({"t_s": self.now, "event": STATUS_LABELS[ego.status]})
         self.done = self.collided_with is not None or ego.status != Status.RAN or self.step_index >= self.steps
         return self.done
+
+    def _follows(self, now: float) -> bool:
+        """Whether the following law may act now: while cruising, or in a lane change past its hand-over."""
+        plan = self.ego.plan
+        return plan.kind == "cruise" or (plan.follow_from_s is not None and now >= plan.follow_from_s - 1e-9)
 
     def _track(self, frame: int = 0) -> None:
         """Record every body's pose in frame `frame` (the evidence's trajectories)."""

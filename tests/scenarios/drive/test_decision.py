@@ -234,3 +234,76 @@ def test_an_obstacle_17_m_ahead_is_hit_when_below_the_margin_means_braking(monke
     summary = _obstacle_17m("highway-env").summary
     assert summary["side"] == "brake" and summary["decision_rule"] == "the rule before"
     assert summary["collided"] and summary["collided_with"] == "obstacle"
+
+
+def test_a_lane_change_that_brakes_is_predicted_braking_then_coasting_when_nobody_is_ahead():
+    from swerve.scenarios.drive.decision import following_motion
+
+    spec = load_scenario("highway-obstacle", ["road.lane_width_m=3.5", "ego.lane=0", "ego.speed_kmh=110"])
+    # 3 m/s^2 for 2 s from 28 m/s, then the settling at 22 m/s to the plan's end at 5 s: the following law would
+    # speed up (to 110 km/h), and a lane change is handed over only to brake; with no car ahead it ends with the plan
+    t, x, closing = following_motion(spec, 0.0, 28.0, 4.4, [], 3.0, 2.0, 5.0, 7.0)
+    assert not closing
+    assert t[-1] == pytest.approx(5.0)
+    expected = np.where(t <= 2.0 + 1e-9, 28.0 * t - 1.5 * t**2, 50.0 + 22.0 * (t - 2.0))
+    assert np.allclose(x, expected, atol=1e-9)
+
+
+def _gaps(t, x, leader, ego_length):
+    return leader.x + leader.speed * t - leader.length / 2 - (x + ego_length / 2)
+
+
+def test_after_the_hand_over_the_predicted_ego_brakes_behind_a_slower_car_within_what_the_road_gives():
+    from swerve.scenarios.drive.decision import following_motion
+
+    spec = load_scenario("highway-obstacle", ["road.lane_width_m=3.5", "ego.lane=0", "ego.speed_kmh=120"])
+    dt, ego_length, follow_decel = 1 / spec.rates.traffic_hz, 4.4, 6.0
+    slow = Body(80.0, lane_centre(1, spec.road.lane_width_m), 12.0, 4.5, 1.8)
+    t, x, closing = following_motion(spec, 0.0, 33.0, ego_length, [slow], 3.0, 2.5, 4.5, follow_decel)
+    assert not closing
+    speeds = np.diff(x) / dt  # each step's mean speed
+    k = int(round(2.5 / dt))  # the steering's end
+    # 3 m/s^2 while steering; after it never harder than the road allows (mean speeds of two steps differ by d dt)
+    assert np.allclose(np.diff(speeds[:k]), -3.0 * dt)
+    assert np.all(np.diff(speeds[k:]) >= -follow_decel * dt - 1e-9)
+    # it ran until it no longer closed on the slower car, and never reached it
+    gaps = _gaps(t, x, slow, ego_length)
+    assert speeds[-1] <= slow.speed + follow_decel * dt
+    assert gaps.min() > 0.0
+    # the friction bound: from the end of the steering on, the ego loses speed at most d, so the gap shrinks by at
+    # least (v - v_o)^2 / (2 d) before the two move at one speed
+    closing_mps = (x[k + 1] - x[k - 1]) / (2 * dt) - slow.speed
+    assert gaps.min() <= gaps[k] - closing_mps**2 / (2 * follow_decel) + 0.5
+    # a road that gives 2 m/s^2: at the steering's end 80 + 30 - 75.1 - 4.45 = 30.5 m of bumper gap, closing at
+    # 13.5 m/s, which takes at least 13.5^2 / (2 x 2) = 45.6 m to stop: it reaches the slower car
+    assert following_motion(spec, 0.0, 33.0, ego_length, [slow], 3.0, 2.5, 4.5, 2.0)[2]
+
+
+def test_a_lane_change_that_brakes_and_hands_over_frees_a_side_only_as_far_as_the_tires_brake():
+    spec = load_scenario("highway-obstacle", ["road.lane_width_m=3.5", "ego.lane=0"])
+    width, params = spec.road.lane_width_m, VehicleParams()
+    # 40 m ahead in the left lane at 17 m/s; the ego at 28 m/s brakes at 3 m/s^2 for 2 s, settles to 5 s: coasting
+    # after its steering the gap ends at 9 m less the bodies (the test above), under min_gap_m: not free
+    slow = [Body(40.0, lane_centre(1, width), 17.0, 4.5, 1.8)]
+    assert free_sides(spec, 0.0, 28.0, params.length, 0, slow, 5.0, 3.0, 2.0) == []
+    # handed over at 2 s, the bumper gap is 40 - 56 + 6 + 34 - 4.45 = 19.55 m closing at 5 m/s: a road that
+    # brakes at 1 m/s^2 loses at least 5^2 / 2 = 12.5 m more (7 m left < 15 m): still not free
+    assert free_sides(spec, 0.0, 28.0, params.length, 0, slow, 5.0, 3.0, 2.0, 1.0) == []
+    # the following law braking up to 6 m/s^2 keeps min_gap_m: the side is free
+    assert free_sides(spec, 0.0, 28.0, params.length, 0, slow, 5.0, 3.0, 2.0, 6.0) == ["left"]
+
+
+@pytest.mark.each_engine("engine_name")
+def test_at_130_kmh_on_a_wet_road_a_braking_lane_change_ends_behind_a_slower_car(engine_name):
+    # seed 0's traffic: the obstacle 70 m ahead is inside the wet road's stopping distance (33.8^2 / (2 x 0.9 x
+    # 0.7 g) = 93 m), one side is closed by a car alongside, the other holds a car at 50 km/h ahead: a lane change
+    # that brakes and hands over to the following law keeps behind it; without the following law (the negative
+    # control) it hits: braking in lane (no side is free without the hand-over) or, where another side looked free
+    # for a coasting ego, the slower car
+    overrides = ["ego.speed_kmh=130", "obstacle.distance_m=70", "road.mu=0.7"]
+    summary = run_episode(load_scenario("highway-obstacle", overrides), engine_name, seed=0, video=False).summary
+    assert summary["passed"], summary["verdict"]
+    assert summary["side"] in ("left", "right") and summary["lane_change_brake_mps2"] > 0
+    unfollowed = load_scenario("highway-obstacle", [*overrides, "ego.follow=false"])
+    late = run_episode(unfollowed, engine_name, seed=0, video=False).summary
+    assert late["collided"]
