@@ -199,3 +199,16 @@ def test_a_plan_s_feed_forward_never_drives_one_axle_against_the_other(params):
     moving = brake.states[:, 0] > 0.0
     assert brake.inputs[moving, 1] == pytest.approx(np.full(moving.sum(), -front_share * m_r * 6.0))
     assert brake.inputs[moving, 2] == pytest.approx(np.full(moving.sum(), -(1 - front_share) * m_r * 6.0))
+
+
+def test_only_a_lane_change_that_brakes_hands_over_once_its_steering_has_ended(params):
+    from swerve.scenarios.drive.planning import Planner
+
+    planner = Planner(load_scenario("highway-obstacle", ["ego.speed_kmh=100"]), params, LpvController())
+    speed = 100.0 / 3.6
+    coasting = planner.maneuver(speed, "left", 2.0, 0.0, "sine")
+    braking = planner.maneuver(speed, "left", 2.0, planner.braking_levels()[0], "sine")
+    assert coasting is not None and braking is not None  # the library serves both at 100 km/h
+    assert planner.avoid(3.0, 0.0, 1, coasting).follow_from_s is None  # it settles to its end
+    # the steering starts at the plan's start and lasts its period: the hand-over is 2 s after the trigger
+    assert planner.avoid(3.0, 0.0, 1, braking).follow_from_s == pytest.approx(5.0)
