@@ -98,7 +98,7 @@ STOP_MARGIN_M = 2.0  # [m] a brake in lane aims to stop this far behind the acto
 FULL_BRAKE_FRICTION_USE = 1.0
 BRAKE_FRICTION_USE = 0.9  # a full brake in lane is predicted at this share of mu g
 # `avoidance.stop_trigger`: the trigger fires at the latest when stopping STOP_MARGIN_M short would take this
-# share of mu g, leaving the rest, up to BRAKE_FRICTION_USE, for the detection step and the brake's build-up
+# share of mu g, leaving the rest, up to BRAKE_FRICTION_USE, for a traffic step's wait and the brake's build-up
 STOP_TRIGGER_FRICTION_USE = 0.8
 RECHECK_REACH_M = 80.0  # traffic farther than this along the road cannot meet the rest of a lane change
 RECHECK_MARGIN_M = 0.1  # [m] abort when the rest of the lane change is predicted to come closer than this

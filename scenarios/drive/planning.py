@@ -351,7 +351,7 @@ class Planner:
         states[:, Y] += lane_centre(lane, self.spec.road.lane_width_m)
         steering = reference.spec
         follow_from = None
-        if steering.brake_mps2 > 0.0:
+        if getattr(steering, "brake_mps2", 0.0) > 0.0:  # a track's double lane change never brakes
             follow_from = start_s + steering.start_s + steering.period_s - float(reference.t[0])
         return Plan("avoid", start_s, self.dt_s, states, reference.inputs.copy(), law, follow_from)
 

@@ -7,10 +7,10 @@ success rates over all episodes and over the feasible ones (tracker issue 14).
 The model: the ego drives straight at `ego.speed_kmh` in its lane when the
 obstacle appears, `gap` ahead (ego front to obstacle rear: `distance_m`, or
 `ttc_s` times the closing speed when `ttc_s` > 0, as the actors place
-themselves). It reacts after t_r = `avoidance.reaction_s` plus one traffic
-step (1 / `rates.traffic_hz`, the detection latency: the runner sees an actor
-at the step after it appears), then uses the full friction mu g
-(`road.mu`, g from `VehicleParams`) in one direction:
+themselves). It reacts after t_r = `avoidance.reaction_s` (the runner decides
+in the traffic step an actor appears; a lead's braking that begins between two
+steps is seen at the next one, which adds that wait), then uses the full
+friction mu g (`road.mu`, g from `VehicleParams`) in one direction:
 
 - braking: the ego stops, or falls behind the lead, before the gap closes;
   for a standing obstacle the stopping distance v t_r + v^2 / (2 mu g);
@@ -50,6 +50,7 @@ nothing here names a kind.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -296,7 +297,9 @@ class Feasibility:
         The actor assessed (its index in `spec.actors`).
     speed_mps, lead_speed_mps, gap_m, reaction_s, detection_s
         Ego speed, the lead's speed, the gap at appearance, the total reaction
-        time t_r (spec reaction plus the detection latency) and that latency.
+        time t_r (spec reaction plus the detection latency) and that latency: 0 for
+        an actor's appearance (the runner decides in the step it appears), up to one
+        traffic step for a lead's braking that begins between steps.
     stopping_distance_m, brake_margin_m, can_brake
         The gap braking at mu g needs, the gap minus it, and whether positive.
     spec_brake_mps2, spec_stopping_distance_m, spec_brake_margin_m
@@ -424,10 +427,15 @@ def feasibility(spec: ScenarioSpec, params: VehicleParams, traffic_beside_blocks
     # at 6 m/s^2 (a_o T^2 / 24), slightly optimistic for the ego.
     tb = motion.brake_after_s + 0.5 * motion.ramp_s if ao > 0 else 0.0
     gap = actor.ttc_s * max(v - vo, 0.0) if actor.ttc_s > 0 else actor.distance_m  # as the actors place themselves
-    detection = 1.0 / spec.rates.traffic_hz
-    reaction = spec.avoidance.reaction_s + detection
+    # The runner decides in the traffic step an actor appears, placed `gap` ahead then: the first steering
+    # command is the next control tick's (measured: 2.0083 s for an obstacle appearing at 2.0 s, 120 Hz ticks).
+    # A lead's braking, which begins brake_after_s after that step, is seen at the first traffic step at or after it.
+    detection = 0.0
+    reaction = spec.avoidance.reaction_s
     if v <= vo and ao > 0:
-        reaction += motion.brake_after_s  # nothing to react to until the lead brakes
+        step = 1.0 / spec.rates.traffic_hz
+        detection = math.ceil(motion.brake_after_s / step - 1e-9) * step - motion.brake_after_s
+        reaction += detection + motion.brake_after_s  # nothing to react to until the lead brakes
     lead = dict(lead_speed_mps=vo, lead_decel_mps2=ao, lead_brake_after_s=tb)
     stop = relative_stopping_distance_m(v, mu * g, reaction, **lead)
     spec_brake = min(spec.avoidance.brake_mps2, mu * g)

@@ -23,7 +23,7 @@ def test_lpv_avoids_the_obstacle_in_traffic(seed):
     assert summary["min_clearance_obstacle_m"] > 0.3
     assert summary["max_lateral_error_m"] < 0.10
     assert summary["final_lane"] != 1  # it ended in the lane beside the obstacle's
-    # 60 m ahead at 70 km/h is far beyond the point-mass limit (about 14.5 m, tests/scenarios/world/test_feasibility.py)
+    # 60 m ahead at 70 km/h is far beyond the point-mass limit (about 13.2 m, tests/scenarios/world/test_feasibility.py)
     assert summary["limit"]["applicable"] and summary["limit_margin_m"] > 40.0
     assert summary["limit_verdict"].startswith(f"avoided {summary['limit_margin_m']:.1f} m from the limit")
 
@@ -36,14 +36,14 @@ def test_without_avoidance_the_car_hits_the_obstacle():
 
 
 def test_inside_the_limit_every_controller_hits():
-    # 12 m ahead at 70 km/h: inside the point-mass bound (14.5 m), whatever the controller does
+    # 12 m ahead at 70 km/h: inside the point-mass bound (13.2 m), whatever the controller does
     summary = _run("highway-obstacle", ["obstacle.distance_m=12", "traffic.vehicles=0"])
     assert summary["limit_margin_m"] < 0 and summary["collided"]
     assert summary["limit_verdict"].endswith("no controller could avoid it")
 
 
 def test_near_the_limit_the_emergency_lane_change_keeps_the_margin_the_sharpest_sine_does_not():
-    # 18 m at 70 km/h on a free road, 3.5 m beyond the point-mass limit (14.5 m): the trapezoid steering reaches
+    # 18 m at 70 km/h on a free road, 4.8 m beyond the point-mass limit (13.2 m): the trapezoid steering reaches
     # the 2.4 m offset at the stopped car sooner than any sine within the friction budget (docs/model-notes.md M29)
     summary = _run("highway-obstacle", ["obstacle.distance_m=18", "traffic.vehicles=0"])
     assert summary["passed"] and summary["lane_change_shape"] == "emergency", summary["verdict"]

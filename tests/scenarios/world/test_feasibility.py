@@ -156,29 +156,32 @@ def test_relative_stopping_matches_a_brute_force(v, a, tr, vo, ao, tb):
 
 
 def test_debris_gaps_by_hand():
-    # t_r = 0.5 s, offset 2.3 m: braking needs 28.99 m, steering 23.04 m
+    # t_r = 0.4 s (the spec's reaction; the runner decides in the step the debris appears), offset 2.3 m, 70 km/h:
+    # braking needs 19.444 x 0.4 + 19.444^2 / (2 x 9.81) = 7.78 + 19.27 = 27.05 m; steering 7.78 + 19.444 x
+    # sqrt(2 x 2.3 / 9.81) = 7.78 + 13.31 = 21.09 m
     far = feasibility(debris_spec(60.0), PARAMS)
     assert far.applicable and far.feasible and far.can_brake and far.can_steer
-    assert far.reaction_s == pytest.approx(0.5) and far.detection_s == pytest.approx(0.1)
-    assert far.brake_margin_m == pytest.approx(60.0 - 28.99, abs=0.01)
+    assert far.reaction_s == pytest.approx(0.4) and far.detection_s == 0.0
+    assert far.brake_margin_m == pytest.approx(60.0 - 27.05, abs=0.01)
     assert far.side("left").offset_m == pytest.approx(2.3)
-    assert far.side("left").margin_m == pytest.approx(60.0 - 23.04, abs=0.02)
-    assert far.spec_stopping_distance_m == pytest.approx(41.23, abs=0.01)  # the default brake_mps2 = 6
+    assert far.side("left").margin_m == pytest.approx(60.0 - 21.09, abs=0.02)
+    assert far.spec_stopping_distance_m == pytest.approx(7.78 + 31.51, abs=0.01)  # the default brake_mps2 = 6
     mid = feasibility(debris_spec(25.0), PARAMS)
     assert not mid.can_brake and mid.can_steer and mid.feasible
     short = feasibility(debris_spec(20.0), PARAMS)
     assert not short.can_brake and not short.can_steer and short.feasible is False
     assert not feasibility(debris_spec(15.0), PARAMS).feasible
     assert "unavoidable" in short.reason
-    # between 22.62 m (braking while steering) and 23.04 m (steering alone)
-    between = feasibility(debris_spec(22.8), PARAMS)
+    # between 20.68 m (braking while steering: 12.90 + 7.78, test_braking_while_steering_by_hand) and 21.09 m
+    # (steering alone)
+    between = feasibility(debris_spec(20.9), PARAMS)
     assert between.feasible and between.can_combine and not between.can_steer and not between.can_brake
 
 
 def test_half_the_friction_doubles_the_braking_term():
     spec = debris_spec(60.0, mu=0.5)
     f = feasibility(spec, PARAMS)
-    assert f.stopping_distance_m == pytest.approx(48.26, abs=0.01)
+    assert f.stopping_distance_m == pytest.approx(7.78 + 38.54, abs=0.01)  # 19.444^2 / (2 x 4.905) = 38.54 m
     assert f.spec_brake_mps2 == pytest.approx(4.905)  # the spec's 6 m/s^2 is capped at mu g
     assert feasibility(debris_spec(45.0, mu=0.5), PARAMS).can_brake is False
 
@@ -225,7 +228,7 @@ def test_the_library():
     assert not left.side("left").free and left.side("right").free
     ccrb = feasibility(load_scenario("braking-lead"), params)
     assert ccrb.applicable and ccrb.can_brake  # equal speeds: the ego reacts to the lead's braking
-    assert ccrb.reaction_s == pytest.approx(2.0 + 1 / 15)
+    assert ccrb.reaction_s == pytest.approx(2.0) and ccrb.detection_s == pytest.approx(0.0)  # 2.0 s: 30 steps
     for name in ("cut-in", "cut-out"):
         other = feasibility(load_scenario(name), params)
         assert not other.applicable and other.feasible is None and name in other.reason
@@ -326,17 +329,17 @@ def test_braking_while_steering_matches_a_brute_force(v, h, tr, vo, ao, tb):
 
 
 def test_the_limit_by_hand():
-    # debris 25 m ahead at 70 km/h, t_r 0.5 s, offset 2.3 m: steering alone needs 19.44 (0.5 + sqrt(4.6 / 9.81))
-    # = 23.04 m, braking 28.99 m; braking while steering is a little less than steering alone
+    # debris 25 m ahead at 70 km/h, t_r 0.4 s, offset 2.3 m: steering alone needs 19.44 (0.4 + sqrt(4.6 / 9.81))
+    # = 21.09 m, braking 27.05 m; braking while steering is a little less than steering alone
     limit = physical_limit(debris_spec(25.0), PARAMS)
-    steer = V70 * (0.5 + np.sqrt(2 * 2.3 / 9.81))
+    steer = V70 * (0.4 + np.sqrt(2 * 2.3 / 9.81))
     assert limit.applicable and limit.steer_m == pytest.approx(steer)
-    assert limit.brake_m == pytest.approx(28.99, abs=0.01)
+    assert limit.brake_m == pytest.approx(27.05, abs=0.01)
     assert steer - 0.6 < limit.combined_m < steer and limit.distance_m == limit.combined_m
     assert limit.way.startswith("steering and braking")
     assert limit.margin_m == pytest.approx(25.0 - limit.distance_m)
     # acting at once, the ideal controller needs distance - v t_r: its time to collision then
-    assert limit.latest_trigger_ttc_s == pytest.approx(limit.distance_m / V70 - 0.5)
+    assert limit.latest_trigger_ttc_s == pytest.approx(limit.distance_m / V70 - 0.4)
     assert limit.words(collided=False).startswith(f"avoided {limit.margin_m:.1f} m from the limit")
     assert limit.words(collided=True).startswith(f"hit although {limit.margin_m:.1f} m beyond the limit")
 
