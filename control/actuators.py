@@ -241,11 +241,17 @@ def init_actuator(command, delay_ticks=0):
     line: `delay_ticks` commands of 3, oldest first]. The line starts full of
     `command`: the car was driving on it before the run began.
     """
+    # element by element: numba's array-into-slice assignment compiles a shape check that raises with a formatted
+    # message, 3 s of a fresh machine's first run (`swerve.vehicle.integrate.copy_row`); the length checked here
+    if command.shape[0] != 3:
+        raise ValueError("init_actuator: the command must hold 3 numbers")
     actuator = np.empty(ACTUATOR_MEMORY + 3 * delay_ticks)
-    actuator[:3] = command
+    for i in range(3):
+        actuator[i] = command[i]
     actuator[3] = command[STEER]
     for k in range(delay_ticks):
-        actuator[ACTUATOR_MEMORY + 3 * k : ACTUATOR_MEMORY + 3 * k + 3] = command
+        for i in range(3):
+            actuator[ACTUATOR_MEMORY + 3 * k + i] = command[i]
     return actuator
 
 

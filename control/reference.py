@@ -28,7 +28,7 @@ import math
 import numpy as np
 from scipy.optimize import root
 
-from swerve.vehicle import VehicleParams, derivatives, free_rolling_state, lft_terms, simulate
+from swerve.vehicle import VehicleParams, derivatives, free_rolling_state, simulate
 
 from . import cache
 from .actuators import axle_torques
@@ -291,11 +291,11 @@ def straight_reference(speed_mps: float, params: VehicleParams, duration_s: floa
     states = np.repeat(state[None], steps + 1, axis=0)
     states[:, 5] = speed_mps * t
     held = np.repeat(inputs[None], steps + 1, axis=0)
-    terms = lft_terms(states, held, params)
+    xdot, h, sigma = _terms(states, held, params)
     spec = ManeuverSpec(
         speed_kmh=speed_mps * 3.6, offset_m=0.0, start_s=0.0, period_s=duration_s, duration_s=duration_s, dt_s=dt_s
     )
-    return Reference(spec, np.zeros(2), t, states, held, terms["sigma"], terms["h"], terms["xdot"], kind="straight")
+    return Reference(spec, np.zeros(2), t, states, held, sigma, h, xdot, kind="straight")
 
 
 def build_reference(spec: ManeuverSpec, params: VehicleParams, amplitudes) -> Reference:
@@ -304,5 +304,11 @@ def build_reference(spec: ManeuverSpec, params: VehicleParams, amplitudes) -> Re
     x0 = free_rolling_state(spec.speed_kmh / 3.6, params)
     run = simulate(x0, inputs, spec.dt_s, params)
     held = np.vstack([inputs, inputs[-1:]])
-    terms = lft_terms(run.states, held, params)
-    return Reference(spec, np.asarray(amplitudes), run.t, run.states, held, terms["sigma"], terms["h"], terms["xdot"])
+    xdot, h, sigma = _terms(run.states, held, params)
+    return Reference(spec, np.asarray(amplitudes), run.t, run.states, held, sigma, h, xdot)
+
+
+def _terms(states, inputs, params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(x', h, sigma) at every row: the numbers `lft_terms` gives (the same `_evaluate`), from the derivatives'
+    kernel, which a run compiles anyway: a fresh machine's first run compiles no LFT kernel for its references."""
+    return derivatives(states, inputs, params, return_saturations=True, check_convergence=False)

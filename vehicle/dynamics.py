@@ -238,7 +238,7 @@ def check_state_input(state, inputs):
     return states, ins, single_state and single_input
 
 
-def derivatives(state, inputs, params, return_saturations=False):
+def derivatives(state, inputs, params, return_saturations=False, check_convergence=True):
     """Time derivative of the state, eq. 1 and 2, with the algebraic loop of eq. 9 solved.
 
     Parameters
@@ -250,8 +250,12 @@ def derivatives(state, inputs, params, return_saturations=False):
     params : VehicleParams
     return_saturations : bool
         Also return the saturation inputs h and their saturations sigma (6,) or
-        (N, 6), as `lft_terms` gives them, without its kernel (the library's
-        model probe needs no other).
+        (N, 6), as `lft_terms` gives them (the same `_evaluate`, the same numbers), without its kernel: the
+        library's model probe and the references need no other, and a fresh machine's first run compiles one
+        kernel of the model fewer.
+    check_convergence : bool
+        False: a row whose algebraic loop did not converge keeps its last iterate, as in `lft_terms`, instead
+        of the RuntimeError.
 
     Returns
     -------
@@ -264,7 +268,7 @@ def derivatives(state, inputs, params, return_saturations=False):
     ValueError
         Wrong shapes, NaN or inf in the arguments.
     RuntimeError
-        The algebraic loop did not converge (outside the model's validity).
+        The algebraic loop did not converge (outside the model's validity), unless `check_convergence` is False.
     """
     states, ins, single = check_state_input(state, inputs)
     out = np.empty_like(states)
@@ -272,7 +276,7 @@ def derivatives(state, inputs, params, return_saturations=False):
     iterations = np.empty(states.shape[0], dtype=np.int64)
     h, sigma = np.empty((states.shape[0], N_SATURATIONS)), np.empty((states.shape[0], N_SATURATIONS))
     _derivatives_batch(states, ins, params.kernel_array, out, ax, iterations, h, sigma)
-    if np.any(iterations > AX_MAX_ITERATIONS):
+    if check_convergence and np.any(iterations > AX_MAX_ITERATIONS):
         raise RuntimeError("the load-transfer fixed point did not converge for some states")
     if return_saturations:
         return (out[0], h[0], sigma[0]) if single else (out, h, sigma)

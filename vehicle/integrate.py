@@ -207,6 +207,8 @@ def simulate(x0, inputs, dt, params: VehicleParams) -> SimulationResult:
     elif inputs.shape[0] != n:
         raise ValueError(f"inputs batch of {inputs.shape[0]} does not match state batch of {n}")
     inputs = np.ascontiguousarray(inputs)
+    if not inputs.flags.writeable:  # a broadcast (T, 3): read-only is another type to numba, which would compile
+        inputs = inputs.copy()  # the model a second time beside the closed loop's and the derivatives' kernels
     states = np.empty((n, steps + 1, N_STATES))
     failed = np.empty(n, dtype=np.int64)
     if n == 1:  # the parallel kernel would cost a thread launch per call and seconds of compilation on a fresh machine
