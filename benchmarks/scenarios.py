@@ -2,6 +2,7 @@
 
     python benchmarks/scenarios.py           # the full run, a few minutes
     python benchmarks/scenarios.py --smoke   # every part once, 1 s episodes: checks that it runs, times nothing
+    python benchmarks/scenarios.py --only start-up   # one part (start-up, highway-env or sumo); --smoke too
 
 highway-env, 50 vehicles: our nonlinear ego through the full runner
 (avoidance, metrics), without and with video; the baseline, in the same run, is
@@ -21,7 +22,9 @@ each timer adds about 1 us.
 Start-up: the default `swerve run` (12 s highway-obstacle, with video, as the
 README runs it) as a fresh machine's first run, in a subprocess with empty numba and design caches
 (the kernels compile, the laws come from the shipped maneuver library), then
-the same command warm. Target: at most 15 s for the first run. The trigger's
+the same command warm. Target: at most 15 s for the first run. Beside each
+wall time, the CPU time (user + sys) of its process tree (the run, its
+warm-up helper, ffmpeg), less sensitive to a loaded machine. The trigger's
 decision time (look-ups, clearance predictions, plan) is read from the
 summary. Target: a few milliseconds.
 
@@ -37,10 +40,12 @@ import atexit
 import contextlib
 import math
 import os
+import resource
 import shutil
 import tempfile
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -240,10 +245,26 @@ def print_video_rows(name, rows):
     )
 
 
-def start_up(smoke=False) -> tuple[float, float, float]:
-    """(first run [s], warm run [s], decision time [ms]) of the default `swerve run` (with video), fresh caches.
+class StartUp(NamedTuple):
+    """The start-up part's figures: wall and CPU times (user + sys of the process tree) [s], decision time [ms]."""
 
-    `smoke`: one 3 s run with this process's caches (nothing compiles afresh), the warm figure the same run.
+    first_s: float
+    warm_s: float
+    first_cpu_s: float
+    warm_cpu_s: float
+    decision_ms: float | None
+
+
+def _children_cpu_s() -> float:
+    """User + sys [s] of this process's children that have ended and been waited for (and theirs)."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def start_up(smoke=False) -> StartUp:
+    """The default `swerve run` (with video) as a fresh machine's first run, then warm (`StartUp`).
+
+    `smoke`: one 3 s run with this process's caches (nothing compiles afresh), the warm figures the same run.
     """
     import json
     import subprocess
@@ -256,19 +277,23 @@ def start_up(smoke=False) -> tuple[float, float, float]:
         command += ["--set", "duration_s=3"]  # the trigger fires at about 2.5 s: its decision time is read
     else:
         environment.update(NUMBA_CACHE_DIR=str(folder / "numba"), SWERVE_CACHE_DIR=str(folder / "cache"))
-    times = []
+    times, cpus = [], []
     try:
         for _ in range(1 if smoke else 2):
-            started = time.perf_counter()
+            started, cpu = time.perf_counter(), _children_cpu_s()
             subprocess.run(command, env=environment, check=True, capture_output=True)
             times.append(time.perf_counter() - started)
+            cpus.append(_children_cpu_s() - cpu)
         run = folder / "run"
         if not (run / "episode.mp4").stat().st_size:
             raise RuntimeError("swerve run wrote an empty video")
         decision_ms = json.loads((run / "summary.json").read_text())["decision_time_ms"]
     finally:
         shutil.rmtree(folder, ignore_errors=True)
-    return times[0], times[-1], decision_ms
+    return StartUp(times[0], times[-1], cpus[0], cpus[-1], decision_ms)
+
+
+PARTS = ("start-up", "highway-env", "sumo")
 
 
 def main(argv=None):
@@ -280,19 +305,49 @@ def main(argv=None):
         action="store_true",
         help="run every part once with 1 s episodes (seconds, timings meaningless): checks that the benchmark runs",
     )
-    smoke = parser.parse_args(argv).smoke
+    parser.add_argument(
+        "--only",
+        choices=PARTS,
+        help="run this part alone: the start-up runs, or one engine's rows (its video rows included)",
+    )
+    args = parser.parse_args(argv)
+    smoke, parts = args.smoke, (args.only,) if args.only else PARTS
     duration_s = 1 if smoke else 10  # the episodes' length [s]
     repeats = 1 if smoke else 3  # seeds per row (best of)
     rounds = 1 if smoke else SUMO_ROUNDS
 
-    first, warm, decision_ms = start_up(smoke)
-    label = "swerve run, 3 s, warm caches (smoke)" if smoke else "first swerve run, fresh caches"
-    print(f"{label:40s} {first:6.2f} s  (target <= 15, with video)")
-    print(f"the same, warm                           {warm:6.2f} s  (ratio first / warm {first / warm:5.2f})")
-    print(
-        f"trigger decision (look-ups, predictions) {decision_ms:6.2f} ms" if decision_ms is not None else "no trigger"
-    )
-    print()
+    if "start-up" in parts:
+        run = start_up(smoke)
+        label = "swerve run, 3 s, warm caches (smoke)" if smoke else "first swerve run, fresh caches"
+        print(f"{label:40s} {run.first_s:6.2f} s  (target <= 15, with video; CPU {run.first_cpu_s:6.2f} s)")
+        print(
+            f"the same, warm                           {run.warm_s:6.2f} s  (ratio first / warm "
+            f"{run.first_s / run.warm_s:5.2f}; CPU {run.warm_cpu_s:6.2f} s)"
+        )
+        decision_ms = run.decision_ms
+        print(
+            f"trigger decision (look-ups, predictions) {decision_ms:6.2f} ms"
+            if decision_ms is not None
+            else "no trigger"
+        )
+        print()
+    highway_video = sumo_rows = None
+    if "highway-env" in parts:
+        highway_video = highway_env_rows(duration_s, repeats)
+    if "sumo" in parts:
+        sumo_rows = sumo_part(duration_s, repeats, rounds)
+    if highway_video is not None or sumo_rows is not None:
+        print()
+    if highway_video is not None:
+        print_video_rows("video on highway-env", highway_video)
+    if sumo_rows is not None:
+        print_video_rows("video on SUMO", sumo_rows)
+    if smoke:
+        print(f"\nsmoke run: {'every part' if args.only is None else args.only} ran; its timings mean nothing")
+
+
+def highway_env_rows(duration_s, repeats):
+    """The highway-env rows (stock ego, ours without and with video), printed; returns its video rows."""
     spec = load_scenario("highway-obstacle", ["traffic.vehicles=50", f"duration_s={duration_s}"])
     ours(spec, 0, False)  # compile and fill the design cache
     stock_episode(spec, 0)
@@ -306,7 +361,11 @@ def main(argv=None):
     print(f"nonlinear ego + runner, no video       {no_video:6.2f} s  ({duration / no_video:5.1f}x real time)")
     print(f"nonlinear ego + runner, with video     {with_video:6.2f} s  ({duration / with_video:5.1f}x real time)")
     print(f"ratio ours / stock without video       {no_video / stock:6.3f}  (target <= 1.05)")
+    return highway_video
 
+
+def sumo_part(duration_s, repeats, rounds):
+    """The SUMO rows (SUMO alone, ours, the loop's parts per traffic step), printed; returns its video rows."""
     spec = load_scenario("highway-obstacle", ["traffic.vehicles=60", f"duration_s={duration_s}"])
     ours(spec, 0, False, "sumo")
     alone = sumo_loop = math.inf
@@ -318,6 +377,7 @@ def main(argv=None):
     parts = sumo_loop_parts(spec, repeats)
     sumo_rows = video_rows(spec, "sumo", repeats)
     sumo_video = sumo_rows[1]
+    duration = spec.duration_s
     print(f"SUMO alone, ordinary car as ego        {alone:6.2f} s  ({duration / alone:5.1f}x real time)")
     print(
         f"SUMO + nonlinear ego + runner          {sumo_no_video:6.2f} s  "
@@ -339,11 +399,7 @@ def main(argv=None):
         ("rest", "the rest (actors, trigger, following, runner)"),
     ):
         print(f"    {label:48s} {parts[name] * 1e3:6.3f} ms")
-    print()
-    print_video_rows("video on highway-env", highway_video)
-    print_video_rows("video on SUMO", sumo_rows)
-    if smoke:
-        print("\nsmoke run: every part ran; its timings mean nothing")
+    return sumo_rows
 
 
 if __name__ == "__main__":
