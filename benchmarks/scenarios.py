@@ -330,7 +330,8 @@ def main(argv=None):
             if decision_ms is not None
             else "no trigger"
         )
-        print()
+        if len(parts) > 1:
+            print()
     highway_video = sumo_rows = None
     if "highway-env" in parts:
         highway_video = highway_env_rows(duration_s, repeats)

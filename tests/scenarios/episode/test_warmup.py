@@ -1,23 +1,63 @@
-"""The warm-up helper (`swerve.scenarios.episode.warmup`): its file patterns name the index files numba writes.
+"""The warm-up helper (`swerve.scenarios.episode.warmup`): what it compiles first is what the closed loop
+calls, its file patterns name the index files numba writes, and `finish` releases it from its wait.
 
-The helper waits for the model's kernel (`MODEL_KERNEL`) before it compiles the closed loop: a pattern that
-matched no file would make every fresh machine's first run wait `MODEL_WAIT_S` for nothing.
+The helper waits for the shared kernel (`SHARED_KERNEL`) before it compiles the closed loop: a pattern that
+matched no file would make it wait until the episode releases it, and compile the model a second time.
 """
 
+import os
+import shutil
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
 from swerve.scenarios.episode import warmup
-from swerve.vehicle import VehicleParams, derivatives, free_rolling_state
+from swerve.vehicle import VehicleParams, free_rolling_state, simulate
+from swerve.vehicle.jit import numba
+
+# in a cache without the actuator and closed-loop kernels (the rest loaded): the actuator kernels compiled
+# first have the argument types the closed loop calls them with, so that it compiles no other
+CHECK = """
+from swerve.control import actuators
+from swerve.scenarios.episode import warmup
+
+kernels = (actuators.actuate, actuators.delay_command, actuators.init_actuator)
+ego, per_tick = warmup.compile_model_free()
+before = [len(kernel.signatures) for kernel in kernels]
+warmup.closed_loop_tick(ego, per_tick)
+after = [len(kernel.signatures) for kernel in kernels]
+assert before == after == [1, 1, 1], (before, after)
+assert warmup._cached(warmup.CLOSED_LOOP_KERNEL)
+"""
 
 
-def test_the_model_is_found_in_the_cache_once_compiled_and_the_tick_caches_the_closed_loop():
+def test_the_shared_kernel_is_found_once_compiled_and_the_actuators_compiled_first_are_the_loops(tmp_path):
     params = VehicleParams()
-    # what the episode's process does first (the library's model probe): compiles or loads the model, cached
-    derivatives(free_rolling_state(20.0, params), np.zeros(3), params)
-    assert warmup._cached(warmup.MODEL_KERNEL)
+    # what the episode's process does first (the library's model probe): compiles or loads the step, cached
+    simulate(free_rolling_state(20.0, params), np.zeros((2, 3)), 1.0 / 960.0, params)
+    assert warmup._cached(warmup.SHARED_KERNEL)
+    cache = Path(numba.config.CACHE_DIR)
+    copy = tmp_path / cache.name  # the folder `swerve.vehicle.jit` names below $NUMBA_CACHE_DIR
+    shutil.copytree(cache, copy)
+    removed = [path for pattern in ("actuators.*", "tracking.*") for path in copy.rglob(pattern)]
+    assert removed
+    for path in removed:
+        path.unlink()
+    environment = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
+    subprocess.run([sys.executable, "-c", CHECK], env=environment, check=True, timeout=600)
+
+
+def test_finish_releases_a_helper_from_its_wait():
+    # a helper that waits on its stdin as `one_tick` does, for longer than the test could
+    code = (
+        "import sys; from swerve.scenarios.episode.warmup import _released; sys.exit(0 if _released().wait(60) else 1)"
+    )
+    helper = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE)
+    time.sleep(0.5)
     started = time.monotonic()
-    warmup.one_tick()
-    assert time.monotonic() - started < warmup.MODEL_WAIT_S  # it did not wait for a model it could not see
-    assert warmup._cached(warmup.CLOSED_LOOP_KERNEL)
+    warmup.finish(helper)
+    assert helper.returncode == 0
+    assert time.monotonic() - started < 30.0
