@@ -8,8 +8,9 @@ and references), then the closed loop the ego runs on, the trigger's
 clearance prediction and the monitor's rectangle checks. The second core
 is idle meanwhile. `start` launches a process that compiles and caches the
 rest while this process checks the probe and builds the references:
-first the kernels that call no model (the clearance and rectangle
-kernels, the actuator layer's); then it waits until this process has
+first the kernels that call no model (the integration step's own parts,
+which this process then loads when it compiles the step for its probe, the
+clearance and rectangle kernels, the actuator layer's); then it waits until this process has
 cached the integration step (`SHARED_KERNEL`, with the model inside it,
 which the probe compiles), so that it loads them rather than compiling the
 same model on the other core at the same time, and runs one ego tick (the
@@ -82,26 +83,33 @@ def _released() -> threading.Event:
 
 
 def compile_model_free():
-    """Compile (or load) the kernels that call no model: the trigger's clearance prediction, the monitor's
-    rectangle checks and the actuator layer, the latter with the argument types `track` calls it with.
+    """Compile (or load) the kernels that call no model: the integration step's parts (first: the episode's
+    process compiles the step soon), the trigger's clearance prediction, the monitor's rectangle checks and the
+    actuator layer, with the argument types the step and `track` call them with.
 
     Returns the ego's arguments for `closed_loop_tick`.
     """
     import numpy as np
+
+    from swerve.vehicle import VehicleParams, free_rolling_state
+    from swerve.vehicle.integrate import _stage, copy_row, substeps_needed
+
+    params = VehicleParams()
+    dt, per_tick = 1.0 / 960.0, 8
+    x, rows = free_rolling_state(20.0, params), 2 * per_tick + 1
+    substeps_needed(x, np.zeros(3), dt, params.kernel_array)
+    _stage(x, np.zeros(8), 0.5 * dt, np.empty(8))
+    copy_row(x, np.empty((2, 8)), 1)
 
     from swerve.control.actuators import ActuatorLimits, actuate, delay_command
     from swerve.control.laws import StaticGainLaw
     from swerve.scenarios.drive import prediction
     from swerve.scenarios.drive.ego import EgoModel, Plan
     from swerve.scenarios.world import overlap
-    from swerve.vehicle import VehicleParams, free_rolling_state
 
     prediction.load_kernels()  # the trigger's clearance prediction
     overlap.load_kernels()  # the monitor's rectangle checks
-    params = VehicleParams()
-    dt, per_tick = 1.0 / 960.0, 8
-    rows = 2 * per_tick + 1
-    states = np.repeat(free_rolling_state(20.0, params)[None], rows, axis=0)
+    states = np.repeat(x[None], rows, axis=0)
     states[:, 5] = 20.0 * dt * np.arange(rows)
     plan = Plan("cruise", 0.0, dt, states, np.zeros((rows, 3)), StaticGainLaw(np.zeros((3, 8))))
     ego = EgoModel(states[0], params, dt, per_tick, ActuatorLimits())
