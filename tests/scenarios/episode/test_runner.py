@@ -168,3 +168,11 @@ def test_run_cli_writes_outputs(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "no collision" in out and str(tmp_path / "summary.json") in out
     assert not (tmp_path / "episode.mp4").exists()
+
+
+def test_the_runner_decides_in_the_traffic_step_the_obstacle_appears():
+    # what the physical limit assumes (no detection latency, docs/feasibility.md): the trigger's time is the
+    # obstacle's appearance, and the gap it saw is the whole distance (the time to collision D / v)
+    summary = _run("highway-obstacle", ["obstacle.distance_m=40", "traffic.vehicles=0"])
+    assert summary["trigger_time_s"] == pytest.approx(2.0)
+    assert summary["ttc_at_trigger_s"] == pytest.approx(40.0 / (70 / 3.6), rel=1e-3)

@@ -371,3 +371,13 @@ def test_a_pass_closer_than_the_limit_keeps_is_no_avoidance_in_its_sense():
     assert limit.clearance_m == 0.4
     assert limit.words(collided=False, min_clearance_m=0.07).startswith("missed it by 0.07 m, not the 0.4 m")
     assert limit.words(collided=False, min_clearance_m=0.45).startswith("avoided")
+
+
+def test_a_lead_braking_between_two_traffic_steps_is_seen_at_the_next_one():
+    params = VehicleParams()
+    on_the_grid = feasibility(load_scenario("braking-lead"), params)
+    late = feasibility(load_scenario("braking-lead", ["obstacle.brake_after_s=2.03"]), params)
+    # 2.03 s falls between the 30th and 31st step at 15 Hz: it is seen at 31 / 15 = 2.0667 s
+    assert on_the_grid.detection_s == pytest.approx(0.0)
+    assert late.detection_s == pytest.approx(31 / 15 - 2.03)
+    assert late.reaction_s == pytest.approx(31 / 15)
