@@ -6,14 +6,17 @@ lead's), the ego at its speed. With `avoidance.stop_trigger` the ttc rule also
 holds once stopping STOP_MARGIN_M short of such an actor would take
 STOP_TRIGGER_FRICTION_USE mu g (`stopping_decel`): the threshold grows with the
 stopping distance, at speed and on wet roads before `ttc_s`. Side choice ("auto"): the lane `lanes` over is
-free when, over the longest maneuver (gentlest period plus settling), no
-vehicle in it or in a lane crossed on the way (or moving into one, at its speed
-across the road, within `prediction.LATERAL_HORIZON_S`), the actors included,
-comes closer to the ego than `min_gap_m` bumper to bumper, both moving at their
-current speeds (the smallest |x_o(t) - x_e(t)| over t in [0, T] of two uniform
-motions). Free lanes are
-ranked by that closest approach, largest first; left wins a tie (the
-overtaking side).
+free for a lane change when no vehicle in it or in a lane crossed on the way (or moving into one, at its
+speed across the road, within `prediction.LATERAL_HORIZON_S`), the actors included, comes closer to the ego
+than `min_gap_m` bumper to bumper, each at its current speed. When the ego follows traffic (`ego.follow`),
+every lane change hands over to the following law once its steering has ended (`Planner.avoid`), and it
+is judged that way (`following_motion`): the ego holds its speed through the steering (or brakes, for a
+lane change that brakes), then follows the target lane's nearest car; the cars ahead are judged until it
+no longer closes on its leader, those behind over the lane change's length (period plus settling). When
+it does not follow, a coasting lane change is judged with the ego at its speed over the longest maneuver
+(gentlest period plus settling: the smallest |x_o(t) - x_e(t)| over t in [0, T] of two uniform motions),
+one that brakes over its own length. Free lanes are ranked by that closest approach, largest first; left
+wins a tie (the overtaking side).
 
 Period ("auto", sized to the danger, docs/model-notes.md M25): on the best
 free side, the gentlest lane change of the library (`Planner.choices`: sine
@@ -27,9 +30,6 @@ version's behaviour). When no lane change alone clears
 the steering are tried the same way, on the sides free for a car that brakes
 (M28): they arrive later and slower, which is what a slower car in the
 target lane, or an obstacle too close for a coasting lane change, needs.
-Such a lane change hands over to the following law once its steering has
-ended (`Planner.avoid`), so its target lane is judged with the ego braking
-for the period and then following (`following_motion`, `free_sides`).
 When none clears `clearance_m` (`below_the_margin`): the brake in lane is
 predicted too (at `brake_mps2`, or, when that would not stop in time, as a
 full brake: planned at all of mu g, predicted at 0.9 mu g, `braking_decel`). When it is predicted to stop at least
@@ -43,7 +43,8 @@ with a positive predicted clearance (or no free lane): brake in lane. The
 summary's `decision_rule` names the rule that chose (`RULES`).
 
 Re-check (`avoidance.recheck`): every traffic step of the lane change, what
-is left of it is predicted again against the actors and the traffic near
+is left of it (up to its hand-over, when the ego follows traffic: from there
+the following law keeps it clear) is predicted again against the actors and the traffic near
 the ego (those ahead of it: the ones behind brake for it), each with its
 acceleration and, for a second, its speed across the road. When it would come
 within RECHECK_MARGIN_M of one of them (a car entering the target lane), the
@@ -73,7 +74,7 @@ from typing import ClassVar
 import numpy as np
 
 from swerve.scenarios.drive.ego import EgoModel
-from swerve.scenarios.drive.following import FOLLOW_RANGE_M, MAX_DECEL_MPS2, STATIONARY_MPS, following_accel
+from swerve.scenarios.drive.following import FOLLOW_RANGE_M, STATIONARY_MPS, following_accel, max_decel
 from swerve.scenarios.drive.planning import SIDES, Planner, target_lane
 from swerve.scenarios.drive.prediction import (
     LATERAL_HORIZON_S,
@@ -236,19 +237,31 @@ def closest_approach(ego_x, ego_speed, other: Body, horizon_s: float, ego_decel_
 
 
 def following_motion(
-    spec: ScenarioSpec, ego_x, ego_speed, ego_length, leaders, decel_mps2, braking_s, maneuver_s, follow_decel_mps2
+    spec: ScenarioSpec,
+    ego_x,
+    ego_speed,
+    ego_length,
+    leaders,
+    decel_mps2,
+    braking_s,
+    maneuver_s,
+    follow_decel_mps2,
+    handover_s=None,
 ) -> tuple[np.ndarray, np.ndarray, bool]:
     """(t, x, closing): the ego's centre along the road [m] at t = 0, dt, ... (dt one traffic step) through a lane
-    change that brakes and hands over to the following law (`Planner.follow`), predicted; `closing` is True when
+    change that hands over to the following law (`Planner.follow`), predicted; `closing` is True when
     it still closes on its leader at the prediction's end (it reached it, or FOLLOW_PREDICTION_S past the plan's
     end it has not stopped closing).
 
-    The ego brakes at `decel_mps2` for `braking_s` (its steering), coasts (the lane change settling) until the
-    following law (`following_accel`) brakes, and from then on, and from `maneuver_s` (the plan's end) in any
-    case, moves as that law says behind the nearest of `leaders` (the target lane's bodies, each at its speed,
-    chosen as `following.leader` chooses), braking at most `follow_decel_mps2` (what the tires give). Past
-    `maneuver_s` it runs on while it still closes on the leader faster than SETTLED_CLOSING_MPS.
+    The ego brakes at `decel_mps2` for `braking_s` (a lane change that brakes during its steering), holds its
+    speed until `handover_s` (the steering's end, `Plan.follow_from_s`; `braking_s` when None), coasts (the
+    lane change settling) until the following law (`following_accel`) brakes, and from then on, and from
+    `maneuver_s` (the plan's end) in any case, moves as that law says behind the nearest of `leaders` (the
+    target lane's bodies, each at its speed, chosen as `following.leader` chooses), braking at most
+    `follow_decel_mps2` (what the tires give). Past `maneuver_s` it runs on while it still closes on the
+    leader faster than SETTLED_CLOSING_MPS.
     """
+    handover_s = braking_s if handover_s is None else max(handover_s, braking_s)
     dt = 1.0 / spec.rates.traffic_hz
     desired, time_gap = spec.ego.speed_kmh / 3.6, spec.ego.time_gap_s
     t, x, v, handed, closing = 0.0, float(ego_x), float(ego_speed), False, True
@@ -267,8 +280,10 @@ def following_motion(
             break
         if t < braking_s - 1e-9:
             accel = -decel_mps2
+        elif t < handover_s - 1e-9:
+            accel = 0.0
         else:
-            law = max(following_accel(v, desired, time_gap, ahead), -follow_decel_mps2)
+            law = following_accel(v, desired, time_gap, ahead, follow_decel_mps2)
             handed = handed or law < 0.0 or t >= maneuver_s - 1e-9
             accel = law if handed else 0.0
         moved = max(v + accel * dt, 0.0)
@@ -300,14 +315,16 @@ def free_sides(
     ego_decel_mps2=0.0,
     braking_s=0.0,
     follow_decel_mps2=None,
+    handover_s=None,
 ) -> list[str]:
     """The sides whose target lane is free (module docstring), best first; spec.avoidance.side restricts them.
 
     `others` includes the actors; every lane the maneuver crosses must be free.
     `ego_decel_mps2`, `braking_s`: the ego brakes that hard that long first
-    (`closest_approach`), for a lane change that brakes. `follow_decel_mps2`: such a lane change hands over
-    to the following law, which brakes at most that hard (`following_motion`): the bodies ahead are judged
-    while the ego closes on the target lane's leader, the ones behind over `maneuver_s`.
+    (`closest_approach`), for a lane change that brakes. `follow_decel_mps2`: the lane change hands over
+    to the following law at `handover_s` (its steering's end; `braking_s` when None), which brakes at most
+    that hard (`following_motion`): the bodies ahead are judged while the ego closes on the target lane's
+    leader, the ones behind over `maneuver_s`.
     """
     wanted = spec.avoidance.side
     width, lanes = spec.road.lane_width_m, spec.road.lanes
@@ -321,7 +338,16 @@ def free_sides(
             target = lane + sign * spec.avoidance.lanes
             leaders = [other for other in others if lane_of(other.y, width, lanes) == target]
             *motion, closing = following_motion(
-                spec, ego_x, ego_speed, ego_length, leaders, ego_decel_mps2, braking_s, maneuver_s, follow_decel_mps2
+                spec,
+                ego_x,
+                ego_speed,
+                ego_length,
+                leaders,
+                ego_decel_mps2,
+                braking_s,
+                maneuver_s,
+                follow_decel_mps2,
+                handover_s,
             )
             if closing:  # no end of the approach in sight: as good as reaching the leader
                 continue
@@ -416,11 +442,15 @@ class AvoidanceDecision:
         """During the lane change: abort to braking when what is left of it no longer keeps clear (module docstring)."""
         if not self.spec.avoidance.recheck or ego.plan.kind != "avoid":
             return None
-        row = ego.plan_row()
+        row, end = ego.plan_row(), ego.plan.states.shape[0]
+        if self.spec.ego.follow and ego.plan.follow_from_s is not None:  # past its hand-over: the following law's
+            end = min(end, int(round((ego.plan.follow_from_s - ego.plan.start_s) / ego.plan.dt_s)) + 1)
+            if row >= end - 1:
+                return None
         # traffic behind the ego is left out: it is its own driver's to brake for the ego, and IDM or SUMO does
         others = hazards + [body for body in traffic(within_m=RECHECK_REACH_M) if body.x > ego.state[X]]
         reference = ego.plan.states[row]
-        rest, dt, lead = ego.plan.states[row:], self.planner.dt_s, ego.state[V] - reference[V]
+        rest, dt, lead = ego.plan.states[row:end], self.planner.dt_s, ego.state[V] - reference[V]
         # only the bodies that could come within the margin matter here: the others are left out unmeasured
         if self._boxes is None or self._boxes.states is not ego.plan.states:
             self._boxes = PlanBoxes(ego.plan.states, dt)  # once per lane change
@@ -448,17 +478,24 @@ class AvoidanceDecision:
         }
 
     def _sides(self, ego, lane, others, brake_mps2=0.0, period_s=None) -> list[str]:
-        """The free sides (`free_sides`) for a coasting lane change, over the longest maneuver; for one that brakes
-        at `brake_mps2` in `period_s`, over its own length (the period and the settling after it), braking for its
-        period: after it the following law keeps the ego behind a slower car, and `min_gap_m` is its room."""
+        """The free sides (`free_sides`) for the lane change of `period_s` that brakes at `brake_mps2` during its
+        steering (0: it coasts).
+
+        When the ego follows traffic (`ego.follow`), every lane change hands over to the following law once its
+        steering has ended (`Planner.avoid`): its target lane is judged over its own length (the period and the
+        settling after it), the ego braking at `brake_mps2` for the period, then following: the following law
+        keeps it behind a slower car, and `min_gap_m` is its room. When it does not, one that brakes is judged
+        over its own length, braking for its period, and a coasting one (or `period_s` None) at its speed over
+        the longest maneuver."""
         spec = self.spec
         if spec.avoidance.side != "auto":  # a forced side is taken as long as the road has the lane
             return [spec.avoidance.side] if target_lane(spec, lane, spec.avoidance.side) is not None else []
-        follow_decel = None
-        if brake_mps2 and period_s is not None:
-            horizon, braking_s = period_s + spec.avoidance.settle_s, period_s
-            if spec.ego.follow:  # it hands over to the following law (`Planner.avoid`)
-                follow_decel = min(MAX_DECEL_MPS2, BRAKE_FRICTION_USE * self.params.mu * self.params.g)
+        follow_decel, handover = None, None
+        if period_s is not None and (brake_mps2 or spec.ego.follow):
+            horizon, braking_s = period_s + spec.avoidance.settle_s, period_s if brake_mps2 else 0.0
+            if spec.ego.follow:  # it hands over to the following law at its steering's end (`Planner.avoid`)
+                follow_decel = max_decel(self.params)
+                handover = period_s
         else:
             horizon, braking_s = max(self.planner.periods()) + spec.avoidance.settle_s, 0.0
         return free_sides(
@@ -472,6 +509,7 @@ class AvoidanceDecision:
             brake_mps2,
             braking_s,
             follow_decel,
+            handover,
         )
 
     def take(self, now, ego: EgoModel, hazards: list[Body], traffic: list[Body], sides=None, fallback="brake") -> dict:
@@ -507,14 +545,15 @@ class AvoidanceDecision:
         rule, braking = None, None
         for level in (0.0, *planner.braking_levels()):  # the sides of a braking stage are found only when it is reached
             choices = planner.choices(speed, level)
-            free_for = {}  # a braking stage: the sides free for each of its lane changes, by period
+            free_for = {}  # the sides free for each of the stage's lane changes, by period (`_sides`)
             if sides is not None:
                 stage_sides = sides
-            elif level == 0.0:
+            elif level == 0.0 and not spec.ego.follow:
                 stage_sides = self._sides(ego, lane, traffic + hazards)
             else:
                 for _, period_s in choices:
-                    free_for[period_s] = self._sides(ego, lane, traffic + hazards, level, period_s)
+                    if period_s not in free_for:  # a sine and an emergency lane change may share a period
+                        free_for[period_s] = self._sides(ego, lane, traffic + hazards, level, period_s)
                 stage_sides = list(dict.fromkeys(side for found in free_for.values() for side in found))
             for candidate_side in stage_sides:
                 if target_lane(spec, lane, candidate_side) is None:  # only a forced side can lack its lane

@@ -41,8 +41,8 @@ class Plan:
     inputs : (M + 1, 3) reference inputs
     law : the law that tracks it
     follow_from_s : time [s] from which the following law takes the plan over when it brakes (a lane
-        change that brakes, once its steering has ended: `swerve.scenarios.drive.planning.Planner.follow`),
-        or None (never: the plan runs to its end)
+        change, once its steering has ended: `swerve.scenarios.drive.planning.Planner.follow`), or None
+        (never: the plan runs to its end)
     """
 
     kind: str

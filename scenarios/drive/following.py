@@ -8,9 +8,13 @@ Hennecke and Helbing 2000), an acceleration of
 
 with v0 the spec's speed, s the bumper-to-bumper gap to the leader, dv the
 closing speed, T the time gap (`ego.time_gap_s`), s0 the standstill gap and b
-the comfortable deceleration. It is clipped to [-MAX_DECEL_MPS2, a_max], with
-MAX_DECEL_MPS2 at 0.8 g, what the tires give on a dry road. The model keeps
-its gap only if it may brake that hard when a car cuts in close ahead, and
+the comfortable deceleration. It is clipped to [-d_max, a_max], with d_max the
+smaller of MAX_DECEL_MPS2 and FRICTION_USE mu g (`max_decel`): the maneuver
+library's friction budget (`swerve.control.library.FRICTION_USE`), 7.85 m/s^2 on
+a dry road, 5.5 on mu 0.7, leaving the rest of the grip to the lane keeping
+(the ego may still be settling from a lane change when it brakes, and a brake
+past the budget on a wet road turned the car sideways: docs/guide/avoidance.md).
+The model keeps its gap only if it may brake that hard when a car cuts in close ahead, and
 the avoidance only reacts to the scenario's actors, never to the traffic. Like most
 production ACCs, it follows moving cars only: a road user slower than
 STATIONARY_MPS that it has never seen moving is an obstacle for the avoidance,
@@ -22,6 +26,7 @@ from __future__ import annotations
 
 import math
 
+from swerve.control.library import FRICTION_USE
 from swerve.scenarios.world.geometry import Body, front_x
 from swerve.vehicle import VehicleParams
 from swerve.vehicle.state import Y
@@ -47,8 +52,20 @@ def leader(ego_state, params: VehicleParams, lane_width_m: float, bodies: list[B
     return nearest
 
 
-def following_accel(speed_mps: float, desired_mps: float, time_gap_s: float, ahead: tuple[Body, float] | None) -> float:
-    """The IDM acceleration [m/s^2] (module docstring), clipped; `ahead` is `leader`'s answer."""
+def max_decel(params: VehicleParams) -> float:
+    """The following law's largest deceleration [m/s^2] on the car's road: min(MAX_DECEL_MPS2, FRICTION_USE mu g)."""
+    return min(MAX_DECEL_MPS2, FRICTION_USE * params.mu * params.g)
+
+
+def following_accel(
+    speed_mps: float,
+    desired_mps: float,
+    time_gap_s: float,
+    ahead: tuple[Body, float] | None,
+    max_decel_mps2: float = MAX_DECEL_MPS2,
+) -> float:
+    """The IDM acceleration [m/s^2] (module docstring), clipped to [-max_decel_mps2, a_max] (`max_decel` gives the
+    road's); `ahead` is `leader`'s answer."""
     free = 1.0 - (speed_mps / max(desired_mps, 0.1)) ** 4
     interaction = 0.0
     if ahead is not None:
@@ -58,4 +75,4 @@ def following_accel(speed_mps: float, desired_mps: float, time_gap_s: float, ahe
             speed_mps * time_gap_s + speed_mps * closing / (2 * math.sqrt(MAX_ACCEL_MPS2 * COMFORT_DECEL_MPS2)), 0.0
         )
         interaction = (wanted / max(gap, 0.1)) ** 2
-    return min(max(MAX_ACCEL_MPS2 * (free - interaction), -MAX_DECEL_MPS2), MAX_ACCEL_MPS2)
+    return min(max(MAX_ACCEL_MPS2 * (free - interaction), -max_decel_mps2), MAX_ACCEL_MPS2)

@@ -27,7 +27,7 @@ from swerve.control.laws import StaticGainLaw
 from swerve.control.library import LibraryError, LibraryGrid, ManeuverLibrary
 from swerve.control.reference import ManeuverSpec, cruise_inputs, reference_maneuver, straight_reference
 from swerve.scenarios.drive.ego import EgoModel, Plan
-from swerve.scenarios.drive.following import following_accel, leader
+from swerve.scenarios.drive.following import following_accel, leader, max_decel
 from swerve.scenarios.world.geometry import lane_centre, lane_of
 from swerve.scenarios.world.spec import EGO_START_X_M, ScenarioSpec
 from swerve.vehicle import VehicleParams
@@ -329,7 +329,9 @@ class Planner:
         lane = lane_of(ref[Y], self.spec.road.lane_width_m, self.spec.road.lanes)
         ahead = leader(ego.state, self.params, self.spec.road.lane_width_m, bodies)
         speed = float(ref[V])
-        accel = following_accel(speed, self.spec.ego.speed_kmh / 3.6, self.spec.ego.time_gap_s, ahead)
+        accel = following_accel(
+            speed, self.spec.ego.speed_kmh / 3.6, self.spec.ego.time_gap_s, ahead, max_decel(self.params)
+        )
         if ego.plan.kind != "cruise" and accel >= 0.0:
             return  # a lane change handed over only to brake
         if (accel == 0.0 and ego.plan.states[-1, V] == speed) or (speed <= 0.0 and accel <= 0.0):
@@ -341,9 +343,10 @@ class Planner:
     def avoid(self, start_s, x_ref, lane, maneuver) -> Plan:
         """The lane change `maneuver` (reference, law) placed at (x_ref, centre of `lane`) at `start_s`.
 
-        A lane change that brakes hands over to the following law once its steering has ended
-        (`Plan.follow_from_s`, `follow`): it was chosen for a target lane where the ego may go on
-        braking behind a slower car (`swerve.scenarios.drive.decision.free_sides`).
+        A lane change (a `ManeuverSpec`'s: coasting, braking or emergency) hands over to the following law
+        once its steering has ended (`Plan.follow_from_s`, `follow`): it was chosen for a target lane where
+        the ego may go on braking behind a slower car (`swerve.scenarios.drive.decision.free_sides`), and
+        settling at its speed behind one would close on it. A track's double lane change runs to its end.
         """
         reference, law = maneuver
         states = reference.states.copy()
@@ -351,7 +354,7 @@ class Planner:
         states[:, Y] += lane_centre(lane, self.spec.road.lane_width_m)
         steering = reference.spec
         follow_from = None
-        if getattr(steering, "brake_mps2", 0.0) > 0.0:  # a track's double lane change never brakes
+        if isinstance(steering, ManeuverSpec):
             follow_from = start_s + steering.start_s + steering.period_s - float(reference.t[0])
         return Plan("avoid", start_s, self.dt_s, states, reference.inputs.copy(), law, follow_from)
 
