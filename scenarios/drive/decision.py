@@ -74,7 +74,13 @@ from typing import ClassVar
 import numpy as np
 
 from swerve.scenarios.drive.ego import EgoModel
-from swerve.scenarios.drive.following import FOLLOW_RANGE_M, STATIONARY_MPS, following_accel, max_decel
+from swerve.scenarios.drive.following import (
+    COMFORT_DECEL_MPS2,
+    FOLLOW_RANGE_M,
+    STATIONARY_MPS,
+    following_accel,
+    max_decel,
+)
 from swerve.scenarios.drive.planning import SIDES, Planner, target_lane
 from swerve.scenarios.drive.prediction import (
     LATERAL_HORIZON_S,
@@ -104,7 +110,7 @@ STOP_TRIGGER_FRICTION_USE = 0.8
 RECHECK_REACH_M = 80.0  # traffic farther than this along the road cannot meet the rest of a lane change
 RECHECK_MARGIN_M = 0.1  # [m] abort when the rest of the lane change is predicted to come closer than this
 CLEARANCE_TIE_M = 0.01  # [m] predicted clearances this close are a tie, for the choice below the margin
-FOLLOW_PREDICTION_S = 30.0  # [s] past its end a lane change that brakes is predicted while it closes, this long
+FOLLOW_PREDICTION_S = 30.0  # [s] past its end a lane change is predicted while it closes, this long at most
 # [m/s] the following law reaches its leader's speed only asymptotically: closing slower than this, the approach
 # is over (what is left of it, decimetres for IDM, is far inside min_gap_m's metres)
 SETTLED_CLOSING_MPS = 0.1
@@ -250,8 +256,7 @@ def following_motion(
 ) -> tuple[np.ndarray, np.ndarray, bool]:
     """(t, x, closing): the ego's centre along the road [m] at t = 0, dt, ... (dt one traffic step) through a lane
     change that hands over to the following law (`Planner.follow`), predicted; `closing` is True when
-    it still closes on its leader at the prediction's end (it reached it, or FOLLOW_PREDICTION_S past the plan's
-    end it has not stopped closing).
+    it reaches its leader.
 
     The ego brakes at `decel_mps2` for `braking_s` (a lane change that brakes during its steering), holds its
     speed until `handover_s` (the steering's end, `Plan.follow_from_s`; `braking_s` when None), coasts (the
@@ -259,12 +264,14 @@ def following_motion(
     `maneuver_s` (the plan's end) in any case, moves as that law says behind the nearest of `leaders` (the
     target lane's bodies, each at its speed, chosen as `following.leader` chooses), braking at most
     `follow_decel_mps2` (what the tires give). Past `maneuver_s` it runs on while it still closes on the
-    leader faster than SETTLED_CLOSING_MPS.
+    leader faster than SETTLED_CLOSING_MPS, FOLLOW_PREDICTION_S at most: an approach still closing then (a far
+    leader barely slower, which the law nears only slowly) ends in one last point, the law's comfortable
+    braking (COMFORT_DECEL_MPS2) to the leader's speed, which takes (v - v_o)^2 / (2 b) more of the gap.
     """
     handover_s = braking_s if handover_s is None else max(handover_s, braking_s)
     dt = 1.0 / spec.rates.traffic_hz
     desired, time_gap = spec.ego.speed_kmh / 3.6, spec.ego.time_gap_s
-    t, x, v, handed, closing = 0.0, float(ego_x), float(ego_speed), False, True
+    t, x, v, handed, closing, reached, ahead = 0.0, float(ego_x), float(ego_speed), False, True, False, None
     times, xs = [t], [x]
     while closing and t < maneuver_s + FOLLOW_PREDICTION_S - 1e-9:
         ahead = None
@@ -274,7 +281,8 @@ def following_motion(
                 if ahead is None or gap < ahead[1]:
                     ahead = (body, gap)
         if ahead is not None and ahead[1] <= 0.0:
-            break  # it reached its leader: still closing, as far as the side is concerned
+            reached = True
+            break
         if t >= maneuver_s - 1e-9 and (ahead is None or v <= ahead[0].speed + SETTLED_CLOSING_MPS):
             closing = False  # the nearest approach is behind
             break
@@ -291,6 +299,11 @@ def following_motion(
         v, t = moved, t + dt
         times.append(t)
         xs.append(x)
+    if closing and not reached and ahead is not None:  # out of time, still closing on the leader
+        rest_s = max(v - ahead[0].speed, 0.0) / COMFORT_DECEL_MPS2
+        times.append(t + rest_s)
+        xs.append(x + v * rest_s - 0.5 * COMFORT_DECEL_MPS2 * rest_s**2)
+        closing = False
     return np.array(times), np.array(xs), closing
 
 
@@ -336,7 +349,8 @@ def free_sides(
         motion = None
         if follow_decel_mps2 is not None:
             target = lane + sign * spec.avoidance.lanes
-            leaders = [other for other in others if lane_of(other.y, width, lanes) == target]
+            # the ones ahead: a car behind, at its speed, would drive through the ego, which its driver brakes for
+            leaders = [other for other in others if lane_of(other.y, width, lanes) == target and other.x > ego_x]
             *motion, closing = following_motion(
                 spec,
                 ego_x,
@@ -349,7 +363,7 @@ def free_sides(
                 follow_decel_mps2,
                 handover_s,
             )
-            if closing:  # no end of the approach in sight: as good as reaching the leader
+            if closing:  # it reaches the leader
                 continue
         worst = np.inf
         for other in others:

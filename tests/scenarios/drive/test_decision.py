@@ -293,6 +293,58 @@ def test_a_lane_change_that_brakes_and_hands_over_frees_a_side_only_as_far_as_th
     assert free_sides(spec, 0.0, 28.0, params.length, 0, slow, 5.0, 3.0, 2.0, 6.0) == ["left"]
 
 
+def test_a_coasting_lane_change_holds_its_speed_through_its_steering_and_follows_after_it():
+    from swerve.scenarios.drive.decision import following_motion
+
+    spec = load_scenario("highway-obstacle", ["road.lane_width_m=3.5", "ego.lane=0", "ego.speed_kmh=110"])
+    dt, ego_length = 1 / spec.rates.traffic_hz, 4.4
+    # nobody ahead: at its speed to the plan's end (the following law would speed up, and hands over only to brake)
+    t, x, closing = following_motion(spec, 0.0, 28.0, ego_length, [], 0.0, 0.0, 4.0, 7.0, 2.0)
+    assert not closing and t[-1] == pytest.approx(4.0) and np.allclose(x, 28.0 * t, atol=1e-9)
+    # a slower car 60 m ahead that the following law brakes for at once: no braking before the steering's end
+    slow = Body(60.0, lane_centre(1, spec.road.lane_width_m), 17.0, 4.5, 1.8)
+    t, x, closing = following_motion(spec, 0.0, 28.0, ego_length, [slow], 0.0, 0.0, 4.0, 7.0, 2.0)
+    speeds, k = np.diff(x) / dt, int(round(2.0 / dt))
+    assert np.allclose(speeds[:k], 28.0) and speeds[k] < 28.0 and not closing
+
+
+def test_a_far_leader_barely_slower_ends_the_prediction_in_comfortable_braking_and_a_car_behind_is_no_leader():
+    from swerve.scenarios.drive.decision import FOLLOW_PREDICTION_S, following_motion
+    from swerve.scenarios.drive.following import COMFORT_DECEL_MPS2
+
+    spec = load_scenario("highway-obstacle", ["road.lane_width_m=3.5", "ego.lane=0", "ego.speed_kmh=70"])
+    dt, ego_length, params = 1 / spec.rates.traffic_hz, 4.4, VehicleParams()
+    # 123 m ahead at 17.4 m/s, the ego at its desired 19.44 m/s: the following law closes the gap only slowly
+    far = Body(123.0, lane_centre(1, spec.road.lane_width_m), 17.4, 4.5, 1.8)
+    t, x, closing = following_motion(spec, 0.0, 19.44, ego_length, [far], 0.0, 0.0, 5.0, 7.0, 3.0)
+    assert not closing and t[-2] == pytest.approx(5.0 + FOLLOW_PREDICTION_S, abs=dt)
+    # out of time, still closing: the last point is the comfortable braking to the leader's speed, which takes
+    # (v - v_o)^2 / (2 b) of the gap (v the last step's mean speed, up to the law's small deceleration)
+    closing_mps = (x[-2] - x[-3]) / dt - far.speed
+    gaps = _gaps(t, x, far, ego_length)
+    assert 0.0 < closing_mps and gaps[-1] == pytest.approx(
+        gaps[-2] - closing_mps**2 / (2 * COMFORT_DECEL_MPS2), abs=0.05
+    )
+    # a faster car 68 m behind in that lane, at its speed, would drive through the ego past the lane change: it is
+    # judged over the lane change only (68 - 1.4 x 5 m), and the side is free
+    behind = Body(-68.0, lane_centre(1, spec.road.lane_width_m), 20.8, 4.5, 1.8)
+    assert free_sides(spec, 0.0, 19.44, params.length, 0, [far, behind], 5.0, 0.0, 0.0, 7.0, 3.0) == ["left"]
+
+
+def test_a_coasting_lane_change_that_hands_over_frees_a_side_only_as_far_as_the_tires_brake():
+    spec = load_scenario("highway-obstacle", ["road.lane_width_m=3.5", "ego.lane=0"])
+    width, params = spec.road.lane_width_m, VehicleParams()
+    # 60 m ahead in the left lane at 17 m/s; the ego at 28 m/s: at its speed over 5 s the gap ends at 60 - 55 = 5 m
+    # less the bodies: not free for the rule of an ego that does not follow
+    roomy = [Body(60.0, lane_centre(1, width), 17.0, 4.5, 1.8)]
+    assert free_sides(spec, 0.0, 28.0, params.length, 0, roomy, 5.0) == []
+    # handed over at the end of a 2 s steering held at 28 m/s: a bumper gap of 60 + 34 - 56 - 4.45 = 33.55 m,
+    # closing at 11 m/s; a road that brakes at 1 m/s^2 needs 11^2 / 2 = 60.5 m to stop closing: it reaches the car
+    assert free_sides(spec, 0.0, 28.0, params.length, 0, roomy, 4.0, 0.0, 0.0, 1.0, 2.0) == []
+    # the following law braking up to 7 m/s^2 keeps min_gap_m: the side is free
+    assert free_sides(spec, 0.0, 28.0, params.length, 0, roomy, 4.0, 0.0, 0.0, 7.0, 2.0) == ["left"]
+
+
 @pytest.mark.each_engine("engine_name")
 def test_at_130_kmh_on_a_wet_road_a_braking_lane_change_ends_behind_a_slower_car(engine_name):
     # seed 0's traffic: the obstacle 70 m ahead is inside the wet road's stopping distance (33.8^2 / (2 x 0.9 x

@@ -201,14 +201,23 @@ def test_a_plan_s_feed_forward_never_drives_one_axle_against_the_other(params):
     assert brake.inputs[moving, 2] == pytest.approx(np.full(moving.sum(), -(1 - front_share) * m_r * 6.0))
 
 
-def test_only_a_lane_change_that_brakes_hands_over_once_its_steering_has_ended(params):
+def test_every_lane_change_hands_over_once_its_steering_has_ended_and_a_tracks_runs_to_its_end(params):
+    import dataclasses
+
+    from swerve.control.double_lane_change import DoubleLaneChangeSpec
     from swerve.scenarios.drive.planning import Planner
 
     planner = Planner(load_scenario("highway-obstacle", ["ego.speed_kmh=100"]), params, LpvController())
     speed = 100.0 / 3.6
     coasting = planner.maneuver(speed, "left", 2.0, 0.0, "sine")
     braking = planner.maneuver(speed, "left", 2.0, planner.braking_levels()[0], "sine")
-    assert coasting is not None and braking is not None  # the library serves both at 100 km/h
-    assert planner.avoid(3.0, 0.0, 1, coasting).follow_from_s is None  # it settles to its end
-    # the steering starts at the plan's start and lasts its period: the hand-over is 2 s after the trigger
+    emergency = planner.maneuver(speed, "left", 1.7, 0.0, "emergency")
+    assert None not in (coasting, braking, emergency)  # the library serves all three at 100 km/h
+    # the steering starts at the plan's start and lasts its period: the hand-over is one period after the trigger
+    assert planner.avoid(3.0, 0.0, 1, coasting).follow_from_s == pytest.approx(5.0)
     assert planner.avoid(3.0, 0.0, 1, braking).follow_from_s == pytest.approx(5.0)
+    assert planner.avoid(3.0, 0.0, 1, emergency).follow_from_s == pytest.approx(4.7)
+    # a track's out-and-back reference must reach its way back: no following law takes it over
+    track = DoubleLaneChangeSpec(100.0, 3.5, "left", 0.0, 2.0, 2.0, 2.0, 6.0)
+    reference, law = coasting
+    assert planner.avoid(3.0, 0.0, 1, (dataclasses.replace(reference, spec=track), law)).follow_from_s is None
