@@ -5,17 +5,23 @@ width) counts; its time to collision extrapolates its braking (a braking
 lead's), the ego at its speed. With `avoidance.stop_trigger` the ttc rule also
 holds once stopping STOP_MARGIN_M short of such an actor would take
 STOP_TRIGGER_FRICTION_USE mu g (`stopping_decel`): the threshold grows with the
-stopping distance, at speed and on wet roads before `ttc_s`. Side choice ("auto"): the lane `lanes` over is
-free for a lane change when no vehicle in it or in a lane crossed on the way (or moving into one, at its
-speed across the road, within `prediction.LATERAL_HORIZON_S`), the actors included, comes closer to the ego
-than `min_gap_m` bumper to bumper, each at its current speed. When the ego follows traffic (`ego.follow`),
-every lane change hands over to the following law once its steering has ended (`Planner.avoid`), and it
-is judged that way (`following_motion`): the ego holds its speed through the steering (or brakes, for a
-lane change that brakes), then follows the target lane's nearest car; the cars ahead are judged until it
-no longer closes on its leader, those behind over the lane change's length (period plus settling). When
-it does not follow, a coasting lane change is judged with the ego at its speed over the longest maneuver
-(gentlest period plus settling: the smallest |x_o(t) - x_e(t)| over t in [0, T] of two uniform motions),
-one that brakes over its own length. Free lanes are ranked by that closest approach, largest first; left
+stopping distance, at speed and on wet roads before `ttc_s`.
+
+Side choice ("auto"): the lane `lanes` over is free for a lane change when no
+vehicle in it or in a lane crossed on the way (or moving into one, at its speed
+across the road, within `prediction.LATERAL_HORIZON_S`), the actors included,
+comes closer to the ego than `min_gap_m` bumper to bumper, each at its current
+speed. When the ego follows traffic (`ego.follow`) and the library serves the
+car (`Planner.hands_over`), every lane change hands over to the following law
+once its steering has ended (`Planner.avoid`), and it is judged that way
+(`following_motion`): the ego holds its speed through the steering (or brakes,
+for a lane change that brakes), then follows the target lane's nearest car
+ahead; the cars ahead are judged until it no longer closes on its leader, those
+behind over the lane change's length (period plus settling). Otherwise a
+coasting lane change is judged with the ego at its speed over the longest
+maneuver (gentlest period plus settling: the smallest |x_o(t) - x_e(t)| over t
+in [0, T] of two uniform motions), one that brakes over its own length. Free
+lanes are ranked by that closest approach, largest first; left
 wins a tie (the overtaking side).
 
 Period ("auto", sized to the danger, docs/model-notes.md M25): on the best
@@ -74,13 +80,8 @@ from typing import ClassVar
 import numpy as np
 
 from swerve.scenarios.drive.ego import EgoModel
-from swerve.scenarios.drive.following import (
-    COMFORT_DECEL_MPS2,
-    FOLLOW_RANGE_M,
-    STATIONARY_MPS,
-    following_accel,
-    max_decel,
-)
+from swerve.scenarios.drive.following import following_motion_kernel, max_decel
+from swerve.scenarios.drive.following import load_kernels as load_following_kernels
 from swerve.scenarios.drive.planning import SIDES, Planner, target_lane
 from swerve.scenarios.drive.prediction import (
     LATERAL_HORIZON_S,
@@ -270,41 +271,29 @@ def following_motion(
     """
     handover_s = braking_s if handover_s is None else max(handover_s, braking_s)
     dt = 1.0 / spec.rates.traffic_hz
-    desired, time_gap = spec.ego.speed_kmh / 3.6, spec.ego.time_gap_s
-    t, x, v, handed, closing, reached, ahead = 0.0, float(ego_x), float(ego_speed), False, True, False, None
-    times, xs = [t], [x]
-    while closing and t < maneuver_s + FOLLOW_PREDICTION_S - 1e-9:
-        ahead = None
-        for body in leaders:
-            gap = body.x + body.speed * t - body.length / 2 - (x + ego_length / 2)
-            if gap > -body.length and body.speed >= STATIONARY_MPS and gap < FOLLOW_RANGE_M:
-                if ahead is None or gap < ahead[1]:
-                    ahead = (body, gap)
-        if ahead is not None and ahead[1] <= 0.0:
-            reached = True
-            break
-        if t >= maneuver_s - 1e-9 and (ahead is None or v <= ahead[0].speed + SETTLED_CLOSING_MPS):
-            closing = False  # the nearest approach is behind
-            break
-        if t < braking_s - 1e-9:
-            accel = -decel_mps2
-        elif t < handover_s - 1e-9:
-            accel = 0.0
-        else:
-            law = following_accel(v, desired, time_gap, ahead, follow_decel_mps2)
-            handed = handed or law < 0.0 or t >= maneuver_s - 1e-9
-            accel = law if handed else 0.0
-        moved = max(v + accel * dt, 0.0)
-        x += 0.5 * (v + moved) * dt
-        v, t = moved, t + dt
-        times.append(t)
-        xs.append(x)
-    if closing and not reached and ahead is not None:  # out of time, still closing on the leader
-        rest_s = max(v - ahead[0].speed, 0.0) / COMFORT_DECEL_MPS2
-        times.append(t + rest_s)
-        xs.append(x + v * rest_s - 0.5 * COMFORT_DECEL_MPS2 * rest_s**2)
-        closing = False
-    return np.array(times), np.array(xs), closing
+    horizon_s = maneuver_s + FOLLOW_PREDICTION_S
+    times, xs = np.empty(int(math.ceil(horizon_s / dt)) + 3), np.empty(int(math.ceil(horizon_s / dt)) + 3)
+    n, closing, _, _ = following_motion_kernel(
+        float(ego_x),
+        float(ego_speed),
+        float(ego_length),
+        np.array([body.x for body in leaders], dtype=np.float64),
+        np.array([body.speed for body in leaders], dtype=np.float64),
+        np.array([body.length for body in leaders], dtype=np.float64),
+        float(decel_mps2),
+        float(braking_s),
+        float(handover_s),
+        float(maneuver_s),
+        float(follow_decel_mps2),
+        spec.ego.speed_kmh / 3.6,
+        spec.ego.time_gap_s,
+        dt,
+        horizon_s,
+        SETTLED_CLOSING_MPS,
+        times,
+        xs,
+    )
+    return times[:n].copy(), xs[:n].copy(), bool(closing)
 
 
 def approach_along(times, ego_xs, other: Body, until_s: float) -> float:
@@ -422,6 +411,13 @@ class AvoidanceDecision:
         self._boxes: PlanBoxes | None = None  # the re-check's boxes of the lane change's tails
         if planner is not None and planner.controller.avoids:
             load_kernels()  # the prediction's kernel, before the episode: the trigger's decision time holds none of it
+            load_following_kernels()  # and the prediction of the following law behind a lane change
+
+    @property
+    def hands_over(self) -> bool:
+        """Whether the ego's lane changes are taken over by the following law once their steering has ended: it
+        follows traffic (`ego.follow`) and its planner hands over (`Planner.hands_over`)."""
+        return self.spec.ego.follow and self.planner.hands_over
 
     def _rule_holds(self, now, ego: EgoModel, hazards: list[Body]) -> bool:
         a = self.spec.avoidance
@@ -457,7 +453,7 @@ class AvoidanceDecision:
         if not self.spec.avoidance.recheck or ego.plan.kind != "avoid":
             return None
         row, end = ego.plan_row(), ego.plan.states.shape[0]
-        if self.spec.ego.follow and ego.plan.follow_from_s is not None:  # past its hand-over: the following law's
+        if self.hands_over and ego.plan.follow_from_s is not None:  # past its hand-over: the following law's
             end = min(end, int(round((ego.plan.follow_from_s - ego.plan.start_s) / ego.plan.dt_s)) + 1)
             if row >= end - 1:
                 return None
@@ -495,19 +491,19 @@ class AvoidanceDecision:
         """The free sides (`free_sides`) for the lane change of `period_s` that brakes at `brake_mps2` during its
         steering (0: it coasts).
 
-        When the ego follows traffic (`ego.follow`), every lane change hands over to the following law once its
-        steering has ended (`Planner.avoid`): its target lane is judged over its own length (the period and the
-        settling after it), the ego braking at `brake_mps2` for the period, then following: the following law
-        keeps it behind a slower car, and `min_gap_m` is its room. When it does not, one that brakes is judged
-        over its own length, braking for its period, and a coasting one (or `period_s` None) at its speed over
-        the longest maneuver."""
+        When the ego follows traffic and its planner hands over (`hands_over`), every lane change hands over to
+        the following law once its steering has ended (`Planner.avoid`): its target lane is judged over its own
+        length (the period and the settling after it), the ego braking at `brake_mps2` for the period, then
+        following: the following law keeps it behind a slower car, and `min_gap_m` is its room. Otherwise one
+        that brakes is judged over its own length, braking for its period, and a coasting one (or `period_s`
+        None) at its speed over the longest maneuver."""
         spec = self.spec
         if spec.avoidance.side != "auto":  # a forced side is taken as long as the road has the lane
             return [spec.avoidance.side] if target_lane(spec, lane, spec.avoidance.side) is not None else []
         follow_decel, handover = None, None
-        if period_s is not None and (brake_mps2 or spec.ego.follow):
+        if period_s is not None and (brake_mps2 or self.hands_over):
             horizon, braking_s = period_s + spec.avoidance.settle_s, period_s if brake_mps2 else 0.0
-            if spec.ego.follow:  # it hands over to the following law at its steering's end (`Planner.avoid`)
+            if self.hands_over:  # it hands over to the following law at its steering's end (`Planner.avoid`)
                 follow_decel = max_decel(self.params)
                 handover = period_s
         else:
@@ -562,7 +558,7 @@ class AvoidanceDecision:
             free_for = {}  # the sides free for each of the stage's lane changes, by period (`_sides`)
             if sides is not None:
                 stage_sides = sides
-            elif level == 0.0 and not spec.ego.follow:
+            elif level == 0.0 and not self.hands_over:
                 stage_sides = self._sides(ego, lane, traffic + hazards)
             else:
                 for _, period_s in choices:

@@ -115,6 +115,14 @@ class Planner:
                                 self._prepare_cruise(float(end_speed))
         self._prepared = True
 
+    @property
+    def hands_over(self) -> bool:
+        """Whether a lane change hands over to the following law once its steering has ended (`avoid`): only when
+        the library's cruise gains serve every speed that law may brake through (each is verified over its speed
+        interval); a car the library does not serve has cruise laws at the speeds prepared before the episode only,
+        and its lane changes settle to their end."""
+        return self.use_library
+
     def periods(self) -> tuple[float, ...]:
         """The steering periods a trigger may choose from, gentlest first."""
         fixed = self.spec.avoidance.period_s
@@ -346,7 +354,8 @@ class Planner:
         A lane change (a `ManeuverSpec`'s: coasting, braking or emergency) hands over to the following law
         once its steering has ended (`Plan.follow_from_s`, `follow`): it was chosen for a target lane where
         the ego may go on braking behind a slower car (`swerve.scenarios.drive.decision.free_sides`), and
-        settling at its speed behind one would close on it. A track's double lane change runs to its end.
+        settling at its speed behind one would close on it. A track's double lane change runs to its end, and so
+        does every lane change of a car the library does not serve (`hands_over`).
         """
         reference, law = maneuver
         states = reference.states.copy()
@@ -354,7 +363,7 @@ class Planner:
         states[:, Y] += lane_centre(lane, self.spec.road.lane_width_m)
         steering = reference.spec
         follow_from = None
-        if isinstance(steering, ManeuverSpec):
+        if isinstance(steering, ManeuverSpec) and self.hands_over:
             follow_from = start_s + steering.start_s + steering.period_s - float(reference.t[0])
         return Plan("avoid", start_s, self.dt_s, states, reference.inputs.copy(), law, follow_from)
 

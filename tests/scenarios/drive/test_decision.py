@@ -346,16 +346,16 @@ def test_a_coasting_lane_change_that_hands_over_frees_a_side_only_as_far_as_the_
 
 
 @pytest.mark.each_engine("engine_name")
-def test_at_130_kmh_on_a_wet_road_a_braking_lane_change_ends_behind_a_slower_car(engine_name):
+def test_at_130_kmh_on_a_wet_road_a_lane_change_that_hands_over_ends_behind_a_slower_car(engine_name):
     # seed 0's traffic: the obstacle 70 m ahead is inside the wet road's stopping distance (33.8^2 / (2 x 0.9 x
     # 0.7 g) = 93 m), one side is closed by a car alongside, the other holds a car at 50 km/h ahead: a lane change
-    # that brakes and hands over to the following law keeps behind it; without the following law (the negative
-    # control) it hits: braking in lane (no side is free without the hand-over) or, where another side looked free
-    # for a coasting ego, the slower car
+    # that hands over to the following law keeps behind it (it then drives at that car's speed); without the
+    # following law (the negative control) it hits: braking in lane (no side is free without the hand-over) or,
+    # where another side looked free for a coasting ego, the slower car
     overrides = ["ego.speed_kmh=130", "obstacle.distance_m=70", "road.mu=0.7"]
     summary = run_episode(load_scenario("highway-obstacle", overrides), engine_name, seed=0, video=False).summary
     assert summary["passed"], summary["verdict"]
-    assert summary["side"] in ("left", "right") and summary["lane_change_brake_mps2"] > 0
+    assert summary["side"] in ("left", "right") and summary["final_speed_kmh"] < 65.0
     unfollowed = load_scenario("highway-obstacle", [*overrides, "ego.follow=false"])
     late = run_episode(unfollowed, engine_name, seed=0, video=False).summary
     assert late["collided"]

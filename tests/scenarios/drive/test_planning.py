@@ -221,3 +221,7 @@ def test_every_lane_change_hands_over_once_its_steering_has_ended_and_a_tracks_r
     track = DoubleLaneChangeSpec(100.0, 3.5, "left", 0.0, 2.0, 2.0, 2.0, 6.0)
     reference, law = coasting
     assert planner.avoid(3.0, 0.0, 1, (dataclasses.replace(reference, spec=track), law)).follow_from_s is None
+    # without the library's cruise gains (verified over speed intervals) the following law has no law for the speeds
+    # it would brake through: a lane change settles to its end
+    unserved = Planner(load_scenario("highway-obstacle", ["ego.speed_kmh=100"]), params, LpvController(), None)
+    assert not unserved.hands_over and unserved.avoid(3.0, 0.0, 1, coasting).follow_from_s is None
