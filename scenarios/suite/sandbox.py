@@ -223,6 +223,11 @@ def _child_main() -> None:
     from swerve.common.text import described, escaped_surrogates
 
     tasks, messages, _ = child_process.child_setup()
+    from threadpoolctl import threadpool_limits
+
+    # as in the CLI's process (`swerve.cli.main`): its tasks' matrices are small, and BLAS threads only contend,
+    # with each other and with the other sandboxes (README, "Performance")
+    threadpool_limits(1)
     from swerve.control.controllers import contained
     from swerve.scenarios.episode import runner  # noqa: F401 - imported before the first task's clock starts
 
