@@ -62,6 +62,12 @@ tempfile.tempdir = None  # `tempfile.gettempdir()` reads TMPDIR again
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+from threadpoolctl import threadpool_limits  # noqa: E402
+
+# BLAS on one thread, as in the CLI's process (`swerve.cli.main`) and its workers: every matrix here is small, and
+# a second thread only contends with the other test worker's on two cores (and a test's speed depended on
+# whether an earlier test in its worker had run `main`, which sets the limit for good)
+threadpool_limits(1)
 from hypothesis import HealthCheck, settings  # noqa: E402
 from hypothesis.database import DirectoryBasedExampleDatabase  # noqa: E402
 

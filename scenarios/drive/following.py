@@ -83,10 +83,19 @@ def following_accel(
 ) -> float:
     """The IDM acceleration [m/s^2] (module docstring), clipped to [-max_decel_mps2, a_max] (`max_decel` gives the
     road's); `ahead` is `leader`'s answer."""
-    if ahead is None:
-        return float(_idm_accel(speed_mps, desired_mps, time_gap_s, False, 0.0, 0.0, max_decel_mps2))
-    body, gap = ahead
-    return float(_idm_accel(speed_mps, desired_mps, time_gap_s, True, body.speed, gap, max_decel_mps2))
+    # floats throughout: one compiled signature, whatever number types the caller holds
+    lead_speed, gap = (0.0, 0.0) if ahead is None else (float(ahead[0].speed), float(ahead[1]))
+    return float(
+        _idm_accel(
+            float(speed_mps),
+            float(desired_mps),
+            float(time_gap_s),
+            ahead is not None,
+            lead_speed,
+            gap,
+            float(max_decel_mps2),
+        )
+    )
 
 
 @numba.njit(cache=True, error_model="numpy")
