@@ -49,8 +49,9 @@ with a positive predicted clearance (or no free lane): brake in lane. The
 summary's `decision_rule` names the rule that chose (`RULES`).
 
 Re-check (`avoidance.recheck`): every traffic step of the lane change, what
-is left of it (up to its hand-over, when the ego follows traffic: from there
-the following law keeps it clear) is predicted again against the actors and the traffic near
+is left of it is predicted again (against the cars ahead in the lane it ends
+in, only up to its hand-over, when it has one: from there the following law
+keeps the ego behind them) against the actors and the traffic near
 the ego (those ahead of it: the ones behind brake for it), each with its
 acceleration and, for a second, its speed across the road. When it would come
 within RECHECK_MARGIN_M of one of them (a car entering the target lane), the
@@ -452,25 +453,28 @@ class AvoidanceDecision:
         """During the lane change: abort to braking when what is left of it no longer keeps clear (module docstring)."""
         if not self.spec.avoidance.recheck or ego.plan.kind != "avoid":
             return None
-        row, end = ego.plan_row(), ego.plan.states.shape[0]
-        if self.hands_over and ego.plan.follow_from_s is not None:  # past its hand-over: the following law's
-            end = min(end, int(round((ego.plan.follow_from_s - ego.plan.start_s) / ego.plan.dt_s)) + 1)
-            if row >= end - 1:
-                return None
+        row = ego.plan_row()
         # traffic behind the ego is left out: it is its own driver's to brake for the ego, and IDM or SUMO does
         others = hazards + [body for body in traffic(within_m=RECHECK_REACH_M) if body.x > ego.state[X]]
         reference = ego.plan.states[row]
-        rest, dt, lead = ego.plan.states[row:end], self.planner.dt_s, ego.state[V] - reference[V]
+        rest, dt, lead = ego.plan.states[row:], self.planner.dt_s, ego.state[V] - reference[V]
         # only the bodies that could come within the margin matter here: the others are left out unmeasured
         if self._boxes is None or self._boxes.states is not ego.plan.states:
             self._boxes = PlanBoxes(ego.plan.states, dt)  # once per lane change
         box = self._boxes.box(row, lead)
         margin = self._recheck_margin_m
         near = may_come_within(rest, dt, lead, self.params, others, margin, box)
-        gap = predicted_clearance(rest, dt, lead, self.params, near)
+        width, lanes = self.spec.road.lane_width_m, self.spec.road.lanes
+        followed = self._followed(ego, near)
+        gap = predicted_clearance(rest, dt, lead, self.params, [body for body in near if id(body) not in followed])
+        if followed:  # the cars the following law follows once it has taken over (`_after_handover`)
+            handover = int(round((ego.plan.follow_from_s - ego.plan.start_s) / ego.plan.dt_s))
+            if handover > row:
+                kept = [body for body in near if id(body) in followed]
+                gap = min(gap, predicted_clearance(ego.plan.states[row : handover + 1], dt, lead, self.params, kept))
+                gap = min(gap, self._after_handover(ego.plan.states[handover], (handover - row) * dt, lead, kept))
         if gap >= margin:
             return None
-        width, lanes = self.spec.road.lane_width_m, self.spec.road.lanes
         here = lane_of(ego.state[Y], width, lanes)
         ends = {lane_of(ego.plan.states[0, Y], width, lanes), lane_of(ego.plan.states[-1, Y], width, lanes)}
         braking = {}  # lane -> (plan, predicted clearance): the lane it is in first, on a tie
@@ -482,10 +486,42 @@ class AvoidanceDecision:
         self.outcome["aborted_at_s"] = now
         return {
             "event": "abort",
-            "predicted_clearance_m": gap,
+            "predicted_clearance_m": float(gap),
             "lane": lane,
             "braking_clearance_m": {str(k): v[1] for k, v in braking.items()},
         }
+
+    def _followed(self, ego: EgoModel, bodies: list[Body]) -> set[int]:
+        """The ids of `bodies` the following law keeps the ego behind once it takes the lane change over (none when
+        it does not, `hands_over`): those wholly ahead of the ego's front in the lane the lane change ends in."""
+        if not self.hands_over or ego.plan.follow_from_s is None:
+            return set()
+        width, lanes = self.spec.road.lane_width_m, self.spec.road.lanes
+        final_lane, front = lane_of(ego.plan.states[-1, Y], width, lanes), front_x(ego.state, self.params)
+        return {
+            id(body)
+            for body in bodies
+            if lane_of(body.y, width, lanes) == final_lane and body.x - body.length / 2 > front
+        }
+
+    def _after_handover(self, state, wait_s, lead_mps, bodies: list[Body]) -> float:
+        """The least bumper gap [m] the ego can keep behind `bodies` (cars ahead in its lane) once the following
+        law takes over at the reference `state`, `wait_s` from now: from there it brakes at most `max_decel`, each
+        body keeping its acceleration (to a stop); the friction bound g - (v - v_o)^2 / (2 d), or, behind a body
+        that stops, the gap between the two stopping points."""
+        decel, least = max_decel(self.params), math.inf
+        speed = float(state[V]) + lead_mps
+        front_of_ego = float(state[X]) + lead_mps * wait_s + self.params.length / 2
+        for body in bodies:
+            accel = min(body.accel, 0.0)
+            moving_s = wait_s if accel == 0.0 else min(wait_s, body.speed / -accel)
+            body_x = body.x + body.speed * moving_s + 0.5 * accel * moving_s**2
+            body_speed = body.speed + accel * moving_s
+            gap = float(body_x - body.length / 2 - front_of_ego)
+            least = min(least, gap - max(speed - body_speed, 0.0) ** 2 / (2.0 * decel))
+            if accel < 0.0:  # it stops: the ego must stop behind where it stops
+                least = min(least, gap + body_speed**2 / (-2.0 * accel) - speed**2 / (2.0 * decel))
+        return float(least)
 
     def _sides(self, ego, lane, others, brake_mps2=0.0, period_s=None) -> list[str]:
         """The free sides (`free_sides`) for the lane change of `period_s` that brakes at `brake_mps2` during its

@@ -331,6 +331,29 @@ def test_a_far_leader_barely_slower_ends_the_prediction_in_comfortable_braking_a
     assert free_sides(spec, 0.0, 19.44, params.length, 0, [far, behind], 5.0, 0.0, 0.0, 7.0, 3.0) == ["left"]
 
 
+def test_after_the_hand_over_the_recheck_bounds_the_gap_by_what_the_following_law_can_brake():
+    from swerve.control.controllers.lpv import LpvController
+    from swerve.scenarios.drive.decision import AvoidanceDecision
+    from swerve.scenarios.drive.planning import Planner
+
+    spec, params = load_scenario("highway-obstacle", ["ego.speed_kmh=110"]), VehicleParams()
+    decision = AvoidanceDecision(spec, params, Planner(spec, params, LpvController()))
+    state = np.zeros(8)
+    state[0] = 30.0  # the reference at the hand-over: x = 0, 30 m/s; the ego on it (no lead), 1 s from now
+    d = 0.8 * params.mu * params.g  # the following law's largest braking on this road
+    # a car 60 m ahead at 20 m/s is 80 m ahead in 1 s: the gap less the 10 m/s closing's 10^2 / (2 d)
+    steady = Body(60.0, 0.0, 20.0, 4.5, 1.8)
+    gap = 80.0 - 4.5 / 2 - params.length / 2
+    assert decision._after_handover(state, 1.0, 0.0, [steady]) == pytest.approx(gap - 10.0**2 / (2 * d))
+    # braking at 4 m/s^2, it is at 78 m, 16 m/s, and stops 16^2 / 8 = 32 m further: the ego, stopping in
+    # 30^2 / (2 d) = 57.3 m, must stop behind that point (the tighter of the two bounds here)
+    braking = Body(60.0, 0.0, 20.0, 4.5, 1.8, accel=-4.0)
+    gap = 78.0 - 4.5 / 2 - params.length / 2
+    expected = min(gap - 14.0**2 / (2 * d), gap + 32.0 - 30.0**2 / (2 * d))
+    assert expected == pytest.approx(gap + 32.0 - 30.0**2 / (2 * d))
+    assert decision._after_handover(state, 1.0, 0.0, [braking]) == pytest.approx(expected)
+
+
 def test_a_coasting_lane_change_that_hands_over_frees_a_side_only_as_far_as_the_tires_brake():
     spec = load_scenario("highway-obstacle", ["road.lane_width_m=3.5", "ego.lane=0"])
     width, params = spec.road.lane_width_m, VehicleParams()
