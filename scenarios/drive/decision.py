@@ -81,7 +81,7 @@ from typing import ClassVar
 import numpy as np
 
 from swerve.scenarios.drive.ego import EgoModel
-from swerve.scenarios.drive.following import following_motion_kernel, max_decel
+from swerve.scenarios.drive.following import STATIONARY_MPS, following_motion_kernel, max_decel
 from swerve.scenarios.drive.following import load_kernels as load_following_kernels
 from swerve.scenarios.drive.planning import SIDES, Planner, target_lane
 from swerve.scenarios.drive.prediction import (
@@ -493,7 +493,8 @@ class AvoidanceDecision:
 
     def _followed(self, ego: EgoModel, bodies: list[Body]) -> set[int]:
         """The ids of `bodies` the following law keeps the ego behind once it takes the lane change over (none when
-        it does not, `hands_over`): those wholly ahead of the ego's front in the lane the lane change ends in."""
+        it does not, `hands_over`): those moving (a standing one is not a leader, `following.leader`) wholly ahead
+        of the ego's front in the lane the lane change ends in."""
         if not self.hands_over or ego.plan.follow_from_s is None:
             return set()
         width, lanes = self.spec.road.lane_width_m, self.spec.road.lanes
@@ -501,7 +502,9 @@ class AvoidanceDecision:
         return {
             id(body)
             for body in bodies
-            if lane_of(body.y, width, lanes) == final_lane and body.x - body.length / 2 > front
+            if lane_of(body.y, width, lanes) == final_lane
+            and body.x - body.length / 2 > front
+            and body.speed >= STATIONARY_MPS
         }
 
     def _after_handover(self, state, wait_s, lead_mps, bodies: list[Body]) -> float:
