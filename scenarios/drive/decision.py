@@ -7,7 +7,7 @@ holds once stopping STOP_MARGIN_M short of such an actor would take
 STOP_TRIGGER_FRICTION_USE mu g (`stopping_decel`): the threshold grows with the
 stopping distance, at speed and on wet roads before `ttc_s`.
 
-Side choice ("auto"): the lane `lanes` over is free for a lane change when no
+Side choice ("auto", for each stage below): the lane `lanes` over is free for a lane change when no
 vehicle in it or in a lane crossed on the way (or moving into one, at its speed
 across the road, within `prediction.LATERAL_HORIZON_S`), the actors included,
 comes closer to the ego than `min_gap_m` bumper to bumper, each at its current
@@ -17,8 +17,8 @@ once its steering has ended (`Planner.avoid`), and it is judged that way
 (`following_motion`): the ego holds its speed through the steering (or brakes,
 for a lane change that brakes), then follows the target lane's nearest car
 ahead; the cars ahead are judged until it no longer closes on its leader, those
-behind over the lane change's length (period plus settling). Otherwise a
-coasting lane change is judged with the ego at its speed over the longest
+behind over the lane change's length (period plus settling). Otherwise, and in
+the first stage, a coasting lane change is judged with the ego at its speed over the longest
 maneuver (gentlest period plus settling: the smallest |x_o(t) - x_e(t)| over t
 in [0, T] of two uniform motions), one that brakes over its own length. Free
 lanes are ranked by that closest approach, largest first; left
@@ -36,6 +36,12 @@ version's behaviour). When no lane change alone clears
 the steering are tried the same way, on the sides free for a car that brakes
 (M28): they arrive later and slower, which is what a slower car in the
 target lane, or an obstacle too close for a coasting lane change, needs.
+Last (when the lane changes hand over), the coasting lane changes are tried
+again on the sides free only as the following law brakes behind a slower car
+in the target lane: right after the steering, and as hard as the road allows,
+which makes the car's tracking worse than a lane change that brakes during
+its steering (docs/model-notes.md M30); so it is the last resort before the
+choice below the margin.
 When none clears `clearance_m` (`below_the_margin`): the brake in lane is
 predicted too (at `brake_mps2`, or, when that would not stop in time, as a
 full brake: planned at all of mu g, predicted at 0.9 mu g, `braking_decel`). When it is predicted to stop at least
@@ -526,23 +532,24 @@ class AvoidanceDecision:
                 least = min(least, gap + body_speed**2 / (-2.0 * accel) - speed**2 / (2.0 * decel))
         return float(least)
 
-    def _sides(self, ego, lane, others, brake_mps2=0.0, period_s=None) -> list[str]:
+    def _sides(self, ego, lane, others, brake_mps2=0.0, period_s=None, handed=True) -> list[str]:
         """The free sides (`free_sides`) for the lane change of `period_s` that brakes at `brake_mps2` during its
         steering (0: it coasts).
 
         When the ego follows traffic and its planner hands over (`hands_over`), every lane change hands over to
         the following law once its steering has ended (`Planner.avoid`): its target lane is judged over its own
         length (the period and the settling after it), the ego braking at `brake_mps2` for the period, then
-        following: the following law keeps it behind a slower car, and `min_gap_m` is its room. Otherwise one
-        that brakes is judged over its own length, braking for its period, and a coasting one (or `period_s`
-        None) at its speed over the longest maneuver."""
+        following: the following law keeps it behind a slower car, and `min_gap_m` is its room. Otherwise (or
+        `handed` False) one that brakes is judged over its own length, braking for its period, and a coasting
+        one (or `period_s` None) at its speed over the longest maneuver."""
         spec = self.spec
         if spec.avoidance.side != "auto":  # a forced side is taken as long as the road has the lane
             return [spec.avoidance.side] if target_lane(spec, lane, spec.avoidance.side) is not None else []
         follow_decel, handover = None, None
-        if period_s is not None and (brake_mps2 or self.hands_over):
+        handed = handed and self.hands_over
+        if period_s is not None and (brake_mps2 or handed):
             horizon, braking_s = period_s + spec.avoidance.settle_s, period_s if brake_mps2 else 0.0
-            if self.hands_over:  # it hands over to the following law at its steering's end (`Planner.avoid`)
+            if handed:  # it hands over to the following law at its steering's end (`Planner.avoid`)
                 follow_decel = max_decel(self.params)
                 handover = period_s
         else:
@@ -592,13 +599,20 @@ class AvoidanceDecision:
         chosen_shape = None
         placed_at = {}  # index in candidates -> (plan, side, period, level, shape), for the choice below the margin
         rule, braking = None, None
-        for level in (0.0, *planner.braking_levels()):  # the sides of a braking stage are found only when it is reached
+        # the stages (braking level, judged with the hand-over), module docstring: the coasting lane changes whose
+        # target lane is free with the ego at its speed; those that brake; last, the coasting ones whose target
+        # lane is free only as the following law brakes behind a slower car (hard, right after the steering)
+        stages = [(0.0, False), *((level, True) for level in planner.braking_levels())]
+        if self.hands_over and sides is None:
+            stages.append((0.0, True))
+        tried_before = set()  # (side, period, level, shape) placed in an earlier stage
+        for level, handed in stages:  # the sides of a stage are found only when it is reached
             choices = planner.choices(speed, level)
             free_for = {}  # the sides free for each of the stage's lane changes, by period (`_sides`)
             if sides is not None:
                 stage_sides = sides
-            elif level == 0.0 and not self.hands_over:
-                stage_sides = self._sides(ego, lane, traffic + hazards)
+            elif level == 0.0 and not handed:
+                stage_sides = self._sides(ego, lane, traffic + hazards, handed=False)
             else:
                 for _, period_s in choices:
                     if period_s not in free_for:  # a sine and an emergency lane change may share a period
@@ -610,6 +624,8 @@ class AvoidanceDecision:
                     continue
                 for shape, candidate_period in choices:
                     tried = {"side": candidate_side, "period_s": candidate_period, "brake_mps2": level, "shape": shape}
+                    if (candidate_side, candidate_period, level, shape) in tried_before:
+                        continue  # the last stage's coasting lane change, placed already in the first
                     if free_for and candidate_side not in free_for.get(candidate_period, ()):
                         candidates.append({**tried, "result": "the target lane is not free for it"})
                         continue
@@ -618,6 +634,7 @@ class AvoidanceDecision:
                         candidates.append({**tried, "result": "not in the library for this speed and road"})
                         continue
                     placed = planner.avoid(now, reference[X], lane, made)
+                    tried_before.add((candidate_side, candidate_period, level, shape))
                     tried["peak_accel_mps2"] = made[0].peak_accel_mps2
                     # periods come gentlest first; the agent's fallback is a lane change that does not brake
                     if level == 0.0 and (shortest is None or shortest[1] == candidate_side):
