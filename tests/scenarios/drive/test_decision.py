@@ -368,6 +368,27 @@ def test_a_coasting_lane_change_that_hands_over_frees_a_side_only_as_far_as_the_
     assert free_sides(spec, 0.0, 28.0, params.length, 0, roomy, 4.0, 0.0, 0.0, 7.0, 2.0) == ["left"]
 
 
+def test_a_coasting_lane_change_that_needs_the_following_law_to_brake_is_the_last_resort():
+    # SUMO's seed 0 at 130 km/h: a stopped car 40 m ahead, a slower car ahead in the left lane. At its speed the ego
+    # would close on that car: no side is free for a coasting lane change judged so; the lane changes that brake
+    # during the steering arrive too late to keep 0.5 m; last, a coasting one, handed over to the following law
+    # that brakes behind the slower car, keeps it. Without the following law (negative control) no lane change
+    # hands over, and the best left passes under the margin.
+    overrides = ["ego.speed_kmh=130", "obstacle.distance_m=40"]
+    result = run_episode(load_scenario("highway-obstacle", overrides), "sumo", seed=0, video=False)
+    summary = result.summary
+    assert summary["passed"], summary["verdict"]
+    assert summary["side"] == "left" and summary["lane_change_brake_mps2"] == 0.0
+    candidates = next(event for event in result.events if event["event"] == "trigger")["candidates"]
+    placed = [c for c in candidates if "predicted_clearance_m" in c]
+    braking = [k for k, c in enumerate(placed) if c["brake_mps2"] > 0]
+    chosen = len(placed) - 1  # the first that cleared ends the search
+    assert braking and max(braking) < chosen and placed[chosen]["brake_mps2"] == 0.0
+    assert all(placed[k]["predicted_clearance_m"] < 0.5 for k in braking)
+    unfollowed = load_scenario("highway-obstacle", [*overrides, "ego.follow=false"])
+    assert not run_episode(unfollowed, "sumo", seed=0, video=False).summary["passed"]
+
+
 @pytest.mark.each_engine("engine_name")
 def test_at_130_kmh_on_a_wet_road_a_lane_change_that_hands_over_ends_behind_a_slower_car(engine_name):
     # seed 0's traffic: the obstacle 70 m ahead is inside the wet road's stopping distance (33.8^2 / (2 x 0.9 x
