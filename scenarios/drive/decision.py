@@ -87,8 +87,13 @@ from typing import ClassVar
 import numpy as np
 
 from swerve.scenarios.drive.ego import EgoModel
-from swerve.scenarios.drive.following import STATIONARY_MPS, following_motion_kernel, max_decel
-from swerve.scenarios.drive.following import load_kernels as load_following_kernels
+from swerve.scenarios.drive.following import (
+    COMFORT_DECEL_MPS2,
+    FOLLOW_RANGE_M,
+    STATIONARY_MPS,
+    following_accel,
+    max_decel,
+)
 from swerve.scenarios.drive.planning import SIDES, Planner, target_lane
 from swerve.scenarios.drive.prediction import (
     LATERAL_HORIZON_S,
@@ -278,29 +283,41 @@ def following_motion(
     """
     handover_s = braking_s if handover_s is None else max(handover_s, braking_s)
     dt = 1.0 / spec.rates.traffic_hz
-    horizon_s = maneuver_s + FOLLOW_PREDICTION_S
-    times, xs = np.empty(int(math.ceil(horizon_s / dt)) + 3), np.empty(int(math.ceil(horizon_s / dt)) + 3)
-    n, closing, _, _ = following_motion_kernel(
-        float(ego_x),
-        float(ego_speed),
-        float(ego_length),
-        np.array([body.x for body in leaders], dtype=np.float64),
-        np.array([body.speed for body in leaders], dtype=np.float64),
-        np.array([body.length for body in leaders], dtype=np.float64),
-        float(decel_mps2),
-        float(braking_s),
-        float(handover_s),
-        float(maneuver_s),
-        float(follow_decel_mps2),
-        spec.ego.speed_kmh / 3.6,
-        spec.ego.time_gap_s,
-        dt,
-        horizon_s,
-        SETTLED_CLOSING_MPS,
-        times,
-        xs,
-    )
-    return times[:n].copy(), xs[:n].copy(), bool(closing)
+    desired, time_gap = spec.ego.speed_kmh / 3.6, spec.ego.time_gap_s
+    t, x, v, handed, closing, reached, ahead = 0.0, float(ego_x), float(ego_speed), False, True, False, None
+    times, xs = [t], [x]
+    while closing and t < maneuver_s + FOLLOW_PREDICTION_S - 1e-9:
+        ahead = None
+        for body in leaders:
+            gap = body.x + body.speed * t - body.length / 2 - (x + ego_length / 2)
+            if gap > -body.length and body.speed >= STATIONARY_MPS and gap < FOLLOW_RANGE_M:
+                if ahead is None or gap < ahead[1]:
+                    ahead = (body, gap)
+        if ahead is not None and ahead[1] <= 0.0:
+            reached = True
+            break
+        if t >= maneuver_s - 1e-9 and (ahead is None or v <= ahead[0].speed + SETTLED_CLOSING_MPS):
+            closing = False  # the nearest approach is behind
+            break
+        if t < braking_s - 1e-9:
+            accel = -decel_mps2
+        elif t < handover_s - 1e-9:
+            accel = 0.0
+        else:
+            law = following_accel(v, desired, time_gap, ahead, follow_decel_mps2)
+            handed = handed or law < 0.0 or t >= maneuver_s - 1e-9
+            accel = law if handed else 0.0
+        moved = max(v + accel * dt, 0.0)
+        x += 0.5 * (v + moved) * dt
+        v, t = moved, t + dt
+        times.append(t)
+        xs.append(x)
+    if closing and not reached and ahead is not None:  # out of time, still closing on the leader
+        rest_s = max(v - ahead[0].speed, 0.0) / COMFORT_DECEL_MPS2
+        times.append(t + rest_s)
+        xs.append(x + v * rest_s - 0.5 * COMFORT_DECEL_MPS2 * rest_s**2)
+        closing = False
+    return np.array(times), np.array(xs), closing
 
 
 def approach_along(times, ego_xs, other: Body, until_s: float) -> float:
@@ -418,7 +435,6 @@ class AvoidanceDecision:
         self._boxes: PlanBoxes | None = None  # the re-check's boxes of the lane change's tails
         if planner is not None and planner.controller.avoids:
             load_kernels()  # the prediction's kernel, before the episode: the trigger's decision time holds none of it
-            load_following_kernels()  # and the prediction of the following law behind a lane change
 
     @property
     def hands_over(self) -> bool:

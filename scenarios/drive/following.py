@@ -26,12 +26,9 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from swerve.control.library import FRICTION_USE
 from swerve.scenarios.world.geometry import Body, front_x
 from swerve.vehicle import VehicleParams
-from swerve.vehicle.jit import numba
 from swerve.vehicle.state import Y
 
 MAX_ACCEL_MPS2 = 1.5
@@ -60,9 +57,8 @@ def max_decel(params: VehicleParams) -> float:
     return min(MAX_DECEL_MPS2, FRICTION_USE * params.mu * params.g)
 
 
-@numba.njit(cache=True, error_model="numpy")
 def _idm_accel(speed_mps, desired_mps, time_gap_s, has_leader, leader_speed_mps, gap_m, max_decel_mps2):
-    """`following_accel`'s arithmetic (the module docstring's IDM, clipped), for Python and the kernel below."""
+    """`following_accel`'s arithmetic (the module docstring's IDM, clipped)."""
     free = 1.0 - (speed_mps / max(desired_mps, 0.1)) ** 4
     interaction = 0.0
     if has_leader:
@@ -83,7 +79,6 @@ def following_accel(
 ) -> float:
     """The IDM acceleration [m/s^2] (module docstring), clipped to [-max_decel_mps2, a_max] (`max_decel` gives the
     road's); `ahead` is `leader`'s answer."""
-    # floats throughout: one compiled signature, whatever number types the caller holds
     lead_speed, gap = (0.0, 0.0) if ahead is None else (float(ahead[0].speed), float(ahead[1]))
     return float(
         _idm_accel(
@@ -96,78 +91,3 @@ def following_accel(
             float(max_decel_mps2),
         )
     )
-
-
-@numba.njit(cache=True, error_model="numpy")
-def following_motion_kernel(
-    ego_x,
-    ego_speed,
-    ego_length,
-    leader_x,
-    leader_speed,
-    leader_length,
-    decel_mps2,
-    braking_s,
-    handover_s,
-    maneuver_s,
-    follow_decel_mps2,
-    desired_mps,
-    time_gap_s,
-    dt_s,
-    horizon_s,
-    settled_closing_mps,
-    times,
-    xs,
-):
-    """The stepping of `swerve.scenarios.drive.decision.following_motion` (its docstring), into `times` and `xs`
-    (as long as the horizon's steps plus two); the leaders' centres, speeds and lengths in the three arrays.
-
-    Returns (points written, closing, reached, the last leader's index or -1).
-    """
-    t, x, v, handed, closing, reached, nearest = 0.0, ego_x, ego_speed, False, True, False, -1
-    times[0], xs[0] = t, x
-    n = 1
-    while closing and t < horizon_s - 1e-9:
-        nearest, nearest_gap = -1, 0.0
-        for k in range(leader_x.shape[0]):
-            gap = leader_x[k] + leader_speed[k] * t - leader_length[k] / 2 - (x + ego_length / 2)
-            if gap > -leader_length[k] and leader_speed[k] >= STATIONARY_MPS and gap < FOLLOW_RANGE_M:
-                if nearest < 0 or gap < nearest_gap:
-                    nearest, nearest_gap = k, gap
-        if nearest >= 0 and nearest_gap <= 0.0:
-            reached = True
-            break
-        if t >= maneuver_s - 1e-9 and (nearest < 0 or v <= leader_speed[nearest] + settled_closing_mps):
-            closing = False  # the nearest approach is behind
-            break
-        if t < braking_s - 1e-9:
-            accel = -decel_mps2
-        elif t < handover_s - 1e-9:
-            accel = 0.0
-        else:
-            lead_speed = leader_speed[nearest] if nearest >= 0 else 0.0
-            law = _idm_accel(v, desired_mps, time_gap_s, nearest >= 0, lead_speed, nearest_gap, follow_decel_mps2)
-            handed = handed or law < 0.0 or t >= maneuver_s - 1e-9
-            accel = law if handed else 0.0
-        moved = max(v + accel * dt_s, 0.0)
-        x += 0.5 * (v + moved) * dt_s
-        v, t = moved, t + dt_s
-        times[n], xs[n] = t, x
-        n += 1
-    if closing and not reached and nearest >= 0:  # out of time, still closing on the leader
-        rest_s = max(v - leader_speed[nearest], 0.0) / COMFORT_DECEL_MPS2
-        times[n], xs[n] = t + rest_s, x + v * rest_s - 0.5 * COMFORT_DECEL_MPS2 * rest_s**2
-        n += 1
-        closing = False
-    return n, closing, reached, nearest
-
-
-def load_kernels() -> None:
-    """Compile the following law's kernels, or load them from numba's cache, now rather than at their first use.
-
-    The avoidance decision calls this before the episode, so that the trigger's decision time holds no compilation.
-    """
-    following_accel(20.0, 25.0, 1.5, None)
-    leaders = np.array([50.0]), np.array([10.0]), np.array([4.5])
-    times, xs = np.empty(8), np.empty(8)
-    following_motion_kernel(0.0, 20.0, 4.5, *leaders, 0.0, 0.0, 0.0, 0.1, 8.0, 25.0, 1.5, 0.1, 0.2, 0.1, times, xs)

@@ -84,8 +84,8 @@ def _released() -> threading.Event:
 
 def compile_model_free():
     """Compile (or load) the kernels that call no model: the integration step's parts (first: the episode's
-    process compiles the step soon), the trigger's clearance prediction, the following law's kernels, the
-    monitor's rectangle checks and the actuator layer, with the argument types the step and `track` call them with.
+    process compiles the step soon), the trigger's clearance prediction, the monitor's rectangle checks and the
+    actuator layer, with the argument types the step and `track` call them with.
 
     Returns the ego's arguments for `closed_loop_tick`.
     """
@@ -103,12 +103,11 @@ def compile_model_free():
 
     from swerve.control.actuators import ActuatorLimits, actuate, delay_command
     from swerve.control.laws import StaticGainLaw
-    from swerve.scenarios.drive import following, prediction
+    from swerve.scenarios.drive import prediction
     from swerve.scenarios.drive.ego import EgoModel, Plan
     from swerve.scenarios.world import overlap
 
     prediction.load_kernels()  # the trigger's clearance prediction
-    following.load_kernels()  # the following law and its prediction behind a lane change
     overlap.load_kernels()  # the monitor's rectangle checks
     states = np.repeat(x[None], rows, axis=0)
     states[:, 5] = 20.0 * dt * np.arange(rows)
