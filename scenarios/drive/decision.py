@@ -5,15 +5,24 @@ width) counts; its time to collision extrapolates its braking (a braking
 lead's), the ego at its speed. With `avoidance.stop_trigger` the ttc rule also
 holds once stopping STOP_MARGIN_M short of such an actor would take
 STOP_TRIGGER_FRICTION_USE mu g (`stopping_decel`): the threshold grows with the
-stopping distance, at speed and on wet roads before `ttc_s`. Side choice ("auto"): the lane `lanes` over is
-free when, over the longest maneuver (gentlest period plus settling), no
+stopping distance, at speed and on wet roads before `ttc_s`.
+
+Side choice ("auto", for each stage below): the lane `lanes` over is free for a lane change when no
 vehicle in it or in a lane crossed on the way (or moving into one, at its speed
 across the road, within `prediction.LATERAL_HORIZON_S`), the actors included,
-comes closer to the ego than `min_gap_m` bumper to bumper, both moving at their
-current speeds (the smallest |x_o(t) - x_e(t)| over t in [0, T] of two uniform
-motions). Free lanes are
-ranked by that closest approach, largest first; left wins a tie (the
-overtaking side).
+comes closer to the ego than `min_gap_m` bumper to bumper, each at its current
+speed. When the ego follows traffic (`ego.follow`) and the library serves the
+car (`Planner.hands_over`), every lane change hands over to the following law
+once its steering has ended (`Planner.avoid`), and it is judged that way
+(`following_motion`): the ego holds its speed through the steering (or brakes,
+for a lane change that brakes), then follows the target lane's nearest car
+ahead; the cars ahead are judged until it no longer closes on its leader, those
+behind over the lane change's length (period plus settling). Otherwise, and in
+the first stage, a coasting lane change is judged with the ego at its speed over the longest
+maneuver (gentlest period plus settling: the smallest |x_o(t) - x_e(t)| over t
+in [0, T] of two uniform motions), one that brakes over its own length. Free
+lanes are ranked by that closest approach, largest first; left
+wins a tie (the overtaking side).
 
 Period ("auto", sized to the danger, docs/model-notes.md M25): on the best
 free side, the gentlest lane change of the library (`Planner.choices`: sine
@@ -27,9 +36,12 @@ version's behaviour). When no lane change alone clears
 the steering are tried the same way, on the sides free for a car that brakes
 (M28): they arrive later and slower, which is what a slower car in the
 target lane, or an obstacle too close for a coasting lane change, needs.
-Such a lane change hands over to the following law once its steering has
-ended (`Planner.avoid`), so its target lane is judged with the ego braking
-for the period and then following (`following_motion`, `free_sides`).
+Last (when the lane changes hand over), the coasting lane changes are tried
+again on the sides free only as the following law brakes behind a slower car
+in the target lane: right after the steering, and as hard as the road allows,
+which makes the car's tracking worse than a lane change that brakes during
+its steering (docs/model-notes.md M30); so it is the last resort before the
+choice below the margin.
 When none clears `clearance_m` (`below_the_margin`): the brake in lane is
 predicted too (at `brake_mps2`, or, when that would not stop in time, as a
 full brake: planned at all of mu g, predicted at 0.9 mu g, `braking_decel`). When it is predicted to stop at least
@@ -43,7 +55,9 @@ with a positive predicted clearance (or no free lane): brake in lane. The
 summary's `decision_rule` names the rule that chose (`RULES`).
 
 Re-check (`avoidance.recheck`): every traffic step of the lane change, what
-is left of it is predicted again against the actors and the traffic near
+is left of it is predicted again (against the cars ahead in the lane it ends
+in, only up to its hand-over, when it has one: from there the following law
+keeps the ego behind them) against the actors and the traffic near
 the ego (those ahead of it: the ones behind brake for it), each with its
 acceleration and, for a second, its speed across the road. When it would come
 within RECHECK_MARGIN_M of one of them (a car entering the target lane), the
@@ -73,7 +87,13 @@ from typing import ClassVar
 import numpy as np
 
 from swerve.scenarios.drive.ego import EgoModel
-from swerve.scenarios.drive.following import FOLLOW_RANGE_M, MAX_DECEL_MPS2, STATIONARY_MPS, following_accel
+from swerve.scenarios.drive.following import (
+    COMFORT_DECEL_MPS2,
+    FOLLOW_RANGE_M,
+    STATIONARY_MPS,
+    following_accel,
+    max_decel,
+)
 from swerve.scenarios.drive.planning import SIDES, Planner, target_lane
 from swerve.scenarios.drive.prediction import (
     LATERAL_HORIZON_S,
@@ -103,7 +123,7 @@ STOP_TRIGGER_FRICTION_USE = 0.8
 RECHECK_REACH_M = 80.0  # traffic farther than this along the road cannot meet the rest of a lane change
 RECHECK_MARGIN_M = 0.1  # [m] abort when the rest of the lane change is predicted to come closer than this
 CLEARANCE_TIE_M = 0.01  # [m] predicted clearances this close are a tie, for the choice below the margin
-FOLLOW_PREDICTION_S = 30.0  # [s] past its end a lane change that brakes is predicted while it closes, this long
+FOLLOW_PREDICTION_S = 30.0  # [s] past its end a lane change is predicted while it closes, this long at most
 # [m/s] the following law reaches its leader's speed only asymptotically: closing slower than this, the approach
 # is over (what is left of it, decimetres for IDM, is far inside min_gap_m's metres)
 SETTLED_CLOSING_MPS = 0.1
@@ -236,22 +256,35 @@ def closest_approach(ego_x, ego_speed, other: Body, horizon_s: float, ego_decel_
 
 
 def following_motion(
-    spec: ScenarioSpec, ego_x, ego_speed, ego_length, leaders, decel_mps2, braking_s, maneuver_s, follow_decel_mps2
+    spec: ScenarioSpec,
+    ego_x,
+    ego_speed,
+    ego_length,
+    leaders,
+    decel_mps2,
+    braking_s,
+    maneuver_s,
+    follow_decel_mps2,
+    handover_s=None,
 ) -> tuple[np.ndarray, np.ndarray, bool]:
     """(t, x, closing): the ego's centre along the road [m] at t = 0, dt, ... (dt one traffic step) through a lane
-    change that brakes and hands over to the following law (`Planner.follow`), predicted; `closing` is True when
-    it still closes on its leader at the prediction's end (it reached it, or FOLLOW_PREDICTION_S past the plan's
-    end it has not stopped closing).
+    change that hands over to the following law (`Planner.follow`), predicted; `closing` is True when
+    it reaches its leader.
 
-    The ego brakes at `decel_mps2` for `braking_s` (its steering), coasts (the lane change settling) until the
-    following law (`following_accel`) brakes, and from then on, and from `maneuver_s` (the plan's end) in any
-    case, moves as that law says behind the nearest of `leaders` (the target lane's bodies, each at its speed,
-    chosen as `following.leader` chooses), braking at most `follow_decel_mps2` (what the tires give). Past
-    `maneuver_s` it runs on while it still closes on the leader faster than SETTLED_CLOSING_MPS.
+    The ego brakes at `decel_mps2` for `braking_s` (a lane change that brakes during its steering), holds its
+    speed until `handover_s` (the steering's end, `Plan.follow_from_s`; `braking_s` when None), coasts (the
+    lane change settling) until the following law (`following_accel`) brakes, and from then on, and from
+    `maneuver_s` (the plan's end) in any case, moves as that law says behind the nearest of `leaders` (the
+    target lane's bodies, each at its speed, chosen as `following.leader` chooses), braking at most
+    `follow_decel_mps2` (what the tires give). Past `maneuver_s` it runs on while it still closes on the
+    leader faster than SETTLED_CLOSING_MPS, FOLLOW_PREDICTION_S at most: an approach still closing then (a far
+    leader barely slower, which the law nears only slowly) ends in one last point, the law's comfortable
+    braking (COMFORT_DECEL_MPS2) to the leader's speed, which takes (v - v_o)^2 / (2 b) more of the gap.
     """
+    handover_s = braking_s if handover_s is None else max(handover_s, braking_s)
     dt = 1.0 / spec.rates.traffic_hz
     desired, time_gap = spec.ego.speed_kmh / 3.6, spec.ego.time_gap_s
-    t, x, v, handed, closing = 0.0, float(ego_x), float(ego_speed), False, True
+    t, x, v, handed, closing, reached, ahead = 0.0, float(ego_x), float(ego_speed), False, True, False, None
     times, xs = [t], [x]
     while closing and t < maneuver_s + FOLLOW_PREDICTION_S - 1e-9:
         ahead = None
@@ -261,14 +294,17 @@ def following_motion(
                 if ahead is None or gap < ahead[1]:
                     ahead = (body, gap)
         if ahead is not None and ahead[1] <= 0.0:
-            break  # it reached its leader: still closing, as far as the side is concerned
+            reached = True
+            break
         if t >= maneuver_s - 1e-9 and (ahead is None or v <= ahead[0].speed + SETTLED_CLOSING_MPS):
             closing = False  # the nearest approach is behind
             break
         if t < braking_s - 1e-9:
             accel = -decel_mps2
+        elif t < handover_s - 1e-9:
+            accel = 0.0
         else:
-            law = max(following_accel(v, desired, time_gap, ahead), -follow_decel_mps2)
+            law = following_accel(v, desired, time_gap, ahead, follow_decel_mps2)
             handed = handed or law < 0.0 or t >= maneuver_s - 1e-9
             accel = law if handed else 0.0
         moved = max(v + accel * dt, 0.0)
@@ -276,6 +312,11 @@ def following_motion(
         v, t = moved, t + dt
         times.append(t)
         xs.append(x)
+    if closing and not reached and ahead is not None:  # out of time, still closing on the leader
+        rest_s = max(v - ahead[0].speed, 0.0) / COMFORT_DECEL_MPS2
+        times.append(t + rest_s)
+        xs.append(x + v * rest_s - 0.5 * COMFORT_DECEL_MPS2 * rest_s**2)
+        closing = False
     return np.array(times), np.array(xs), closing
 
 
@@ -300,14 +341,16 @@ def free_sides(
     ego_decel_mps2=0.0,
     braking_s=0.0,
     follow_decel_mps2=None,
+    handover_s=None,
 ) -> list[str]:
     """The sides whose target lane is free (module docstring), best first; spec.avoidance.side restricts them.
 
     `others` includes the actors; every lane the maneuver crosses must be free.
     `ego_decel_mps2`, `braking_s`: the ego brakes that hard that long first
-    (`closest_approach`), for a lane change that brakes. `follow_decel_mps2`: such a lane change hands over
-    to the following law, which brakes at most that hard (`following_motion`): the bodies ahead are judged
-    while the ego closes on the target lane's leader, the ones behind over `maneuver_s`.
+    (`closest_approach`), for a lane change that brakes. `follow_decel_mps2`: the lane change hands over
+    to the following law at `handover_s` (its steering's end; `braking_s` when None), which brakes at most
+    that hard (`following_motion`): the bodies ahead are judged while the ego closes on the target lane's
+    leader, the ones behind over `maneuver_s`.
     """
     wanted = spec.avoidance.side
     width, lanes = spec.road.lane_width_m, spec.road.lanes
@@ -319,11 +362,21 @@ def free_sides(
         motion = None
         if follow_decel_mps2 is not None:
             target = lane + sign * spec.avoidance.lanes
-            leaders = [other for other in others if lane_of(other.y, width, lanes) == target]
+            # the ones ahead: a car behind, at its speed, would drive through the ego, which its driver brakes for
+            leaders = [other for other in others if lane_of(other.y, width, lanes) == target and other.x > ego_x]
             *motion, closing = following_motion(
-                spec, ego_x, ego_speed, ego_length, leaders, ego_decel_mps2, braking_s, maneuver_s, follow_decel_mps2
+                spec,
+                ego_x,
+                ego_speed,
+                ego_length,
+                leaders,
+                ego_decel_mps2,
+                braking_s,
+                maneuver_s,
+                follow_decel_mps2,
+                handover_s,
             )
-            if closing:  # no end of the approach in sight: as good as reaching the leader
+            if closing:  # it reaches the leader
                 continue
         worst = np.inf
         for other in others:
@@ -383,6 +436,12 @@ class AvoidanceDecision:
         if planner is not None and planner.controller.avoids:
             load_kernels()  # the prediction's kernel, before the episode: the trigger's decision time holds none of it
 
+    @property
+    def hands_over(self) -> bool:
+        """Whether the ego's lane changes are taken over by the following law once their steering has ended: it
+        follows traffic (`ego.follow`) and its planner hands over (`Planner.hands_over`)."""
+        return self.spec.ego.follow and self.planner.hands_over
+
     def _rule_holds(self, now, ego: EgoModel, hazards: list[Body]) -> bool:
         a = self.spec.avoidance
         if a.trigger == "time":
@@ -427,10 +486,17 @@ class AvoidanceDecision:
         box = self._boxes.box(row, lead)
         margin = self._recheck_margin_m
         near = may_come_within(rest, dt, lead, self.params, others, margin, box)
-        gap = predicted_clearance(rest, dt, lead, self.params, near)
+        width, lanes = self.spec.road.lane_width_m, self.spec.road.lanes
+        followed = self._followed(ego, near)
+        gap = predicted_clearance(rest, dt, lead, self.params, [body for body in near if id(body) not in followed])
+        if followed:  # the cars the following law follows once it has taken over (`_after_handover`)
+            handover = int(round((ego.plan.follow_from_s - ego.plan.start_s) / ego.plan.dt_s))
+            if handover > row:
+                kept = [body for body in near if id(body) in followed]
+                gap = min(gap, predicted_clearance(ego.plan.states[row : handover + 1], dt, lead, self.params, kept))
+                gap = min(gap, self._after_handover(ego.plan.states[handover], (handover - row) * dt, lead, kept))
         if gap >= margin:
             return None
-        width, lanes = self.spec.road.lane_width_m, self.spec.road.lanes
         here = lane_of(ego.state[Y], width, lanes)
         ends = {lane_of(ego.plan.states[0, Y], width, lanes), lane_of(ego.plan.states[-1, Y], width, lanes)}
         braking = {}  # lane -> (plan, predicted clearance): the lane it is in first, on a tie
@@ -442,23 +508,66 @@ class AvoidanceDecision:
         self.outcome["aborted_at_s"] = now
         return {
             "event": "abort",
-            "predicted_clearance_m": gap,
+            "predicted_clearance_m": float(gap),
             "lane": lane,
             "braking_clearance_m": {str(k): v[1] for k, v in braking.items()},
         }
 
-    def _sides(self, ego, lane, others, brake_mps2=0.0, period_s=None) -> list[str]:
-        """The free sides (`free_sides`) for a coasting lane change, over the longest maneuver; for one that brakes
-        at `brake_mps2` in `period_s`, over its own length (the period and the settling after it), braking for its
-        period: after it the following law keeps the ego behind a slower car, and `min_gap_m` is its room."""
+    def _followed(self, ego: EgoModel, bodies: list[Body]) -> set[int]:
+        """The ids of `bodies` the following law keeps the ego behind once it takes the lane change over (none when
+        it does not, `hands_over`): those moving (a standing one is not a leader, `following.leader`) wholly ahead
+        of the ego's front in the lane the lane change ends in."""
+        if not self.hands_over or ego.plan.follow_from_s is None:
+            return set()
+        width, lanes = self.spec.road.lane_width_m, self.spec.road.lanes
+        final_lane, front = lane_of(ego.plan.states[-1, Y], width, lanes), front_x(ego.state, self.params)
+        return {
+            id(body)
+            for body in bodies
+            if lane_of(body.y, width, lanes) == final_lane
+            and body.x - body.length / 2 > front
+            and body.speed >= STATIONARY_MPS
+        }
+
+    def _after_handover(self, state, wait_s, lead_mps, bodies: list[Body]) -> float:
+        """The least bumper gap [m] the ego can keep behind `bodies` (cars ahead in its lane) once the following
+        law takes over at the reference `state`, `wait_s` from now: from there it brakes at most `max_decel`, each
+        body keeping its acceleration (to a stop); the friction bound g - (v - v_o)^2 / (2 d), or, behind a body
+        that stops, the gap between the two stopping points."""
+        decel, least = max_decel(self.params), math.inf
+        speed = float(state[V]) + lead_mps
+        front_of_ego = float(state[X]) + lead_mps * wait_s + self.params.length / 2
+        for body in bodies:
+            accel = min(body.accel, 0.0)
+            moving_s = wait_s if accel == 0.0 else min(wait_s, body.speed / -accel)
+            body_x = body.x + body.speed * moving_s + 0.5 * accel * moving_s**2
+            body_speed = body.speed + accel * moving_s
+            gap = float(body_x - body.length / 2 - front_of_ego)
+            least = min(least, gap - max(speed - body_speed, 0.0) ** 2 / (2.0 * decel))
+            if accel < 0.0:  # it stops: the ego must stop behind where it stops
+                least = min(least, gap + body_speed**2 / (-2.0 * accel) - speed**2 / (2.0 * decel))
+        return float(least)
+
+    def _sides(self, ego, lane, others, brake_mps2=0.0, period_s=None, handed=True) -> list[str]:
+        """The free sides (`free_sides`) for the lane change of `period_s` that brakes at `brake_mps2` during its
+        steering (0: it coasts).
+
+        When the ego follows traffic and its planner hands over (`hands_over`), every lane change hands over to
+        the following law once its steering has ended (`Planner.avoid`): its target lane is judged over its own
+        length (the period and the settling after it), the ego braking at `brake_mps2` for the period, then
+        following: the following law keeps it behind a slower car, and `min_gap_m` is its room. Otherwise (or
+        `handed` False) one that brakes is judged over its own length, braking for its period, and a coasting
+        one (or `period_s` None) at its speed over the longest maneuver."""
         spec = self.spec
         if spec.avoidance.side != "auto":  # a forced side is taken as long as the road has the lane
             return [spec.avoidance.side] if target_lane(spec, lane, spec.avoidance.side) is not None else []
-        follow_decel = None
-        if brake_mps2 and period_s is not None:
-            horizon, braking_s = period_s + spec.avoidance.settle_s, period_s
-            if spec.ego.follow:  # it hands over to the following law (`Planner.avoid`)
-                follow_decel = min(MAX_DECEL_MPS2, BRAKE_FRICTION_USE * self.params.mu * self.params.g)
+        follow_decel, handover = None, None
+        handed = handed and self.hands_over
+        if period_s is not None and (brake_mps2 or handed):
+            horizon, braking_s = period_s + spec.avoidance.settle_s, period_s if brake_mps2 else 0.0
+            if handed:  # it hands over to the following law at its steering's end (`Planner.avoid`)
+                follow_decel = max_decel(self.params)
+                handover = period_s
         else:
             horizon, braking_s = max(self.planner.periods()) + spec.avoidance.settle_s, 0.0
         return free_sides(
@@ -472,6 +581,7 @@ class AvoidanceDecision:
             brake_mps2,
             braking_s,
             follow_decel,
+            handover,
         )
 
     def take(self, now, ego: EgoModel, hazards: list[Body], traffic: list[Body], sides=None, fallback="brake") -> dict:
@@ -505,16 +615,24 @@ class AvoidanceDecision:
         chosen_shape = None
         placed_at = {}  # index in candidates -> (plan, side, period, level, shape), for the choice below the margin
         rule, braking = None, None
-        for level in (0.0, *planner.braking_levels()):  # the sides of a braking stage are found only when it is reached
+        # the stages (braking level, judged with the hand-over), module docstring: the coasting lane changes whose
+        # target lane is free with the ego at its speed; those that brake; last, the coasting ones whose target
+        # lane is free only as the following law brakes behind a slower car (hard, right after the steering)
+        stages = [(0.0, False), *((level, True) for level in planner.braking_levels())]
+        if self.hands_over and sides is None:
+            stages.append((0.0, True))
+        tried_before = set()  # (side, period, level, shape) placed in an earlier stage
+        for level, handed in stages:  # the sides of a stage are found only when it is reached
             choices = planner.choices(speed, level)
-            free_for = {}  # a braking stage: the sides free for each of its lane changes, by period
+            free_for = {}  # the sides free for each of the stage's lane changes, by period (`_sides`)
             if sides is not None:
                 stage_sides = sides
-            elif level == 0.0:
-                stage_sides = self._sides(ego, lane, traffic + hazards)
+            elif level == 0.0 and not handed:
+                stage_sides = self._sides(ego, lane, traffic + hazards, handed=False)
             else:
                 for _, period_s in choices:
-                    free_for[period_s] = self._sides(ego, lane, traffic + hazards, level, period_s)
+                    if period_s not in free_for:  # a sine and an emergency lane change may share a period
+                        free_for[period_s] = self._sides(ego, lane, traffic + hazards, level, period_s)
                 stage_sides = list(dict.fromkeys(side for found in free_for.values() for side in found))
             for candidate_side in stage_sides:
                 if target_lane(spec, lane, candidate_side) is None:  # only a forced side can lack its lane
@@ -522,6 +640,8 @@ class AvoidanceDecision:
                     continue
                 for shape, candidate_period in choices:
                     tried = {"side": candidate_side, "period_s": candidate_period, "brake_mps2": level, "shape": shape}
+                    if (candidate_side, candidate_period, level, shape) in tried_before:
+                        continue  # the last stage's coasting lane change, placed already in the first
                     if free_for and candidate_side not in free_for.get(candidate_period, ()):
                         candidates.append({**tried, "result": "the target lane is not free for it"})
                         continue
@@ -530,6 +650,7 @@ class AvoidanceDecision:
                         candidates.append({**tried, "result": "not in the library for this speed and road"})
                         continue
                     placed = planner.avoid(now, reference[X], lane, made)
+                    tried_before.add((candidate_side, candidate_period, level, shape))
                     tried["peak_accel_mps2"] = made[0].peak_accel_mps2
                     # periods come gentlest first; the agent's fallback is a lane change that does not brake
                     if level == 0.0 and (shortest is None or shortest[1] == candidate_side):

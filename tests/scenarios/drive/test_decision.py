@@ -293,17 +293,113 @@ def test_a_lane_change_that_brakes_and_hands_over_frees_a_side_only_as_far_as_th
     assert free_sides(spec, 0.0, 28.0, params.length, 0, slow, 5.0, 3.0, 2.0, 6.0) == ["left"]
 
 
+def test_a_coasting_lane_change_holds_its_speed_through_its_steering_and_follows_after_it():
+    from swerve.scenarios.drive.decision import following_motion
+
+    spec = load_scenario("highway-obstacle", ["road.lane_width_m=3.5", "ego.lane=0", "ego.speed_kmh=110"])
+    dt, ego_length = 1 / spec.rates.traffic_hz, 4.4
+    # nobody ahead: at its speed to the plan's end (the following law would speed up, and hands over only to brake)
+    t, x, closing = following_motion(spec, 0.0, 28.0, ego_length, [], 0.0, 0.0, 4.0, 7.0, 2.0)
+    assert not closing and t[-1] == pytest.approx(4.0) and np.allclose(x, 28.0 * t, atol=1e-9)
+    # a slower car 60 m ahead that the following law brakes for at once: no braking before the steering's end
+    slow = Body(60.0, lane_centre(1, spec.road.lane_width_m), 17.0, 4.5, 1.8)
+    t, x, closing = following_motion(spec, 0.0, 28.0, ego_length, [slow], 0.0, 0.0, 4.0, 7.0, 2.0)
+    speeds, k = np.diff(x) / dt, int(round(2.0 / dt))
+    assert np.allclose(speeds[:k], 28.0) and speeds[k] < 28.0 and not closing
+
+
+def test_a_far_leader_barely_slower_ends_the_prediction_in_comfortable_braking_and_a_car_behind_is_no_leader():
+    from swerve.scenarios.drive.decision import FOLLOW_PREDICTION_S, following_motion
+    from swerve.scenarios.drive.following import COMFORT_DECEL_MPS2
+
+    spec = load_scenario("highway-obstacle", ["road.lane_width_m=3.5", "ego.lane=0", "ego.speed_kmh=70"])
+    dt, ego_length, params = 1 / spec.rates.traffic_hz, 4.4, VehicleParams()
+    # 123 m ahead at 17.4 m/s, the ego at its desired 19.44 m/s: the following law closes the gap only slowly
+    far = Body(123.0, lane_centre(1, spec.road.lane_width_m), 17.4, 4.5, 1.8)
+    t, x, closing = following_motion(spec, 0.0, 19.44, ego_length, [far], 0.0, 0.0, 5.0, 7.0, 3.0)
+    assert not closing and t[-2] == pytest.approx(5.0 + FOLLOW_PREDICTION_S, abs=dt)
+    # out of time, still closing: the last point is the comfortable braking to the leader's speed, which takes
+    # (v - v_o)^2 / (2 b) of the gap (v the last step's mean speed, up to the law's small deceleration)
+    closing_mps = (x[-2] - x[-3]) / dt - far.speed
+    gaps = _gaps(t, x, far, ego_length)
+    assert 0.0 < closing_mps and gaps[-1] == pytest.approx(
+        gaps[-2] - closing_mps**2 / (2 * COMFORT_DECEL_MPS2), abs=0.05
+    )
+    # a faster car 68 m behind in that lane, at its speed, would drive through the ego past the lane change: it is
+    # judged over the lane change only (68 - 1.4 x 5 m), and the side is free
+    behind = Body(-68.0, lane_centre(1, spec.road.lane_width_m), 20.8, 4.5, 1.8)
+    assert free_sides(spec, 0.0, 19.44, params.length, 0, [far, behind], 5.0, 0.0, 0.0, 7.0, 3.0) == ["left"]
+
+
+def test_after_the_hand_over_the_recheck_bounds_the_gap_by_what_the_following_law_can_brake():
+    from swerve.control.controllers.lpv import LpvController
+    from swerve.scenarios.drive.decision import AvoidanceDecision
+    from swerve.scenarios.drive.planning import Planner
+
+    spec, params = load_scenario("highway-obstacle", ["ego.speed_kmh=110"]), VehicleParams()
+    decision = AvoidanceDecision(spec, params, Planner(spec, params, LpvController()))
+    state = np.zeros(8)
+    state[0] = 30.0  # the reference at the hand-over: x = 0, 30 m/s; the ego on it (no lead), 1 s from now
+    d = 0.8 * params.mu * params.g  # the following law's largest braking on this road
+    # a car 60 m ahead at 20 m/s is 80 m ahead in 1 s: the gap less the 10 m/s closing's 10^2 / (2 d)
+    steady = Body(60.0, 0.0, 20.0, 4.5, 1.8)
+    gap = 80.0 - 4.5 / 2 - params.length / 2
+    assert decision._after_handover(state, 1.0, 0.0, [steady]) == pytest.approx(gap - 10.0**2 / (2 * d))
+    # braking at 4 m/s^2, it is at 78 m, 16 m/s, and stops 16^2 / 8 = 32 m further: the ego, stopping in
+    # 30^2 / (2 d) = 57.3 m, must stop behind that point (the tighter of the two bounds here)
+    braking = Body(60.0, 0.0, 20.0, 4.5, 1.8, accel=-4.0)
+    gap = 78.0 - 4.5 / 2 - params.length / 2
+    expected = min(gap - 14.0**2 / (2 * d), gap + 32.0 - 30.0**2 / (2 * d))
+    assert expected == pytest.approx(gap + 32.0 - 30.0**2 / (2 * d))
+    assert decision._after_handover(state, 1.0, 0.0, [braking]) == pytest.approx(expected)
+
+
+def test_a_coasting_lane_change_that_hands_over_frees_a_side_only_as_far_as_the_tires_brake():
+    spec = load_scenario("highway-obstacle", ["road.lane_width_m=3.5", "ego.lane=0"])
+    width, params = spec.road.lane_width_m, VehicleParams()
+    # 60 m ahead in the left lane at 17 m/s; the ego at 28 m/s: at its speed over 5 s the gap ends at 60 - 55 = 5 m
+    # less the bodies: not free for the rule of an ego that does not follow
+    roomy = [Body(60.0, lane_centre(1, width), 17.0, 4.5, 1.8)]
+    assert free_sides(spec, 0.0, 28.0, params.length, 0, roomy, 5.0) == []
+    # handed over at the end of a 2 s steering held at 28 m/s: a bumper gap of 60 + 34 - 56 - 4.45 = 33.55 m,
+    # closing at 11 m/s; a road that brakes at 1 m/s^2 needs 11^2 / 2 = 60.5 m to stop closing: it reaches the car
+    assert free_sides(spec, 0.0, 28.0, params.length, 0, roomy, 4.0, 0.0, 0.0, 1.0, 2.0) == []
+    # the following law braking up to 7 m/s^2 keeps min_gap_m: the side is free
+    assert free_sides(spec, 0.0, 28.0, params.length, 0, roomy, 4.0, 0.0, 0.0, 7.0, 2.0) == ["left"]
+
+
+def test_a_coasting_lane_change_that_needs_the_following_law_to_brake_is_the_last_resort():
+    # SUMO's seed 0 at 130 km/h: a stopped car 40 m ahead, a slower car ahead in the left lane. At its speed the ego
+    # would close on that car: no side is free for a coasting lane change judged so; the lane changes that brake
+    # during the steering arrive too late to keep 0.5 m; last, a coasting one, handed over to the following law
+    # that brakes behind the slower car, keeps it. Without the following law (negative control) no lane change
+    # hands over, and the best left passes under the margin.
+    overrides = ["ego.speed_kmh=130", "obstacle.distance_m=40"]
+    result = run_episode(load_scenario("highway-obstacle", overrides), "sumo", seed=0, video=False)
+    summary = result.summary
+    assert summary["passed"], summary["verdict"]
+    assert summary["side"] == "left" and summary["lane_change_brake_mps2"] == 0.0
+    candidates = next(event for event in result.events if event["event"] == "trigger")["candidates"]
+    placed = [c for c in candidates if "predicted_clearance_m" in c]
+    braking = [k for k, c in enumerate(placed) if c["brake_mps2"] > 0]
+    chosen = len(placed) - 1  # the first that cleared ends the search
+    assert braking and max(braking) < chosen and placed[chosen]["brake_mps2"] == 0.0
+    assert all(placed[k]["predicted_clearance_m"] < 0.5 for k in braking)
+    unfollowed = load_scenario("highway-obstacle", [*overrides, "ego.follow=false"])
+    assert not run_episode(unfollowed, "sumo", seed=0, video=False).summary["passed"]
+
+
 @pytest.mark.each_engine("engine_name")
-def test_at_130_kmh_on_a_wet_road_a_braking_lane_change_ends_behind_a_slower_car(engine_name):
+def test_at_130_kmh_on_a_wet_road_a_lane_change_that_hands_over_ends_behind_a_slower_car(engine_name):
     # seed 0's traffic: the obstacle 70 m ahead is inside the wet road's stopping distance (33.8^2 / (2 x 0.9 x
     # 0.7 g) = 93 m), one side is closed by a car alongside, the other holds a car at 50 km/h ahead: a lane change
-    # that brakes and hands over to the following law keeps behind it; without the following law (the negative
-    # control) it hits: braking in lane (no side is free without the hand-over) or, where another side looked free
-    # for a coasting ego, the slower car
+    # that hands over to the following law keeps behind it (it then drives at that car's speed); without the
+    # following law (the negative control) it hits: braking in lane (no side is free without the hand-over) or,
+    # where another side looked free for a coasting ego, the slower car
     overrides = ["ego.speed_kmh=130", "obstacle.distance_m=70", "road.mu=0.7"]
     summary = run_episode(load_scenario("highway-obstacle", overrides), engine_name, seed=0, video=False).summary
     assert summary["passed"], summary["verdict"]
-    assert summary["side"] in ("left", "right") and summary["lane_change_brake_mps2"] > 0
+    assert summary["side"] in ("left", "right") and summary["final_speed_kmh"] < 65.0
     unfollowed = load_scenario("highway-obstacle", [*overrides, "ego.follow=false"])
     late = run_episode(unfollowed, engine_name, seed=0, video=False).summary
     assert late["collided"]
