@@ -57,19 +57,6 @@ def max_decel(params: VehicleParams) -> float:
     return min(MAX_DECEL_MPS2, FRICTION_USE * params.mu * params.g)
 
 
-def _idm_accel(speed_mps, desired_mps, time_gap_s, has_leader, leader_speed_mps, gap_m, max_decel_mps2):
-    """`following_accel`'s arithmetic (the module docstring's IDM, clipped)."""
-    free = 1.0 - (speed_mps / max(desired_mps, 0.1)) ** 4
-    interaction = 0.0
-    if has_leader:
-        closing = speed_mps - leader_speed_mps
-        wanted = STANDSTILL_GAP_M + max(
-            speed_mps * time_gap_s + speed_mps * closing / (2 * math.sqrt(MAX_ACCEL_MPS2 * COMFORT_DECEL_MPS2)), 0.0
-        )
-        interaction = (wanted / max(gap_m, 0.1)) ** 2
-    return min(max(MAX_ACCEL_MPS2 * (free - interaction), -max_decel_mps2), MAX_ACCEL_MPS2)
-
-
 def following_accel(
     speed_mps: float,
     desired_mps: float,
@@ -79,15 +66,13 @@ def following_accel(
 ) -> float:
     """The IDM acceleration [m/s^2] (module docstring), clipped to [-max_decel_mps2, a_max] (`max_decel` gives the
     road's); `ahead` is `leader`'s answer."""
-    lead_speed, gap = (0.0, 0.0) if ahead is None else (float(ahead[0].speed), float(ahead[1]))
-    return float(
-        _idm_accel(
-            float(speed_mps),
-            float(desired_mps),
-            float(time_gap_s),
-            ahead is not None,
-            lead_speed,
-            gap,
-            float(max_decel_mps2),
+    free = 1.0 - (speed_mps / max(desired_mps, 0.1)) ** 4
+    interaction = 0.0
+    if ahead is not None:
+        body, gap = ahead
+        closing = speed_mps - body.speed
+        wanted = STANDSTILL_GAP_M + max(
+            speed_mps * time_gap_s + speed_mps * closing / (2 * math.sqrt(MAX_ACCEL_MPS2 * COMFORT_DECEL_MPS2)), 0.0
         )
-    )
+        interaction = (wanted / max(gap, 0.1)) ** 2
+    return min(max(MAX_ACCEL_MPS2 * (free - interaction), -max_decel_mps2), MAX_ACCEL_MPS2)

@@ -68,7 +68,5 @@ def test_finish_releases_a_helper_from_its_wait():
     )
     helper = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE)
     time.sleep(0.5)
-    started = time.monotonic()
     warmup.finish(helper)
-    assert helper.returncode == 0
-    assert time.monotonic() - started < 30.0
+    assert helper.returncode == 0  # released: its 60 s wait ended early (exit 0), not by running out (exit 1)
