@@ -57,7 +57,13 @@ def test_the_example_plug_in_avoids_the_default_scenario(installed, backend):
     assert timing["calls"] == int(np.sum(avoid)) > 0
     t = result.record["t"][avoid]
     assert np.allclose(np.diff(t), 1.0 / spec.rates.control_hz)
-    assert timing["calls"] == round((s["period_s"] + spec.avoidance.settle_s) * spec.rates.control_hz)
+    # the plan ends at its hand-over to the following law (the steering's end, when that law brakes behind a car in
+    # the target lane) or, not handed over, after its settling: the controller drove the whole of it, no more
+    lasted = s["plans"][2]["t_s"] - s["plans"][1]["t_s"]
+    handed = lasted == pytest.approx(s["period_s"], abs=1e-6)
+    assert handed or lasted == pytest.approx(s["period_s"] + spec.avoidance.settle_s, abs=1e-6)
+    assert timing["calls"] == round(lasted * spec.rates.control_hz)
+    assert s["plans"][2]["kind"] == "cruise" and s["plans"][2]["controller"] == "lpv"  # the nominal cruise gain
     assert timing["budget_us"] == pytest.approx(1e6 / spec.rates.control_hz)
     assert 0 < timing["median_us"] <= timing["p99_us"] <= timing["max_us"] and timing["over_budget"] >= 0
     identity = s["controller_identity"]

@@ -118,7 +118,7 @@ def test_with_both_sides_blocked_the_ego_brakes_in_lane_and_without_it_hits(engi
 
 
 @pytest.mark.each_engine("engine_name")
-def test_too_close_to_stop_behind_a_slower_car_it_changes_lanes_braking_and_without_it_hits(engine_name):
+def test_too_close_to_stop_it_changes_lanes_braking_else_handed_over_and_without_either_hits(engine_name):
     # 40 m from 100 km/h: a brake at 0.9 g needs 44 m; the slower car in the left lane is closed to a coasting
     # lane change (the scenario's comments); only a lane change that brakes remains (the library's braking levels,
     # 1.5 and 3 m/s^2: the gentler first)
@@ -130,8 +130,16 @@ def test_too_close_to_stop_behind_a_slower_car_it_changes_lanes_braking_and_with
     # it slowed by at least 90 % of the brake's a T over the steering (the wheels take 3 %, drag adds)
     start, end = (np.searchsorted(record["t"], summary["trigger_time_s"] + dt) for dt in (0.0, summary["period_s"]))
     assert record["states"][start, 0] - record["states"][end, 0] > 0.9 * level * summary["period_s"]
+    # without it the decision's last stage remains: a coasting lane change that hands over to the following law
+    # behind the slower car (docs/guide/avoidance.md); tried after every lane change that brakes
     without = load_scenario("steer-and-brake", ["avoidance.steer_and_brake=false"])
     summary = run_episode(without, engine_name, video=False).summary
+    assert summary["passed"], summary["verdict"]
+    assert summary["side"] == "left" and summary["lane_change_brake_mps2"] == 0.0 and summary["final_lane"] == 1
+    assert summary["final_speed_kmh"] < 65.0  # it ended behind the 60 km/h car, not at its own 100 km/h
+    # the negative control: with neither, no lane change is free and the brake in lane hits
+    neither = load_scenario("steer-and-brake", ["avoidance.steer_and_brake=false", "ego.follow=false"])
+    summary = run_episode(neither, engine_name, video=False).summary
     assert summary["side"] == "brake" and summary["collided_with"] == "obstacle"
 
 
