@@ -25,7 +25,7 @@ from swerve.control.controllers.contained import ControllerFault
 from swerve.control.laws import Law
 from swerve.control.tracking import Status, run_law
 from swerve.vehicle import N_INPUTS, N_STATES, VehicleParams
-from swerve.vehicle.state import X, Y
+from swerve.vehicle.state import PSI, STEER, R, U, V, X, Y
 
 
 @dataclasses.dataclass
@@ -43,6 +43,8 @@ class Plan:
     follow_from_s : time [s] from which the following law takes the plan over when it brakes (a lane
         change, once its steering has ended: `swerve.scenarios.drive.planning.Planner.follow`), or None
         (never: the plan runs to its end)
+    settling : the rest of a handed-over lane change's lateral settling that this plan carries on
+        (`Settling`), or None
     """
 
     kind: str
@@ -52,10 +54,69 @@ class Plan:
     inputs: np.ndarray
     law: Law
     follow_from_s: float | None = None
+    settling: Settling | None = None
 
     def state_at(self, time_s: float) -> np.ndarray:
         row = min(max(int(round((time_s - self.start_s) / self.dt_s)), 0), self.states.shape[0] - 1)
         return self.states[row]
+
+
+@dataclasses.dataclass(frozen=True)
+class Settling:
+    """What is left of a lane change's lateral settling when the following law takes it over, in episode time.
+
+    At the end of its steering a lane change's reference is still turning back to straight: the car is still
+    moving sideways, yawing, a few centimetres short of the lane centre (its reference settles over
+    `avoidance.settle_s`; docs/model-notes.md M31). A lane-keeping plan that starts there straight would
+    make that motion a tracking error; carrying it over keeps the reference continuous.
+
+    Attributes
+    ----------
+    start_s : float, episode time of row 0 [s]
+    dt_s : float, time between rows [s]
+    states : (K, 8) the reference's states less its settled last row: nonzero in the lateral channels
+        (u, r, y, psi) only
+    inputs : (K, 3) its inputs less its last row's: the steering's only
+    """
+
+    start_s: float
+    dt_s: float
+    states: np.ndarray
+    inputs: np.ndarray
+    lateral_accel: np.ndarray
+
+    LATERAL_STATES = (U, R, Y, PSI)
+
+    @classmethod
+    def of(cls, plan: Plan, from_s: float) -> Settling:
+        """The settling of lane change `plan` from episode time `from_s` to its end (its last row settled)."""
+        row = min(max(int(round((from_s - plan.start_s) / plan.dt_s)), 0), plan.states.shape[0] - 1)
+        states = np.zeros_like(plan.states[row:])
+        lateral = list(cls.LATERAL_STATES)
+        states[:, lateral] = plan.states[row:, lateral] - plan.states[-1, lateral]
+        inputs = np.zeros_like(plan.inputs[row:])
+        inputs[:, STEER] = plan.inputs[row:, STEER] - plan.inputs[-1, STEER]
+        rows = plan.states[max(row - 1, 0) :]
+        lateral_accel = rows[:, V] * rows[:, R] + np.gradient(rows[:, U], plan.dt_s)
+        return cls(plan.start_s + row * plan.dt_s, plan.dt_s, states, inputs, lateral_accel[-states.shape[0] :])
+
+    def lateral_accel_at(self, time_s: float, until_s: float) -> float:
+        """The largest |lateral acceleration| [m/s^2] of the settling's reference from `time_s` to `until_s`."""
+        first = max(int(round((time_s - self.start_s) / self.dt_s)), 0)
+        last = min(int(round((until_s - self.start_s) / self.dt_s)), self.states.shape[0] - 1)
+        return float(np.abs(self.lateral_accel[first : last + 1]).max()) if first <= last else 0.0
+
+    def overlay(self, start_s: float, states: np.ndarray, inputs: np.ndarray) -> None:
+        """Add the settling to a plan's rows (`states`, `inputs`, row 0 at episode time `start_s`), in place."""
+        first = int(round((start_s - self.start_s) / self.dt_s))
+        begin, end = max(first, 0), min(first + states.shape[0], self.states.shape[0])
+        if begin < end:
+            states[begin - first : end - first] += self.states[begin:end]
+            inputs[begin - first : end - first] += self.inputs[begin:end]
+
+    def ended_by(self, time_s: float) -> bool:
+        """Whether nothing of it is left at episode time `time_s` [s]."""
+        return time_s >= self.start_s + (self.states.shape[0] - 1) * self.dt_s - 1e-9
 
 
 class EgoModel:

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 
+from swerve.control.actuators import ActuatorLimits, brake_front_share
 from swerve.control.library import FRICTION_USE
 from swerve.scenarios.world.geometry import Body, front_x
 from swerve.vehicle import VehicleParams
@@ -53,8 +54,29 @@ def leader(ego_state, params: VehicleParams, lane_width_m: float, bodies: list[B
 
 
 def max_decel(params: VehicleParams) -> float:
-    """The following law's largest deceleration [m/s^2] on the car's road: min(MAX_DECEL_MPS2, FRICTION_USE mu g)."""
-    return min(MAX_DECEL_MPS2, FRICTION_USE * params.mu * params.g)
+    """The following law's largest deceleration [m/s^2] on the car's road: MAX_DECEL_MPS2 at most, and no more
+    than lets each axle brake within FRICTION_USE of its grip under the brake balance (`axle_limited_decel`)."""
+    return min(MAX_DECEL_MPS2, axle_limited_decel(params, FRICTION_USE))
+
+
+def axle_limited_decel(params: VehicleParams, friction_use: float = 1.0) -> float:
+    """The deceleration a [m/s^2] at which the first axle's brake force reaches `friction_use` of its grip.
+
+    The brake balance (`swerve.control.actuators.brake_front_share`, s of a braking torque on the front axle)
+    is fixed; braking moves load to the front, m a h / L, so the rear's force (1 - s) m a meets k mu of its
+    load m (g l_f - a h) / L at a = k mu g l_f / ((1 - s) L + k mu h), and the front's s m a meets k mu
+    m (g l_r + a h) / L at a = k mu g l_r / (s L - k mu h) (never, when s L <= k mu h), k = `friction_use`.
+    The default car's balance is its static load share (s = l_r / L = 0.6): the rear axle reaches its grip
+    first, at 0.66 g on a dry road and 0.51 g on mu 0.7, and a rear that braked past it would have no
+    lateral grip left (docs/model-notes.md M31). Rolling resistance, drag and the wheels' inertia are left
+    out: together they move the limit by under 2 %.
+    """
+    share = brake_front_share(ActuatorLimits(), params)
+    wheelbase, height, grip = params.lf + params.lr, params.cg_height, friction_use * params.mu
+    limits = [grip * params.g * params.lf / ((1.0 - share) * wheelbase + grip * height)]
+    if share * wheelbase > grip * height:
+        limits.append(grip * params.g * params.lr / (share * wheelbase - grip * height))
+    return min(limits)
 
 
 def following_accel(

@@ -26,7 +26,7 @@ from swerve.control.design import CRUISE_REFERENCE_S
 from swerve.control.laws import StaticGainLaw
 from swerve.control.library import LibraryError, LibraryGrid, ManeuverLibrary
 from swerve.control.reference import ManeuverSpec, cruise_inputs, reference_maneuver, straight_reference
-from swerve.scenarios.drive.ego import EgoModel, Plan
+from swerve.scenarios.drive.ego import EgoModel, Plan, Settling
 from swerve.scenarios.drive.following import following_accel, leader, max_decel
 from swerve.scenarios.world.geometry import lane_centre, lane_of
 from swerve.scenarios.world.spec import EGO_START_X_M, ScenarioSpec
@@ -291,7 +291,9 @@ class Planner:
         except KeyError:
             raise RuntimeError(f"no cruise law was prepared for {speed_mps:.2f} m/s before the episode") from None
 
-    def cruise(self, start_s, x_ref, lane, speed_mps, accel_mps2=0.0, horizon_s=CRUISE_HORIZON_S) -> Plan:
+    def cruise(
+        self, start_s, x_ref, lane, speed_mps, accel_mps2=0.0, horizon_s=CRUISE_HORIZON_S, settling=None
+    ) -> Plan:
         """Keep `lane` from reference position x_ref at `start_s`, at `speed_mps` changing by `accel_mps2` (to a stop).
 
         At constant speed the reference is the steady cruise at that speed
@@ -301,6 +303,8 @@ class Planner:
         one rule (`swerve.control.actuators.axle_torques`: drive on the front
         axle, brake by the brake balance), so the feed-forward never has the
         front axle driving against a braking rear one. The plan covers `horizon_s`.
+        A `settling` (`swerve.scenarios.drive.ego.Settling`: what is left of a handed-over lane change's) is
+        added to its rows while it lasts, and carried by the plan.
         """
         trim_speed = speed_mps if accel_mps2 == 0.0 else round(speed_mps, 1)
         if trim_speed not in self._cruise_trims:  # renewals reuse the speed: solve its trim once
@@ -324,19 +328,25 @@ class Planner:
             extra = self.params.mass * accel_mps2 * self.params.wheel_radius * (speed > 0)
             held[:, 1], held[:, 2] = axle_torques(held[:, 1] + held[:, 2] + extra, self.params)
         law = self._cruise_law(speed_mps)
-        return Plan("cruise", start_s, self.dt_s, states, held, law)
+        if settling is not None and settling.ended_by(start_s):
+            settling = None
+        if settling is not None:
+            settling.overlay(start_s, states, held)
+        return Plan("cruise", start_s, self.dt_s, states, held, law, settling=settling)
 
     def follow(self, now_s, ego: EgoModel, bodies) -> None:
         """Give the cruising ego the plan of the following law for the coming
         step (`swerve.scenarios.drive.following`).
 
         A lane change past its `Plan.follow_from_s` (its steering over) is taken over when the law brakes;
-        otherwise it settles on to its end, as every other lane change does.
+        otherwise it settles on to its end, as every other lane change does. Taken over, its reference's
+        lateral settling carries on in the following plans (`Settling`): only the speed is the law's.
         """
         ref = ego.plan.state_at(now_s)
         lane = lane_of(ref[Y], self.spec.road.lane_width_m, self.spec.road.lanes)
         ahead = leader(ego.state, self.params, self.spec.road.lane_width_m, bodies)
         speed = float(ref[V])
+        settling = ego.plan.settling if ego.plan.kind == "cruise" else Settling.of(ego.plan, now_s)
         accel = following_accel(
             speed, self.spec.ego.speed_kmh / 3.6, self.spec.ego.time_gap_s, ahead, max_decel(self.params)
         )
@@ -346,7 +356,7 @@ class Planner:
             return  # steady already (a free road at the desired speed), or standing: the plan holds
         # replanned every traffic step: a few steps of reference are enough
         horizon = FOLLOW_PLAN_STEPS / self.spec.rates.traffic_hz
-        ego.set_plan(self.cruise(now_s, ref[X], lane, speed, accel, horizon))
+        ego.set_plan(self.cruise(now_s, ref[X], lane, speed, accel, horizon, settling))
 
     def avoid(self, start_s, x_ref, lane, maneuver) -> Plan:
         """The lane change `maneuver` (reference, law) placed at (x_ref, centre of `lane`) at `start_s`.
@@ -378,7 +388,7 @@ class Planner:
         lane = lane_of(ref[Y], self.spec.road.lane_width_m, self.spec.road.lanes)
         if plan.kind == "brake":
             return self.brake(time_s, ref[X], lane, ref[V])
-        return self.cruise(time_s, ref[X], lane, ref[V])
+        return self.cruise(time_s, ref[X], lane, ref[V], settling=plan.settling)
 
     def brake(self, start_s, x_ref, lane, speed_mps, decel_mps2=None, delay_s=0.0, jerk_mps3=None) -> Plan:
         """Brake in lane at `decel_mps2` (default avoidance.brake_mps2) to a stop, holding the lane.

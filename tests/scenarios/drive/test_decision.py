@@ -340,7 +340,10 @@ def test_after_the_hand_over_the_recheck_bounds_the_gap_by_what_the_following_la
     decision = AvoidanceDecision(spec, params, Planner(spec, params, LpvController()))
     state = np.zeros(8)
     state[0] = 30.0  # the reference at the hand-over: x = 0, 30 m/s; the ego on it (no lead), 1 s from now
-    d = 0.8 * params.mu * params.g  # the following law's largest braking on this road
+    # the following law's largest braking on this road: the rear axle (brake balance l_r / L, so its share of the
+    # brake force is l_f / L) at 0.8 of its grip, m a l_f / L = 0.8 mu m (g l_f - a h) / L
+    grip = 0.8 * params.mu
+    d = grip * params.g * params.lf / (params.lf + grip * params.cg_height)
     # a car 60 m ahead at 20 m/s is 80 m ahead in 1 s: the gap less the 10 m/s closing's 10^2 / (2 d)
     steady = Body(60.0, 0.0, 20.0, 4.5, 1.8)
     gap = 80.0 - 4.5 / 2 - params.length / 2

@@ -5,11 +5,13 @@ import math
 import numpy as np
 import pytest
 
+from swerve.control.actuators import ActuatorLimits, axle_torques
 from swerve.scenarios import load_scenario
-from swerve.scenarios.drive.following import STANDSTILL_GAP_M, following_accel, leader
+from swerve.scenarios.drive.following import STANDSTILL_GAP_M, axle_limited_decel, following_accel, leader, max_decel
 from swerve.scenarios.episode.runner import run_episode
 from swerve.scenarios.world.geometry import Body
 from swerve.vehicle import VehicleParams, free_rolling_state
+from swerve.vehicle.loads import unsaturated_loads
 
 
 @pytest.mark.each_engine("engine_name")
@@ -60,3 +62,24 @@ def test_the_speed_law_brakes_harder_the_closer_and_faster_the_approach():
     assert following_accel(20.0, 25.0, 1.5, None) > 0.0  # a free road: towards the desired speed
     assert following_accel(25.0, 25.0, 1.5, None) == 0.0
     assert np.isfinite(following_accel(20.0, 25.0, 1.5, (lead, 0.0)))  # clipped, even touching
+
+
+@pytest.mark.parametrize("mu", [1.0, 0.7, 0.6])
+def test_the_law_brakes_no_harder_than_lets_each_axle_keep_a_fifth_of_its_grip(mu):
+    # At the limit deceleration the brake balance's share of the axle torques, turned into tire forces (m a of
+    # them in all), makes the rear axle's force equal mu times its load from the model's own load transfer (the
+    # 2 tires of vehicle.loads, without drag and rolling resistance); the front's is below its grip.
+    params = VehicleParams().replace(mu=mu)
+    for use in (1.0, 0.8):
+        a = axle_limited_decel(params, use)
+        front_nm, rear_nm = axle_torques(-params.mass * a * params.wheel_radius, params, ActuatorLimits())
+        front_n, rear_n = -front_nm / params.wheel_radius, -rear_nm / params.wheel_radius
+        load_f, load_r = unsaturated_loads(
+            -a, 0.0, 0.0, 0.0, params.mass, params.g, params.lf, params.lr, params.cg_height, params.wheel_radius, 0.0
+        )
+        assert rear_n == pytest.approx(use * mu * 2 * load_r, rel=1e-9)
+        assert front_n < use * mu * 2 * load_f
+    # the law's cap is the 0.8 one, and on a dry road below the 0.8 mu g of a car whose axles shared the brake
+    # in proportion to their loads at every deceleration
+    assert max_decel(params) == pytest.approx(min(8.0, axle_limited_decel(params, 0.8)))
+    assert max_decel(params) < 0.8 * mu * params.g
