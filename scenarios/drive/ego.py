@@ -25,7 +25,7 @@ from swerve.control.controllers.contained import ControllerFault
 from swerve.control.laws import Law
 from swerve.control.tracking import Status, run_law
 from swerve.vehicle import N_INPUTS, N_STATES, VehicleParams
-from swerve.vehicle.state import PSI, STEER, R, U, V, X, Y
+from swerve.vehicle.state import PSI, STEER, R, U, X, Y
 
 
 @dataclasses.dataclass
@@ -83,7 +83,6 @@ class Settling:
     dt_s: float
     states: np.ndarray
     inputs: np.ndarray
-    lateral_accel: np.ndarray
 
     LATERAL_STATES = (U, R, Y, PSI)
 
@@ -96,15 +95,7 @@ class Settling:
         states[:, lateral] = plan.states[row:, lateral] - plan.states[-1, lateral]
         inputs = np.zeros_like(plan.inputs[row:])
         inputs[:, STEER] = plan.inputs[row:, STEER] - plan.inputs[-1, STEER]
-        rows = plan.states[max(row - 1, 0) :]
-        lateral_accel = rows[:, V] * rows[:, R] + np.gradient(rows[:, U], plan.dt_s)
-        return cls(plan.start_s + row * plan.dt_s, plan.dt_s, states, inputs, lateral_accel[-states.shape[0] :])
-
-    def lateral_accel_at(self, time_s: float, until_s: float) -> float:
-        """The largest |lateral acceleration| [m/s^2] of the settling's reference from `time_s` to `until_s`."""
-        first = max(int(round((time_s - self.start_s) / self.dt_s)), 0)
-        last = min(int(round((until_s - self.start_s) / self.dt_s)), self.states.shape[0] - 1)
-        return float(np.abs(self.lateral_accel[first : last + 1]).max()) if first <= last else 0.0
+        return cls(plan.start_s + row * plan.dt_s, plan.dt_s, states, inputs)
 
     def overlay(self, start_s: float, states: np.ndarray, inputs: np.ndarray) -> None:
         """Add the settling to a plan's rows (`states`, `inputs`, row 0 at episode time `start_s`), in place."""

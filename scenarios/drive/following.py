@@ -9,11 +9,14 @@ Hennecke and Helbing 2000), an acceleration of
 with v0 the spec's speed, s the bumper-to-bumper gap to the leader, dv the
 closing speed, T the time gap (`ego.time_gap_s`), s0 the standstill gap and b
 the comfortable deceleration. It is clipped to [-d_max, a_max], with d_max the
-smaller of MAX_DECEL_MPS2 and FRICTION_USE mu g (`max_decel`): the maneuver
-library's friction budget (`swerve.control.library.FRICTION_USE`), 7.85 m/s^2 on
-a dry road, 5.5 on mu 0.7, leaving the rest of the grip to the lane keeping
-(the ego may still be settling from a lane change when it brakes, and a brake
-past the budget on a wet road turned the car sideways: docs/guide/avoidance.md).
+smaller of MAX_DECEL_MPS2 and the deceleration at which the first axle, under the
+car's fixed brake balance, uses FRICTION_USE of its grip (`max_decel`,
+`axle_limited_decel`): the maneuver library's friction budget
+(`swerve.control.library.FRICTION_USE`) per axle, 5.5 m/s^2 on a dry road and
+4.3 on mu 0.7 for the default car, whose rear axle, braked at its static load
+share, reaches its grip first. The rest of each axle's grip is left to the lane
+keeping: the ego may still be settling from a lane change when it brakes, and a
+rear axle braked to its grip has no lateral force left (docs/model-notes.md M31).
 The model keeps its gap only if it may brake that hard when a car cuts in close ahead, and
 the avoidance only reacts to the scenario's actors, never to the traffic. Like most
 production ACCs, it follows moving cars only: a road user slower than

@@ -346,7 +346,6 @@ class Planner:
         lane = lane_of(ref[Y], self.spec.road.lane_width_m, self.spec.road.lanes)
         ahead = leader(ego.state, self.params, self.spec.road.lane_width_m, bodies)
         speed = float(ref[V])
-        settling = ego.plan.settling if ego.plan.kind == "cruise" else Settling.of(ego.plan, now_s)
         accel = following_accel(
             speed, self.spec.ego.speed_kmh / 3.6, self.spec.ego.time_gap_s, ahead, max_decel(self.params)
         )
@@ -356,6 +355,7 @@ class Planner:
             return  # steady already (a free road at the desired speed), or standing: the plan holds
         # replanned every traffic step: a few steps of reference are enough
         horizon = FOLLOW_PLAN_STEPS / self.spec.rates.traffic_hz
+        settling = ego.plan.settling if ego.plan.kind == "cruise" else Settling.of(ego.plan, now_s)
         ego.set_plan(self.cruise(now_s, ref[X], lane, speed, accel, horizon, settling))
 
     def avoid(self, start_s, x_ref, lane, maneuver) -> Plan:

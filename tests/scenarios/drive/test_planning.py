@@ -225,3 +225,38 @@ def test_every_lane_change_hands_over_once_its_steering_has_ended_and_a_tracks_r
     # it would brake through: a lane change settles to its end
     unserved = Planner(load_scenario("highway-obstacle", ["ego.speed_kmh=100"]), params, LpvController(), None)
     assert not unserved.hands_over and unserved.avoid(3.0, 0.0, 1, coasting).follow_from_s is None
+
+
+def test_a_lane_change_the_following_law_takes_over_goes_on_settling_sideways_while_it_brakes(params):
+    from swerve.scenarios.drive.planning import Planner
+    from swerve.vehicle.state import PSI, STEER, R, U, V, X, Y
+
+    spec = load_scenario("highway-obstacle", ["ego.speed_kmh=130"])
+    planner = Planner(spec, params, LpvController())
+    emergency = planner.maneuver(130.0 / 3.6, "left", 1.8, 0.0, "emergency")
+    assert emergency is not None  # the library serves it at 130 km/h
+    plan = planner.avoid(3.0, 0.0, 1, emergency)
+    ego = planner.new_ego()
+    ego.set_plan(plan)
+    now = plan.follow_from_s
+    ego.time_s, ego.state = now, plan.state_at(now).copy()
+    # at its steering's end the lane change is not straight yet (else this test could not tell a jump)
+    lateral = [U, R, Y, PSI]
+    assert abs(plan.state_at(now)[U]) > 0.1 and abs(plan.state_at(now)[R]) > 0.02
+    slower = Body(float(ego.state[X]) + 30.0, float(plan.states[-1, Y]), 60.0 / 3.6, 4.5, 1.8)
+    # the lateral channels go on as the lane change's reference did, up to its settled last row's own offsets
+    # from the lane centre, straight (the following plan's own lateral reference), and so does the steering
+    straight = np.array([0.0, 0.0, float(plan.states[-1, Y]), 0.0])
+    tolerance = float(np.abs(plan.states[-1, lateral] - straight).max()) + 1e-9
+    speeds = []
+    for _ in range(12):  # 0.8 s of following at 15 Hz, each step replanned from the plan before it
+        planner.follow(now, ego, [slower])
+        assert ego.plan.kind == "cruise"
+        row = int(round((now - plan.start_s) / plan.dt_s))
+        np.testing.assert_allclose(ego.plan.states[0, lateral], plan.states[row, lateral], atol=tolerance)
+        steer = ego.plan.inputs[0, STEER]
+        assert steer == pytest.approx(plan.inputs[row, STEER], abs=abs(float(plan.inputs[-1, STEER])) + 1e-9)
+        speeds.append(ego.plan.states[0, V])
+        now += 1.0 / spec.rates.traffic_hz
+        ego.time_s = now
+    assert speeds[-1] < speeds[0] - 0.5  # the speed is the following law's: it brakes behind the slower car
