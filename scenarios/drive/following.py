@@ -71,8 +71,9 @@ def axle_limited_decel(params: VehicleParams, friction_use: float = 1.0) -> floa
     m (g l_r + a h) / L at a = k mu g l_r / (s L - k mu h) (never, when s L <= k mu h), k = `friction_use`.
     The default car's balance is its static load share (s = l_r / L = 0.6): the rear axle reaches its grip
     first, at 0.66 g on a dry road and 0.51 g on mu 0.7, and a rear that braked past it would have no
-    lateral grip left (docs/model-notes.md M31). Rolling resistance, drag and the wheels' inertia are left
-    out: together they move the limit by under 2 %.
+    lateral grip left (docs/model-notes.md M31). Drag, rolling resistance and the wheels' inertia are left
+    out, which errs on the safe side: they take part of the deceleration, so at `max_decel` the model's rear
+    force is 0.68-0.76 of mu times its load (130 down to 54 km/h; tests/scenarios/drive/test_following.py).
     """
     share = brake_front_share(ActuatorLimits(), params)
     wheelbase, height, grip = params.lf + params.lr, params.cg_height, friction_use * params.mu

@@ -11,6 +11,8 @@ from swerve.scenarios.drive.following import STANDSTILL_GAP_M, axle_limited_dece
 from swerve.scenarios.episode.runner import run_episode
 from swerve.scenarios.world.geometry import Body
 from swerve.vehicle import VehicleParams, free_rolling_state
+from swerve.vehicle.dynamics import derivatives
+from swerve.vehicle.integrate import simulate
 from swerve.vehicle.loads import unsaturated_loads
 
 
@@ -81,5 +83,16 @@ def test_the_law_brakes_no_harder_than_lets_each_axle_keep_a_fifth_of_its_grip(m
         assert front_n < use * mu * 2 * load_f
     # the law's cap is the 0.8 one, and on a dry road below the 0.8 mu g of a car whose axles shared the brake
     # in proportion to their loads at every deceleration
-    assert max_decel(params) == pytest.approx(min(8.0, axle_limited_decel(params, 0.8)))
-    assert max_decel(params) < 0.8 * mu * params.g
+    cap = max_decel(params)
+    assert cap == pytest.approx(min(8.0, axle_limited_decel(params, 0.8)))
+    assert cap < 0.8 * mu * params.g
+    # on the model itself (the saturations, drag, rolling resistance, the wheels' inertia), the following plan's
+    # feed-forward at the cap (its net torque m a r_e: `Planner.cruise`) held for 0.4 s straight: each axle's
+    # force stays within 0.8 of mu times its load, and the car decelerates at least at the cap
+    for speed in (15.0, 36.0):
+        torques = axle_torques(-params.mass * cap * params.wheel_radius, params, ActuatorLimits())
+        inputs = np.tile([0.0, *torques], (400, 1))
+        state = simulate(free_rolling_state(speed, params), inputs, 1e-3, params).states[-1]
+        xdot, _, sigma = derivatives(state, inputs[-1], params, return_saturations=True)
+        assert abs(sigma[3]) <= 0.8 * mu * sigma[1] and abs(sigma[2]) <= 0.8 * mu * sigma[0]
+        assert -xdot[0] >= cap
