@@ -38,10 +38,11 @@ the steering are tried the same way, on the sides free for a car that brakes
 target lane, or an obstacle too close for a coasting lane change, needs.
 Last (when the lane changes hand over), the coasting lane changes are tried
 again on the sides free only as the following law brakes behind a slower car
-in the target lane: right after the steering, and as hard as the road allows,
-which makes the car's tracking worse than a lane change that brakes during
-its steering (docs/model-notes.md M30); so it is the last resort before the
-choice below the margin.
+in the target lane: right after the steering, and as hard as the road allows
+(with the following law braking to 0.8 mu g this tracked worse than a lane
+change that brakes during its steering, docs/model-notes.md M30; M31 the
+braking it has now); so it is the last resort before the choice below the
+margin.
 When none clears `clearance_m` (`below_the_margin`): the brake in lane is
 predicted too (at `brake_mps2`, or, when that would not stop in time, as a
 full brake: planned at all of mu g, predicted at 0.9 mu g, `braking_decel`). When it is predicted to stop at least
@@ -89,8 +90,8 @@ import numpy as np
 from swerve.scenarios.drive.ego import EgoModel
 from swerve.scenarios.drive.following import (
     COMFORT_DECEL_MPS2,
-    FOLLOW_RANGE_M,
     STATIONARY_MPS,
+    can_lead,
     following_accel,
     max_decel,
 )
@@ -290,9 +291,8 @@ def following_motion(
         ahead = None
         for body in leaders:
             gap = body.x + body.speed * t - body.length / 2 - (x + ego_length / 2)
-            if gap > -body.length and body.speed >= STATIONARY_MPS and gap < FOLLOW_RANGE_M:
-                if ahead is None or gap < ahead[1]:
-                    ahead = (body, gap)
+            if can_lead(body, gap) and (ahead is None or gap < ahead[1]):
+                ahead = (body, gap)
         if ahead is not None and ahead[1] <= 0.0:
             reached = True
             break
@@ -490,7 +490,7 @@ class AvoidanceDecision:
         followed = self._followed(ego, near)
         gap = predicted_clearance(rest, dt, lead, self.params, [body for body in near if id(body) not in followed])
         if followed:  # the cars the following law follows once it has taken over (`_after_handover`)
-            handover = int(round((ego.plan.follow_from_s - ego.plan.start_s) / ego.plan.dt_s))
+            handover = ego.plan.row_at(ego.plan.follow_from_s)
             if handover > row:
                 kept = [body for body in near if id(body) in followed]
                 gap = min(gap, predicted_clearance(ego.plan.states[row : handover + 1], dt, lead, self.params, kept))

@@ -56,9 +56,12 @@ class Plan:
     follow_from_s: float | None = None
     settling: Settling | None = None
 
+    def row_at(self, time_s: float) -> int:
+        """The row of episode time `time_s` [s], held to the plan's first and last."""
+        return min(max(int(round((time_s - self.start_s) / self.dt_s)), 0), self.states.shape[0] - 1)
+
     def state_at(self, time_s: float) -> np.ndarray:
-        row = min(max(int(round((time_s - self.start_s) / self.dt_s)), 0), self.states.shape[0] - 1)
-        return self.states[row]
+        return self.states[self.row_at(time_s)]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,7 +92,7 @@ class Settling:
     @classmethod
     def of(cls, plan: Plan, from_s: float) -> Settling:
         """The settling of lane change `plan` from episode time `from_s` to its end (its last row settled)."""
-        row = min(max(int(round((from_s - plan.start_s) / plan.dt_s)), 0), plan.states.shape[0] - 1)
+        row = plan.row_at(from_s)
         states = np.zeros_like(plan.states[row:])
         lateral = list(cls.LATERAL_STATES)
         states[:, lateral] = plan.states[row:, lateral] - plan.states[-1, lateral]

@@ -50,10 +50,15 @@ def leader(ego_state, params: VehicleParams, lane_width_m: float, bodies: list[B
     for body in bodies:
         gap = body.x - body.length / 2 - front
         in_lane = abs(body.y - ego_state[Y]) < (lane_width_m + body.width) / 2 - 0.3
-        if gap > -body.length and in_lane and body.speed >= STATIONARY_MPS and gap < FOLLOW_RANGE_M:
-            if nearest is None or gap < nearest[1]:
-                nearest = (body, gap)
+        if in_lane and can_lead(body, gap) and (nearest is None or gap < nearest[1]):
+            nearest = (body, gap)
     return nearest
+
+
+def can_lead(body: Body, gap_m: float) -> bool:
+    """Whether `body`, in the ego's lane with the bumper gap `gap_m` [m] (negative: overlapping), is one the law
+    follows: moving (a standing one is an obstacle), not wholly behind the ego's front, within FOLLOW_RANGE_M."""
+    return gap_m > -body.length and body.speed >= STATIONARY_MPS and gap_m < FOLLOW_RANGE_M
 
 
 def max_decel(params: VehicleParams) -> float:
